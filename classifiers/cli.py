@@ -1,0 +1,1 @@
+"""``collar-screw study``."""

@@ -1,0 +1,20 @@
+"""The data layer: episodes, datasets, the public layout's loader and writer."""
+
+from collar_gym.data.channels import (
+    CHANNEL_GROUPS,
+    CHANNELS,
+    COLUMNS,
+    FT_CHANNELS,
+    ROTATION_CHANNEL,
+    UNITS,
+    resolve_channels,
+)
+from collar_gym.data.dataset import SPLIT_SEED, TEST_SIZE, Dataset
+from collar_gym.data.episode import CLASSES, EVENTS, PHASES, SAMPLE_PERIOD, Episode, Outcome
+from collar_gym.data.errors import DataError
+
+__all__ = [
+    "CHANNELS", "CHANNEL_GROUPS", "CLASSES", "COLUMNS", "EVENTS", "FT_CHANNELS", "PHASES",
+    "ROTATION_CHANNEL", "SAMPLE_PERIOD", "SPLIT_SEED", "TEST_SIZE", "UNITS",
+    "DataError", "Dataset", "Episode", "Outcome", "resolve_channels",
+]  # fmt: skip

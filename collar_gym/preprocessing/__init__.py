@@ -1,0 +1,1 @@
+"""Pre-processing of the paper: synchronisation, outlier cleaning, fixed length, PAA, normalisation."""

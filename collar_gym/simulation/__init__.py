@@ -1,0 +1,1 @@
+"""The MuJoCo simulation of collar screwing: the embedded default data source."""

@@ -1,0 +1,31 @@
+"""Shared fixtures: small datasets that the tests write themselves."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from collar_gym.data import CHANNELS, SAMPLE_PERIOD, Dataset, Episode
+
+
+def make_episode(
+    episode_id: str, outcome: str, length: int = 200, seed: int = 0, source: str = "real"
+) -> Episode:
+    """A synthetic episode with smooth random signals and all three phases."""
+    rng = np.random.default_rng(seed)
+    signals = np.cumsum(rng.normal(size=(length, len(CHANNELS))), axis=0).astype(np.float32)
+    time = np.arange(length) * SAMPLE_PERIOD
+    phases = np.repeat(np.arange(3, dtype=np.int8), [length // 3, length // 3, length - 2 * (length // 3)])
+    return Episode(
+        id=episode_id, outcome=outcome, signals=signals, time=time, phases=phases,
+        events={"first_contact": float(time[10])}, source=source,
+    )  # fmt: skip
+
+
+@pytest.fixture
+def small_dataset() -> Dataset:
+    """30 episodes: 18 mounted, 8 not mounted, 4 jammed, of lengths 150 to 250."""
+    outcomes = ["mounted"] * 18 + ["not_mounted"] * 8 + ["jammed"] * 4
+    return Dataset(
+        [make_episode(f"x{i:04d}", o, length=150 + 100 * (i % 3) // 2, seed=i) for i, o in enumerate(outcomes)]
+    )

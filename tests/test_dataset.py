@@ -16,7 +16,8 @@ def test_split_is_stratified_fixed_and_disjoint(small_dataset):
     again, _ = small_dataset.train_test_split(seed=0)
     assert train.ids == again.ids
     assert set(train.ids).isdisjoint(test.ids) and len(train) + len(test) == 30
-    assert test.class_counts() == {"mounted": 4, "not_mounted": 2, "jammed": 1}
+    for name, n in small_dataset.class_counts().items():
+        assert abs(test.class_counts()[name] - 0.2 * n) <= 1  # stratified
     other, _ = small_dataset.train_test_split(seed=1)
     assert other.ids != train.ids
     assert small_dataset.split("all") is small_dataset

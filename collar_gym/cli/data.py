@@ -1,1 +1,72 @@
-"""``collar-screw data describe|validate|plot``."""
+"""``collar-screw data describe|validate``: summarise and check a dataset folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from collar_gym.cli.app import console, data_app
+from collar_gym.data import CLASSES, load_dataset, validate_dataset
+
+
+@data_app.command("describe")
+def describe(
+    path: Path = typer.Argument(..., help="Dataset folder holding meta.csv and data/."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="Parse the CSV files even when cached."),
+) -> None:
+    """Class counts, episode lengths, channels and sample period of a dataset."""
+    dataset = load_dataset(path, on_error="skip", cache=not no_cache)
+    counts = dataset.class_counts()
+    total = len(dataset)
+    classes = Table(title=f"{path}: {total} episodes")
+    classes.add_column("outcome")
+    classes.add_column("episodes", justify="right")
+    classes.add_column("share", justify="right")
+    for name in CLASSES:
+        classes.add_row(name, str(counts[name]), f"{counts[name] / total:.1%}" if total else "-")
+    console.print(classes)
+    if total:
+        lengths = np.array([len(e) for e in dataset])
+        durations = np.array([e.duration for e in dataset])
+        periods = np.array([e.period for e in dataset])
+        sources = {s: sum(e.source == s for e in dataset) for s in sorted({e.source for e in dataset})}
+        summary = Table(show_header=False)
+        summary.add_column("property", style="bold")
+        summary.add_column("value")
+        summary.add_row("length (rows)", _min_median_max(lengths, "{:.0f}"))
+        summary.add_row("duration (s)", _min_median_max(durations, "{:.2f}"))
+        summary.add_row("sample period (ms)", _min_median_max(periods * 1e3, "{:.3f}"))
+        summary.add_row("channels", f"{len(dataset.channels)}: {', '.join(dataset.channels)}")
+        summary.add_row("sources", ", ".join(f"{s} {n}" for s, n in sources.items()))
+        console.print(summary)
+    report = dataset.report
+    if report is not None and report.skipped:
+        console.print(
+            f"[yellow]skipped {len(report.skipped)} bad episode(s):[/] "
+            f"{', '.join(i for i, _ in report.skipped)}; `collar-screw data validate {path}` lists every problem",
+            soft_wrap=True, highlight=False,
+        )  # fmt: skip
+    if report is not None and report.unlisted:
+        console.print(f"[yellow]not listed in meta.csv, not loaded:[/] {', '.join(report.unlisted)}", soft_wrap=True)
+
+
+def _min_median_max(values: np.ndarray, fmt: str) -> str:
+    return " / ".join(fmt.format(v) for v in (values.min(), np.median(values), values.max())) + "  (min / median / max)"
+
+
+@data_app.command("validate")
+def validate(path: Path = typer.Argument(..., help="Dataset folder holding meta.csv and data/.")) -> None:
+    """Check every episode and list every problem; exit code 0 when there are no errors."""
+    problems = validate_dataset(path)
+    errors = [p for p in problems if p.severity == "error"]
+    for p in problems:
+        style = "red" if p.severity == "error" else "yellow"
+        console.print(f"[{style}]{p.severity}[/] {p}", soft_wrap=True, highlight=False, markup=True)
+    n_warn = len(problems) - len(errors)
+    if errors:
+        console.print(f"[bold red]{path}: {len(errors)} error(s), {n_warn} warning(s)[/]", highlight=False, soft_wrap=True)
+        raise typer.Exit(1)
+    console.print(f"[bold green]{path}: valid[/] ({n_warn} warning(s))", highlight=False, soft_wrap=True)

@@ -12,9 +12,12 @@ from collar_gym.data.channels import (
 from collar_gym.data.dataset import SPLIT_SEED, TEST_SIZE, Dataset
 from collar_gym.data.episode import CLASSES, EVENTS, PHASES, SAMPLE_PERIOD, Episode, Outcome
 from collar_gym.data.errors import DataError
+from collar_gym.data.io import LoadReport, load_dataset, write_dataset
+from collar_gym.data.validate import Problem, validate_dataset
 
 __all__ = [
     "CHANNELS", "CHANNEL_GROUPS", "CLASSES", "COLUMNS", "EVENTS", "FT_CHANNELS", "PHASES",
     "ROTATION_CHANNEL", "SAMPLE_PERIOD", "SPLIT_SEED", "TEST_SIZE", "UNITS",
-    "DataError", "Dataset", "Episode", "Outcome", "resolve_channels",
+    "DataError", "Dataset", "Episode", "LoadReport", "Outcome", "Problem", "load_dataset",
+    "resolve_channels", "validate_dataset", "write_dataset",
 ]  # fmt: skip

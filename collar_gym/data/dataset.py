@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from sklearn.model_selection import StratifiedKFold, train_test_split
 
 from collar_gym.data.channels import resolve_channels
 from collar_gym.data.episode import CLASSES, Episode
+
+if TYPE_CHECKING:
+    from collar_gym.data.io import LoadReport
 
 #: Seed of the dataset's fixed 80/20 split, shared by the environment and the study.
 SPLIT_SEED = 0
@@ -24,11 +27,15 @@ class Dataset(Sequence[Episode]):
 
     :param episodes: the episodes, in order; ids must be unique.
     :param root: the folder they were loaded from, if any.
+    :param report: what loading left out and why (:func:`~collar_gym.data.load_dataset`), if loaded.
     """
 
-    def __init__(self, episodes: Sequence[Episode], root: str | None = None) -> None:
+    def __init__(
+        self, episodes: Sequence[Episode], root: str | None = None, report: LoadReport | None = None
+    ) -> None:
         self.episodes: list[Episode] = list(episodes)
         self.root = root
+        self.report = report
         self._index = {e.id: i for i, e in enumerate(self.episodes)}
         if len(self._index) != len(self.episodes):
             seen: set[str] = set()

@@ -1,0 +1,92 @@
+"""Calibrated probabilities for cost-based decisions: temperature scaling and its check.
+
+A classifier's probabilities are usually over-confident; decisions that weigh them
+against a cost matrix need them calibrated. :func:`fit_temperature` finds the single
+temperature ``T`` that minimises the negative log-likelihood of validation labels under
+``softmax(log p / T)`` (Guo et al., 2017: it keeps the top class, so accuracy does not
+move). :func:`expected_calibration_error` measures reliability: the weighted mean gap
+between the top-class confidence and the accuracy in equal-width confidence bins.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from agents.common.belief import apply_temperature
+from agents.traces import BeliefTrace
+
+
+def negative_log_likelihood(proba: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None) -> float:
+    """Mean (weighted) negative log-likelihood of ``labels`` under (N, K) ``proba``."""
+    p = np.clip(proba[np.arange(len(labels)), labels], 1e-12, 1.0)
+    return float(np.average(-np.log(p), weights=weights))
+
+
+def fit_temperature(proba: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None) -> float:
+    """The temperature minimising the validation NLL (searched over 0.05 to 20).
+
+    :param proba: (N, K) uncalibrated probabilities.
+    :param labels: (N,) true class indices.
+    :param weights: optional (N,) sample weights.
+    """
+    proba, labels = np.asarray(proba, dtype=np.float64), np.asarray(labels, dtype=np.int64)
+    if len(proba) == 0:
+        raise ValueError("cannot fit a temperature without validation probabilities")
+    result = minimize_scalar(
+        lambda log_t: negative_log_likelihood(apply_temperature(proba, np.exp(log_t)), labels, weights),
+        bounds=(np.log(0.05), np.log(20.0)),
+        method="bounded",
+    )
+    return float(np.exp(result.x))
+
+
+def expected_calibration_error(
+    proba: np.ndarray, labels: np.ndarray, n_bins: int = 10, weights: np.ndarray | None = None
+) -> float:
+    """ECE: sum over confidence bins of (bin weight) × |accuracy − mean confidence|.
+
+    :param proba: (N, K) probabilities.
+    :param labels: (N,) true class indices.
+    :param n_bins: equal-width bins over [0, 1] of the top-class probability.
+    :param weights: optional (N,) sample weights.
+    """
+    proba, labels = np.asarray(proba, dtype=np.float64), np.asarray(labels, dtype=np.int64)
+    w = np.ones(len(labels)) if weights is None else np.asarray(weights, dtype=np.float64)
+    confidence = proba.max(axis=1)
+    correct = (proba.argmax(axis=1) == labels).astype(np.float64)
+    bins = np.minimum((confidence * n_bins).astype(int), n_bins - 1)
+    ece = 0.0
+    for b in range(n_bins):
+        m = bins == b
+        if m.any():
+            wb = w[m].sum()
+            ece += wb * abs(np.average(correct[m], weights=w[m]) - np.average(confidence[m], weights=w[m]))
+    return float(ece / w.sum())
+
+
+def trace_points(traces: Sequence[BeliefTrace]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every step of every trace as (proba, labels, weights), each episode weighing 1 in all."""
+    proba = np.concatenate([t.proba for t in traces])
+    labels = np.concatenate([np.full(len(t.proba), t.label) for t in traces])
+    weights = np.concatenate([np.full(len(t.proba), 1.0 / len(t.proba)) for t in traces])
+    return proba, labels, weights
+
+
+def calibrate(traces: Sequence[BeliefTrace]) -> dict[str, float]:
+    """Fit a temperature on validation traces (every decision point) and report ECE.
+
+    :return: ``temperature``, ``ece_before``, ``ece_after``, ``nll_before``, ``nll_after``.
+    """
+    proba, labels, weights = trace_points(traces)
+    temperature = fit_temperature(proba, labels, weights)
+    scaled = apply_temperature(proba, temperature)
+    return {
+        "temperature": temperature,
+        "ece_before": expected_calibration_error(proba, labels, weights=weights),
+        "ece_after": expected_calibration_error(scaled, labels, weights=weights),
+        "nll_before": negative_log_likelihood(proba, labels, weights),
+        "nll_after": negative_log_likelihood(scaled, labels, weights),
+    }

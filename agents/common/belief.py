@@ -1,0 +1,81 @@
+"""A classifier's belief about the outcome, from the stream seen so far.
+
+A :class:`Scorer` turns a growing stream into class probabilities: ``reset()`` at the
+start of an episode, then ``update(rows)`` with the new raw rows returns the
+probabilities (3,) given everything seen so far. ``classifiers.online.OnlineScorer``
+is one; anything with these two methods is another.
+
+:class:`Belief` feeds one scorer per environment and caches what it returns by the
+stream's running hash: the same prefix of the same episode is scored once, however
+many policies, threshold sweeps or RL epochs look at it. It also applies the
+temperature fitted by :mod:`agents.calibration`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from agents.common.stream import StreamState
+
+
+class Scorer(Protocol):
+    """Incremental class probabilities of a stream (see the module docstring)."""
+
+    def reset(self) -> None: ...
+
+    def update(self, rows: np.ndarray) -> np.ndarray: ...
+
+
+def apply_temperature(proba: np.ndarray, temperature: float) -> np.ndarray:
+    """Temperature-scaled probabilities: softmax(log p / T), along the last axis.
+
+    :param proba: (..., K) probabilities.
+    :param temperature: T > 0; T > 1 softens, T < 1 sharpens, T = 1 is the identity.
+    """
+    logits = np.log(np.clip(np.asarray(proba, dtype=np.float64), 1e-12, 1.0)) / temperature
+    logits -= logits.max(axis=-1, keepdims=True)
+    e = np.exp(logits)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+class Belief:
+    """Calibrated class probabilities of the stream kept in a :class:`StreamState`.
+
+    :param scorer_factory: makes a fresh :class:`Scorer` (one per environment).
+    :param temperature: the calibration temperature applied to the scorer's output.
+    """
+
+    def __init__(self, scorer_factory: Callable[[], Scorer], temperature: float = 1.0) -> None:
+        self.scorer_factory = scorer_factory
+        self.temperature = float(temperature)
+        self._cache: dict[bytes, np.ndarray] = {}
+
+    def raw(self, state: StreamState) -> np.ndarray:
+        """The scorer's probabilities (uncalibrated) of the stream in ``state``.
+
+        Only a cache miss runs the scorer, fed with the rows it has not seen yet, so a
+        policy may call this at every step or only at the last one.
+
+        :param state: the environment's stream state, updated with this step's rows.
+        """
+        hit = self._cache.get(state.digest)
+        if hit is not None:
+            return hit
+        memory = state.memory
+        scorer = memory.get("scorer")
+        if scorer is None:
+            scorer = memory["scorer"] = self.scorer_factory()
+            scorer.reset()
+            memory["fed"] = 0
+        stream = state.stream()
+        proba = np.asarray(scorer.update(stream[memory["fed"] :]), dtype=np.float64).reshape(-1)
+        memory["fed"] = len(stream)
+        self._cache[state.digest] = proba
+        return proba
+
+    def __call__(self, state: StreamState) -> np.ndarray:
+        """Calibrated probabilities (3,) of the stream so far."""
+        return apply_temperature(self.raw(state), self.temperature)

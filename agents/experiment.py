@@ -1,0 +1,113 @@
+"""From a trained classifier to the comparison of every policy: what ``agents evaluate`` runs.
+
+:func:`evaluate` cuts the dataset's training split into the classifier's part and the
+validation part (:func:`agents.validation.split_validation`), fits every policy choice on
+validation, then plays every policy (and the RL agent, if given) on the same episodes:
+the test split by replay, and a freshly simulated set when given. It writes
+``results.json``, the figures and ``report.md`` to ``out``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from agents import figures, rl
+from agents.evaluation import evaluate_policies, results_table, sweep_thresholds
+from agents.policies import ThresholdPolicy
+from agents.report import write_report
+from agents.validation import (
+    STRIDE,
+    THRESHOLDS,
+    FittedPolicies,
+    fit_policies,
+    make_eval_env,
+    split_validation,
+)
+from classifiers.artifacts import Artifact
+from classifiers.online import OnlineScorer
+from collar_gym.costs import DEFAULT_COSTS, TaskCosts
+from collar_gym.data import FT_CHANNELS, Dataset
+
+
+def scorer_factory(artifact: Artifact, channels=FT_CHANNELS) -> Callable[[], OnlineScorer]:
+    """Makes a fresh online scorer of ``artifact`` on a stream of ``channels``."""
+    missing = [c for c in artifact.required_channels if c not in channels]
+    if missing:
+        raise ValueError(
+            f"the classifier needs channels {list(artifact.required_channels)}; the environment "
+            f"observes {list(channels)} (missing {missing})"
+        )
+    return functools.partial(OnlineScorer, artifact, tuple(channels))
+
+
+def evaluate(
+    artifact: Artifact,
+    dataset: Dataset,
+    out: str | Path,
+    rl_dir: str | Path | None = None,
+    simulated: Dataset | None = None,
+    costs: TaskCosts = DEFAULT_COSTS,
+    progress: Callable[[str], None] = print,
+    meta: dict | None = None,
+    fitted: FittedPolicies | None = None,
+) -> dict:
+    """Fit the policies on validation, evaluate them all, write results, figures and report.
+
+    :param artifact: the trained classifier (trained on the classifier part of the training split).
+    :param dataset: the whole dataset (its test split is evaluated).
+    :param out: the output folder.
+    :param rl_dir: a folder written by :func:`agents.rl.train`, or None for no RL agent.
+    :param simulated: a fresh simulated set to evaluate on as well (replayed whole).
+    :param costs: the task's costs.
+    :param progress: receives progress lines.
+    :param meta: extra facts for the report (data source, timings...).
+    :param fitted: policies already fitted on this dataset's validation part (else fitted here).
+    :return: the results (what ``results.json`` holds).
+    """
+    started = time.perf_counter()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if fitted is None:
+        train, _ = dataset.train_test_split()
+        _, validation = split_validation(train)
+        fitted = fit_policies(scorer_factory(artifact), validation, costs, progress)
+    extra = []
+    if rl_dir is not None:
+        model, config = rl.load(rl_dir)
+        if config.stride != STRIDE:
+            progress(f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}")
+        extra.append(rl.RLPolicy(model, config, belief=fitted.belief if config.observation == "belief" else None))
+    policies = fitted.policies(extra)
+    sets = {"test": (dataset, "test")}
+    if simulated is not None:
+        sets["simulated"] = (simulated, "all")
+    results: dict = {
+        "policies": {},
+        "sets": {},
+        "calibration": fitted.calibration,
+        "choices": {"threshold": fitted.threshold, "k": fitted.k, "search": fitted.search, "stride": STRIDE},
+        "episodes": {},
+    }
+    for name, (data, split) in sets.items():
+        env = make_eval_env(data, split, costs)
+        n = len(env.unwrapped.dataset)
+        progress(f"evaluating {len(policies)} policies on the {name} set ({n} episodes)")
+        summaries, episodes = evaluate_policies(env, policies, costs, progress)
+        progress(f"  sweeping thresholds {THRESHOLDS} (k={fitted.k}) on the {name} set")
+        curve = sweep_thresholds(env, lambda t: ThresholdPolicy(fitted.belief, t, fitted.k), THRESHOLDS, costs)
+        env.close()
+        results["sets"][name] = {"n_episodes": n, "policies": summaries, "sweep": curve}
+        results["episodes"][name] = {p: results_table(r) for p, r in episodes.items()}
+        figures.detection_histograms(episodes, out / f"detection_times_{name}.png", f"time to detection, {name} set")
+        shown = {k: summaries[k] for k in ("rl", "full_length", "cost_aware", "threshold", "always_mounted") if k in summaries}
+        figures.cost_earliness(curve, shown, out / f"cost_vs_earliness_{name}.png", f"cost versus earliness, {name} set")
+    results["policies"] = results["sets"]["test"]["policies"]
+    results["meta"] = dict(meta or {}) | {"evaluation_seconds": time.perf_counter() - started}
+    (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+    write_report(results, out / "report.md")
+    progress(f"wrote {out / 'results.json'}, {out / 'report.md'} and figures")
+    return results

@@ -1,0 +1,50 @@
+"""Baselines: the paper's full-length classifier and the line without any check.
+
+``full_length`` is the paper's setting: the classifier sees the whole recording and
+gives its verdict at the end. ``always_mounted`` never aborts: every attempt runs to the
+end and is accepted, which is what the line does without a failure predictor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.common.belief import Belief
+from agents.common.env_access import is_last_step
+from agents.common.policies import WAIT, BasePolicy, verdict_action
+from agents.common.stream import StreamState
+
+class FullLengthPolicy(BasePolicy):
+    """Wait to the recording's last step, then commit the classifier's top class.
+
+    It reads the end of the recording from the environment it is bound to
+    (:mod:`agents.common.env_access`), and scores the stream only there.
+
+    :param belief: the classifier's belief.
+    :param env: the environment it acts on; required before the first step.
+    """
+
+    name = "full_length"
+
+    def __init__(self, belief: Belief, env=None) -> None:
+        self.belief = belief
+        super().__init__(env)
+
+    def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
+        if self.env is None:
+            raise ValueError("full_length needs the environment to see the recording's end: bind(env)")
+        if is_last_step(self.env, index):
+            return verdict_action(int(np.argmax(self.belief.raw(state))))
+        return WAIT
+
+class AlwaysMountedPolicy(BasePolicy):
+    """Never abort: wait to the end, where the attempt counts as an accepted "mounted"."""
+
+    name = "always_mounted"
+    needs_stream = False
+
+    def __init__(self, env=None) -> None:
+        super().__init__(env)
+
+    def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
+        return WAIT

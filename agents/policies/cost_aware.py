@@ -1,0 +1,154 @@
+"""Commit when deciding now is expected to cost less than waiting (the "Economy" rule).
+
+At each step, with calibrated probabilities ``p`` and the cost matrix ``M``:
+
+- **deciding now** costs ``C_now = min_v sum_y p_y M[y, v]``, committing the Bayes
+  verdict ``v``;
+- **waiting** ``h`` more steps costs ``C_wait(h) = F(t + h | g) + h·dt·(time_cost +
+  damage_cost·p_jammed)``: the verdict cost expected at that later decision point plus
+  the time spent and, if this is a jam, the damage of screwing on (as if its onset had
+  passed already: a cautious estimate). ``F(t + h | g)`` is measured on validation traces
+  (:class:`WaitingCost`): over the validation episodes that, at the same elapsed time
+  (2 s bins), were in the same belief group ``g`` (top class × top-probability bin),
+  the mean cost of the Bayes verdict actually given ``h`` steps later (the last step's for
+  episodes that ended first), shrunk towards the mean over all groups of that time bin
+  when a group holds few episodes.
+
+The policy commits when ``C_now <= min_h C_wait(h)`` over horizons up to 30 s ahead
+(Dachraoui et al.'s Economy-γ, with an empirical estimate of the future cost).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.common.belief import Belief, apply_temperature
+from agents.common.env_access import is_last_step
+from agents.common.policies import WAIT, BasePolicy, verdict_action
+from agents.common.stream import StreamState
+from agents.traces import BeliefTrace
+from collar_gym.costs import DEFAULT_COSTS, TaskCosts
+from collar_gym.data import Outcome
+
+#: Look-ahead horizons in seconds.
+HORIZONS_S: tuple[float, ...] = (0.3, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0)
+#: Upper edges of the top-probability bins that, with the top class, form belief groups.
+CONFIDENCE_EDGES: tuple[float, ...] = (0.6, 0.8, 0.95)
+
+
+def bayes_verdict(proba: np.ndarray, costs: TaskCosts) -> tuple[np.ndarray, np.ndarray]:
+    """The verdict of least expected cost and that cost, for (..., 3) probabilities."""
+    expected = np.asarray(proba) @ costs.matrix
+    return expected.argmin(axis=-1), expected.min(axis=-1)
+
+
+@dataclass
+class WaitingCost:
+    """The expected verdict cost of deciding later, measured on validation traces.
+
+    :param table: (time bins, groups, horizons) expected verdict cost.
+    :param horizons: look-ahead horizons in steps.
+    :param step_seconds: seconds per environment step.
+    :param time_bin: seconds per time bin.
+    :param costs: the task's costs.
+    """
+
+    table: np.ndarray
+    horizons: np.ndarray
+    step_seconds: float
+    time_bin: float
+    costs: TaskCosts
+
+    @staticmethod
+    def group(proba: np.ndarray) -> np.ndarray:
+        """Belief group of (..., 3) probabilities: top class × confidence bin."""
+        proba = np.asarray(proba)
+        top = proba.argmax(axis=-1)
+        conf = np.searchsorted(CONFIDENCE_EDGES, proba.max(axis=-1), side="right")
+        return top * (len(CONFIDENCE_EDGES) + 1) + conf
+
+    @classmethod
+    def fit(
+        cls,
+        traces: Sequence[BeliefTrace],
+        temperature: float = 1.0,
+        costs: TaskCosts = DEFAULT_COSTS,
+        time_bin: float = 2.0,
+        shrinkage: float = 5.0,
+    ) -> WaitingCost:
+        """Measure the table on validation traces.
+
+        :param traces: belief traces of validation episodes.
+        :param temperature: the calibration temperature applied to the traces.
+        :param costs: the task's costs.
+        :param time_bin: seconds per elapsed-time bin.
+        :param shrinkage: pseudo-count of the all-groups mean mixed into each cell.
+        """
+        if not traces:
+            raise ValueError("the waiting cost needs at least one validation trace")
+        steps = [np.diff(t.times) for t in traces if len(t.times) > 1]
+        step_seconds = float(np.median(np.concatenate(steps))) if steps else 1.0
+        horizons = np.unique(np.maximum(1, np.round(np.array(HORIZONS_S) / step_seconds)).astype(int))
+        n_bins = int(max(t.times[-1] for t in traces) // time_bin) + 1
+        n_groups = 3 * (len(CONFIDENCE_EDGES) + 1)
+        sums = np.zeros((n_bins, n_groups, len(horizons)))
+        counts = np.zeros((n_bins, n_groups, 1))
+        for trace in traces:
+            proba = apply_temperature(trace.proba, temperature)
+            verdicts, _ = bayes_verdict(proba, costs)
+            realised = costs.matrix[trace.label, verdicts]  # cost of deciding at each step
+            k = np.arange(len(realised))
+            later = realised[np.minimum(k[:, None] + horizons[None, :], len(realised) - 1)]
+            bins = (trace.times // time_bin).astype(int)
+            groups = cls.group(proba)
+            np.add.at(sums, (bins, groups), later)
+            np.add.at(counts, (bins, groups), 1.0)
+        pooled = sums.sum(axis=1, keepdims=True) / np.maximum(counts.sum(axis=1, keepdims=True), 1.0)
+        # empty time bins (no validation episode that long) borrow the last filled one
+        filled = counts.sum(axis=(1, 2)) > 0
+        last = np.maximum.accumulate(np.where(filled, np.arange(n_bins), 0))
+        pooled = pooled[last]
+        weight = counts + shrinkage
+        table = np.where(weight > 0, (sums + shrinkage * pooled) / np.maximum(weight, 1e-12), pooled)
+        return cls(table, horizons, step_seconds, time_bin, costs)
+
+    def expected(self, elapsed: float, proba: np.ndarray) -> float:
+        """The least expected cost of waiting, over the horizons (see the module docstring).
+
+        :param elapsed: seconds seen so far.
+        :param proba: (3,) calibrated probabilities now.
+        """
+        b = min(int(elapsed // self.time_bin), len(self.table) - 1)
+        future = self.table[b, int(self.group(proba))]
+        rate = self.costs.time_cost + self.costs.damage_cost * float(proba[Outcome.JAMMED.code])
+        return float(np.min(future + self.horizons * self.step_seconds * rate))
+
+
+class CostAwarePolicy(BasePolicy):
+    """Commit the Bayes verdict when its expected cost is no more than that of waiting.
+
+    :param belief: the classifier's calibrated belief.
+    :param waiting: the expected cost of waiting, fitted on validation traces.
+    :param decide_at_end: commit the Bayes verdict at the recording's last step.
+    :param env: the environment it acts on (see :class:`BasePolicy`).
+    """
+
+    name = "cost_aware"
+
+    def __init__(self, belief: Belief, waiting: WaitingCost, decide_at_end: bool = True, env=None) -> None:
+        self.belief = belief
+        self.waiting = waiting
+        self.decide_at_end = decide_at_end
+        super().__init__(env)
+
+    def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
+        proba = self.belief(state)
+        verdict, now = bayes_verdict(proba, self.waiting.costs)
+        if now <= self.waiting.expected(elapsed, proba):
+            return verdict_action(int(verdict))
+        if self.decide_at_end and self.env is not None and is_last_step(self.env, index):
+            return verdict_action(int(verdict))
+        return WAIT

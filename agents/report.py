@@ -1,0 +1,138 @@
+"""The evaluation's Markdown report, and its conclusion computed from the results."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from agents.evaluation import mean_ci
+
+#: The policies that may decide before the end of the recording.
+EARLY: tuple[str, ...] = ("threshold", "cost_aware", "rl")
+#: "Well before the end of screwing": jams decided with at most this fraction of the recording seen.
+WELL_BEFORE = 0.75
+
+COLUMNS = (
+    ("mean cost [95 % CI]", lambda s: f"{s['mean_cost']:.3f} [{s['cost_ci95'][0]:.3f}, {s['cost_ci95'][1]:.3f}]"),
+    ("mounted precision", lambda s: f"{s['mounted_precision']:.3f}"),
+    ("jammed recall", lambda s: f"{s['jammed_recall']:.3f}"),
+    ("not-mounted recall", lambda s: f"{s['recall_not_mounted']:.3f}"),
+    ("mounted recall", lambda s: f"{s['recall_mounted']:.3f}"),
+    ("earliness", lambda s: f"{s['earliness']:.3f}"),
+    ("jam earliness", lambda s: _num(s["earliness_jammed"])),
+    ("HM(acc, 1-earl.)", lambda s: f"{s['harmonic_mean']:.3f}"),
+    ("abort rate", lambda s: f"{s['abort_rate']:.3f}"),
+    ("jam detection median / p90 (s)", lambda s: _spread(s["detection_time"]["jammed"])),
+    ("delay after onset median (s)", lambda s: _num(s["jam_onset_delay"]["median"])),
+)
+
+
+def _num(v) -> str:
+    return "–" if v is None else f"{v:.2f}"
+
+
+def _spread(d: dict) -> str:
+    return "–" if not d["n"] else f"{d['median']:.1f} / {d['p90']:.1f}"
+
+
+def policy_table(summaries: dict[str, dict]) -> str:
+    """A Markdown table, one row per policy."""
+    lines = ["| policy | " + " | ".join(c for c, _ in COLUMNS) + " |", "|---" * (len(COLUMNS) + 1) + "|"]
+    for name, s in summaries.items():
+        lines.append(f"| {name} | " + " | ".join(f(s) for _, f in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def conclusion(summaries: dict[str, dict], episodes: dict[str, list[dict]] | None = None) -> dict:
+    """Does an early policy beat ``full_length``: lower mean cost at equal or better mounted
+    precision and jammed recall, deciding on jams well before the end?
+
+    :param summaries: policy summaries of one evaluation set.
+    :param episodes: per-episode results by policy, for the paired cost difference.
+    :return: ``achieved`` and, per early policy, each criterion and the paired difference.
+    """
+    base = summaries["full_length"]
+    rows = {}
+    for name in EARLY:
+        s = summaries.get(name)
+        if s is None:
+            continue
+        row = {
+            "lower_cost": s["mean_cost"] < base["mean_cost"],
+            "precision_ok": s["mounted_precision"] >= base["mounted_precision"],
+            "recall_ok": s["jammed_recall"] >= base["jammed_recall"],
+            "jams_early": s["earliness_jammed"] is not None and s["earliness_jammed"] <= WELL_BEFORE,
+        }
+        if episodes and name in episodes:
+            diff = np.array([a["cost"] - b["cost"] for a, b in zip(episodes[name], episodes["full_length"])])
+            mean, low, high = mean_ci(diff)
+            row["paired_cost_difference"] = [mean, low, high]
+        row["all"] = all(row[k] for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early"))
+        rows[name] = row
+    return {"achieved": any(r["all"] for r in rows.values()), "policies": rows}
+
+
+def _conclusion_text(name: str, c: dict, summaries: dict[str, dict]) -> list[str]:
+    base = summaries["full_length"]
+    lines = [f"**{name} set**: " + ("an early-decision policy meets every criterion." if c["achieved"] else "no early-decision policy meets every criterion.")]
+    for policy, row in c["policies"].items():
+        s = summaries[policy]
+        marks = {k: "yes" if row[k] else "no" for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early")}
+        text = (
+            f"- {policy}: mean cost {s['mean_cost']:.3f} vs {base['mean_cost']:.3f} (lower: {marks['lower_cost']}); "
+            f"mounted precision {s['mounted_precision']:.3f} vs {base['mounted_precision']:.3f} (≥: {marks['precision_ok']}); "
+            f"jammed recall {s['jammed_recall']:.3f} vs {base['jammed_recall']:.3f} (≥: {marks['recall_ok']}); "
+            f"jams decided at {_num(s['earliness_jammed'])} of the recording (≤ {WELL_BEFORE}: {marks['jams_early']})"
+        )
+        if "paired_cost_difference" in row:
+            m, lo, hi = row["paired_cost_difference"]
+            text += f"; paired cost difference {m:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+        lines.append(text)
+    return lines
+
+
+def write_report(results: dict, path: str | Path) -> Path:
+    """Write ``report.md`` from :func:`agents.experiment.evaluate`'s results."""
+    meta = results.get("meta", {})
+    cal = results["calibration"]
+    ch = results["choices"]
+    lines = ["# Early decisions on collar screwing: policies compared", ""]
+    if meta:
+        lines += ["## Run", ""] + [f"- {k}: {v}" for k, v in meta.items()] + [""]
+    lines += [
+        "## Fitted on validation (a part of the training split)",
+        "",
+        f"- calibration: temperature {cal['temperature']:.3f}; expected calibration error "
+        f"{cal['ece_before']:.3f} before, {cal['ece_after']:.3f} after; NLL {cal['nll_before']:.3f} -> {cal['nll_after']:.3f}",
+        f"- threshold policy: threshold {ch['threshold']}, k = {ch['k']} consecutive steps "
+        f"(of {len(ch['search'])} pairs tried, least validation mean cost)",
+        f"- every policy decides every {ch['stride']} samples ({ch['stride'] * 0.012:.2f} s)",
+        "",
+    ]
+    conclusions = {}
+    for name, block in results["sets"].items():
+        c = conclusion(block["policies"], results.get("episodes", {}).get(name))
+        conclusions[name] = c
+        lines += [
+            f"## {name.capitalize()} set ({block['n_episodes']} episodes)",
+            "",
+            policy_table(block["policies"]),
+            "",
+            f"![cost versus earliness](cost_vs_earliness_{name}.png)",
+            f"![time to detection](detection_times_{name}.png)",
+            "",
+        ]
+    lines += ["## Conclusion (computed from the results above)", ""]
+    for name, c in conclusions.items():
+        lines += _conclusion_text(name, c, results["sets"][name]["policies"]) + [""]
+    lines += [
+        "Costs are the environment's: the cost matrix's entry for the verdict, plus 0.005 per second "
+        "waited and 0.1 per second screwed after a jam's onset (known for simulated jams only). "
+        "Earliness is the fraction of the recording seen when deciding; detection times are over "
+        "right calls only.",
+        "",
+    ]
+    results["conclusion"] = conclusions
+    Path(path).write_text("\n".join(lines))
+    return Path(path)

@@ -1,0 +1,236 @@
+"""RL early stopping with Stable-Baselines3: learn when to commit, from the environment's costs.
+
+The agent plays ``CollarScrew-v0`` (reward = minus the task cost) on vectorised copies of
+the environment. Two observations, chosen by ``RLConfig.observation``:
+
+- ``"window"``: the environment's own observation, the last ``window`` normalised samples
+  and the elapsed time (SB3's ``MultiInputPolicy``); the agent learns features and timing
+  at once, from few episodes.
+- ``"belief"`` (default): :class:`BeliefObservation`, a ``gymnasium.ObservationWrapper``
+  that replaces it by the classifier's calibrated class probabilities plus the elapsed
+  time in minutes, ``Box(0, inf, (4,))`` (``MlpPolicy``); the classifier does the seeing,
+  the agent learns when its belief is worth acting on, like EARLIEST's halting policy.
+
+Train the belief agent on validation episodes (not the classifier's training episodes:
+there its belief is over-confident). PPO starts with its "wait" logit raised
+(``wait_bias``) so that early episodes reach the informative end of the recording
+instead of ending at a random verdict in the first steps; DQN explores with epsilon-greedy.
+
+Saved next to the SB3 model (``model.zip``): ``rl.json`` with the configuration, which
+:func:`load` reads back. Training is deterministic for a seed (same machine, same threads).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv
+
+from agents.common.belief import Belief
+from agents.common.policies import BasePolicy
+from agents.common.stream import StreamSpec, StreamState
+from collar_gym.data import Dataset
+
+ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN}
+OBSERVATIONS: tuple[str, ...] = ("belief", "window")
+#: Elapsed time is given to the belief agent in minutes (recordings last about one).
+ELAPSED_SCALE = 60.0
+
+
+@dataclass
+class RLConfig:
+    """What to train and how.
+
+    :param algo: ``"ppo"`` or ``"dqn"``.
+    :param observation: ``"belief"`` or ``"window"`` (see the module docstring).
+    :param total_timesteps: environment steps in all.
+    :param n_envs: vectorised environments.
+    :param seed: seeds SB3, the environments' episode order and the weights.
+    :param stride: samples per environment step (25 = 0.3 s: about 200 steps per minute of recording).
+    :param window: samples per observation window (at least ``stride``).
+    :param checkpoint_freq: environment steps between checkpoints.
+    :param learning_rate: the optimiser's step size.
+    :param gamma: discount; close to 1, since the verdict's cost comes at the end.
+    :param net_arch: hidden layers of the policy and value networks.
+    :param wait_bias: added to PPO's initial "wait" logit.
+    """
+
+    algo: str = "ppo"
+    observation: str = "belief"
+    total_timesteps: int = 30_000
+    n_envs: int = 4
+    seed: int = 0
+    stride: int = 25
+    window: int = 64
+    checkpoint_freq: int = 10_000
+    learning_rate: float = 3e-4
+    gamma: float = 0.999
+    net_arch: list[int] = field(default_factory=lambda: [64, 64])
+    wait_bias: float = 4.0
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"unknown algorithm {self.algo!r}: expected one of {sorted(ALGORITHMS)}")
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"unknown observation {self.observation!r}: expected one of {list(OBSERVATIONS)}")
+        if self.stride > self.window:
+            raise ValueError(f"stride {self.stride} exceeds window {self.window}: agents would miss samples")
+
+
+def belief_features(proba: np.ndarray, elapsed: float) -> np.ndarray:
+    """The belief agent's observation: 3 class probabilities and the elapsed minutes."""
+    return np.concatenate([proba, [elapsed / ELAPSED_SCALE]]).astype(np.float32)
+
+
+class BeliefObservation(gym.ObservationWrapper):
+    """Replace ``CollarScrew-v0``'s observation by the classifier's belief and the elapsed time.
+
+    :param env: a ``CollarScrew-v0`` environment (possibly wrapped).
+    :param belief: the classifier's calibrated belief (its cache is shared by every copy).
+    """
+
+    def __init__(self, env: gym.Env, belief: Belief) -> None:
+        super().__init__(env)
+        self.belief = belief
+        self.stream_spec = StreamSpec.from_env(env)
+        self.observation_space = spaces.Box(0.0, np.inf, (4,), np.float32)
+        self._state = StreamState()
+
+    def reset(self, **kwargs):
+        self._state = StreamState()
+        return super().reset(**kwargs)
+
+    def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        elapsed = float(observation["elapsed"][0])
+        self._state.update(self.stream_spec, observation["signals"], elapsed)
+        return belief_features(self.belief(self._state), elapsed)
+
+
+def make_env(dataset: Dataset, config: RLConfig, belief: Belief | None = None) -> VecEnv:
+    """Vectorised ``CollarScrew-v0`` replaying ``dataset`` (all of it), as ``config`` observes it."""
+    if config.observation == "belief" and belief is None:
+        raise ValueError("the belief observation needs the classifier's belief")
+    return make_vec_env(
+        "CollarScrew-v0",
+        n_envs=config.n_envs,
+        seed=config.seed,
+        env_kwargs={"dataset": dataset, "split": "all", "stride": config.stride, "window": config.window},
+        wrapper_class=BeliefObservation if config.observation == "belief" else None,
+        wrapper_kwargs={"belief": belief} if config.observation == "belief" else None,
+    )
+
+
+def _algorithm(config: RLConfig, env: VecEnv, tensorboard_log: str | None) -> BaseAlgorithm:
+    policy = "MlpPolicy" if config.observation == "belief" else "MultiInputPolicy"
+    common = dict(
+        learning_rate=config.learning_rate,
+        gamma=config.gamma,
+        seed=config.seed,
+        tensorboard_log=tensorboard_log,
+        device="cpu",
+        verbose=0,
+    )
+    if config.algo == "ppo":
+        n_steps = max(32, min(256, config.total_timesteps // config.n_envs))
+        model = PPO(
+            policy, env, n_steps=n_steps, batch_size=min(256, n_steps * config.n_envs),
+            n_epochs=10, gae_lambda=0.95, ent_coef=0.01,
+            policy_kwargs={"net_arch": list(config.net_arch)}, **common,
+        )  # fmt: skip
+        with torch.no_grad():  # a prior for waiting: see the module docstring
+            model.policy.action_net.bias[0] += config.wait_bias
+        return model
+    return DQN(
+        policy, env, buffer_size=50_000, learning_starts=min(1000, config.total_timesteps // 4),
+        train_freq=4, target_update_interval=1000, exploration_fraction=0.3,
+        exploration_final_eps=0.02, policy_kwargs={"net_arch": list(config.net_arch)}, **common,
+    )  # fmt: skip
+
+
+def train(
+    dataset: Dataset,
+    config: RLConfig,
+    out: str | Path,
+    belief: Belief | None = None,
+    progress_bar: bool = True,
+) -> BaseAlgorithm:
+    """Train an agent on ``dataset``; write checkpoints, TensorBoard logs and the final model.
+
+    :param dataset: the episodes to learn on (validation episodes for the belief agent).
+    :param config: what to train.
+    :param out: folder for ``model.zip``, ``rl.json``, ``checkpoints/`` and ``tensorboard/``.
+    :param belief: the classifier's calibrated belief (``"belief"`` observation).
+    :param progress_bar: show SB3's progress bar.
+    :return: the trained model.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    env = make_env(dataset, config, belief)
+    model = _algorithm(config, env, str(out / "tensorboard"))
+    checkpoints = CheckpointCallback(
+        save_freq=max(1, config.checkpoint_freq // config.n_envs),
+        save_path=str(out / "checkpoints"),
+        name_prefix=config.algo,
+    )
+    model.learn(config.total_timesteps, callback=checkpoints, progress_bar=progress_bar, tb_log_name=config.algo)
+    model.save(out / "model.zip")
+    (out / "rl.json").write_text(json.dumps(asdict(config), indent=2))
+    env.close()
+    return model
+
+
+def load(path: str | Path) -> tuple[BaseAlgorithm, RLConfig]:
+    """A model saved by :func:`train` and its configuration.
+
+    :param path: the folder :func:`train` wrote (or its ``model.zip``).
+    """
+    path = Path(path)
+    folder = path.parent if path.suffix == ".zip" else path
+    settings = folder / "rl.json"
+    if not settings.is_file():
+        raise FileNotFoundError(f"{settings}: no rl.json next to the model (train it with agents train-rl)")
+    config = RLConfig(**json.loads(settings.read_text()))
+    model = ALGORITHMS[config.algo].load(folder / "model.zip", device="cpu")
+    return model, config
+
+
+class RLPolicy(BasePolicy):
+    """A trained SB3 model behind the common policy interface.
+
+    :param model: the trained model.
+    :param config: its configuration (which observation it was trained on).
+    :param belief: the classifier's calibrated belief, for the ``"belief"`` observation.
+    :param env: the environment it acts on.
+    """
+
+    name = "rl"
+
+    def __init__(self, model: BaseAlgorithm, config: RLConfig, belief: Belief | None = None, env=None) -> None:
+        if config.observation == "belief" and belief is None:
+            raise ValueError("an agent trained on the belief observation needs the classifier's belief")
+        self.model = model
+        self.config = config
+        self.belief = belief
+        self.needs_stream = config.observation == "belief"
+        super().__init__(env)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        if self.config.observation == "window":
+            actions, _ = self.model.predict(observation, deterministic=deterministic)
+            return (int(actions) if np.ndim(actions) == 0 else actions), state
+        return super().predict(observation, state, episode_start, deterministic)
+
+    def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
+        features = belief_features(self.belief(state), elapsed)
+        action, _ = self.model.predict(features, deterministic=True)
+        return int(action)

@@ -1,0 +1,81 @@
+"""Belief traces: a classifier's probabilities at every decision point of episodes.
+
+Calibration, the cost-aware policy's waiting cost and the choice of a threshold are all
+fitted on traces of validation episodes; :func:`record_traces` records them through
+the environment, so they hold exactly the probabilities the policies will see.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.common.belief import Belief
+from agents.common.env_access import current_episode, episode_ids
+from agents.common.policies import WAIT, BasePolicy
+from agents.common.stream import StreamState
+
+
+@dataclass(frozen=True)
+class BeliefTrace:
+    """One episode's uncalibrated probabilities at each step.
+
+    :param episode_id: the episode.
+    :param label: its true class index.
+    :param times: (K,) seconds of the newest sample at each step.
+    :param proba: (K, 3) the scorer's probabilities at each step.
+    :param duration: seconds of the recording.
+    :param onset: the jam's onset (s), when known.
+    """
+
+    episode_id: str
+    label: int
+    times: np.ndarray
+    proba: np.ndarray
+    duration: float
+    onset: float | None = None
+
+
+class _Recorder(BasePolicy):
+    """Always waits, and keeps the belief of every step in its state."""
+
+    name = "recorder"
+
+    def __init__(self, belief: Belief, env) -> None:
+        self.belief = belief
+        super().__init__(env)
+
+    def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
+        state.memory.setdefault("trace", []).append((elapsed, self.belief.raw(state)))
+        return WAIT
+
+
+def record_traces(env, belief: Belief) -> list[BeliefTrace]:
+    """Play every episode of ``env``'s dataset to its end and record the belief at each step.
+
+    :param env: a ``CollarScrew-v0`` environment (replay source).
+    :param belief: the classifier's belief (its cache fills as a side effect).
+    """
+    recorder = _Recorder(belief, env)
+    traces = []
+    for episode_id in episode_ids(env):
+        obs, _ = env.reset(options={"episode": episode_id})
+        state, done = None, False
+        while not done:
+            _, state = recorder.predict(obs, state, episode_start=np.array([state is None]))
+            obs, _, terminated, truncated, _ = env.step(WAIT)
+            done = terminated or truncated
+        episode = current_episode(env)
+        times, proba = zip(*state[0].memory["trace"])
+        traces.append(
+            BeliefTrace(
+                episode_id=episode.id,
+                label=episode.label,
+                times=np.asarray(times),
+                proba=np.asarray(proba),
+                duration=episode.duration,
+                onset=episode.events.get("jam_onset"),
+            )
+        )
+    return traces

@@ -1,0 +1,138 @@
+"""Every policy choice fitted on validation data: a part of the training split, never the test.
+
+The dataset's training split is cut once more (stratified, :data:`VALIDATION_SEED`):
+the classifier trains on :data:`1 - VALIDATION_SIZE` of it; the rest, the validation
+episodes, is replayed through ``CollarScrew-v0`` to record the classifier's beliefs, and
+from those traces come the calibration temperature, the cost-aware policy's waiting
+cost and the threshold policy's (threshold, k), chosen as the pair of least mean task
+cost on validation. The test episodes are only ever evaluated (:mod:`agents.evaluation`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+
+from agents.calibration import calibrate
+from agents.common.belief import Belief
+from agents.common.policies import BasePolicy
+from agents.evaluation import run_policy, summarise
+from agents.policies import (
+    AlwaysMountedPolicy,
+    CostAwarePolicy,
+    FullLengthPolicy,
+    OraclePolicy,
+    ThresholdPolicy,
+    WaitingCost,
+)
+from agents.traces import BeliefTrace, record_traces
+from collar_gym.costs import DEFAULT_COSTS, TaskCosts
+from collar_gym.data import Dataset
+
+#: Seed and share of the validation part cut from the training split.
+VALIDATION_SEED = 1
+VALIDATION_SIZE = 0.25
+#: The (threshold, k) grid searched on validation (and swept on test for the figure).
+THRESHOLDS: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995)
+KS: tuple[int, ...] = (1, 3)
+#: Environment steps of 25 samples (0.3 s) for every policy: the same decision points for all.
+STRIDE = 25
+WINDOW = 64
+
+
+def split_validation(train: Dataset) -> tuple[Dataset, Dataset]:
+    """The classifier's training part and the validation part of a training split."""
+    return train.train_test_split(seed=VALIDATION_SEED, test_size=VALIDATION_SIZE)
+
+
+def make_eval_env(dataset: Dataset, split: str = "all", costs: TaskCosts = DEFAULT_COSTS) -> gym.Env:
+    """The environment every policy is fitted and evaluated on (stride :data:`STRIDE`)."""
+    return gym.make("CollarScrew-v0", dataset=dataset, split=split, stride=STRIDE, window=WINDOW, costs=costs)
+
+
+@dataclass
+class FittedPolicies:
+    """The policies and what was fitted for them on validation.
+
+    :param belief: the calibrated belief shared by the classifier policies.
+    :param calibration: temperature and ECE / NLL before and after, on validation.
+    :param waiting: the cost-aware policy's waiting cost.
+    :param threshold: the chosen probability threshold.
+    :param k: the chosen number of consecutive steps.
+    :param search: validation mean cost of every (threshold, k) tried.
+    """
+
+    belief: Belief
+    calibration: dict
+    waiting: WaitingCost
+    threshold: float
+    k: int
+    search: list[dict] = field(default_factory=list)
+
+    def policies(self, extra: list[BasePolicy] | None = None) -> list[BasePolicy]:
+        """The policies to compare: classifier-based, baselines, then ``extra`` (the RL agent)."""
+        return [
+            ThresholdPolicy(self.belief, self.threshold, self.k),
+            CostAwarePolicy(self.belief, self.waiting),
+            FullLengthPolicy(self.belief),
+            AlwaysMountedPolicy(),
+            OraclePolicy(),
+            *(extra or []),
+        ]
+
+
+def calibrated_belief(
+    scorer_factory: Callable, validation: Dataset, costs: TaskCosts = DEFAULT_COSTS, progress: Callable[[str], None] = print
+) -> tuple[Belief, list[BeliefTrace], dict]:
+    """The classifier's belief, its temperature fitted on validation episodes.
+
+    :param scorer_factory: makes the classifier's online scorer (one per environment).
+    :param validation: the validation episodes.
+    :param costs: the task's costs.
+    :param progress: receives one line per stage.
+    :return: the calibrated belief, the validation traces, and the calibration report.
+    """
+    env = make_eval_env(validation, costs=costs)
+    belief = Belief(scorer_factory)
+    progress(f"validation: recording the classifier's beliefs on {len(validation)} episodes")
+    traces = record_traces(env, belief)
+    env.close()
+    calibration = calibrate(traces)
+    belief.temperature = calibration["temperature"]
+    progress(
+        f"calibration: temperature {calibration['temperature']:.3f}, ECE "
+        f"{calibration['ece_before']:.3f} -> {calibration['ece_after']:.3f} on validation"
+    )
+    return belief, traces, calibration
+
+
+def fit_policies(
+    scorer_factory: Callable,
+    validation: Dataset,
+    costs: TaskCosts = DEFAULT_COSTS,
+    progress: Callable[[str], None] = print,
+) -> FittedPolicies:
+    """Calibrate, fit the waiting cost and choose (threshold, k), all on validation episodes.
+
+    :param scorer_factory: makes the classifier's online scorer (one per environment).
+    :param validation: the validation episodes.
+    :param costs: the task's costs.
+    :param progress: receives one line per stage.
+    """
+    belief, traces, calibration = calibrated_belief(scorer_factory, validation, costs, progress)
+    waiting = WaitingCost.fit(traces, belief.temperature, costs)
+    env = make_eval_env(validation, costs=costs)
+    search = []
+    for threshold in THRESHOLDS:
+        for k in KS:
+            s = summarise(run_policy(env, ThresholdPolicy(belief, threshold, k)), costs)
+            search.append({"threshold": threshold, "k": k, "mean_cost": s["mean_cost"], "earliness": s["earliness"]})
+    env.close()
+    best = min(search, key=lambda r: (r["mean_cost"], -r["threshold"]))
+    progress(
+        f"threshold policy: chose threshold {best['threshold']} and k={best['k']} "
+        f"(validation mean cost {best['mean_cost']:.3f})"
+    )
+    return FittedPolicies(belief, calibration, waiting, best["threshold"], best["k"], search)

@@ -1,0 +1,58 @@
+"""Overhead of one k-fold cross-validation: its wall time over its summed pure training time.
+
+Pure training time is the time inside ``TimeSeriesClassifier.fit`` (the treatment's SMOTE
+and the epochs); the rest of the wall time is the cross-validation's own work:
+pre-processing fitted per fold (synchronisation, outlier cleaning, PAA, normalisation),
+the splits and the scoring. Both come from the same run.
+
+    /work/venv/bin/python benchmarks/bench_cv.py [--data PATH] [--model cnn] [--folds 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+
+from classifiers.cv import RunSpec, cross_validate
+from collar_gym.sources import resolve_dataset
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data", default=None, help="dataset folder (default: the embedded default dataset)")
+    parser.add_argument("--model", default="cnn")
+    parser.add_argument("--treatment", default="balanced")
+    parser.add_argument("--inputs", default="ft")
+    parser.add_argument("--folds", type=int, default=10)
+    parser.add_argument("--epochs", type=int, default=15)
+    parser.add_argument("--segments", type=int, default=50)
+    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+
+    start = time.perf_counter()
+    dataset = resolve_dataset(args.data)
+    train, _ = dataset.train_test_split()
+    print(f"data: {len(dataset)} episodes ({time.perf_counter() - start:.1f}s to load); training part {len(train)}")
+    spec = RunSpec(args.model, args.treatment, args.inputs, {}, args.epochs, {"segments": args.segments})
+    result = cross_validate(
+        train,
+        spec,
+        args.folds,
+        on_fold=lambda i, m: print(f"fold {i}: mounted precision {m['mounted_precision']:.3f}", flush=True),
+    )
+    trained = sum(result.train_seconds)
+    print(
+        f"{args.folds}-fold cross-validation of {args.model}/{args.treatment}/{args.inputs} "
+        f"({args.epochs} epochs max, {args.segments} segments, {args.threads} threads):"
+    )
+    print(f"  wall time            {result.wall_seconds:8.2f} s")
+    print(f"  pure training time   {trained:8.2f} s  (sum over folds of estimator.fit)")
+    print(f"  overhead ratio       {result.wall_seconds / trained:8.3f}  (wall / training; 1.0 = no overhead)")
+    print(f"  time outside fit     {result.wall_seconds - trained:8.2f} s per CV, {(result.wall_seconds - trained) / args.folds:.2f} s per fold")
+
+
+if __name__ == "__main__":
+    main()

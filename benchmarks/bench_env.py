@@ -1,0 +1,167 @@
+"""Speed and memory of CollarScrew-v0's replay source, against CartPole-v1 in the same run.
+
+Measures, all environments made through ``gymnasium.make`` / ``gymnasium.make_vec``:
+
+1. steps per second of one environment, CollarScrew-v0 (replay) over CartPole-v1, for three
+   action streams drawn in advance: uniform random actions (CartPole's usual benchmark; most
+   CollarScrew episodes then end on their first step, so it times ``reset`` too), a policy
+   that waits with probability 0.99, and waiting only (streaming whole recordings);
+2. the same for ``make_vec`` with 8 environments, sync and async;
+3. memory: the PSS and RSS (``/proc/<pid>/smaps_rollup``) of 8 async (spawned subprocess)
+   environments, which share the dataset's memory-mapped cache, against one such
+   environment plus 7 bare interpreters (spawned processes that import the same modules,
+   gymnasium and collar_gym, and make no environment). Goals: step rate at least 1.5x
+   CartPole-v1's, memory under 2x.
+
+Run: ``/work/venv/bin/python benchmarks/bench_env.py [--dataset PATH]`` (default: the
+embedded default dataset, generated and cached on first use).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+ENV_ID = "collar_gym:CollarScrew-v0"
+WORKERS = 8
+
+
+def policies(n: int, seed: int = 0) -> dict[str, Callable[[int], np.ndarray]]:
+    """Action streams by name: a function of the number of actions of the env's space."""
+    rng = np.random.default_rng(seed)
+    return {
+        "random": lambda k: rng.integers(0, k, n),
+        "mostly wait": lambda k: np.where(rng.random(n) < 0.99, 0, rng.integers(1, k, n)),
+        "wait": lambda k: np.zeros(n, dtype=np.int64),
+    }
+
+
+def step_rate(env: gym.Env, actions: np.ndarray) -> float:
+    """Steps per second of one environment, resetting whenever an episode ends."""
+    env.reset(seed=0)
+    step, reset = env.step, env.reset
+    actions = actions.tolist()
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = step(action)
+        if terminated or truncated:
+            reset()
+    return len(actions) / (time.perf_counter() - start)
+
+
+def vec_step_rate(envs: gym.vector.VectorEnv, actions: np.ndarray) -> float:
+    """Environment steps per second of a vector environment (it resets by itself)."""
+    envs.reset(seed=0)
+    batches = actions[: len(actions) // envs.num_envs * envs.num_envs].reshape(-1, envs.num_envs)
+    start = time.perf_counter()
+    for batch in batches:
+        envs.step(batch)
+    return batches.size / (time.perf_counter() - start)
+
+
+def memory_kb(pid: int) -> dict[str, int]:
+    """PSS and RSS of a process in kB."""
+    fields = {}
+    with open(f"/proc/{pid}/smaps_rollup") as f:
+        for line in f:
+            key, _, rest = line.partition(":")
+            if key in ("Pss", "Rss"):
+                fields[key] = int(rest.split()[0])
+    return fields
+
+
+def bare_interpreter(ready, stop) -> None:
+    """A worker's interpreter without an environment: the same imports, then idle."""
+    import gymnasium  # noqa: F401
+
+    import collar_gym.envs.collar_screw  # noqa: F401
+
+    ready.set()
+    stop.wait()
+
+
+def memory_of_workers(dataset: str | None, n_envs: int, n_bare: int) -> dict[str, int]:
+    """Summed PSS/RSS of ``n_envs`` async environments and ``n_bare`` bare interpreters."""
+    ctx = mp.get_context("spawn")
+    stop = ctx.Event()
+    bare = []
+    for _ in range(n_bare):
+        ready = ctx.Event()
+        process = ctx.Process(target=bare_interpreter, args=(ready, stop), daemon=True)
+        process.start()
+        bare.append((process, ready))
+    envs = gym.make_vec(
+        ENV_ID, num_envs=n_envs, vectorization_mode="async",
+        vector_kwargs={"context": "spawn"}, dataset=dataset,
+    )  # fmt: skip
+    try:
+        envs.reset(seed=0)
+        # stream through several episodes per worker so their pages are really touched
+        for _ in range(2000):
+            envs.step(np.zeros(n_envs, dtype=np.int64))
+        for _, ready in bare:
+            ready.wait(timeout=300)
+        pids = [p.pid for p in envs.processes] + [p.pid for p, _ in bare]
+        totals = {"Pss": 0, "Rss": 0}
+        for pid in pids:
+            for key, value in memory_kb(pid).items():
+                totals[key] += value
+        return totals
+    finally:
+        envs.close()
+        stop.set()
+        for process, _ in bare:
+            process.join(timeout=30)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dataset", default=None, help="dataset folder (default: the default dataset)")
+    parser.add_argument("--steps", type=int, default=200_000, help="steps per single-env measurement")
+    parser.add_argument("--vec-steps", type=int, default=80_000, help="env steps per vector measurement")
+    parser.add_argument("--skip-memory", action="store_true")
+    args = parser.parse_args()
+
+    import collar_gym  # noqa: F401  (so the dataset is resolved once, before timing)
+
+    kwargs = {"dataset": args.dataset}
+    env = gym.make(ENV_ID, **kwargs)
+    print(f"CollarScrew-v0: {len(env.unwrapped.dataset)} training episodes, "
+          f"{len(env.unwrapped._table.data)} table rows, window {env.unwrapped.window}")  # fmt: skip
+    cartpole = gym.make("CartPole-v1")
+    ratios = {}
+    for name, draw in policies(args.steps).items():
+        ours = step_rate(env, draw(4))
+        theirs = step_rate(cartpole, draw(2))
+        ratios[f"single, {name}"] = ours / theirs
+        print(f"single env, {name:11s}: CollarScrew {ours:9.0f} steps/s, CartPole {theirs:9.0f} steps/s,"
+              f" ratio {ours / theirs:.2f}")  # fmt: skip
+    env.close()
+
+    for mode in ("sync", "async"):
+        for name, draw in policies(args.vec_steps).items():
+            envs = gym.make_vec(ENV_ID, num_envs=WORKERS, vectorization_mode=mode, **kwargs)
+            ours = vec_step_rate(envs, draw(4))
+            envs.close()
+            envs = gym.make_vec("CartPole-v1", num_envs=WORKERS, vectorization_mode=mode)
+            theirs = vec_step_rate(envs, draw(2))
+            envs.close()
+            ratios[f"make_vec({WORKERS}) {mode}, {name}"] = ours / theirs
+            print(f"make_vec({WORKERS}) {mode:5s}, {name:11s}: CollarScrew {ours:9.0f} steps/s, "
+                  f"CartPole {theirs:9.0f} steps/s, ratio {ours / theirs:.2f}")  # fmt: skip
+
+    if not args.skip_memory:
+        eight = memory_of_workers(args.dataset, WORKERS, 0)
+        one = memory_of_workers(args.dataset, 1, WORKERS - 1)
+        for key in ("Pss", "Rss"):
+            print(f"memory {key}: {WORKERS} envs {eight[key] / 1024:7.1f} MiB, 1 env + {WORKERS - 1} "
+                  f"bare interpreters {one[key] / 1024:7.1f} MiB, ratio {eight[key] / one[key]:.2f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

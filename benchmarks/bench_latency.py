@@ -1,0 +1,132 @@
+"""Per-step decision latency of each model, batch 1, on the CPU with one torch thread.
+
+For each model at a representative configuration (below; ``--params FILE`` replaces them
+with a study's chosen configurations), on the default pre-processing (sync, 4500 samples,
+PAA to 200 segments, 7 channels F/T + rotation):
+
+- ``forward``: one model evaluation on a full (1, 200, 7) input, what a decision costs when
+  a new segment completes (for the LSTM: one recurrent step of one new row);
+- ``update``: :meth:`OnlineScorer.update` per 12 ms sample while a 60 s episode streams in,
+  everything included (contact detection, PAA of the prefix, the model); most samples only
+  append, so its p99 is the cost of the steps where a segment completes.
+
+Times are printed in ms and as a fraction of the 12 ms control cycle (goal: p99 <= 0.1
+cycle for all but the largest ViT), with ``update`` also against a reference measured in
+the same run: the pipeline's own ``transform_prefix`` on a full-length stream.
+
+Run: ``/work/venv/bin/python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, Dataset, Episode
+from collar_gym.preprocessing.pipeline import Pipeline
+
+from classifiers import Artifact, OnlineScorer, TimeSeriesClassifier
+from classifiers.estimator import hold_after
+
+CYCLE_MS = SAMPLE_PERIOD * 1000
+
+#: Representative configurations, sized like the paper's chosen models where it gives
+#: their parameter counts (MLP 7.31 M, CNN 94.4 k, Transformer 10.3 k, ViT 16.7 M).
+CONFIGS: dict[str, tuple[str, dict]] = {
+    "mlp": ("mlp", {"n_layers": 2, "n_units": 2048}),
+    "cnn": ("cnn", {"n_conv": 3, "kernel": 5, "pool": 2, "n_layers": 1, "n_units": 128}),
+    "lstm": ("lstm", {"n_lstm": 2}),
+    "transformer": ("transformer", {"n_encoder": 2, "kernel": 8, "d_model": 16}),
+    "vit": ("vit", {"kernel": 2, "pool": 2, "d_model": 64, "n_layers": 2}),
+    "vit-largest": ("vit", {"kernel": 2, "pool": 2, "d_model": 256, "n_layers": 4}),
+    "transformer-largest": ("transformer", {"n_encoder": 8, "kernel": 16, "d_model": 256}),
+}
+
+
+def stream_episode(i: int, outcome: str, seconds: float = 60.0, contact: int = 100) -> Episode:
+    """A free-air start, then contact forces: enough to exercise the whole pipeline."""
+    rng = np.random.default_rng(i)
+    n = int(seconds / SAMPLE_PERIOD)
+    s = rng.normal(scale=0.05, size=(n, len(CHANNELS)))
+    s[contact:] += np.cumsum(rng.normal(scale=0.3, size=(n - contact, len(CHANNELS))), axis=0)
+    s[contact:, CHANNELS.index("fz")] += 15.0
+    return Episode(f"b{i}", outcome, s.astype(np.float32), np.arange(n) * SAMPLE_PERIOD)
+
+
+def percentiles(ns: list[int]) -> tuple[float, float]:
+    a = np.asarray(ns) / 1e6
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+
+
+def load_configs(path: Path | None) -> dict[str, tuple[str, dict]]:
+    """``{model: params}``, or a study's ``results.json`` (the first run of each model)."""
+    if path is None:
+        return CONFIGS
+    data = json.loads(path.read_text())
+    if "runs" in data:
+        chosen: dict[str, tuple[str, dict]] = {}
+        for run in data["runs"]:
+            chosen.setdefault(run["model"], (run["model"], run["params"]))
+        return chosen
+    return {name: (name, params) for name, params in data.items()}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--params", type=Path, default=None, help="JSON of chosen configurations")
+    parser.add_argument("--repeats", type=int, default=300, help="forward passes timed per model")
+    parser.add_argument("--seconds", type=float, default=60.0, help="length of the streamed episode")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    train = Dataset([stream_episode(i, CLASSES[i % 3]) for i in range(6)])
+    pipe = Pipeline(channels="ft+rot", clean=False)
+    X, y = pipe.fit_transform(train)
+    stream = stream_episode(99, "mounted", args.seconds)
+    n_ref = 50
+    ref = []
+    for _ in range(n_ref):
+        t0 = time.perf_counter_ns()
+        pipe.transform_prefix(stream.signals[:4600], stream.channels, pad=False)
+        ref.append(time.perf_counter_ns() - t0)
+    ref_ms = float(np.median(ref)) / 1e6
+    print(f"input {X.shape[1]} x {X.shape[2]}; cycle {CYCLE_MS:.0f} ms; torch threads {torch.get_num_threads()}; "
+          f"reference transform_prefix(4600 samples) {ref_ms:.3f} ms")  # fmt: skip
+    header = f"{'config':<20} {'params':>10} {'fwd p50':>8} {'fwd p99':>8} {'upd p50':>8} {'upd p99':>8} {'p99/cycle':>9} {'upd/ref':>7}  goal"
+    print(header)
+    for name, (model, params) in load_configs(args.params).items():
+        clf = TimeSeriesClassifier(model, params, epochs=1, val_fraction=0.0, device="cpu").fit(X, y)
+        art = Artifact(clf, pipe, SAMPLE_PERIOD)
+        net = clf.model_
+        x = torch.as_tensor(X[:1])
+        times = []
+        with torch.no_grad():
+            state = net.step(x[:, :100])[1] if net.incremental else None
+            for r in range(args.repeats + 10):
+                t0 = time.perf_counter_ns()
+                if net.incremental:
+                    net.step(x[:, 100:101], state)
+                else:
+                    lengths = torch.tensor([100])
+                    net(hold_after(x, lengths), lengths)
+                if r >= 10:  # warm-up
+                    times.append(time.perf_counter_ns() - t0)
+        scorer = OnlineScorer(art, stream.channels)
+        updates = []
+        for s in stream.signals:
+            t0 = time.perf_counter_ns()
+            scorer.update(s)
+            updates.append(time.perf_counter_ns() - t0)
+        f50, f99 = percentiles(times)
+        u50, u99 = percentiles(updates)
+        ok = "met" if u99 <= 0.1 * CYCLE_MS else "MISSED"
+        print(f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {u50:>8.3f} {u99:>8.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f}  {ok}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

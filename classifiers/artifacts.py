@@ -1,0 +1,233 @@
+"""A trained classifier saved and loaded together with everything needed to apply it.
+
+An artifact is one folder:
+
+- ``artifact.json``: format version, model name and hyperparameters, the estimator's
+  settings, the fitted input shape, class labels, class names, the input channels, the
+  sample period and the training class priors;
+- ``model.pt``: the PyTorch ``state_dict`` of the fitted model;
+- ``pipeline.json``: the fitted pre-processing (:class:`collar_gym.preprocessing.Pipeline`).
+
+Applying an artifact to episodes checks that they carry the channels it needs and were
+sampled at its period; a mismatch is an error that names it.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from classifiers.estimator import TimeSeriesClassifier, resolve_device
+from classifiers.models import build_model
+from collar_gym.data import CLASSES, DataError, Dataset, Episode
+from collar_gym.preprocessing.pipeline import Pipeline
+from collar_gym.preprocessing.sync import FORCE_CHANNELS
+
+#: Version of the saved layout; bumped when it changes.
+FORMAT_VERSION = 1
+#: Relative tolerance on the sample period (1 %): a 12 ms recording is not a 10 ms one.
+PERIOD_RTOL = 0.01
+_SETTINGS = ("epochs", "batch_size", "lr", "patience", "val_fraction", "treatment", "prefix_augmentation", "seed")
+
+
+def _json_weights(clf: TimeSeriesClassifier) -> None | str | list[float]:
+    """The classifier's ``class_weight`` as JSON: None, a name, or one weight per class."""
+    cw = clf.class_weight
+    if cw is None or isinstance(cw, str):
+        return cw
+    if isinstance(cw, dict):
+        return [float(cw.get(c, 1.0)) for c in clf.classes_.tolist()]
+    return np.asarray(cw, dtype=np.float64).tolist()
+
+
+class Artifact:
+    """A fitted classifier with its fitted pre-processing, channels, period and class names.
+
+    :param classifier: a fitted :class:`~classifiers.TimeSeriesClassifier` whose input shape
+        is the pipeline's output shape.
+    :param pipeline: the fitted pre-processing the classifier was trained behind.
+    :param period: the sample period of the training data, in seconds.
+    :param priors: training class frequencies, one per name of ``class_names`` (the online
+        scorer's belief before any input); None: uniform.
+    :param class_names: names of the class codes, :data:`~collar_gym.data.CLASSES` by default.
+    :param meta: free JSON-ready metadata (data source, study run...).
+    """
+
+    def __init__(
+        self,
+        classifier: TimeSeriesClassifier,
+        pipeline: Pipeline,
+        period: float,
+        priors: Sequence[float] | None = None,
+        class_names: Sequence[str] = CLASSES,
+        meta: dict[str, Any] | None = None,
+    ) -> None:
+        if not hasattr(classifier, "model_"):
+            raise ValueError("the classifier is not fitted: fit it before making an artifact")
+        if not pipeline.fitted:
+            raise ValueError("the pipeline is not fitted: fit it on the training data first")
+        shape = pipeline.output_shape
+        if shape != (classifier.length_, classifier.n_channels_):
+            raise ValueError(
+                f"the pipeline gives inputs of shape {shape}, the classifier was fitted on "
+                f"{(classifier.length_, classifier.n_channels_)}"
+            )
+        self.class_names = tuple(class_names)
+        codes = [int(c) for c in classifier.classes_]
+        if any(c not in range(len(self.class_names)) for c in codes):
+            raise ValueError(f"classifier labels {codes} are not codes of the classes {list(self.class_names)}")
+        if period <= 0:
+            raise ValueError(f"sample period must be positive, got {period}")
+        k = len(self.class_names)
+        p = np.full(k, 1.0 / k) if priors is None else np.asarray(priors, dtype=np.float64)
+        if p.shape != (k,) or np.any(p < 0) or not np.isclose(p.sum(), 1.0):
+            raise ValueError(f"priors must be {k} non-negative numbers summing to 1, got {p}")
+        self.classifier = classifier
+        self.pipeline = pipeline
+        self.period = float(period)
+        self.priors = p
+        self.meta = dict(meta or {})
+
+    # -- what it needs ---------------------------------------------------------------
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The channels the model reads, in order."""
+        return self.pipeline.channels_
+
+    @property
+    def required_channels(self) -> tuple[str, ...]:
+        """The channels an episode must carry: the model's, plus the forces synchronisation reads."""
+        extra = [c for c in FORCE_CHANNELS if self.pipeline.sync and c not in self.channels]
+        return self.channels + tuple(extra)
+
+    @property
+    def model_name(self) -> str:
+        return self.classifier.model
+
+    @property
+    def n_params(self) -> int:
+        return self.classifier.n_params_
+
+    def check_episode(self, episode: Episode) -> None:
+        """Raise a ValueError naming the mismatch if ``episode`` lacks a channel or has another period."""
+        missing = [c for c in self.required_channels if c not in episode.channels]
+        if missing:
+            raise ValueError(
+                f"episode {episode.id}: channels {missing} missing; the classifier needs "
+                f"{list(self.required_channels)}, the episode has {list(episode.channels)}"
+            )
+        steps = np.diff(episode.time)
+        measured = float(np.median(steps)) if len(steps) else episode.period
+        for what, value in (("nominal", episode.period), ("measured", measured)):
+            if abs(value - self.period) > PERIOD_RTOL * self.period:
+                raise ValueError(
+                    f"episode {episode.id}: {what} sample period {value * 1000:.4g} ms; the classifier "
+                    f"was trained on data sampled every {self.period * 1000:.4g} ms"
+                )
+
+    # -- scoring ---------------------------------------------------------------------
+    def expand(self, proba: np.ndarray) -> np.ndarray:
+        """Classifier probabilities (columns ``classes_``) as one column per class name (0 for unseen)."""
+        out = np.zeros((len(proba), len(self.class_names)))
+        out[:, self.classifier.classes_.astype(int)] = proba
+        return out
+
+    def transform(self, data: Dataset | Sequence[Episode] | Episode) -> np.ndarray:
+        """Episodes checked and pre-processed into model inputs, float32 (N, L, C)."""
+        episodes = [data] if isinstance(data, Episode) else list(data)
+        for e in episodes:
+            self.check_episode(e)
+        return self.pipeline.transform(episodes)
+
+    def predict_proba(self, data: Dataset | Sequence[Episode] | Episode) -> np.ndarray:
+        """Probabilities (N, n_classes) of whole episodes, columns in ``class_names`` order."""
+        return self.expand(self.classifier.predict_proba(self.transform(data)))
+
+    def predict(self, data: Dataset | Sequence[Episode] | Episode) -> np.ndarray:
+        """The most probable class code of each episode."""
+        return self.predict_proba(data).argmax(axis=1)
+
+    # -- persistence -------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write the artifact folder (created if needed); returns its path."""
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        clf = self.classifier
+        info = {
+            "format_version": FORMAT_VERSION,
+            "model": clf.model,
+            "params": dict(clf.params or {}),
+            "settings": {k: getattr(clf, k) for k in _SETTINGS} | {"class_weight": _json_weights(clf)},
+            "length": int(clf.length_),
+            "n_channels": int(clf.n_channels_),
+            "classes": [int(c) for c in clf.classes_],
+            "class_names": list(self.class_names),
+            "channels": list(self.channels),
+            "period": self.period,
+            "priors": self.priors.tolist(),
+            "n_params": int(clf.n_params_),
+            "meta": self.meta,
+        }
+        (path / "artifact.json").write_text(json.dumps(info, indent=1))
+        torch.save({k: v.cpu() for k, v in clf.model_.state_dict().items()}, path / "model.pt")
+        self.pipeline.save(path / "pipeline.json")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, device: str = "cpu") -> Artifact:
+        """Read an artifact folder written by :meth:`save`.
+
+        :param device: where the model runs (``"cpu"`` by default: online scoring is batch 1).
+        :raises DataError: naming the file when the folder is not a saved artifact.
+        """
+        path = Path(path)
+        info_path = path / "artifact.json"
+        try:
+            info = json.loads(info_path.read_text())
+        except FileNotFoundError:
+            raise DataError("no artifact.json: not a saved classifier artifact", path=path) from None
+        except json.JSONDecodeError as err:
+            raise DataError(f"not valid JSON ({err})", path=info_path) from None
+        if info.get("format_version") != FORMAT_VERSION:
+            raise DataError(
+                f"unsupported artifact format {info.get('format_version')!r}: expected {FORMAT_VERSION}",
+                path=info_path,
+            )
+        pipeline = Pipeline.load(path / "pipeline.json")
+        dev = resolve_device(device)
+        clf = TimeSeriesClassifier(model=info["model"], params=info["params"], device=device, **info["settings"])
+        model = build_model(info["model"], info["params"], info["n_channels"], info["length"], len(info["classes"]))
+        try:
+            state = torch.load(path / "model.pt", map_location=dev, weights_only=True)
+            model.load_state_dict(state)
+        except FileNotFoundError:
+            raise DataError("missing model weights", path=path / "model.pt") from None
+        except (RuntimeError, KeyError) as err:
+            raise DataError(f"weights do not fit the saved model ({err})", path=path / "model.pt") from None
+        clf.model_ = model.to(dev).eval()
+        clf.classes_ = np.asarray(info["classes"])
+        clf.length_, clf.n_channels_ = info["length"], info["n_channels"]
+        return cls(clf, pipeline, info["period"], info["priors"], info["class_names"], info["meta"])
+
+
+def train_artifact(
+    train: Dataset, classifier: TimeSeriesClassifier, pipeline: Pipeline | None = None, meta: dict[str, Any] | None = None
+) -> Artifact:
+    """Fit ``pipeline`` (default :class:`Pipeline()`) and ``classifier`` on training episodes.
+
+    :param train: the training episodes only (one sample period).
+    :return: the artifact, its priors the class frequencies of the episodes kept by the pipeline.
+    """
+    pipeline = pipeline or Pipeline()
+    periods = sorted({e.period for e in train})
+    if len(periods) != 1:
+        raise ValueError(f"training episodes have different sample periods {periods}: resample them first")
+    X, y = pipeline.fit_transform(train)
+    classifier.fit(X, y)
+    priors = np.bincount(y, minlength=len(CLASSES)) / len(y)
+    return Artifact(classifier, pipeline, periods[0], priors, CLASSES, meta)

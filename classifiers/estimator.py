@@ -1,0 +1,279 @@
+"""A scikit-learn classifier that trains one of the paper's PyTorch models on series."""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.model_selection import train_test_split
+from sklearn.utils.validation import check_is_fitted
+
+from classifiers.models import MODELS, build_model
+from classifiers.models.base import SeriesModel
+from classifiers.treatments import TREATMENTS, apply_treatment, count_class_weights
+
+#: Series scored per forward pass at prediction time.
+PREDICT_BATCH = 256
+
+
+def resolve_device(device: str) -> torch.device:
+    """``"auto"``: CUDA when present, else the CPU; otherwise the named torch device."""
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
+
+
+def check_series(X: Any, name: str = "X") -> np.ndarray:
+    """``X`` as a finite float32 array of shape (N, T, C), or a ValueError saying what is wrong."""
+    X = np.asarray(X, dtype=np.float32)
+    if X.ndim != 3 or 0 in X.shape:
+        raise ValueError(f"{name} must be a non-empty array of shape (n_series, time, channels), got {X.shape}")
+    bad = ~np.isfinite(X)
+    if bad.any():
+        n, t, c = np.argwhere(bad)[0]
+        raise ValueError(f"{name} holds {int(bad.sum())} NaN or infinite values, the first at series {n}, step {t}, channel {c}")
+    return X
+
+
+def hold_after(x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    """Series ``x`` (B, T, C) cut to their first ``lengths`` steps, the last one held to T.
+
+    The fixed-length view of a prefix the models are trained and queried on
+    (:mod:`classifiers.online`): an edge-padded prefix, as the pre-processing pads.
+    """
+    steps = torch.arange(x.shape[1], device=x.device)[None, :, None]
+    last = x[torch.arange(x.shape[0], device=x.device), lengths - 1][:, None, :]
+    return torch.where(steps >= lengths[:, None, None], last, x)
+
+
+class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
+    """One of the paper's models trained with Adam and early stopping, scikit-learn style.
+
+    ``fit`` holds out a stratified ``val_fraction`` of the training data (real samples only),
+    applies ``treatment`` to the rest, trains, and keeps the weights of the epoch with the
+    lowest validation loss; it stops after ``patience`` epochs without improvement.
+
+    :param model: ``mlp``, ``cnn``, ``lstm``, ``transformer`` or ``vit``.
+    :param params: the model's hyperparameters (:func:`~classifiers.models.build_model`),
+        plus ``weight_decay`` (Table 1's L2, as Adam's weight decay on all weights; 0 if absent).
+    :param epochs: the most passes over the training data.
+    :param batch_size: series per gradient step.
+    :param lr: Adam's learning rate.
+    :param patience: epochs without a better validation loss before stopping.
+    :param val_fraction: share of the training data held out for early stopping; 0 trains
+        all ``epochs`` on everything and keeps the last weights.
+    :param class_weight: loss weights: None, ``"balanced"`` (from the class counts of the
+        fitted part), an array (one per sorted class) or a dict {class: weight}.
+    :param treatment: imbalance treatment of the fitted part (:data:`~classifiers.treatments.TREATMENTS`);
+        ``cw`` sets count weights unless ``class_weight`` is given. The validation part is never treated.
+    :param prefix_augmentation: probability that a training series is replaced, in each
+        batch, by a random prefix of it (uniform length 1..T, last step held to T), so the
+        model learns to score the stream seen so far (:mod:`classifiers.online`).
+    :param device: ``"auto"`` (CUDA when present), ``"cpu"``, ``"cuda"``...
+    :param seed: seed of the weights, the split, SMOTE, shuffling, augmentation and dropout.
+    :param verbose: print one line per epoch when true.
+    """
+
+    def __init__(
+        self,
+        model: str = "cnn",
+        params: dict[str, Any] | None = None,
+        epochs: int = 100,
+        batch_size: int = 32,
+        lr: float = 1e-3,
+        patience: int = 10,
+        val_fraction: float = 0.1,
+        class_weight: None | str | np.ndarray | dict = None,
+        treatment: str = "original",
+        prefix_augmentation: float = 0.0,
+        device: str = "auto",
+        seed: int = 0,
+        verbose: bool = False,
+    ) -> None:
+        self.model = model
+        self.params = params
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.lr = lr
+        self.patience = patience
+        self.val_fraction = val_fraction
+        self.class_weight = class_weight
+        self.treatment = treatment
+        self.prefix_augmentation = prefix_augmentation
+        self.device = device
+        self.seed = seed
+        self.verbose = verbose
+
+    # -- checks -----------------------------------------------------------------------
+    def _check_settings(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"unknown model {self.model!r}: expected one of {list(MODELS)}")
+        if self.treatment not in TREATMENTS:
+            raise ValueError(f"unknown treatment {self.treatment!r}: expected one of {list(TREATMENTS)}")
+        if self.epochs < 1 or self.batch_size < 1 or self.patience < 1:
+            raise ValueError("epochs, batch_size and patience must be at least 1")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if not 0.0 <= self.prefix_augmentation <= 1.0:
+            raise ValueError(f"prefix_augmentation must be in [0, 1], got {self.prefix_augmentation}")
+
+    def _loss_weights(self, y_fit: np.ndarray, treatment_weights: np.ndarray | None) -> np.ndarray | None:
+        k = len(self.classes_)
+        cw = self.class_weight
+        if cw is None:
+            w = treatment_weights
+        elif isinstance(cw, str):
+            if cw != "balanced":
+                raise ValueError(f"class_weight must be None, 'balanced', an array or a dict, got {cw!r}")
+            w = count_class_weights(y_fit)
+        elif isinstance(cw, dict):
+            unknown = set(cw) - set(self.classes_.tolist())
+            if unknown:
+                raise ValueError(f"class_weight names classes {sorted(unknown)} not in y {self.classes_.tolist()}")
+            w = np.array([float(cw.get(c, 1.0)) for c in self.classes_.tolist()])
+        else:
+            w = np.asarray(cw, dtype=np.float64)
+        if w is not None and (w.shape != (k,) or np.any(w < 0) or not np.all(np.isfinite(w))):
+            raise ValueError(f"class weights must be {k} finite non-negative numbers, got {w}")
+        return w
+
+    def _split(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        idx = np.arange(len(y))
+        if self.val_fraction == 0:
+            return idx, idx[:0]
+        n_val = max(len(self.classes_), int(round(self.val_fraction * len(y))))
+        if n_val >= len(y):
+            raise ValueError(f"{len(y)} series are too few to hold out a validation part of {n_val}")
+        # stratified where every class can give one sample to each side, else a plain random split
+        stratify = y if np.bincount(y).min() >= 2 else None
+        return train_test_split(idx, test_size=n_val, stratify=stratify, random_state=self.seed, shuffle=True)
+
+    # -- training -----------------------------------------------------------------------
+    def fit(self, X: np.ndarray, y: np.ndarray) -> TimeSeriesClassifier:
+        """Train on series ``X`` (N, T, C) with labels ``y`` (N,).
+
+        :return: self, with ``classes_``, ``model_``, ``history_`` (one dict per epoch),
+            ``best_epoch_`` and ``n_params_`` set.
+        """
+        self._check_settings()
+        X = check_series(X)
+        y = np.asarray(y)
+        if y.shape != (len(X),):
+            raise ValueError(f"y must have one label per series: shape ({len(X)},), got {y.shape}")
+        self.classes_, y_idx = np.unique(y, return_inverse=True)
+        if len(self.classes_) < 2:
+            raise ValueError(f"need at least two classes to train, y holds only {self.classes_.tolist()}")
+        _, self.length_, self.n_channels_ = X.shape
+        device = resolve_device(self.device)
+        params = dict(self.params or {})
+
+        fit_idx, val_idx = self._split(y_idx)
+        X_fit, y_fit, treatment_weights = apply_treatment(self.treatment, X[fit_idx], y_idx[fit_idx], self.seed)
+        weights = self._loss_weights(y_fit, treatment_weights)
+
+        with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
+            torch.manual_seed(self.seed)
+            model = build_model(self.model, params, self.n_channels_, self.length_, len(self.classes_)).to(device)
+            self._train(model, X_fit, y_fit, X[val_idx], y_idx[val_idx], weights, float(params.get("weight_decay", 0.0)), device)
+        self.model_ = model.eval()
+        return self
+
+    def _train(
+        self, model: SeriesModel, X_fit: np.ndarray, y_fit: np.ndarray, X_val: np.ndarray, y_val: np.ndarray,
+        weights: np.ndarray | None, weight_decay: float, device: torch.device,
+    ) -> None:  # fmt: skip
+        gen = torch.Generator().manual_seed(self.seed)
+        xt = torch.as_tensor(X_fit, device=device)
+        yt = torch.as_tensor(y_fit, dtype=torch.long, device=device)
+        xv = torch.as_tensor(X_val, device=device)
+        yv = torch.as_tensor(y_val, dtype=torch.long, device=device)
+        w = None if weights is None else torch.as_tensor(weights, dtype=torch.float32, device=device)
+        opt = torch.optim.Adam(model.parameters(), lr=self.lr, weight_decay=weight_decay)
+        n, length = len(xt), xt.shape[1]
+        best, best_state, stale = float("inf"), None, 0
+        self.history_: list[dict[str, float]] = []
+        self.best_epoch_ = self.epochs
+        for epoch in range(1, self.epochs + 1):
+            model.train()
+            order = torch.randperm(n, generator=gen).to(device)
+            total = 0.0
+            for start in range(0, n, self.batch_size):
+                b = order[start : start + self.batch_size]
+                xb, lengths = xt[b], None
+                if self.prefix_augmentation > 0:
+                    cut = torch.randint(1, length + 1, (len(b),), generator=gen)
+                    keep = torch.rand(len(b), generator=gen) >= self.prefix_augmentation
+                    lengths = torch.where(keep, length, cut).to(device)
+                    xb = hold_after(xb, lengths)
+                loss = F.cross_entropy(model(xb, lengths), yt[b], weight=w)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                total += loss.item() * len(b)
+            row = {"epoch": epoch, "loss": total / n}
+            if len(xv):
+                model.eval()
+                with torch.no_grad():
+                    row["val_loss"] = float(F.cross_entropy(self._logits(model, xv), yv, weight=w))
+            self.history_.append(row)
+            if self.verbose:
+                print("  ".join(f"{k} {v:.4f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()), flush=True)
+            if len(xv):
+                if row["val_loss"] < best - 1e-6:
+                    best, best_state, stale, self.best_epoch_ = row["val_loss"], copy.deepcopy(model.state_dict()), 0, epoch
+                else:
+                    stale += 1
+                    if stale >= self.patience:
+                        break
+        if best_state is not None:
+            model.load_state_dict(best_state)
+
+    # -- prediction -----------------------------------------------------------------------
+    @staticmethod
+    def _logits(model: SeriesModel, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+        parts = []
+        for s in range(0, len(x), PREDICT_BATCH):
+            part = None if lengths is None else lengths[s : s + PREDICT_BATCH]
+            parts.append(model(x[s : s + PREDICT_BATCH], part))
+        return torch.cat(parts)
+
+    def predict_proba(self, X: np.ndarray, lengths: np.ndarray | None = None) -> np.ndarray:
+        """Class probabilities (N, n_classes), columns in ``classes_`` order.
+
+        :param X: series (N, T, C) of the length and channels fitted.
+        :param lengths: optional (N,) valid leading steps of each series (a prefix held
+            after that step, see :func:`hold_after`); None scores whole series.
+        """
+        check_is_fitted(self, "model_")
+        X = check_series(X)
+        if X.shape[1:] != (self.length_, self.n_channels_):
+            raise ValueError(
+                f"X has series of {X.shape[1]} steps x {X.shape[2]} channels; the classifier was "
+                f"fitted on {self.length_} x {self.n_channels_}"
+            )
+        device = next(self.model_.parameters()).device
+        x = torch.as_tensor(X, device=device)
+        lt = None
+        if lengths is not None:
+            lengths = np.asarray(lengths, dtype=np.int64)
+            if lengths.shape != (len(X),) or lengths.min() < 1 or lengths.max() > self.length_:
+                raise ValueError(f"lengths must be (N,) integers in [1, {self.length_}]")
+            lt = torch.as_tensor(lengths, device=device)
+            x = hold_after(x, lt)
+        self.model_.eval()
+        with torch.no_grad():
+            return torch.softmax(self._logits(self.model_, x, lt), dim=1).double().cpu().numpy()
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """The most probable class of each series, as labels from ``classes_``."""
+        return self.classes_[self.predict_proba(X).argmax(axis=1)]
+
+    @property
+    def n_params_(self) -> int:
+        """Trainable parameters of the fitted model."""
+        check_is_fitted(self, "model_")
+        return self.model_.n_params

@@ -1,0 +1,96 @@
+"""What every classifier module shares: the input convention, the dense head, positions."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+class SeriesModel(nn.Module):
+    """A classifier of multichannel series.
+
+    ``forward(x, lengths=None)`` takes ``x`` of shape (batch, time, channels) and returns
+    logits of shape (batch, n_classes). ``lengths`` (batch,) gives the number of valid
+    leading steps of each series (the rest holds the last valid value, see
+    :mod:`classifiers.online`); models that can use it (the LSTM) read their output at the
+    last valid step, the others see the held values.
+
+    :param n_channels: input channels C.
+    :param length: the series length T the model is built for.
+    :param n_classes: output classes.
+    """
+
+    #: True where per-step scoring can carry a state instead of recomputing the prefix.
+    incremental: bool = False
+
+    def __init__(self, n_channels: int, length: int, n_classes: int) -> None:
+        super().__init__()
+        if n_channels < 1 or length < 1 or n_classes < 2:
+            raise ValueError(
+                f"need at least 1 channel, 1 time step and 2 classes; got n_channels={n_channels}, "
+                f"length={length}, n_classes={n_classes}"
+            )
+        self.n_channels = n_channels
+        self.length = length
+        self.n_classes = n_classes
+
+    @property
+    def n_params(self) -> int:
+        """Number of trainable parameters."""
+        return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+    def check_input(self, x: torch.Tensor, fixed_length: bool) -> None:
+        """Refuse an input of the wrong rank, channel count or (for fixed-length models) length."""
+        if x.ndim != 3 or x.shape[2] != self.n_channels:
+            raise ValueError(
+                f"{type(self).__name__} expects input (batch, time, {self.n_channels}), "
+                f"got {tuple(x.shape)}"
+            )
+        if fixed_length and x.shape[1] != self.length:
+            raise ValueError(
+                f"{type(self).__name__} was built for series of length {self.length}, "
+                f"got length {x.shape[1]}"
+            )
+
+
+def dense_head(in_features: int, n_layers: int, n_units: int, dropout: float, n_classes: int) -> nn.Sequential:
+    """``n_layers`` hidden dense layers of ``n_units`` (ReLU, dropout), then the output layer.
+
+    ``n_layers`` may be 0: dropout then the output layer alone.
+    """
+    if n_layers < 0 or (n_layers and n_units < 1):
+        raise ValueError(f"dense head needs n_layers >= 0 and n_units >= 1, got {n_layers}, {n_units}")
+    if not 0.0 <= dropout < 1.0:
+        raise ValueError(f"dropout must be in [0, 1), got {dropout}")
+    layers: list[nn.Module] = []
+    width = in_features
+    for _ in range(n_layers):
+        layers += [nn.Linear(width, n_units), nn.ReLU(), nn.Dropout(dropout)]
+        width = n_units
+    if not n_layers:
+        layers.append(nn.Dropout(dropout))
+    layers.append(nn.Linear(width, n_classes))
+    return nn.Sequential(*layers)
+
+
+def sinusoidal_positions(n: int, d_model: int, device: torch.device) -> torch.Tensor:
+    """Fixed sine/cosine positions (n, d_model): any sequence length works, nothing learned."""
+    pos = torch.arange(n, device=device, dtype=torch.float32)[:, None]
+    div = torch.exp(torch.arange(0, d_model, 2, device=device, dtype=torch.float32) * (-math.log(10000.0) / d_model))
+    pe = torch.zeros(n, d_model, device=device)
+    pe[:, 0::2] = torch.sin(pos * div)
+    pe[:, 1::2] = torch.cos(pos * div[: d_model // 2])
+    return pe
+
+
+def clamped_pool(pool: int, length: int) -> tuple[nn.Module, int]:
+    """A max-pool of size ``pool`` or, where the series is already shorter than ``pool``, none.
+
+    Short series are handled by construction: the pool shrinks to what the length allows.
+    :return: the module and the length after it.
+    """
+    if pool > 1 and length >= pool:
+        return nn.MaxPool1d(pool), length // pool
+    return nn.Identity(), length

@@ -1,0 +1,301 @@
+"""Hyperparameter search with Optuna: one persistent study per (model, treatment, inputs).
+
+Objectives
+----------
+``mounted_precision`` (the paper's, maximised): the mean over the folds of the precision of
+the "mounted" verdict. ``task_cost`` (minimised): the mean over the folds of the expected
+verdict cost under :data:`collar_gym.costs.DEFAULT_COSTS`.
+
+The paper's objective alone can favour models that rarely say "mounted": precision counts
+only the episodes a model calls mounted, so a model that says "mounted" only when it is very
+sure, and calls most good assemblies failures, has a high mounted precision while its
+mounted recall collapses and the line scraps good collars. Nothing in the objective
+rewards catching jams either (the paper's Original rows reach 0.95 precision with 0.00
+jammed recall). The task cost prices every kind of error at once (a jam passed as mounted
+10, a failed mount passed 5, a false alarm 1), so neither degenerate answer pays off.
+
+Storage
+-------
+``storage=None`` keeps the studies in ``<out>/optuna.db`` (SQLite). Any Optuna storage URL
+works as well: ``sqlite:///path.db``, ``postgresql://user:pw@host/db``,
+``mysql+pymysql://user:pw@host/db`` (with the database's driver installed) for RDB storage
+with heartbeats, so a trial of a killed worker is retried; or ``journal:PATH`` for an
+append-only journal file (:class:`optuna.storages.JournalStorage`), which several processes
+on one file system can share without a database server. Several processes or machines
+running the same command on one storage work on the same studies.
+
+Resuming
+--------
+``n_trials`` is the number of finished (complete or pruned) trials a study should hold:
+a search on a study that already holds some runs only the missing ones, so rerunning an
+interrupted command resumes it without losing finished trials, and rerunning a finished
+one trains nothing. A study records the settings it was created with (data, folds,
+epochs, pre-processing, seed) and refuses to continue under others.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import optuna
+from optuna.exceptions import ExperimentalWarning
+from optuna.storages import (
+    BaseStorage,
+    JournalStorage,
+    RDBStorage,
+    RetryHeartbeatStaleTrialCallback,
+)
+from optuna.storages.journal import JournalFileBackend
+from optuna.trial import TrialState
+
+from classifiers.cv import RunSpec, cross_validate
+from classifiers.estimator import TimeSeriesClassifier
+from classifiers.models import search_space
+from collar_gym.data import Dataset
+
+Objective = Literal["mounted_precision", "task_cost"]
+
+#: Objective name -> (the fold metric it averages, the optimisation direction).
+OBJECTIVES: dict[str, tuple[str, str]] = {
+    "mounted_precision": ("mounted_precision", "maximize"),
+    "task_cost": ("expected_cost", "minimize"),
+}
+
+#: Trial states that count as finished work: kept on resume, counted towards ``n_trials``.
+FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
+
+#: Default SQLite file of a study run, inside its output folder.
+DEFAULT_DB = "optuna.db"
+
+JOURNAL_PREFIX = "journal:"
+
+
+def study_name(model: str, treatment: str, inputs: str, objective: str) -> str:
+    """The deterministic name of the study of one (model, treatment, inputs, objective)."""
+    return f"{model}-{treatment}-{inputs}-{objective}"
+
+
+def open_storage(storage: str | None, out: str | Path) -> BaseStorage:
+    """The Optuna storage a study run uses.
+
+    :param storage: None (a SQLite file ``optuna.db`` in ``out``), an RDB URL
+        (``sqlite:///``, ``postgresql://``, ``mysql://``...) or ``journal:PATH``.
+    :param out: the output folder, for the default SQLite file.
+    :raises ValueError: for a string that is neither.
+    """
+    if storage is None:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        storage = f"sqlite:///{Path(out).resolve() / DEFAULT_DB}"
+    if storage.startswith(JOURNAL_PREFIX):
+        path = Path(storage[len(JOURNAL_PREFIX) :]).expanduser()
+        if not path.name:
+            raise ValueError(f"storage {storage!r}: expected journal:PATH with a file path")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return JournalStorage(JournalFileBackend(str(path)))
+    if "://" not in storage:
+        raise ValueError(
+            f"storage {storage!r}: expected an Optuna storage URL (sqlite:///FILE, "
+            "postgresql://..., mysql://...) or journal:PATH"
+        )
+    # heartbeats let another run retry a trial whose worker died mid-trial (an
+    # "experimental" Optuna feature, stable in use: its warnings are silenced)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExperimentalWarning)
+        return RDBStorage(
+            storage,
+            heartbeat_interval=60,
+            grace_period=180,
+            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
+        )
+
+
+def data_fingerprint(dataset: Dataset) -> str:
+    """A short hash of the episodes' ids, labels and lengths: which data a study saw."""
+    h = hashlib.sha256()
+    for e in dataset:
+        h.update(f"{e.id}:{e.label}:{len(e)};".encode())
+    return h.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """The settings a study is created with and must keep.
+
+    :param folds: cross-validation folds per trial.
+    :param epochs: the most training epochs (None: the estimator's default).
+    :param preprocessing: :class:`~collar_gym.preprocessing.Pipeline` keyword arguments
+        (e.g. ``{"segments": 50}``); JSON-ready, since the study records them.
+    :param seed: seed of the sampler, the treatments and the estimators.
+    :param objective: ``mounted_precision`` or ``task_cost``.
+    """
+
+    folds: int = 10
+    epochs: int | None = None
+    preprocessing: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    objective: Objective = "mounted_precision"
+
+    def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ValueError(
+                f"unknown objective {self.objective!r}: expected one of {list(OBJECTIVES)}"
+            )
+
+
+def _check_settings(study: optuna.Study, recorded: dict[str, Any]) -> None:
+    attrs = study.user_attrs
+    if not attrs:
+        for key, value in recorded.items():
+            study.set_user_attr(key, value)
+        return
+    differ = {k: (attrs.get(k), v) for k, v in recorded.items() if attrs.get(k) != v}
+    if differ:
+        detail = ", ".join(f"{k}: stored {a!r}, asked {b!r}" for k, (a, b) in differ.items())
+        raise ValueError(
+            f"study {study.study_name!r} in this storage was run with other settings ({detail}); "
+            "use another --storage/--out or the same settings"
+        )
+
+
+def n_finished(study: optuna.Study) -> int:
+    """Complete and pruned trials of a study."""
+    return len(study.get_trials(deepcopy=False, states=FINISHED))
+
+
+def _progress_line(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> str:
+    folds = trial.user_attrs.get("fold_scores", [])
+    value = f"{trial.value:.4f}" if trial.value is not None else "-"
+    secs = trial.duration.total_seconds() if trial.duration else 0.0
+    params = ", ".join(
+        f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in trial.params.items()
+    )
+    return (
+        f"[{study.study_name}] trial {trial.number} {trial.state.name.lower()} "
+        f"mean={value} folds=[{', '.join(f'{s:.3f}' for s in folds)}] {secs:.1f}s  {params}"
+    )
+
+
+def search(
+    train: Dataset,
+    model: str,
+    treatment: str,
+    inputs: str,
+    n_trials: int,
+    storage: BaseStorage,
+    settings: SearchSettings = SearchSettings(),
+    progress: Callable[[str], None] | None = print,
+    estimator_cls: type[TimeSeriesClassifier] = TimeSeriesClassifier,
+) -> optuna.Study:
+    """Run (or resume) the study of one (model, treatment, inputs) until it holds ``n_trials``.
+
+    Each trial samples a configuration from the model's Table 1 space, cross-validates it
+    on ``train`` and returns the fold mean of the objective's metric. After each fold the
+    running mean is reported, and :class:`optuna.pruners.MedianPruner` stops trials whose
+    running mean is worse than the median of earlier trials at the same fold (after 5
+    finished trials, from the second fold on). Each trial keeps its per-fold metrics
+    (``cv``), fold scores, model parameters and training times as user attributes.
+
+    :param train: the training part (folds are drawn from it).
+    :param model: model name.
+    :param treatment: imbalance treatment.
+    :param inputs: channel group.
+    :param n_trials: finished trials the study should hold (see the module's "Resuming").
+    :param storage: from :func:`open_storage`.
+    :param settings: folds, epochs, pre-processing, seed and objective.
+    :param progress: called with one line per finished trial (None: silent).
+    :param estimator_cls: the estimator class.
+    :return: the study.
+    """
+    metric, direction = OBJECTIVES[settings.objective]
+    name = study_name(model, treatment, inputs, settings.objective)
+    study = optuna.create_study(
+        storage=storage,
+        study_name=name,
+        direction=direction,
+        pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1),
+        load_if_exists=True,
+    )
+    _check_settings(
+        study,
+        {
+            "model": model, "treatment": treatment, "inputs": inputs, "folds": settings.folds,
+            "epochs": settings.epochs, "preprocessing": settings.preprocessing, "seed": settings.seed,
+            "data": data_fingerprint(train),
+        },
+    )  # fmt: skip
+    # seeded from the trials already there, so a resumed study draws new configurations
+    # instead of replaying the first run's, and a rerun from scratch draws the same ones
+    study.sampler = optuna.samplers.TPESampler(seed=settings.seed + len(study.trials))
+
+    def objective(trial: optuna.Trial) -> float:
+        params = search_space(model, trial)
+        trial.set_user_attr(
+            "params", params
+        )  # as the model takes them (may differ from trial.params)
+        spec = RunSpec(
+            model,
+            treatment,
+            inputs,
+            params,
+            settings.epochs,
+            settings.preprocessing,
+            settings.seed,
+        )
+        scores: list[float] = []
+
+        def on_fold(i: int, metrics: dict[str, Any]) -> None:
+            scores.append(float(metrics[metric]))
+            trial.set_user_attr("fold_scores", scores)
+            trial.report(float(np.mean(scores)), i)
+            if trial.should_prune():
+                raise optuna.TrialPruned()
+
+        result = cross_validate(
+            train, spec, settings.folds, on_fold=on_fold, estimator_cls=estimator_cls
+        )
+        trial.set_user_attr("cv", result.per_fold())
+        trial.set_user_attr("train_seconds", result.train_seconds)
+        trial.set_user_attr("wall_seconds", result.wall_seconds)
+        trial.set_user_attr("n_train", result.n_train)
+        trial.set_user_attr("n_val", result.n_val)
+        return float(np.mean(scores))
+
+    def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+        if progress is not None:
+            progress(_progress_line(study, trial))
+
+    remaining = n_trials - n_finished(study)
+    if remaining > 0:
+        started = time.perf_counter()
+        study.optimize(
+            objective,
+            n_trials=remaining,
+            callbacks=[optuna.study.MaxTrialsCallback(n_trials, states=FINISHED), report],
+            gc_after_trial=True,
+        )
+        if progress is not None:
+            progress(
+                f"[{name}] {n_finished(study)} finished trials, {time.perf_counter() - started:.1f}s"
+            )
+    elif progress is not None:
+        progress(f"[{name}] already holds {n_finished(study)} finished trials; nothing to run")
+    return study
+
+
+def best_trial(study: optuna.Study) -> optuna.trial.FrozenTrial:
+    """The best complete trial of a study.
+
+    :raises ValueError: when the study has no complete trial.
+    """
+    if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+        raise ValueError(
+            f"study {study.study_name!r} has no complete trial to choose a configuration from"
+        )
+    return study.best_trial

@@ -1,0 +1,227 @@
+"""The paper's study from one call: search every (model, treatment, inputs), retrain, report.
+
+For each combination of the grid, :func:`run_study` runs (or resumes) its Optuna study on
+the training part of the fixed stratified 80/20 split, takes the best complete trial,
+retrains that configuration on the whole training part and scores it once on the test
+part. It writes to the output folder:
+
+- ``results.json``: ``{"runs": [{"model", "treatment", "inputs", "params", "n_params",
+  "cv": {metric: [per-fold values]}, "test": {metric: value}}]}``, metrics as in
+  :func:`classifiers.metrics.task_metrics` (``confusion`` included, as lists);
+- ``report.md`` with the paper's tables, paired t-tests and the difficulty check, the bar
+  plot ``mounted_precision.png`` and ``confusion/<run>.png`` (:mod:`classifiers.report`);
+- ``models/<run>/``: each retrained classifier as an :class:`~classifiers.artifacts.Artifact`;
+- ``optuna.db``: the studies, unless another ``storage`` is given.
+
+Profiles
+--------
+``paper``: the full grid, 5 models x 4 treatments x 2 input sets, 100 trials of 10 folds,
+the estimator's default training (up to 100 epochs, early stopping) and the pipeline's
+default pre-processing (4500 samples, PAA to 200 segments).
+
+``quick``: a look at the whole pipeline on 2 CPU cores in well under an hour: the 5 models
+x {original, balanced} x F/T, 3 trials of 3 folds each, at most 15 epochs (patience 10),
+PAA to 50 segments. 3 trials are random draws from Table 1 (TPE starts after 10), so
+``quick`` shows the pipeline and the data's difficulty, not tuned models.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from classifiers.artifacts import Artifact
+from classifiers.cv import RunSpec, train_and_score
+from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
+from classifiers.models import MODELS
+from classifiers.report import run_key, too_easy, write_report
+from classifiers.search import OBJECTIVES, SearchSettings, best_trial, open_storage, search
+from classifiers.treatments import TREATMENTS
+from collar_gym.data import CHANNEL_GROUPS, Dataset
+
+INPUT_SETS: tuple[str, ...] = ("ft", "ft+rot")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """What a study runs.
+
+    :param models: model names.
+    :param treatments: imbalance treatments.
+    :param inputs: channel groups (``ft``, ``ft+rot``).
+    :param trials: finished trials per study (resumed studies only run the missing ones).
+    :param folds: cross-validation folds per trial.
+    :param epochs: the most training epochs; None keeps the estimator's default (100).
+    :param preprocessing: :class:`~collar_gym.preprocessing.Pipeline` keyword arguments.
+    :param objective: ``mounted_precision`` (the paper's) or ``task_cost``.
+    :param seed: seed of the samplers, treatments and estimators.
+    """
+
+    models: tuple[str, ...] = tuple(MODELS)
+    treatments: tuple[str, ...] = TREATMENTS
+    inputs: tuple[str, ...] = INPUT_SETS
+    trials: int = 100
+    folds: int = 10
+    epochs: int | None = None
+    preprocessing: dict[str, Any] = field(default_factory=dict)
+    objective: str = "mounted_precision"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name, values, known in (
+            ("model", self.models, MODELS),
+            ("treatment", self.treatments, TREATMENTS),
+            ("inputs", self.inputs, CHANNEL_GROUPS),
+        ):
+            if not values:
+                raise ValueError(f"no {name} chosen: expected at least one of {list(known)}")
+            unknown = [v for v in values if v not in known]
+            if unknown:
+                raise ValueError(f"unknown {name} {unknown}: expected some of {list(known)}")
+        if self.objective not in OBJECTIVES:
+            raise ValueError(
+                f"unknown objective {self.objective!r}: expected one of {list(OBJECTIVES)}"
+            )
+        if self.trials < 1 or self.folds < 2:
+            raise ValueError(f"need trials >= 1 and folds >= 2, got {self.trials} and {self.folds}")
+        if self.epochs is not None and self.epochs < 1:
+            raise ValueError(f"epochs must be at least 1, got {self.epochs}")
+
+    @property
+    def settings(self) -> SearchSettings:
+        return SearchSettings(
+            self.folds, self.epochs, dict(self.preprocessing), self.seed, self.objective
+        )  # type: ignore[arg-type]
+
+    @property
+    def grid(self) -> list[tuple[str, str, str]]:
+        """(model, treatment, inputs) of every run, inputs outermost as in the paper's tables."""
+        return [
+            (m, t, i) for i, m, t in itertools.product(self.inputs, self.models, self.treatments)
+        ]
+
+
+PROFILES: dict[str, StudyConfig] = {
+    "paper": StudyConfig(),
+    "quick": StudyConfig(
+        treatments=("original", "balanced"),
+        inputs=("ft",),
+        trials=3,
+        folds=3,
+        epochs=15,
+        preprocessing={"segments": 50},
+    ),
+}
+
+
+def profile_config(profile: str, **overrides: Any) -> StudyConfig:
+    """A profile's configuration with some fields replaced (None values keep the profile's).
+
+    :raises ValueError: for an unknown profile or a bad value.
+    """
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}: expected one of {list(PROFILES)}")
+    return replace(PROFILES[profile], **{k: v for k, v in overrides.items() if v is not None})
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def run_study(
+    dataset: Dataset,
+    config: StudyConfig,
+    out: str | Path,
+    storage: str | None = None,
+    progress: Callable[[str], None] | None = print,
+    meta: dict[str, Any] | None = None,
+) -> dict[str, list[dict[str, Any]]]:
+    """Run the grid, retrain the chosen configurations, write results, report and figures.
+
+    :param dataset: all episodes (the study splits them 80/20 itself).
+    :param config: what to run (see :data:`PROFILES`).
+    :param out: the output folder (created).
+    :param storage: an Optuna storage URL or ``journal:PATH``; None: ``out/optuna.db``.
+    :param progress: called with one line per trial and per retrained run (None: silent).
+    :param meta: extra lines for the report's header (profile, data source...).
+    :return: the content of ``results.json``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda _line: None)
+    started = time.perf_counter()
+    train, test = dataset.train_test_split()
+    store = open_storage(storage, out)
+    runs: list[dict[str, Any]] = []
+    for model, treatment, inputs in config.grid:
+        study = search(
+            train, model, treatment, inputs, config.trials, store, config.settings, progress
+        )
+        best = best_trial(study)
+        spec = RunSpec(
+            model,
+            treatment,
+            inputs,
+            best.user_attrs["params"],
+            config.epochs,
+            config.preprocessing,
+            config.seed,
+        )
+        scored = train_and_score(train, test, spec)
+        run = {
+            "model": model,
+            "treatment": treatment,
+            "inputs": inputs,
+            "params": _jsonable(spec.params),
+            "n_params": int(scored.estimator.n_params_),
+            "cv": _jsonable(best.user_attrs["cv"]),
+            "test": _jsonable(scored.metrics),
+        }
+        runs.append(run)
+        priors = np.bincount(train.labels, minlength=3) / len(train)
+        Artifact(
+            scored.estimator, scored.pipeline, train[0].period, priors, meta={"run": run_key(run)}
+        ).save(out / "models" / run_key(run))
+        say(
+            f"[{run_key(run)}] best trial {best.number} (mean {best.value:.4f}) retrained on {len(train)} "
+            f"episodes in {scored.train_seconds:.1f}s: test {MOUNTED_PRECISION} "
+            f"{run['test'][MOUNTED_PRECISION]:.3f}, {JAMMED_RECALL} {run['test'][JAMMED_RECALL]:.3f}"
+        )
+    results = {"runs": runs}
+    (out / "results.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
+    wall = time.perf_counter() - started
+    header = {
+        **(meta or {}),
+        "episodes": f"{len(dataset)} {dataset.class_counts()}; train {len(train)}, test {len(test)}",
+        **{k: v for k, v in asdict(config).items()},
+        "storage": storage or f"sqlite:///{(out / 'optuna.db').resolve()}",
+        "wall time": f"{wall:.0f} s (this run; trials already in the storage are not re-run)",
+    }
+    report = write_report(runs, out, header)
+    say(f"wrote {report}, {out / 'results.json'} and figures in {wall:.0f}s")
+    if too_easy(runs):
+        say(
+            "warning: simulated task too easy (CNN / original / ft reaches both thresholds); see the report"
+        )
+    return results
+
+
+def parse_list(value: str | Sequence[str] | None) -> tuple[str, ...] | None:
+    """``"mlp,cnn"`` -> ``("mlp", "cnn")``; None stays None."""
+    if value is None:
+        return None
+    items = value.split(",") if isinstance(value, str) else list(value)
+    return tuple(v.strip() for v in items if v.strip())

@@ -1,0 +1,85 @@
+"""Per-channel normalisation fitted on training data only."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+#: Standard deviations below this are treated as a constant channel (std set to 1).
+MIN_STD = 1e-8
+
+
+class Normaliser:
+    """Subtract each channel's mean and divide by its standard deviation.
+
+    The statistics are taken over every time step of every training series together
+    (not per episode), so the scale of each channel is kept across episodes: a jam's
+    larger torque stays larger. A constant channel (std below :data:`MIN_STD`) gets
+    std 1, so it maps to zeros instead of NaN.
+
+    :param mean: per-channel means, for a fitted normaliser restored from its state.
+    :param std: per-channel standard deviations, likewise.
+    """
+
+    def __init__(self, mean: np.ndarray | None = None, std: np.ndarray | None = None) -> None:
+        if (mean is None) != (std is None):
+            raise ValueError("give both mean and std, or neither")
+        self.mean_ = None if mean is None else np.asarray(mean, dtype=np.float64)
+        self.std_ = None if std is None else np.asarray(std, dtype=np.float64)
+
+    @property
+    def fitted(self) -> bool:
+        return self.mean_ is not None
+
+    def fit(self, series: np.ndarray | Sequence[np.ndarray]) -> Normaliser:
+        """Fit the per-channel statistics.
+
+        :param series: an (N, T, C) array, or a sequence of (T_i, C) arrays of any lengths.
+        :return: self.
+        """
+        arrays = [np.asarray(s, dtype=np.float64) for s in series]
+        if not arrays:
+            raise ValueError("cannot fit a normaliser on no series")
+        widths = {a.shape[-1] if a.ndim == 2 else None for a in arrays}
+        if len(widths) != 1 or None in widths:
+            raise ValueError(f"expected (T, C) series with one channel count, got widths {widths}")
+        samples = np.concatenate(arrays, axis=0)
+        if len(samples) == 0:
+            raise ValueError("cannot fit a normaliser on series without samples")
+        self.mean_ = samples.mean(axis=0)
+        std = samples.std(axis=0)
+        self.std_ = np.where(std < MIN_STD, 1.0, std)
+        return self
+
+    def _check(self, x: np.ndarray) -> np.ndarray:
+        if not self.fitted:
+            raise RuntimeError("the normaliser is not fitted: call fit() on training data first")
+        x = np.asarray(x)
+        if x.shape[-1] != len(self.mean_):
+            raise ValueError(
+                f"expected {len(self.mean_)} channels on the last axis, got shape {x.shape}"
+            )
+        return x
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        """``(x - mean) / std`` per channel; ``x`` of shape (..., C). Returns float64."""
+        x = self._check(x)
+        return (x - self.mean_) / self.std_
+
+    def inverse_transform(self, z: np.ndarray) -> np.ndarray:
+        """``z * std + mean`` per channel, undoing :meth:`transform`. Returns float64."""
+        z = self._check(z)
+        return z * self.std_ + self.mean_
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fitted state as JSON-ready lists (floats round-trip exactly through JSON)."""
+        if not self.fitted:
+            return {"mean": None, "std": None}
+        return {"mean": self.mean_.tolist(), "std": self.std_.tolist()}
+
+    @classmethod
+    def from_dict(cls, state: dict[str, Any]) -> Normaliser:
+        """A normaliser restored from :meth:`to_dict`."""
+        return cls(state["mean"], state["std"])

@@ -1,0 +1,390 @@
+"""The paper's pre-processing as one object fitted on training data, saved and reloaded.
+
+Steps, in order, for every episode:
+
+1. **synchronise** at the detected first contact (:func:`~.sync.synchronise`);
+2. **select channels** (default ``"ft"``, the paper's force/torque input set; ``"ft+rot"``
+   adds the screwing rotation angle);
+3. **fix the length** to ``length`` samples (:func:`~.length.fix_length`, edge padding);
+4. **PAA** to ``segments`` segments (:func:`~.paa.paa`);
+5. **normalise** each channel with statistics of the training episodes (:class:`~.normalise.Normaliser`).
+
+Outlier cleaning (:func:`~.outliers.clean_outliers`) runs in :meth:`Pipeline.fit` only,
+on the synchronised training episodes, before the normaliser is fitted: it chooses what
+to learn from and never drops an episode given to :meth:`Pipeline.transform`.
+
+Default length: after contact the protocol runs a 20 s alignment ("adjust") phase, a
+backspin until the thread start drops (at most about one turn: 12 s at the simulator's
+30 degrees/s, 6 s for half a turn), a short pause, then 300 degrees of screwing at
+10 degrees/s (30 s): 51-63 s. ``length = 5000`` samples (60 s at 12 ms) keeps the whole
+task, final screwing turn included (where late jams and failed engagements show), for
+all but the longest backspins; episodes that end earlier (a robot stopping on a jam) are
+padded with their last sample. PAA to 200 segments of 25 samples (300 ms each) smooths
+sensor noise and gives the models a short input.
+
+Online use: :meth:`Pipeline.transform_prefix` maps the stream seen so far to the model
+input (see there).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from collar_gym.data import DataError, Dataset, Episode, resolve_channels
+from collar_gym.preprocessing.length import Pad, fix_length
+from collar_gym.preprocessing.normalise import Normaliser
+from collar_gym.preprocessing.outliers import OUTLIER_THRESHOLD, OutlierReport, clean_outliers
+from collar_gym.preprocessing.paa import paa
+from collar_gym.preprocessing.sync import (
+    BASELINE_SAMPLES,
+    CONTACT_K,
+    CONTACT_THRESHOLD_N,
+    FORCE_CHANNELS,
+    MIN_CONTACT_SAMPLES,
+    first_contact_index,
+    synchronise,
+)
+
+#: Default input channels: force/torque, the paper's first input set.
+DEFAULT_CHANNELS = "ft"
+#: Default fixed length in samples: 60 s at 12 ms (see the module docstring).
+DEFAULT_LENGTH = 5000
+#: Default number of PAA segments.
+DEFAULT_SEGMENTS = 200
+#: Version of the saved format; bumped when :meth:`Pipeline.to_dict` changes.
+FORMAT_VERSION = 1
+
+
+class Pipeline:
+    """Synchronise, select channels, fix the length, PAA and normalise; fitted on training data.
+
+    :param channels: channel group (``"ft"``, ``"ft+rot"``, ``"all"``) or names.
+    :param sync: synchronise every episode at its detected first contact.
+    :param clean: remove outliers from the training episodes in :meth:`fit`.
+    :param length: fixed number of samples after synchronisation; None keeps each length.
+    :param segments: number of PAA segments; None skips PAA.
+    :param pad: padding of short episodes, ``"edge"`` (last value) or ``"zero"``.
+    :param normalise: apply the per-channel normalisation fitted on training data.
+    :param contact_threshold: absolute floor of the contact threshold, in N.
+    :param contact_k: multiplier of the free-air baseline's robust spread.
+    :param baseline_samples: free-air samples that define the baseline.
+    :param min_contact_samples: consecutive samples above the threshold that make a contact.
+    :param outlier_threshold: modified z-score beyond which a training episode is removed.
+    :param outlier_by_class: compare training episodes with their own class.
+    """
+
+    def __init__(
+        self,
+        channels: str | Sequence[str] = DEFAULT_CHANNELS,
+        sync: bool = True,
+        clean: bool = True,
+        length: int | None = DEFAULT_LENGTH,
+        segments: int | None = DEFAULT_SEGMENTS,
+        pad: Pad = "edge",
+        normalise: bool = True,
+        contact_threshold: float = CONTACT_THRESHOLD_N,
+        contact_k: float = CONTACT_K,
+        baseline_samples: int = BASELINE_SAMPLES,
+        min_contact_samples: int = MIN_CONTACT_SAMPLES,
+        outlier_threshold: float = OUTLIER_THRESHOLD,
+        outlier_by_class: bool = True,
+    ) -> None:
+        if length is not None and length < 1:
+            raise ValueError(f"length must be at least 1 or None, got {length}")
+        if segments is not None and segments < 1:
+            raise ValueError(f"segments must be at least 1 or None, got {segments}")
+        if pad not in ("edge", "zero"):
+            raise ValueError(f"unknown pad mode {pad!r}: expected 'edge' or 'zero'")
+        self.channels = channels if isinstance(channels, str) else list(channels)
+        self.sync = bool(sync)
+        self.clean = bool(clean)
+        self.length = None if length is None else int(length)
+        self.segments = None if segments is None else int(segments)
+        self.pad: Pad = pad
+        self.normalise = bool(normalise)
+        self.contact_threshold = float(contact_threshold)
+        self.contact_k = float(contact_k)
+        self.baseline_samples = int(baseline_samples)
+        self.min_contact_samples = int(min_contact_samples)
+        self.outlier_threshold = float(outlier_threshold)
+        self.outlier_by_class = bool(outlier_by_class)
+        # Fitted state.
+        self.input_channels_: tuple[str, ...] | None = None
+        self.channels_: tuple[str, ...] | None = None
+        self.normaliser_ = Normaliser()
+        self.report_: OutlierReport | None = None
+        self.kept_ids_: list[str] | None = None
+
+    # ----------------------------------------------------------------- parameters
+    def get_params(self) -> dict[str, Any]:
+        """The constructor arguments, JSON-ready."""
+        return {
+            "channels": self.channels,
+            "sync": self.sync,
+            "clean": self.clean,
+            "length": self.length,
+            "segments": self.segments,
+            "pad": self.pad,
+            "normalise": self.normalise,
+            "contact_threshold": self.contact_threshold,
+            "contact_k": self.contact_k,
+            "baseline_samples": self.baseline_samples,
+            "min_contact_samples": self.min_contact_samples,
+            "outlier_threshold": self.outlier_threshold,
+            "outlier_by_class": self.outlier_by_class,
+        }
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"Pipeline({args})"
+
+    @property
+    def fitted(self) -> bool:
+        return self.channels_ is not None
+
+    @property
+    def output_shape(self) -> tuple[int, int] | None:
+        """(L, C) of :meth:`transform_episode`, or None while lengths vary (no length, no PAA)."""
+        self._check_fitted()
+        steps = self.segments if self.segments is not None else self.length
+        return None if steps is None else (steps, len(self.channels_))
+
+    def _check_fitted(self) -> None:
+        if not self.fitted:
+            raise RuntimeError("the pipeline is not fitted: call fit() on training data first")
+
+    # ----------------------------------------------------------------- steps
+    def _sync(self, episode: Episode) -> Episode:
+        return synchronise(
+            episode,
+            self.contact_threshold,
+            self.contact_k,
+            self.baseline_samples,
+            self.min_contact_samples,
+        )
+
+    def _shape(self, x: np.ndarray) -> np.ndarray:
+        """Fixed length then PAA of a (T, C) array of the chosen channels; float64."""
+        if self.length is not None:
+            x = fix_length(x, self.length, self.pad)
+        if self.segments is not None:
+            return paa(x, self.segments)
+        return np.asarray(x, dtype=np.float64)
+
+    def _finish(self, x: np.ndarray) -> np.ndarray:
+        return (self.normaliser_.transform(x) if self.normalise else x).astype(np.float32)
+
+    def _shaped_episode(self, episode: Episode) -> np.ndarray:
+        missing = [c for c in self.channels_ if c not in episode.channels]
+        if missing:
+            raise ValueError(f"episode {episode.id}: missing channels {missing}")
+        if self.sync:
+            episode = self._sync(episode)
+        return self._shape(episode.select(self.channels_).signals)
+
+    # ----------------------------------------------------------------- fit / transform
+    def fit(self, dataset: Dataset) -> Pipeline:
+        """Fit on training episodes: clean outliers (if ``clean``), then the normaliser.
+
+        Every training episode must come into contact when ``sync`` is on; those that do
+        not are named in the error. :attr:`report_` holds the outlier report,
+        :attr:`kept_ids_` the ids the normaliser was fitted on.
+
+        :param dataset: the training part only.
+        :return: self.
+        """
+        self._fit(dataset)
+        return self
+
+    def fit_transform(self, dataset: Dataset) -> tuple[np.ndarray, np.ndarray]:
+        """Fit on ``dataset`` and transform the episodes kept by outlier cleaning.
+
+        :return: ``(X, y)``: float32 (N_kept, L, C) and the class indices of the kept
+            episodes (outlier cleaning may remove some, so ``y`` comes with ``X``).
+        """
+        kept, shaped = self._fit(dataset)
+        return self._stack([self._finish(s) for s in shaped]), kept.labels
+
+    def _stack(self, out: list[np.ndarray]) -> np.ndarray:
+        shapes = {o.shape for o in out}
+        if len(shapes) > 1:
+            raise ValueError(f"outputs differ in shape {sorted(shapes)}: set length or segments")
+        if not out:
+            shape = self.output_shape or (0, len(self.channels_))
+            return np.zeros((0, *shape), dtype=np.float32)
+        return np.stack(out)
+
+    def _fit(self, dataset: Dataset) -> tuple[Dataset, list[np.ndarray]]:
+        """Fit, and return the kept episodes with their shaped (un-normalised) arrays."""
+        if len(dataset) == 0:
+            raise ValueError("cannot fit the pipeline on an empty dataset")
+        channel_sets = {e.channels for e in dataset}
+        if len(channel_sets) != 1:
+            raise ValueError(f"episodes have different channels: {sorted(channel_sets)}")
+        input_channels = dataset.channels
+        channels = resolve_channels(self.channels, input_channels)
+        if self.sync:
+            synced, failures = [], []
+            for e in dataset:
+                try:
+                    synced.append(self._sync(e))
+                except ValueError as err:
+                    failures.append(str(err))
+            if failures:
+                raise ValueError(
+                    f"{len(failures)} of {len(dataset)} training episodes cannot be synchronised (remove them, "
+                    "lower contact_threshold, or use sync=False):\n" + "\n".join(failures)
+                )
+            dataset = Dataset(synced, dataset.root)
+        report = None
+        if self.clean:
+            dataset, report = clean_outliers(
+                dataset, channels, self.outlier_threshold, self.outlier_by_class
+            )
+            if len(dataset) == 0:
+                raise ValueError(f"outlier cleaning removed every training episode:\n{report}")
+        shaped = [self._shape(e.select(channels).signals) for e in dataset]
+        self.normaliser_ = Normaliser().fit(shaped)
+        self.input_channels_, self.channels_ = tuple(input_channels), tuple(channels)
+        self.report_, self.kept_ids_ = report, dataset.ids
+        return dataset, shaped
+
+    def transform_episode(self, episode: Episode) -> np.ndarray:
+        """One episode as the models see it: float32 (L, C)."""
+        self._check_fitted()
+        return self._finish(self._shaped_episode(episode))
+
+    def transform(self, dataset: Dataset | Sequence[Episode]) -> np.ndarray:
+        """Every episode, none removed: float32 (N, L, C), in the dataset's order.
+
+        :raises ValueError: when the outputs differ in length (no ``length`` and no PAA),
+            or an episode cannot be synchronised (named in the error).
+        """
+        self._check_fitted()
+        return self._stack([self.transform_episode(e) for e in dataset])
+
+    def _contact(self, signals: np.ndarray, channels: Sequence[str]) -> int | None:
+        idx = [list(channels).index(c) for c in FORCE_CHANNELS]
+        return first_contact_index(
+            signals[:, idx],
+            self.contact_threshold,
+            self.contact_k,
+            self.baseline_samples,
+            self.min_contact_samples,
+        )
+
+    def transform_prefix(
+        self, signals: np.ndarray, channels: Sequence[str] | None = None, pad: bool = True
+    ) -> np.ndarray:
+        """The model input for the stream seen so far (the first ``t`` samples of an episode).
+
+        The prefix is synchronised like a whole episode (the contact detector is causal,
+        so it finds the same contact once it has been passed by ``min_contact_samples``).
+
+        - ``pad=True`` (for fixed-input models: MLP, CNN, ViT): the prefix is treated as a
+          short episode, padded with its last sample to ``length``, so the output has the
+          shape of :meth:`transform_episode`. Training on prefixes cut this way (prefix
+          augmentation) matches what the model sees online. Before contact the output is
+          the training mean of every channel (zeros when normalised): no information yet.
+        - ``pad=False`` (for causal models: LSTM, causal convolutions): only the segments
+          whose span has been fully seen, ``L' = floor(min(t', length) * segments / length)``
+          rows for ``t'`` samples after contact; they equal the first ``L'`` rows of
+          :meth:`transform_episode` of the whole episode. Before contact, ``(0, C)``.
+
+        :param signals: (t, C_in) samples since the start of the recording.
+        :param channels: the names of the columns of ``signals``; None: the channels the
+            pipeline was fitted on (:attr:`input_channels_`).
+        :param pad: see above.
+        :return: float32 array (L, C) with ``pad=True``, (L', C) with ``pad=False``.
+        """
+        self._check_fitted()
+        names = tuple(self.input_channels_ if channels is None else channels)
+        signals = np.asarray(signals)
+        if signals.ndim != 2 or signals.shape[1] != len(names):
+            raise ValueError(
+                f"expected signals of shape (t, {len(names)}) for {list(names)}, got {signals.shape}"
+            )
+        missing = [
+            c for c in self.channels_ + (FORCE_CHANNELS if self.sync else ()) if c not in names
+        ]
+        if missing:
+            raise ValueError(f"signals lack channels {sorted(set(missing))}")
+        start = self._contact(signals, names) if self.sync else 0
+        x = signals[:, [names.index(c) for c in self.channels_]]
+        if start is None or len(x) == 0:
+            if not pad:
+                return np.zeros((0, len(self.channels_)), dtype=np.float32)
+            steps = self.segments if self.segments is not None else self.length
+            mean = np.broadcast_to(self.normaliser_.mean_, (steps or 0, len(self.channels_)))
+            return self._finish(mean)
+        x = x[start:]
+        if pad:
+            return self._finish(self._shape(x))
+        if self.segments is None:
+            seen = x if self.length is None else x[: self.length]
+            return self._finish(np.asarray(seen, dtype=np.float64))
+        if self.length is None:
+            raise ValueError("pad=False with PAA needs a fixed length to know the segment width")
+        complete = min(len(x), self.length) * self.segments // self.length
+        return self._finish(self._shape(x)[:complete])
+
+    # ----------------------------------------------------------------- persistence
+    def to_dict(self) -> dict[str, Any]:
+        """Parameters and fitted state, JSON-ready; :meth:`from_dict` restores it exactly."""
+        state = None
+        if self.fitted:
+            state = {
+                "input_channels": list(self.input_channels_),
+                "channels": list(self.channels_),
+                "normaliser": self.normaliser_.to_dict(),
+                "report": None if self.report_ is None else self.report_.to_dict(),
+                "kept_ids": list(self.kept_ids_),
+            }
+        return {"format_version": FORMAT_VERSION, "params": self.get_params(), "state": state}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Pipeline:
+        """A pipeline restored from :meth:`to_dict`."""
+        version = data.get("format_version")
+        if version != FORMAT_VERSION:
+            raise ValueError(
+                f"unsupported pipeline format version {version!r}: expected {FORMAT_VERSION}"
+            )
+        pipe = cls(**data["params"])
+        state = data["state"]
+        if state is not None:
+            pipe.input_channels_ = tuple(state["input_channels"])
+            pipe.channels_ = tuple(state["channels"])
+            pipe.normaliser_ = Normaliser.from_dict(state["normaliser"])
+            pipe.report_ = (
+                None if state["report"] is None else OutlierReport.from_dict(state["report"])
+            )
+            pipe.kept_ids_ = list(state["kept_ids"])
+        return pipe
+
+    def save(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON (floats are written so that they read back exactly)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(), indent=1))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Pipeline:
+        """Read a pipeline written by :meth:`save`.
+
+        :raises DataError: naming the file when it is missing or not a saved pipeline.
+        """
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+            return cls.from_dict(data)
+        except FileNotFoundError:
+            raise DataError("no such pipeline file", path=path) from None
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as err:
+            raise DataError(f"not a saved collar-gym pipeline ({err})", path=path) from None

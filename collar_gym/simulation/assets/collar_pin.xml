@@ -1,0 +1,122 @@
+<!--
+  collar-gym: a threaded pin fixed on a structure and a robot tool holding a collar.
+
+  Units: SI (m, kg, s, N).  World z points up along the pin axis; the pin top is at z = 0.
+  The robot flange has three slide joints (x, y, z) and the wrist hinge (screwing axis,
+  positive = screwing direction, clockwise seen from above), each driven by a position
+  servo that tracks the admittance controller's command (collar_gym/simulation/simulator.py).
+  The wrist force/torque sensor sits between the wrist and the gripper ("ft" body): it reads
+  everything the pin and the thread exert on the gripper/collar subtree.
+
+  The collar's bore is a ring of capsules (lead-in cone + bore) and its bottom face a ring of
+  boxes: MuJoCo contacts between these and the pin capsule give the chamfer's centring forces
+  during alignment and hold the collar on the pin tip when it lands beyond the lead-in.
+  The thread itself is the model in thread.py: a mocap "thread flank" plate under the collar's
+  thread start (geom group 2 collisions only) carries the axial thread load through a MuJoCo
+  contact, its height set each control cycle from the thread state; thread torques act on the
+  collar body through xfrc_applied.
+-->
+<mujoco model="collar_pin">
+  <compiler angle="degree" autolimits="true"/>
+  <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81" cone="pyramidal">
+    <flag warmstart="enable"/>
+  </option>
+  <size memory="256K"/>
+
+  <default>
+    <geom contype="0" conaffinity="0" solref="0.004 1" solimp="0.95 0.99 0.0002" friction="0.2 0.005 0.0001"/>
+    <default class="bore">
+      <geom type="capsule" size="0.0003" contype="1" conaffinity="0" mass="0.0002" rgba="0.75 0.75 0.8 1"/>
+    </default>
+    <default class="face">
+      <geom type="box" size="0.00085 0.0022 0.0003" contype="1" conaffinity="0" mass="0.0002" rgba="0.7 0.7 0.75 1"/>
+    </default>
+    <default class="visual">
+      <geom contype="0" conaffinity="0" group="1" mass="0"/>
+    </default>
+  </default>
+
+  <visual>
+    <global offwidth="640" offheight="480"/>
+  </visual>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35" rgb2="0.3 0.35 0.4" width="64" height="64"/>
+    <material name="grid" texture="grid" texrepeat="8 8"/>
+  </asset>
+
+  <worldbody>
+    <light pos="0.05 -0.05 0.15" dir="-0.3 0.3 -1" directional="false"/>
+    <!-- the structure (aircraft skin) and the threaded pin (#10-32 UNF: 4.8 mm major diameter) -->
+    <geom name="structure" type="box" pos="0 0 -0.013" size="0.03 0.03 0.005" material="grid" contype="0" conaffinity="1"/>
+    <geom name="pin" type="capsule" fromto="0 0 -0.012 0 0 -0.0024" size="0.0024" contype="0" conaffinity="1" rgba="0.55 0.55 0.6 1"/>
+
+    <!-- the pin's thread flank under the collar's thread start: height set by thread.py -->
+    <body name="thread_flank" mocap="true" pos="0 0 -0.003">
+      <geom name="flank" type="box" size="0.0012 0.0012 0.0002" pos="0 0 -0.0002" contype="0" conaffinity="2" group="3" friction="0.15 0.0003 0.0001" condim="4" solref="0.004 1"/>
+    </body>
+
+    <!-- robot flange: admittance-commanded translation and the wrist (screwing) rotation -->
+    <body name="flange" pos="0 0 0.030" gravcomp="1">
+      <inertial pos="0 0 0" mass="2.0" diaginertia="0.002 0.002 0.002"/>
+      <joint name="x" type="slide" axis="1 0 0" damping="2"/>
+      <joint name="y" type="slide" axis="0 1 0" damping="2"/>
+      <joint name="z" type="slide" axis="0 0 1" damping="2"/>
+      <joint name="wrist" type="hinge" axis="0 0 -1" damping="0.02"/>
+      <geom class="visual" type="cylinder" size="0.02 0.004" pos="0 0 0.004" rgba="0.9 0.45 0.1 1"/>
+      <!-- force/torque sensor and pneumatic gripper -->
+      <body name="ft" pos="0 0 -0.010">
+        <inertial pos="0 0 -0.008" mass="0.35" diaginertia="0.0002 0.0002 0.0001"/>
+        <site name="ft_site" pos="0 0 0" euler="180 0 0" size="0.004"/>
+        <geom class="visual" type="cylinder" size="0.012 0.006" pos="0 0 0" rgba="0.2 0.2 0.25 1"/>
+        <geom class="visual" type="box" size="0.003 0.009 0.006" pos="0.008 0 -0.012" rgba="0.3 0.3 0.35 1"/>
+        <geom class="visual" type="box" size="0.003 0.009 0.006" pos="-0.008 0 -0.012" rgba="0.3 0.3 0.35 1"/>
+        <!-- the collar; its tilt in the gripper is set per episode (Conditions.tilt) -->
+        <body name="collar" pos="0 0 -0.015">
+          <inertial pos="0 0 0.0025" mass="0.005" diaginertia="1e-7 1e-7 1e-7"/>
+          <geom class="visual" type="cylinder" size="0.0058 0.0025" pos="0 0 0.0025" rgba="0.8 0.7 0.3 0.5"/>
+        <geom name="lead_in0" class="bore" fromto="0.0042 0 0.0003 0.00275 0 0.00175"/>
+        <geom name="lead_in1" class="bore" fromto="0.00296985 0.00296985 0.0003 0.00194454 0.00194454 0.00175"/>
+        <geom name="lead_in2" class="bore" fromto="2.57176e-19 0.0042 0.0003 1.68389e-19 0.00275 0.00175"/>
+        <geom name="lead_in3" class="bore" fromto="-0.00296985 0.00296985 0.0003 -0.00194454 0.00194454 0.00175"/>
+        <geom name="lead_in4" class="bore" fromto="-0.0042 5.14352e-19 0.0003 -0.00275 3.36778e-19 0.00175"/>
+        <geom name="lead_in5" class="bore" fromto="-0.00296985 -0.00296985 0.0003 -0.00194454 -0.00194454 0.00175"/>
+        <geom name="lead_in6" class="bore" fromto="-7.71527e-19 -0.0042 0.0003 -5.05167e-19 -0.00275 0.00175"/>
+        <geom name="lead_in7" class="bore" fromto="0.00296985 -0.00296985 0.0003 0.00194454 -0.00194454 0.00175"/>
+        <geom name="bore0" class="bore" fromto="0.00275 0 0.00175 0.00275 0 0.005"/>
+        <geom name="bore1" class="bore" fromto="0.00194454 0.00194454 0.00175 0.00194454 0.00194454 0.005"/>
+        <geom name="bore2" class="bore" fromto="1.68389e-19 0.00275 0.00175 1.68389e-19 0.00275 0.005"/>
+        <geom name="bore3" class="bore" fromto="-0.00194454 0.00194454 0.00175 -0.00194454 0.00194454 0.005"/>
+        <geom name="bore4" class="bore" fromto="-0.00275 3.36778e-19 0.00175 -0.00275 3.36778e-19 0.005"/>
+        <geom name="bore5" class="bore" fromto="-0.00194454 -0.00194454 0.00175 -0.00194454 -0.00194454 0.005"/>
+        <geom name="bore6" class="bore" fromto="-5.05167e-19 -0.00275 0.00175 -5.05167e-19 -0.00275 0.005"/>
+        <geom name="bore7" class="bore" fromto="0.00194454 -0.00194454 0.00175 0.00194454 -0.00194454 0.005"/>
+        <geom name="face0" class="face" pos="0.00515 0 0.0003" euler="0 0 0.0"/>
+        <geom name="face1" class="face" pos="0.0036416 0.0036416 0.0003" euler="0 0 45.0"/>
+        <geom name="face2" class="face" pos="3.15347e-19 0.00515 0.0003" euler="0 0 90.0"/>
+        <geom name="face3" class="face" pos="-0.0036416 0.0036416 0.0003" euler="0 0 135.0"/>
+        <geom name="face4" class="face" pos="-0.00515 6.30693e-19 0.0003" euler="0 0 180.0"/>
+        <geom name="face5" class="face" pos="-0.0036416 -0.0036416 0.0003" euler="0 0 225.0"/>
+        <geom name="face6" class="face" pos="-9.4604e-19 -0.00515 0.0003" euler="0 0 270.0"/>
+        <geom name="face7" class="face" pos="0.0036416 -0.0036416 0.0003" euler="0 0 315.0"/>
+          <!-- the collar's thread start, resting on the pin's thread flank -->
+          <geom name="crest" type="sphere" size="0.0002" pos="0 0 0.00175" contype="2" conaffinity="0" group="3" mass="0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+
+  <actuator>
+    <!-- robot joint servos: stiff position tracking of the admittance command -->
+    <position name="x" joint="x" kp="20000" kv="400"/>
+    <position name="y" joint="y" kp="20000" kv="400"/>
+    <position name="z" joint="z" kp="20000" kv="400"/>
+    <!-- wrist drive; forcerange = the drive's torque limit (set per episode) -->
+    <position name="wrist" joint="wrist" kp="20" kv="0.3" forcerange="-1.5 1.5"/>
+  </actuator>
+
+  <sensor>
+    <force name="ft_force" site="ft_site"/>
+    <torque name="ft_torque" site="ft_site"/>
+  </sensor>
+</mujoco>

@@ -1,0 +1,270 @@
+"""Protocol and model parameters of the simulator, and one episode's variation.
+
+:class:`SimParams` holds what is the same for every episode (the protocol, the controller,
+the thread geometry, the outcome rule and the *distributions* of the per-episode factors);
+:class:`Conditions` holds one episode's draw of those factors. Lengths are in metres and
+angles in degrees unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+#: The damage kinds a thread can carry (Conditions.damage_kind).
+DAMAGE_KINDS: tuple[str, ...] = ("none", "debris", "damaged")
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Everything that is the same for every episode. All fields are configurable.
+
+    Protocol (the lab's control scripts): approach, alignment under admittance control with a
+    light axial preload, backspin until the thread start is detected from the signals, then
+    screwing at ``screw_speed`` through ``screw_angle``.
+    """
+
+    # --- integration -------------------------------------------------------------------
+    #: Physics timestep (s); the control period is ``timestep * substeps``.
+    timestep: float = 0.002
+    #: Physics steps per 12 ms control cycle.
+    substeps: int = 6
+
+    # --- protocol ----------------------------------------------------------------------
+    #: Approach speed towards the pin (m/s).
+    approach_speed: float = 0.002
+    #: Duration of the alignment ("adjust") phase after the approach (s); the lab used 20 s.
+    alignment_duration: float = 20.0
+    #: Light axial preload the trajectory asks for at the taught point (N).
+    preload: float = 10.0
+    #: Backspin (reverse) rotation speed (deg/s).
+    backspin_speed: float = 30.0
+    #: Backspin gives up after this rotation and screwing starts anyway (deg).
+    backspin_max_angle: float = 400.0
+    #: Backspin detection: the axial load must fall this far below its recent level (N).
+    backspin_drop: float = 1.2
+    #: Backspin detection: the recent level is the mean over this window (s).
+    backspin_window: float = 0.5
+    #: Pause between backspin and screwing (s).
+    pause: float = 0.3
+    #: Screwing speed (deg/s).
+    screw_speed: float = 10.0
+    #: Screwing angle (deg).
+    screw_angle: float = 300.0
+    #: Recording continues this long after the screwing command ends (s).
+    settle: float = 1.0
+
+    # --- admittance controller (lab values) ---------------------------------------------
+    adm_mass: float = 20.0
+    adm_damping_lateral: float = 200.0
+    adm_stiffness_lateral: float = 2200.0
+    adm_damping_axial: float = 400.0
+    adm_stiffness_axial: float = 4400.0
+
+    # --- thread geometry (#10-32 UNF) and drive ------------------------------------------
+    #: Thread pitch (m): 32 threads per inch.
+    pitch: float = 0.79375e-3
+    #: Height of the pin's first thread crest, where the collar's thread start rests (m).
+    thread_start: float = -3.0e-3
+    #: Rotation over which a collar that does not mesh rides up the pin's start face (deg).
+    start_face: float = 15.0
+    #: Largest lateral offset of the collar axis at which the flanks still mesh (m).
+    engage_offset: float = 0.3e-3
+    #: Tilt above which the collar cannot enter the thread at all: it rides over (deg).
+    engage_tilt: float = 4.0
+    #: Tilt above which the collar enters the thread crossed and binds (deg).
+    cross_tilt: float = 1.5
+    #: Binding torque slope per degree of excess tilt and radian of rotation (N·m/(deg·rad)).
+    cross_binding: float = 1.6
+    #: Smallest flank overlap (fraction of nominal) that meshes; below it the threads slip.
+    min_overlap: float = 0.8
+    #: Nominal torque limit of the wrist drive / gripper (N·m).
+    torque_limit: float = 1.5
+
+    # --- outcome rule -------------------------------------------------------------------
+    #: Jammed when the final rotation lags the command by more than this (deg).
+    stall_lag: float = 20.0
+    #: Mounted when the collar advanced at least this far along the pin after engagement (m).
+    min_advance: float = 0.35e-3
+
+    # --- sensor ------------------------------------------------------------------------
+    #: White noise of the F/T readings: force (N) and moment (N·m) standard deviations.
+    noise_force: float = 0.15
+    noise_moment: float = 0.004
+    #: Pin location in the robot's work frame (mm), added to the reported pose.
+    work_origin: tuple[float, float, float] = (712.4, -85.2, 301.7)
+    #: Standard deviation of sample-time jitter (s); 0 keeps the exact 12 ms grid.
+    time_jitter: float = 0.0
+
+    # --- distributions of the per-episode factors (see Conditions.sample) ----------------
+    offset_mean: float = 3.0e-3
+    offset_std: float = 0.6e-3
+    tilt_scale: float = 0.8
+    clearance_min: float = 0.8e-3
+    clearance_max: float = 2.5e-3
+    fixture_std: float = 0.2e-3
+    friction_mean: float = 0.2
+    friction_std: float = 0.04
+    running_torque: float = 0.15
+    running_torque_spread: float = 0.3
+    overlap_mean: float = 1.0
+    overlap_std: float = 0.12
+    p_debris: float = 0.08
+    p_damaged: float = 0.08
+    severity_median: float = 0.8
+    severity_spread: float = 0.6
+    gain_std: float = 0.05
+    torque_limit_std: float = 0.08
+    bias_force: float = 0.5
+    bias_moment: float = 0.02
+    drift_force: float = 0.01
+    drift_moment: float = 0.0003
+
+    @property
+    def period(self) -> float:
+        """The control (and sample) period in seconds."""
+        return self.timestep * self.substeps
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def digest(self) -> str:
+        """A short hash of every parameter, for cache keys."""
+        text = json.dumps(self.to_dict(), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+@dataclass
+class Conditions:
+    """One episode's factors. Build by hand for a chosen case, or draw with :meth:`sample`.
+
+    :param offset: lateral offset (x, y) of the collar axis from the pin axis at approach (m).
+    :param tilt: tilt of the collar in the gripper about the x and y axes (deg).
+    :param clearance: height of the collar above the pin top when the recording starts (m).
+    :param fixture_z: error of the taught axial point (m); changes the preload.
+    :param thread_phase: angle from the collar's thread start to the pin's, seen forward (deg).
+    :param friction: sliding friction coefficient of the collar on the pin.
+    :param running_torque: prevailing torque of the engaged thread (N·m).
+    :param overlap: flank overlap of collar and pin threads, a fraction of nominal (tolerances).
+    :param damage_kind: ``none``, ``debris`` (a local bump) or ``damaged`` (a lasting bind).
+    :param damage_angle: engaged rotation at which the damage is met (deg).
+    :param damage_severity: its peak torque as a fraction of the drive's torque limit.
+    :param cross_delay: engaged rotation before a crossed thread starts to bind (deg).
+    :param gain: scale of the admittance stiffness and damping (controller variation).
+    :param torque_limit: the drive's torque limit of this episode (N·m).
+    :param ft_bias: F/T bias (fx, fy, fz N; mx, my, mz N·m).
+    :param ft_drift: F/T drift per second, same units per s.
+    :param seed: seed of the episode's sensor-noise stream.
+    """
+
+    offset: tuple[float, float] = (0.0, 0.0)
+    tilt: tuple[float, float] = (0.0, 0.0)
+    clearance: float = 1.5e-3
+    fixture_z: float = 0.0
+    thread_phase: float = 180.0
+    friction: float = 0.2
+    running_torque: float = 0.15
+    overlap: float = 1.0
+    damage_kind: str = "none"
+    damage_angle: float = 0.0
+    damage_severity: float = 0.0
+    cross_delay: float = 60.0
+    gain: float = 1.0
+    torque_limit: float = 1.5
+    ft_bias: tuple[float, ...] = (0.0,) * 6
+    ft_drift: tuple[float, ...] = (0.0,) * 6
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.damage_kind not in DAMAGE_KINDS:
+            raise ValueError(
+                f"unknown damage_kind {self.damage_kind!r}: expected one of {DAMAGE_KINDS}"
+            )
+        self.offset = tuple(float(v) for v in self.offset)  # type: ignore[assignment]
+        self.tilt = tuple(float(v) for v in self.tilt)  # type: ignore[assignment]
+        self.ft_bias = tuple(float(v) for v in self.ft_bias)
+        self.ft_drift = tuple(float(v) for v in self.ft_drift)
+        if len(self.offset) != 2 or len(self.tilt) != 2:
+            raise ValueError("offset and tilt take two values (x, y)")
+        if len(self.ft_bias) != 6 or len(self.ft_drift) != 6:
+            raise ValueError("ft_bias and ft_drift take six values (fx, fy, fz, mx, my, mz)")
+
+    @property
+    def tilt_angle(self) -> float:
+        """The tilt's magnitude (deg)."""
+        return math.hypot(*self.tilt)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable values (for Episode.meta)."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> Conditions:
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator, params: SimParams | None = None) -> Conditions:
+        """Draw one episode's factors from the distributions in ``params``.
+
+        ==================  ==========================================================
+        factor              distribution (defaults)
+        ==================  ==========================================================
+        offset              radius N(3.0, 0.6) mm (>= 0), direction uniform
+        tilt                magnitude half-normal, scale 0.8 deg; direction uniform
+        clearance           U(0.8, 2.5) mm above the pin top at the recording start
+        fixture_z           N(0, 0.2) mm
+        thread_phase        U(0, 360) deg
+        friction            N(0.2, 0.04), clipped to [0.05, 0.5]
+        running_torque      log-normal, median 0.15 N·m, sigma 0.3
+        overlap             N(1.0, 0.12) (thread tolerances of collar and pin)
+        damage_kind         debris 8 %, damaged 8 %, none otherwise
+        damage_angle        U(0, screw_angle) deg of engaged rotation
+        damage_severity     log-normal, median 0.8, sigma 0.6 (x torque limit)
+        cross_delay         U(0, 0.8 screw_angle) deg
+        gain                N(1, 0.05)
+        torque_limit        1.5 N·m x N(1, 0.08)
+        ft_bias             N(0, 0.5 N) forces, N(0, 0.02 N·m) moments
+        ft_drift            N(0, 0.01 N/s) forces, N(0, 0.0003 N·m/s) moments
+        ==================  ==========================================================
+        """
+        p = params or SimParams()
+        radius = max(0.0, rng.normal(p.offset_mean, p.offset_std))
+        a_off = rng.uniform(0.0, 2 * math.pi)
+        tilt = abs(rng.normal(0.0, p.tilt_scale))
+        a_tilt = rng.uniform(0.0, 2 * math.pi)
+        u = rng.uniform()
+        kind = "debris" if u < p.p_debris else "damaged" if u < p.p_debris + p.p_damaged else "none"
+        bias = np.concatenate(
+            [rng.normal(0, p.bias_force, 3), rng.normal(0, p.bias_moment, 3)]
+        )
+        drift = np.concatenate(
+            [rng.normal(0, p.drift_force, 3), rng.normal(0, p.drift_moment, 3)]
+        )
+        return cls(
+            offset=(radius * math.cos(a_off), radius * math.sin(a_off)),
+            tilt=(tilt * math.cos(a_tilt), tilt * math.sin(a_tilt)),
+            clearance=float(rng.uniform(p.clearance_min, p.clearance_max)),
+            fixture_z=float(rng.normal(0.0, p.fixture_std)),
+            thread_phase=float(rng.uniform(0.0, 360.0)),
+            friction=float(np.clip(rng.normal(p.friction_mean, p.friction_std), 0.05, 0.5)),
+            running_torque=float(p.running_torque * math.exp(rng.normal(0, p.running_torque_spread))),
+            overlap=float(rng.normal(p.overlap_mean, p.overlap_std)),
+            damage_kind=kind,
+            damage_angle=float(rng.uniform(0.0, p.screw_angle)),
+            damage_severity=float(p.severity_median * math.exp(rng.normal(0, p.severity_spread))),
+            cross_delay=float(rng.uniform(0.0, 0.8 * p.screw_angle)),
+            gain=float(rng.normal(1.0, p.gain_std)),
+            torque_limit=float(p.torque_limit * rng.normal(1.0, p.torque_limit_std)),
+            ft_bias=tuple(float(v) for v in bias),
+            ft_drift=tuple(float(v) for v in drift),
+            seed=int(rng.integers(2**31)),
+        )

@@ -1,0 +1,346 @@
+"""The MuJoCo simulation of one screwing attempt, run whole or sample by sample.
+
+Each 12 ms control cycle (the robot's RSI cycle) the simulator
+
+1. reads the wrist force/torque sensor from MuJoCo, adds the episode's bias, drift and noise,
+   and records the sample (pose, F/T, velocities);
+2. runs the protocol's state machine (approach and alignment, backspin with thread-start
+   detection *from that measured signal*, pause, screwing, settle);
+3. runs the admittance controller ``M a + B v + K x = F`` on the measured force (lab gains,
+   scaled by the episode's gain factor) and sends ``reference + x`` to the joint servos;
+4. updates the thread model (:mod:`collar_gym.simulation.thread`) from the collar's pose;
+5. advances MuJoCo by ``substeps`` physics steps (``mj_step(..., nstep)``).
+
+The outcome is read off the final state (:meth:`LiveEpisode.outcome_rule`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from collar_gym.data import CHANNELS, PHASES, Episode, Outcome
+from collar_gym.simulation.params import Conditions, SimParams
+from collar_gym.simulation.thread import CREST_RADIUS, Thread
+
+#: Bumped whenever a change alters simulated episodes (part of the default data's cache key).
+SIM_VERSION = "1"
+#: The MJCF model shipped with the package.
+MODEL_PATH = Path(__file__).with_name("assets") / "collar_pin.xml"
+
+#: Height of the collar's bottom face above the pin top at flange height ``qz = 0`` (m).
+_COLLAR_Z0 = 0.005
+#: Height of the crest geom's centre above the collar's bottom face (m).
+_CREST_Z = 0.00175
+_ALIGN, _BACKSPIN, _SCREW = range(3)
+
+
+def load_model(params: SimParams | None = None) -> mujoco.MjModel:
+    """The shipped MJCF model with the timestep of ``params``."""
+    params = params or SimParams()
+    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    model.opt.timestep = params.timestep
+    return model
+
+
+class Simulator:
+    """Simulates screwing attempts with one set of parameters.
+
+    :param params: protocol and model parameters (defaults: the lab's protocol).
+    """
+
+    def __init__(self, params: SimParams | None = None) -> None:
+        self.params = params or SimParams()
+        if abs(self.params.period - 0.012) > 1e-9:
+            raise ValueError(
+                f"timestep x substeps must be the 12 ms RSI cycle, got {self.params.period:g} s"
+            )
+        self.model = load_model(self.params)
+
+    def start(self, conditions: Conditions, episode_id: str = "sim") -> LiveEpisode:
+        """Begin one episode, to be advanced sample by sample with :meth:`LiveEpisode.step`."""
+        return LiveEpisode(self, conditions, episode_id)
+
+    def run(self, conditions: Conditions, episode_id: str = "sim") -> Episode:
+        """Simulate one whole episode."""
+        return self.start(conditions, episode_id).finish()
+
+
+class LiveEpisode:
+    """One episode in progress. ``step()`` returns the next sample, ``finish()`` the episode.
+
+    :param simulator: the simulator it belongs to (model and parameters).
+    :param conditions: the episode's factors.
+    :param episode_id: the id of the resulting :class:`~collar_gym.data.Episode`.
+    """
+
+    def __init__(self, simulator: Simulator, conditions: Conditions, episode_id: str) -> None:
+        p = self.params = simulator.params
+        self.conditions = c = conditions
+        self.id = episode_id
+        m = self.model = copy.copy(simulator.model)  # per-episode settings stay local
+        self.data = d = mujoco.MjData(m)
+        self._ids(m)
+        self.thread = Thread(p, c)
+
+        # this episode's physical factors
+        quat = np.zeros(4)
+        mujoco.mju_euler2Quat(quat, np.radians([c.tilt[0], c.tilt[1], 0.0]), "xyz")
+        m.body_quat[self._collar] = quat
+        m.actuator_forcerange[self._wrist_act] = (-c.torque_limit, c.torque_limit)
+        for g in self._contact_geoms:
+            m.geom_friction[g, 0] = c.friction
+        tilt = c.tilt_angle
+        self._bend_axis = (c.tilt[0] / tilt, c.tilt[1] / tilt) if tilt > 0 else (0.0, 0.0)
+
+        # protocol timing: approach from `clearance` above the pin to the taught point
+        z_rest = p.thread_start - 0.5 * p.pitch + CREST_RADIUS - _CREST_Z - _COLLAR_Z0
+        self._z_start = c.clearance - _COLLAR_Z0
+        self._z_final = z_rest - p.preload / p.adm_stiffness_axial + c.fixture_z
+        self._t_align = (self._z_start - self._z_final) / p.approach_speed + p.alignment_duration
+        longest = (
+            self._t_align + p.backspin_max_angle / p.backspin_speed + p.pause
+            + p.screw_angle / p.screw_speed + p.settle
+        )  # fmt: skip
+        self._n_max = int(math.ceil(longest / p.period)) + 2
+
+        # controller gains and state (x, y, z)
+        g = c.gain
+        self._k = (g * p.adm_stiffness_lateral,) * 2 + (g * p.adm_stiffness_axial,)
+        self._b = (g * p.adm_damping_lateral,) * 2 + (g * p.adm_damping_axial,)
+        self._xa = [0.0, 0.0, 0.0]
+        self._va = [0.0, 0.0, 0.0]
+
+        # sensor errors: one noise stream per episode, drawn up front
+        rng = np.random.default_rng(c.seed)
+        scale = np.array([p.noise_force] * 3 + [p.noise_moment] * 3)
+        self._noise = rng.standard_normal((self._n_max, 6)) * scale
+        self._jitter = rng.normal(0.0, p.time_jitter, self._n_max) if p.time_jitter > 0 else None
+        self._bias = np.asarray(c.ft_bias)
+        self._drift = np.asarray(c.ft_drift)
+
+        # initial state: hovering over the pin with the approach offset
+        d.qpos[:] = (c.offset[0], c.offset[1], self._z_start, 0.0)
+        d.ctrl[:] = d.qpos
+        d.mocap_pos[0] = (0.0, 0.0, self.thread.free_height(0.0))
+        mujoco.mj_forward(m, d)
+        self._tare = d.sensordata[:6].copy()
+
+        # protocol state
+        self._stage = _ALIGN
+        self._theta_cmd = 0.0
+        self._t_stage = 0.0  # start time of the current stage
+        self._theta_stage = 0.0
+        self._history: list[float] = []
+        self._k_step = 0
+        self._signals = np.zeros((self._n_max, len(CHANNELS)), dtype=np.float32)
+        self._phases = np.zeros(self._n_max, dtype=np.int8)
+        self.events: dict[str, float] = {}
+        self._crest_e = math.nan
+        self._screw_end = math.inf
+        self.done = False
+        self._episode: Episode | None = None
+
+    def _ids(self, m: mujoco.MjModel) -> None:
+        name2id = mujoco.mj_name2id
+        self._collar = name2id(m, mujoco.mjtObj.mjOBJ_BODY, "collar")
+        self._site = name2id(m, mujoco.mjtObj.mjOBJ_SITE, "ft_site")
+        self._crest = name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "crest")
+        self._wrist_act = name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "wrist")
+        self._contact_geoms = [
+            g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
+        ]
+
+    # --- public state ------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Time of the next sample (s); the number of samples taken times the period."""
+        return self._k_step * self.params.period
+
+    time = t
+
+    @property
+    def phase(self) -> str:
+        """The protocol phase of the next sample."""
+        return PHASES[self._stage if self._stage <= _SCREW else _SCREW]
+
+    @property
+    def n_samples(self) -> int:
+        return self._k_step
+
+    # --- one control cycle --------------------------------------------------------------
+    def step(self) -> np.ndarray:
+        """Record the current sample, run one 12 ms control cycle, return the sample (18,)."""
+        if self.done:
+            raise RuntimeError(f"episode {self.id} is over: call finish() for the episode")
+        p, d, k = self.params, self.data, self._k_step
+        t = k * p.period
+        sd = d.sensordata
+        ft = sd[:6] - self._tare + self._bias + self._drift * t + self._noise[k]
+        qpos, qvel = d.qpos, d.qvel
+        ox, oy, oz = p.work_origin
+        row = self._signals[k]
+        row[0] = ox + 1000.0 * qpos[0]
+        row[1] = oy + 1000.0 * qpos[1]
+        row[2] = oz + 1000.0 * (qpos[2] + _COLLAR_Z0)
+        row[5] = math.degrees(qpos[3])
+        row[6:12] = ft
+        row[12] = 1000.0 * qvel[0]
+        row[13] = 1000.0 * qvel[1]
+        row[14] = 1000.0 * qvel[2]
+        row[17] = math.degrees(qvel[3])
+        self._phases[k] = self._stage
+        if "first_contact" not in self.events and d.ncon > 0:
+            self.events["first_contact"] = t
+
+        self._protocol(t, float(ft[2]))
+        self._admittance(ft)
+        self._thread_forces(t)
+        mujoco.mj_step(self.model, d, p.substeps)
+        self._k_step = k + 1
+        if t >= self._screw_end + p.settle - 1e-9 or self._k_step >= self._n_max:
+            self._close()
+        return row.copy()
+
+    def _protocol(self, t: float, axial: float) -> None:
+        """Phase transitions and the wrist command."""
+        p = self.params
+        if self._stage == _ALIGN:
+            if t >= self._t_align:
+                self._stage, self._t_stage = _BACKSPIN, t
+        elif self._stage == _BACKSPIN:
+            if math.isinf(self._screw_end) and not self._paused():
+                turned = p.backspin_speed * (t - self._t_stage)
+                self._theta_cmd = -math.radians(turned)
+                found = self._detect(t, axial)
+                if found or turned >= p.backspin_max_angle:
+                    self.events["backspin_end"] = t
+                    self.events["thread_start_detected"] = float(found)
+                    self._pause_end = t + p.pause
+            elif t >= self._pause_end:
+                self._stage, self._t_stage = _SCREW, t
+                self._theta_stage = self._theta_cmd
+                self._screw_end = t + p.screw_angle / p.screw_speed
+                self.events["screwing_start"] = t
+        else:
+            turned = min(p.screw_angle, p.screw_speed * (t - self._t_stage))
+            self._theta_cmd = self._theta_stage + math.radians(turned)
+        self.data.ctrl[3] = self._theta_cmd
+
+    def _paused(self) -> bool:
+        return hasattr(self, "_pause_end")
+
+    def _detect(self, t: float, axial: float) -> bool:
+        """Thread-start detection: the axial load dips below its recent level (the click)."""
+        p, hist = self.params, self._history
+        hist.append(axial)
+        n = int(round(p.backspin_window / p.period))
+        if t - self._t_stage < 0.3 or len(hist) < n + 3:
+            return False
+        recent = (hist[-1] + hist[-2] + hist[-3]) / 3.0
+        level = sum(hist[-n - 3 : -3]) / n
+        return recent < level - p.backspin_drop
+
+    def _admittance(self, ft: np.ndarray) -> None:
+        """M a + B v + K x = F_env on the measured force, semi-implicit Euler at 12 ms."""
+        p, d = self.params, self.data
+        r = d.site_xmat[self._site]
+        f0, f1, f2 = float(ft[0]), float(ft[1]), float(ft[2])
+        # the sensor reads the flange's push on the tool: the environment's force is opposite
+        env = (
+            -(r[0] * f0 + r[1] * f1 + r[2] * f2),
+            -(r[3] * f0 + r[4] * f1 + r[5] * f2),
+            -(r[6] * f0 + r[7] * f1 + r[8] * f2),
+        )
+        dt, mass = p.period, p.adm_mass
+        for i in range(3):
+            a = (env[i] - self._b[i] * self._va[i] - self._k[i] * self._xa[i]) / mass
+            self._va[i] += a * dt
+            self._xa[i] += self._va[i] * dt
+        c = self.conditions
+        z_ref = max(self._z_final, self._z_start - p.approach_speed * self._k_step * p.period)
+        ctrl = d.ctrl
+        ctrl[0] = c.offset[0] + self._xa[0]
+        ctrl[1] = c.offset[1] + self._xa[1]
+        ctrl[2] = z_ref + self._xa[2]
+
+    def _thread_forces(self, t: float) -> None:
+        d, th = self.data, self.thread
+        crest = d.geom_xpos[self._crest]
+        gap = crest[2] - CREST_RADIUS - d.mocap_pos[0, 2]
+        was_engaged = th.engaged
+        out = th.update(float(d.qpos[3]), math.hypot(crest[0], crest[1]), gap)
+        if th.engaged and not was_engaged:
+            self.events["thread_engagement"] = t
+            self._crest_e = float(crest[2])
+        if th.engaged and "jam_onset" not in self.events:
+            if th.binding(float(d.qpos[3]) - th.theta_e) > 0.25 * self.conditions.torque_limit:
+                self.events["jam_onset"] = t
+        d.mocap_pos[0, 2] = out.flank_height
+        f = d.xfrc_applied[self._collar]
+        f[2] = out.lift
+        f[3] = out.bend * self._bend_axis[0]
+        f[4] = out.bend * self._bend_axis[1]
+        f[5] = out.torque  # about +z: against screwing (screwing turns about -z)
+
+    # --- the end ----------------------------------------------------------------------
+    def outcome_rule(self) -> tuple[Outcome, dict[str, float]]:
+        """Read the outcome off the current (final) state.
+
+        * **jammed**: the wrist lags its command by more than ``stall_lag`` (rotation stalled
+          against the drive's torque limit);
+        * **mounted**: otherwise, if the thread engaged and the collar advanced along the pin by
+          at least ``min_advance`` since engagement;
+        * **not mounted**: otherwise (never engaged, rode over the thread start, engaged too
+          late to advance, or never centred on the pin).
+        """
+        d, p = self.data, self.params
+        lag = math.degrees(self._theta_cmd - float(d.qpos[3]))
+        crest_z = float(d.geom_xpos[self._crest][2])
+        advance = self._crest_e - crest_z if self.thread.engaged else 0.0
+        if lag > p.stall_lag:
+            outcome = Outcome.JAMMED
+        elif self.thread.engaged and advance >= p.min_advance:
+            outcome = Outcome.MOUNTED
+        else:
+            outcome = Outcome.NOT_MOUNTED
+        return outcome, {"rotation_lag_deg": lag, "advance_mm": 1000.0 * advance}
+
+    def _close(self) -> None:
+        self.done = True
+        n, p = self._k_step, self.params
+        outcome, final = self.outcome_rule()
+        events = {k: float(v) for k, v in self.events.items() if k in ("first_contact", "thread_engagement")}
+        if outcome is Outcome.JAMMED and "jam_onset" in self.events:
+            events["jam_onset"] = self.events["jam_onset"]
+        time = np.arange(n) * p.period
+        if self._jitter is not None:
+            time = time + self._jitter[:n]
+        meta = {
+            "conditions": self.conditions.to_dict(),
+            "final": final,
+            "protocol": {k: float(v) for k, v in self.events.items() if k not in events},
+            "cross_threaded": self.thread.crossed,
+            "simulator_version": SIM_VERSION,
+        }
+        self._episode = Episode(
+            id=self.id, outcome=outcome, signals=self._signals[:n].copy(), time=time,
+            phases=self._phases[:n].copy(), events=events, source="sim", meta=meta,
+        )  # fmt: skip
+
+    def finish(self) -> Episode:
+        """Simulate the rest of the protocol (as if nobody intervened) and return the episode."""
+        while not self.done:
+            self.step()
+        assert self._episode is not None
+        return self._episode
+
+    def render(self, width: int = 480, height: int = 360, camera: str | int = -1) -> np.ndarray:
+        """An RGB frame (height, width, 3) of the scene now; needs an OpenGL backend."""
+        from collar_gym.simulation.render import render_frame
+
+        return render_frame(self.model, self.data, width, height, camera)

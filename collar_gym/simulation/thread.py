@@ -1,0 +1,134 @@
+"""The thread model: how the pin's thread carries and resists the collar.
+
+MuJoCo has no helical contact, so the thread is modelled from the relative pose of collar
+and pin and handed back to MuJoCo, which integrates it:
+
+* **Axial load.** The collar's thread start (the ``crest`` geom on the collar axis) rests on
+  the pin's thread flank, a mocap plate (``thread_flank``) whose height ``s`` is set each
+  control cycle from the collar's rotation ``theta``. The load between them is an ordinary
+  MuJoCo contact, so the axial force, its friction and the collar's motion are simulated and
+  read by the wrist sensor. Before engagement the collar's start slides on the pin's first
+  crest, a saw tooth of one pitch per turn: ``psi = theta - theta_face (mod 360 deg)`` is the
+  angle past the pin's thread-start face and the flank falls one pitch per turn of ``psi``.
+  Turning backwards across the face the collar's start drops off it, one pitch at once (the
+  "click" backspin looks for: the collar falls under the preload, the axial load dips);
+  turning forwards it meets the face, where it either *engages* or rides over it (lifted by
+  one pitch over ``start_face`` degrees).
+* **Engagement** happens at a forward face crossing when the flanks can mesh: the collar's
+  axis is within ``engage_offset`` of the pin's at the thread start, its tilt is below
+  ``engage_tilt``, the thread tolerances leave at least ``min_overlap`` of flank overlap, and
+  the collar is down on the flank. From then on the flank follows the helix
+  ``s = s_e - pitch * (theta - theta_e) / 360 deg``: the collar advances one pitch per turn.
+  A collar engaged with a tilt above ``cross_tilt`` is cross-threaded.
+* **Thread torque** about the pin axis (applied to the collar through ``xfrc_applied``), as a
+  function of the engaged rotation ``phi = theta - theta_e``: the collar's prevailing torque
+  (reached over the first 60 deg), a cross-threading bind growing linearly with ``phi`` after
+  ``cross_delay`` at a slope proportional to the excess tilt, and thread damage met at
+  ``damage_angle`` (debris: a bump of width 12 deg; damaged thread: a bind rising over 25 deg
+  and staying). Binding also wedges the collar: an axial lift of ``3 N/(N·m)`` and a bending
+  moment of ``0.4`` times the bind about the tilt axis. These torques depend on position, not on
+  velocity, so the wrist drive stalls at a definite angle when they exceed its torque limit,
+  and holding them over one 12 ms cycle is stable (the control cycle sets them; MuJoCo
+  integrates the 2 ms steps in between).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from collar_gym.simulation.params import Conditions, SimParams
+
+TWO_PI = 2.0 * math.pi
+#: Radius of the crest geom (m), as in the MJCF.
+CREST_RADIUS = 0.0002
+
+
+@dataclass
+class ThreadOutput:
+    """What the thread asks of MuJoCo for the next control cycle."""
+
+    flank_height: float
+    torque: float
+    lift: float
+    bend: float
+
+
+class Thread:
+    """State and laws of one episode's thread.
+
+    :param params: the simulator's parameters.
+    :param conditions: this episode's factors (thread phase, tolerances, damage...).
+    """
+
+    def __init__(self, params: SimParams, conditions: Conditions) -> None:
+        self.p = params
+        self.c = conditions
+        self.pitch = params.pitch
+        self.face = math.radians(params.start_face)
+        # the forward angle from the collar's start to the pin's face at theta = 0
+        self.theta_face = math.radians(conditions.thread_phase) - TWO_PI
+        self.engaged = False
+        self.crossed = False
+        self.theta_e = math.nan
+        self.height_e = math.nan
+        self.crossings = self._crossings(0.0)
+        self.last_forward = False
+        tilt = conditions.tilt_angle
+        self.bind_slope = (
+            params.cross_binding * (tilt - params.cross_tilt) if tilt > params.cross_tilt else 0.0
+        )
+        self.meshable = tilt < params.engage_tilt and conditions.overlap >= params.min_overlap
+
+    def _crossings(self, theta: float) -> int:
+        return math.floor((theta - self.theta_face) / TWO_PI)
+
+    def free_height(self, theta: float) -> float:
+        """Flank height under the collar's start before engagement (saw tooth)."""
+        psi = (theta - self.theta_face) % TWO_PI
+        top = self.p.thread_start
+        if self.last_forward and psi < self.face:
+            return top - self.pitch + self.pitch * psi / self.face
+        return top - self.pitch * psi / TWO_PI
+
+    def update(self, theta: float, crest_offset: float, crest_gap: float) -> ThreadOutput:
+        """Advance the thread state to the collar's current pose.
+
+        :param theta: the collar's rotation about the pin axis (rad, screwing positive).
+        :param crest_offset: lateral distance of the collar's thread start from the pin axis (m).
+        :param crest_gap: height of the crest above the flank (m); about 0 when resting on it.
+        """
+        if not self.engaged:
+            crossings = self._crossings(theta)
+            if crossings != self.crossings:
+                self.last_forward = crossings > self.crossings
+            if crossings > self.crossings and self.meshable:
+                if crest_offset < self.p.engage_offset and crest_gap < 0.3e-3:
+                    self.engaged = True
+                    self.crossed = self.bind_slope > 0.0
+                    self.theta_e = self.theta_face + TWO_PI * crossings
+                    self.height_e = self.p.thread_start - self.pitch
+            self.crossings = crossings
+        if not self.engaged:
+            return ThreadOutput(self.free_height(theta), 0.0, 0.0, 0.0)
+        phi = theta - self.theta_e
+        height = self.height_e - self.pitch * phi / TWO_PI
+        running = self.c.running_torque * min(1.0, max(0.0, phi) / math.radians(60.0))
+        bind = self.binding(phi)
+        return ThreadOutput(height, running + bind, 3.0 * bind, 0.4 * bind)
+
+    def binding(self, phi: float) -> float:
+        """Torque beyond the prevailing torque at engaged rotation ``phi`` (rad), in N·m."""
+        bind = 0.0
+        if self.bind_slope > 0.0:
+            bind += self.bind_slope * max(0.0, phi - math.radians(self.c.cross_delay))
+        kind = self.c.damage_kind
+        if kind != "none":
+            peak = self.c.damage_severity * self.c.torque_limit
+            x = math.degrees(phi) - self.c.damage_angle
+            if kind == "debris":
+                bind += peak * math.exp(-0.5 * (x / 12.0) ** 2)
+            elif x > 0.0:
+                u = min(1.0, x / 25.0)
+                bind += peak * u * u * (3.0 - 2.0 * u)
+        return bind

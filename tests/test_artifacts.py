@@ -1,0 +1,104 @@
+"""Artifacts: saved with their pre-processing, reloaded identically, refusing mismatched data."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, Dataset, DataError, Episode
+from collar_gym.preprocessing.pipeline import Pipeline
+
+from classifiers.artifacts import Artifact, train_artifact
+from classifiers.estimator import TimeSeriesClassifier
+
+torch.set_num_threads(1)
+
+
+def contact_episode(episode_id: str, outcome: str, length: int = 160, seed: int = 0, contact: int = 40) -> Episode:
+    """Free air (sensor noise) until ``contact``, then a class-dependent axial force and torque."""
+    rng = np.random.default_rng(seed)
+    code = CLASSES.index(outcome)
+    s = rng.normal(scale=0.05, size=(length, len(CHANNELS)))
+    n = length - contact
+    s[contact:] += np.cumsum(rng.normal(scale=0.5, size=(n, len(CHANNELS))), axis=0)
+    s[contact:, CHANNELS.index("fz")] += 10 + 0.05 * np.arange(n) * (1 + code)
+    s[contact:, CHANNELS.index("mz")] += 0.03 * np.arange(n) * code
+    time = np.arange(length) * SAMPLE_PERIOD
+    return Episode(id=episode_id, outcome=outcome, signals=s.astype(np.float32), time=time)
+
+
+def contact_dataset(counts: tuple[int, int, int] = (20, 12, 8), lengths: tuple[int, ...] = (150, 170, 190)) -> Dataset:
+    outcomes = [c for c, n in zip(CLASSES, counts) for _ in range(n)]
+    return Dataset([contact_episode(f"e{i:03d}", o, lengths[i % len(lengths)], i) for i, o in enumerate(outcomes)])
+
+
+def small_artifact(model: str = "cnn", epochs: int = 3, **kwargs) -> tuple[Artifact, Dataset]:
+    data = contact_dataset()
+    pipe = Pipeline(channels="ft+rot", length=96, segments=16, clean=False)
+    clf = TimeSeriesClassifier(model, epochs=epochs, prefix_augmentation=0.5, seed=0, **kwargs)
+    return train_artifact(data, clf, pipe, meta={"source": "test"}), data
+
+
+@pytest.mark.parametrize("model", ["cnn", "lstm", "vit"])
+def test_reloaded_artifact_predicts_identically(tmp_path: Path, model: str) -> None:
+    art, data = small_artifact(model)
+    before = art.predict_proba(data)
+    art.save(tmp_path / "a")
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["artifact.json", "model.pt", "pipeline.json"]
+    again = Artifact.load(tmp_path / "a")
+    assert np.array_equal(again.predict_proba(data), before)
+    assert again.channels == ("fx", "fy", "fz", "mx", "my", "mz", "rotz")
+    assert again.period == SAMPLE_PERIOD and again.class_names == CLASSES
+    assert again.n_params == art.n_params and again.model_name == model
+    assert again.meta == {"source": "test"}
+    assert np.allclose(again.priors, [20 / 40, 12 / 40, 8 / 40])
+    assert again.classifier.get_params()["prefix_augmentation"] == 0.5
+
+
+def test_predictions_are_per_class_name_and_accept_one_episode() -> None:
+    art, data = small_artifact("mlp", epochs=1)
+    proba = art.predict_proba(data)
+    assert proba.shape == (len(data), 3) and np.allclose(proba.sum(axis=1), 1)
+    assert np.allclose(art.predict_proba(data[0]), proba[:1], atol=1e-6)  # batch size changes rounding only
+    assert np.array_equal(art.predict(data), proba.argmax(axis=1))
+
+
+def test_other_channels_are_refused_by_name() -> None:
+    art, data = small_artifact("mlp", epochs=1)
+    ft_only = data.select_channels("ft")
+    with pytest.raises(ValueError, match=r"episode e000: channels \['rotz'\] missing"):
+        art.predict_proba(ft_only)
+
+
+def test_other_period_is_refused() -> None:
+    art, data = small_artifact("mlp", epochs=1)
+    e = data[0]
+    fast = replace(e, time=e.time * (10 / 12), period=0.010)
+    with pytest.raises(ValueError, match="nominal sample period 10 ms.*every 12 ms"):
+        art.predict_proba([fast])
+    mislabelled = replace(e, time=e.time * (10 / 12))  # says 12 ms, sampled at 10 ms
+    with pytest.raises(ValueError, match="measured sample period 10 ms"):
+        art.predict_proba([mislabelled])
+
+
+def test_bad_folders_are_data_errors(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="not a saved classifier artifact"):
+        Artifact.load(tmp_path)
+    art, _ = small_artifact("mlp", epochs=1)
+    art.save(tmp_path / "a")
+    (tmp_path / "a" / "model.pt").unlink()
+    with pytest.raises(DataError, match="missing model weights"):
+        Artifact.load(tmp_path / "a")
+
+
+def test_artifact_needs_matching_parts() -> None:
+    art, data = small_artifact("mlp", epochs=1)
+    other = Pipeline(channels="ft", length=96, segments=16, clean=False).fit(data)
+    with pytest.raises(ValueError, match=r"pipeline gives inputs of shape \(16, 6\)"):
+        Artifact(art.classifier, other, SAMPLE_PERIOD)
+    with pytest.raises(ValueError, match="not fitted"):
+        Artifact(TimeSeriesClassifier(), art.pipeline, SAMPLE_PERIOD)

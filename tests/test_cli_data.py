@@ -1,0 +1,66 @@
+"""``collar-screw data describe|validate`` as a user runs them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from collar_gym.cli import app
+from collar_gym.data import write_dataset
+from tests.conftest import make_episode
+from tests.test_validate import EXPECTED, broken_folder
+
+COMMAND = Path(sys.executable).with_name("collar-screw")
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "cache"))
+
+
+def test_validate_names_every_problem(tmp_path):
+    root = broken_folder(tmp_path / "ds")
+    result = CliRunner().invoke(app, ["data", "validate", str(root)])
+    assert result.exit_code == 1
+    for file, row, column, reason in EXPECTED:
+        where = ", ".join([file] + ([f"line {row}"] if row else []) + ([f"column {column!r}"] if column else []))
+        assert f"error {where}: " in result.output and reason in result.output
+    assert "warning data: 1 file(s) in data/ not listed in meta.csv, not loaded: stray.csv" in result.output
+    assert f"{len(EXPECTED)} error(s), 1 warning(s)" in result.output
+
+
+def test_validate_clean_with_warning_exits_zero(tmp_path):
+    root = write_dataset([make_episode("a", "mounted", 40)], tmp_path / "ds")
+    (root / "data" / "extra.csv").write_text("time\n")
+    result = CliRunner().invoke(app, ["data", "validate", str(root)])
+    assert result.exit_code == 0, result.output
+    assert "extra.csv" in result.output and "valid" in result.output
+
+
+def test_describe(tmp_path):
+    episodes = [make_episode(f"m{i}", "mounted", 40 + 10 * i, seed=i) for i in range(3)]
+    episodes += [make_episode("j0", "jammed", 60, source="sim")]
+    root = write_dataset(episodes, tmp_path / "ds")
+    result = CliRunner().invoke(app, ["data", "describe", str(root)])
+    assert result.exit_code == 0, result.output
+    out = result.output
+    for expected in ("4 episodes", "mounted", "75.0%", "jammed", "25.0%", "40 / 55 / 70", "12.000", "18: x, y, z",
+                     "real 3, sim 1"):  # fmt: skip
+        assert expected in out, expected
+
+
+def test_bad_data_never_shows_a_traceback(tmp_path):
+    """Through the installed console script, as a new user would."""
+    root = broken_folder(tmp_path / "ds")
+    validate = subprocess.run([COMMAND, "data", "validate", root], capture_output=True, text=True)
+    assert validate.returncode == 1 and "Traceback" not in validate.stdout + validate.stderr
+    assert "unknown label 'exploded'" in validate.stdout
+    (root / "meta.csv").write_text("sample;label\n")
+    for command in ("describe", "validate"):
+        run = subprocess.run([COMMAND, "data", command, root], capture_output=True, text=True)
+        assert run.returncode != 0 and "Traceback" not in run.stdout + run.stderr
+        assert "separated by semicolons" in run.stdout + run.stderr

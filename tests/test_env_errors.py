@@ -1,0 +1,95 @@
+"""CollarScrew-v0's answers to bad use: each a clear error."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from collar_gym.data import DataError, Dataset
+from collar_gym.envs.collar_screw import CollarScrewEnv
+from tests.conftest import make_episode
+
+
+@pytest.mark.parametrize("action", [4, -1, 1.5, "wait", np.array([1]), np.float32(0.0), None])
+def test_invalid_action(small_dataset, action):
+    env = CollarScrewEnv(dataset=small_dataset)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"invalid action .*expected an integer in \[0, 4\): 0 wait"):
+        env.step(action)
+
+
+def test_numpy_integer_actions_are_accepted(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset)
+    env.reset(seed=0)
+    env.step(np.int64(0))
+    env.step(np.array(0, dtype=np.int32))
+    assert env.step(np.uint8(3))[2]
+
+
+def test_step_after_the_episode_ended(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset)
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(0)
+    env.reset(seed=0)
+    env.step(1)
+    with pytest.raises(RuntimeError, match=r"no episode is running .*call reset\(\) first"):
+        env.step(0)
+    env.reset()
+    env.step(0)  # a reset starts over
+
+
+def test_dataset_missing_a_configured_channel(small_dataset):
+    with pytest.raises(DataError, match=r"episode x\d+ has no channel\(s\) \['rotz'\]"):
+        CollarScrewEnv(dataset=small_dataset.select_channels("ft"), channels="ft+rot")
+
+
+def test_unknown_channel_name(small_dataset):
+    with pytest.raises(ValueError, match="channels \\['torque'\\] are not in the data"):
+        CollarScrewEnv(dataset=small_dataset, channels=["fx", "torque"])
+
+
+def test_empty_dataset_and_unsplittable_split():
+    with pytest.raises(ValueError, match="the dataset has no episodes"):
+        CollarScrewEnv(dataset=Dataset([]))
+    tiny = Dataset([make_episode("x1", "mounted", 30), make_episode("x2", "jammed", 30)])
+    with pytest.raises(ValueError, match=r"cannot take the 'train' split of the dataset \(2 episodes"):
+        CollarScrewEnv(dataset=tiny)
+
+
+def test_unknown_split_source_and_sizes(small_dataset):
+    with pytest.raises(ValueError, match="unknown split 'validation'"):
+        CollarScrewEnv(dataset=small_dataset, split="validation")
+    with pytest.raises(ValueError, match="unknown source 'live'"):
+        CollarScrewEnv(dataset=small_dataset, source="live")
+    with pytest.raises(ValueError, match="window must be a positive integer"):
+        CollarScrewEnv(dataset=small_dataset, window=0)
+    with pytest.raises(ValueError, match="stride must be a positive integer"):
+        CollarScrewEnv(dataset=small_dataset, stride=2.5)
+    with pytest.raises(ValueError, match="unknown render_mode 'human'"):
+        CollarScrewEnv(dataset=small_dataset, render_mode="human")
+    with pytest.raises(ValueError, match="time_cost and damage_cost must be non-negative"):
+        CollarScrewEnv(dataset=small_dataset, time_cost=-1.0)
+
+
+def test_unknown_episode_option(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset, split="test")
+    with pytest.raises(ValueError, match=r"options\['episode'\]='nope'"):
+        env.reset(options={"episode": "nope"})
+    with pytest.raises(ValueError, match=r"expected a position in \[0, 6\)"):
+        env.reset(options={"episode": 6})
+
+
+def test_non_finite_samples_name_the_episode(small_dataset):
+    broken = make_episode("x9999", "mounted", 40)
+    signals = broken.signals.copy()
+    signals[7, broken.channels.index("fz")] = np.nan
+    broken.signals = signals
+    with pytest.raises(DataError, match="episode x9999: sample 7 of channel 'fz' is not finite"):
+        CollarScrewEnv(dataset=Dataset([*small_dataset, broken]), split="all")
+
+
+def test_missing_dataset_folder(tmp_path):
+    pytest.importorskip("collar_gym.sources")
+    with pytest.raises((DataError, FileNotFoundError), match="nowhere"):
+        gym.make("collar_gym:CollarScrew-v0", dataset=tmp_path / "nowhere")

@@ -1,0 +1,80 @@
+"""The evaluation's metrics against values computed by hand on a few episodes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.calibration import calibrate, expected_calibration_error, fit_temperature
+from agents.common.belief import apply_temperature
+from agents.evaluation import EpisodeResult, mean_ci, summarise
+from agents.traces import BeliefTrace
+
+
+def result(i, label, verdict, t, duration=10.0, cost=0.0, onset=None):
+    return EpisodeResult(f"e{i}", label, verdict, t, duration, cost, 0.005 * t, 0.0, onset)
+
+
+@pytest.fixture
+def results():
+    return [
+        result(0, 0, 0, 10.0),  # mounted, accepted at the end
+        result(1, 0, 1, 2.0, cost=1.0),  # false alarm at 2 s
+        result(2, 1, 1, 5.0),  # failed mount caught at 5 s
+        result(3, 2, 2, 4.0, onset=3.0),  # jam caught 1 s after its onset
+        result(4, 2, 0, 10.0, cost=10.0, onset=6.0),  # jam passed as mounted
+    ]
+
+
+def test_summary_by_hand(results):
+    s = summarise(results)
+    costs = [0.05, 1.01, 0.025, 0.02, 10.05]
+    assert s["n_episodes"] == 5
+    assert s["mean_cost"] == pytest.approx(np.mean(costs))
+    assert s["mean_cost_time"] == pytest.approx(0.005 * 31 / 5)
+    # verdicts "mounted" on e0 (right) and e4 (a jam): precision 1/2; jams caught 1 of 2
+    assert s["mounted_precision"] == pytest.approx(0.5)
+    assert s["jammed_recall"] == pytest.approx(0.5)
+    assert s["recall_mounted"] == pytest.approx(0.5)
+    assert s["recall_not_mounted"] == pytest.approx(1.0)
+    assert s["accuracy"] == pytest.approx(3 / 5)
+    # right calls only: mounted at 10 s, not mounted at 5 s, jammed at 4 s (1 s after onset)
+    assert s["detection_time"]["mounted"] == {"mean": 10.0, "median": 10.0, "p90": 10.0, "n": 1}
+    assert s["detection_time"]["jammed"]["mean"] == pytest.approx(4.0)
+    assert s["jam_onset_delay"]["mean"] == pytest.approx(1.0) and s["jam_onset_delay"]["n"] == 1
+    earliness = np.array([1.0, 0.2, 0.5, 0.4, 1.0])
+    assert s["earliness"] == pytest.approx(earliness.mean())
+    assert s["earliness_jammed"] == pytest.approx(0.7)
+    acc, late = 0.6, 1 - earliness.mean()
+    assert s["harmonic_mean"] == pytest.approx(2 * acc * late / (acc + late))
+    assert s["abort_rate"] == pytest.approx(3 / 5)
+
+
+def test_t_interval_by_hand():
+    mean, low, high = mean_ci([1.0, 2.0, 3.0])
+    # t(0.975, 2) = 4.3027, s = 1, n = 3
+    assert mean == 2.0
+    assert high - mean == pytest.approx(4.302653 / np.sqrt(3), rel=1e-5)
+    assert low == pytest.approx(2 * mean - high)
+
+
+def test_ece_by_hand():
+    proba = np.array([[0.9, 0.05, 0.05], [0.9, 0.05, 0.05], [0.6, 0.3, 0.1], [0.6, 0.3, 0.1]])
+    labels = np.array([0, 1, 0, 0])
+    # bin 0.9: accuracy 1/2 vs confidence 0.9 (gap 0.4); bin 0.6: 1 vs 0.6 (gap 0.4)
+    assert expected_calibration_error(proba, labels) == pytest.approx(0.4)
+
+
+def test_temperature_recovers_overconfidence():
+    rng = np.random.default_rng(0)
+    true_logits = rng.normal(size=(4000, 3)) * 1.5
+    p_true = apply_temperature(np.exp(true_logits), 1.0)
+    labels = np.array([rng.choice(3, p=p) for p in p_true])
+    overconfident = apply_temperature(p_true, 0.5)  # logits doubled
+    assert fit_temperature(overconfident, labels) == pytest.approx(2.0, rel=0.1)
+    # one single-step trace per sample: calibrate() weighs every episode equally
+    traces = [BeliefTrace(f"e{i}", int(y), np.zeros(1), p[None], 1.0) for i, (y, p) in enumerate(zip(labels, overconfident))]
+    report = calibrate(traces)
+    assert report["temperature"] == pytest.approx(2.0, rel=0.1)
+    assert report["ece_after"] < report["ece_before"]
+    assert report["nll_after"] < report["nll_before"]

@@ -1,0 +1,387 @@
+"""The loader and writer of the public layout: round trip, tolerance, every bad input, skip mode."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from collar_gym.data import COLUMNS, DataError, Outcome, load_dataset, write_dataset
+from collar_gym.data.io import MAX_LISTED, read_episode_file
+from tests.conftest import make_episode
+
+HEADER = ",".join(COLUMNS)
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "cache"))
+
+
+def rows_text(n: int = 5, first: int = 0, t0: float = 0.0) -> str:
+    """Data rows first..first+n-1 of the 19 columns: time t0 + 12 ms per row, cell j of row i is i + j/10."""
+    return "".join(
+        ",".join([repr(t0 + i * 0.012)] + [f"{i + j / 10:g}" for j in range(1, 19)]) + "\n"
+        for i in range(first, first + n)
+    )
+
+
+def make_folder(root: Path, meta: str, files: dict[str, str]) -> Path:
+    """A dataset folder from hand-written meta.csv text and data file texts."""
+    (root / "data").mkdir(parents=True)
+    (root / "meta.csv").write_text(meta)
+    for name, text in files.items():
+        (root / "data" / name).write_text(text)
+    return root
+
+
+def good_folder(root: Path, **changes: str) -> Path:
+    """Three good episodes a, b, c; ``changes`` replaces the text of some data files."""
+    files = {f"{i}.csv": HEADER + "\n" + rows_text() for i in "abc"}
+    files.update({f"{k}.csv": v for k, v in changes.items()})
+    return make_folder(root, "id,outcome\na,mounted\nb,not_mounted\nc,jammed\n", files)
+
+
+def load_error(root: Path) -> DataError:
+    with pytest.raises(DataError) as info:
+        load_dataset(root, cache=False)
+    return info.value
+
+
+# --------------------------------------------------------------------------- round trip
+
+
+def test_round_trip_is_lossless(tmp_path):
+    episodes = [make_episode(f"x{i}", o, 120 + i, seed=i, source="sim") for i, o in enumerate(["mounted", "jammed", "not_mounted"])]
+    episodes[0].meta = {"conditions": {"lateral_error_mm": 3.1, "pitch_mm": 0.907, "seed": 4}, "tag": "a,b \"q\""}
+    episodes[1].events.update(jam_onset=1.23456789, thread_engagement=0.7, custom_event=0.5)
+    episodes[1].period = 0.0125
+    episodes[2].phases = np.r_[np.zeros(40), np.full(len(episodes[2]) - 40, 2)].astype(np.int8)  # no backspin
+    extreme = np.array([3.4e38, -1.1754944e-38, 1e-45, -0.0, 123456.789, np.pi], dtype=np.float32)
+    episodes[0].signals[: len(extreme), 0] = extreme
+    real = make_episode("r1", "mounted", 50, seed=9)
+    real.phases = None
+    real.events = {}
+    episodes.append(real)
+    write_dataset(episodes, tmp_path / "ds")
+    for cache in (False, True, True):
+        loaded = load_dataset(tmp_path / "ds", cache=cache)
+        assert loaded.ids == [e.id for e in episodes]
+        for a, b in zip(episodes, loaded):
+            assert b.outcome is a.outcome and b.source == a.source and b.period == a.period
+            assert b.signals.dtype == np.float32 and b.time.dtype == np.float64
+            np.testing.assert_array_equal(b.signals, a.signals)
+            np.testing.assert_array_equal(b.time, a.time)
+            assert (b.phases is None) == (a.phases is None)
+            if a.phases is not None:
+                np.testing.assert_array_equal(b.phases, a.phases)
+            assert b.events == a.events
+            assert b.meta == a.meta
+        assert loaded.report.clean
+
+
+def test_round_trip_keeps_extra_columns(tmp_path):
+    episode = make_episode("e1", "mounted", 30)
+    episode.meta = {"extra": {"temperature": np.linspace(20, 21, 30), "tool": np.array(["A"] * 30)}}
+    write_dataset([episode], tmp_path / "ds")
+    assert (tmp_path / "ds/data/e1.csv").read_text().splitlines()[0] == HEADER + ",temperature,tool"
+    kept = load_dataset(tmp_path / "ds", extra_columns="keep")[0]
+    np.testing.assert_array_equal(kept.meta["extra"]["temperature"], episode.meta["extra"]["temperature"])
+    assert kept.meta["extra"]["tool"].tolist() == ["A"] * 30
+    assert "extra" not in load_dataset(tmp_path / "ds")[0].meta
+
+
+def test_loaded_arrays_are_read_only(tmp_path):
+    write_dataset([make_episode("a", "mounted", 20)], tmp_path / "ds")
+    for cache in (False, True):
+        episode = load_dataset(tmp_path / "ds", cache=cache)[0]
+        with pytest.raises(ValueError, match="read-only"):
+            episode.signals[0, 0] = 1.0
+
+
+def test_writer_refuses_what_it_cannot_write_back(tmp_path):
+    bad_id = make_episode("a/b", "mounted", 12)
+    with pytest.raises(ValueError, match="not a plain file stem"):
+        write_dataset([bad_id], tmp_path / "ds")
+    subset = make_episode("a", "mounted", 12).select("ft")
+    with pytest.raises(ValueError, match="needs all of"):
+        write_dataset([subset], tmp_path / "ds")
+    nan = make_episode("a", "mounted", 12)
+    nan.signals[3, 3] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        write_dataset([nan], tmp_path / "ds")
+    backwards = make_episode("a", "mounted", 12)
+    backwards.phases = np.array([0, 1, 2, 1, 2, 2, 2, 2, 2, 2, 2, 2], dtype=np.int8)
+    with pytest.raises(ValueError, match="phases must run"):
+        write_dataset([backwards], tmp_path / "ds")
+    assert not (tmp_path / "ds").exists()  # nothing half-written
+
+
+def test_writer_overwrite(tmp_path):
+    write_dataset([make_episode("a", "mounted", 12), make_episode("b", "jammed", 12)], tmp_path / "ds")
+    with pytest.raises(FileExistsError, match="overwrite=True"):
+        write_dataset([make_episode("c", "mounted", 12)], tmp_path / "ds")
+    write_dataset([make_episode("c", "mounted", 12)], tmp_path / "ds", overwrite=True)
+    assert sorted(p.name for p in (tmp_path / "ds/data").iterdir()) == ["c.csv"]
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other/notes.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="not a dataset folder"):
+        write_dataset([make_episode("c", "mounted", 12)], tmp_path / "other", overwrite=True)
+
+
+# --------------------------------------------------------------------------- tolerance
+
+
+def test_public_layout_variants_load(tmp_path):
+    """Trailing commas, upper case, another column order, BOM, CRLF, blank lines, extra columns."""
+    columns = list(COLUMNS[::-1]) + ["Extra"]
+    a_rows = rows_text().splitlines()
+    reordered = "\n".join(",".join(r.split(",")[::-1] + ["7"]) for r in a_rows)
+    files = {
+        "a.csv": ",".join(c.upper() for c in COLUMNS) + ",\n" + "".join(r + ",\n" for r in a_rows),
+        "b.csv": ",".join(columns) + "\n" + reordered + "\n",
+        "c.csv": "\ufeff" + (HEADER + "\n" + rows_text()).replace("\n", "\r\n"),
+        "d.csv": HEADER + ",\n" + rows_text(2) + "\n\n" + rows_text(3, first=2),
+    }
+    meta = "Sample,Label,operator\na.csv,Mounted,ann\nB,NotMounted,\nc,not mounted,bob\nd,JAMMED,\n"
+    make_folder(tmp_path, meta, files)  # id B matches b.csv, ignoring case
+    ds = load_dataset(tmp_path, cache=False)
+    assert ds.ids == ["a", "B", "c", "d"]
+    assert [e.outcome for e in ds] == [Outcome.MOUNTED, Outcome.NOT_MOUNTED, Outcome.NOT_MOUNTED, Outcome.JAMMED]
+    for episode in ds:
+        np.testing.assert_allclose(episode.time, np.arange(5) * 0.012)
+        np.testing.assert_allclose(episode.channel("x"), np.arange(5) + 0.1, rtol=1e-6)
+        np.testing.assert_allclose(episode.channel("vrotz"), np.arange(5) + 1.8, rtol=1e-6)
+        assert episode.period == pytest.approx(0.012) and episode.source == "real" and episode.phases is None
+    assert ds[0].meta == {"operator": "ann"} and ds[1].meta == {}
+    assert ds.report.clean
+    kept = load_dataset(tmp_path, cache=False, extra_columns="keep")
+    np.testing.assert_array_equal(kept[1].meta["extra"]["extra"], np.full(5, 7.0))
+
+
+@pytest.mark.parametrize("id_name", ["id", "ID", "sample", "Sample_ID", "file", "filename", "File Name", "name"])
+@pytest.mark.parametrize("label_name", ["label", "Outcome", "CLASS", "result", "status"])
+def test_id_and_label_column_names(tmp_path, id_name, label_name):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text(f"{id_name},{label_name}\na.csv,mounted\nb,Not_Mounted\nc,jammed\n")
+    assert load_dataset(tmp_path, cache=False).labels.tolist() == [0, 1, 2]
+
+
+@pytest.mark.parametrize(
+    ("spelling", "outcome"),
+    [("Mounted", "mounted"), ("MOUNTED", "mounted"), ("not mounted", "not_mounted"), ("not_mounted", "not_mounted"),
+     ("NotMounted", "not_mounted"), ("Not-Mounted", "not_mounted"), ("Jammed", "jammed"), (" JAMMED ", "jammed")],
+)  # fmt: skip
+def test_label_spellings(tmp_path, spelling, outcome):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text(f"id,label\na,{spelling}\n")
+    (tmp_path / "data/b.csv").unlink()
+    (tmp_path / "data/c.csv").unlink()
+    assert load_dataset(tmp_path, cache=False)[0].outcome.value == outcome
+
+
+def test_unlisted_file_is_reported_and_not_used(tmp_path):
+    good_folder(tmp_path, z=HEADER + "\n" + rows_text())
+    with pytest.warns(UserWarning, match="z.csv"):
+        ds = load_dataset(tmp_path, cache=False)
+    assert ds.ids == ["a", "b", "c"]
+    assert ds.report.unlisted == ["z.csv"]
+
+
+def test_irregular_sampling_is_a_warning(tmp_path):
+    text = HEADER + "\n" + rows_text(5) + rows_text(3, first=5, t0=1.0)
+    ds = load_dataset(good_folder(tmp_path, a=text), cache=False)
+    assert ds[0].period == pytest.approx(0.012)
+    assert len(ds.report.warnings) == 1 and "irregular sampling" in ds.report.warnings[0]
+    assert "a.csv, line 7, column 'time'" in ds.report.warnings[0]
+
+
+# --------------------------------------------------------------------------- every bad input
+
+
+def test_missing_folder(tmp_path):
+    error = load_error(tmp_path / "nope")
+    assert error.path == tmp_path / "nope" and "no such folder" in str(error)
+
+
+def test_no_meta_csv(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").unlink()
+    error = load_error(tmp_path)
+    assert error.path == tmp_path and "no meta.csv" in str(error)
+
+
+def test_no_data_folder(tmp_path):
+    (tmp_path / "meta.csv").write_text("id,outcome\na,mounted\n")
+    error = load_error(tmp_path)
+    assert error.path == tmp_path and "no data/ folder" in str(error)
+
+
+def test_listed_file_missing(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "data/b.csv").unlink()
+    error = load_error(tmp_path)
+    assert error.path == tmp_path / "data/b.csv"
+    assert "episode 'b' is listed on line 3 of meta.csv but its data file data/b.csv does not exist" in str(error)
+
+
+def test_duplicate_ids(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text("id,outcome\na,mounted\nb,jammed\na,jammed\n")
+    error = load_error(tmp_path)
+    assert (error.path.name, error.row, error.column) == ("meta.csv", 2, "id")
+    assert "duplicate id 'a': listed on lines 2, 4" in str(error)
+
+
+def test_unknown_label(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text("id,outcome\na,mounted\nb,broken\n")
+    error = load_error(tmp_path)
+    assert (error.path.name, error.row, error.column) == ("meta.csv", 3, "outcome")
+    assert "unknown label 'broken': expected mounted, not_mounted or jammed" in str(error)
+
+
+def test_missing_required_column(tmp_path):
+    text = HEADER.replace(",fy", "") + "\n" + "".join(
+        ",".join(r.split(",")[:8] + r.split(",")[9:]) + "\n" for r in rows_text().splitlines()
+    )
+    error = load_error(good_folder(tmp_path, b=text))
+    assert (error.path.name, error.row, error.column) == ("b.csv", 1, "fy")
+    assert "missing required column fy: expected the columns time,x," in str(error)
+
+
+def test_non_numeric_cell(tmp_path):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    lines[3] = lines[3].replace(",3,", ",abc,")  # column mx of the row on line 4
+    error = load_error(good_folder(tmp_path, c="\n".join(lines) + "\n"))
+    assert (error.path.name, error.row, error.column) == ("c.csv", 4, "mx")
+    assert "'abc' is not a number: expected a number" in str(error)
+
+
+def test_empty_cell(tmp_path):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    lines[2] = lines[2].replace(",2.3,", ",,")
+    error = load_error(good_folder(tmp_path, a="\n".join(lines) + "\n"))
+    assert (error.row, error.column) == (3, "vx") and "an empty cell: expected a number" in str(error)
+
+
+@pytest.mark.parametrize(("cell", "word"), [("nan", "NaN"), ("NaN", "NaN"), ("inf", "infinity"), ("-Infinity", "infinity")])
+def test_nan_or_infinity(tmp_path, cell, word):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    lines[5] = lines[5].replace(",4.3,", f",{cell},")
+    error = load_error(good_folder(tmp_path, b="\n".join(lines) + "\n"))
+    assert (error.path.name, error.row, error.column) == ("b.csv", 6, "z")
+    assert f"{word} is not allowed: expected a finite number" in str(error)
+
+
+def test_time_not_increasing(tmp_path):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    lines[4] = "0.012" + lines[4][lines[4].index(",") :]  # line 5 repeats line 3's time
+    error = load_error(good_folder(tmp_path, a="\n".join(lines) + "\n"))
+    assert (error.path.name, error.row, error.column) == ("a.csv", 5, "time")
+    assert "time 0.012 does not increase from 0.024 on line 4" in str(error)
+
+
+def test_header_only_file(tmp_path):
+    error = load_error(good_folder(tmp_path, c=HEADER + "\n"))
+    assert (error.path.name, error.row) == ("c.csv", 1) and "header but no data rows" in str(error)
+
+
+def test_empty_file(tmp_path):
+    error = load_error(good_folder(tmp_path, c=""))
+    assert error.path.name == "c.csv" and "the file is empty: expected the header time,x," in str(error)
+
+
+def test_data_file_in_another_delimiter(tmp_path):
+    text = (HEADER + "\n" + rows_text()).replace(",", ";")
+    error = load_error(good_folder(tmp_path, b=text))
+    assert (error.path.name, error.row) == ("b.csv", 1)
+    assert "fields are separated by semicolons (';'): expected commas (',')" in str(error)
+
+
+def test_row_with_a_wrong_field_count(tmp_path):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    lines[2] += ",99"
+    error = load_error(good_folder(tmp_path, a="\n".join(lines) + "\n"))
+    assert (error.path.name, error.row) == ("a.csv", 3) and "the row has 20 fields: the header has 19" in str(error)
+
+
+def test_not_utf8(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "data/a.csv").write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff")
+    error = load_error(tmp_path)
+    assert error.path.name == "a.csv" and "not a UTF-8 text file" in str(error)
+
+
+def test_meta_in_another_delimiter(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text("id\toutcome\na\tmounted\n")
+    error = load_error(tmp_path)
+    assert (error.path.name, error.row) == ("meta.csv", 1) and "separated by tabs" in str(error)
+
+
+def test_meta_without_id_column(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text("what,outcome\na,mounted\n")
+    error = load_error(tmp_path)
+    assert (error.path.name, error.row) == ("meta.csv", 1)
+    assert "no recognisable id column: expected one named id, sample_id" in str(error)
+    assert "found what, outcome" in str(error)
+
+
+def test_meta_without_label_column(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text("id,comment\na,fine\n")
+    error = load_error(tmp_path)
+    assert (error.path.name, error.row) == ("meta.csv", 1) and "no recognisable label column" in str(error)
+
+
+@pytest.mark.parametrize(("text", "message"), [("", "meta.csv is empty"), ("id,outcome\n", "lists no episodes")])
+def test_empty_or_header_only_meta(tmp_path, text, message):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text(text)
+    assert message in str(load_error(tmp_path))
+
+
+def test_bad_project_fields_in_meta(tmp_path):
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text('id,outcome,first_contact,meta\na,mounted,soon,\nb,jammed,,"[1, 2]"\n')
+    with pytest.raises(DataError) as info:
+        load_dataset(tmp_path, cache=False)
+    assert (info.value.row, info.value.column) == (2, "first_contact")
+    assert "'soon' is not a finite number of seconds" in str(info.value)
+    ds = load_dataset(tmp_path, on_error="skip", cache=False)
+    assert "not a JSON object" in dict(ds.report.skipped)["b"]
+
+
+# --------------------------------------------------------------------------- skip mode
+
+
+def test_skip_mode_lists_every_skipped_episode(tmp_path):
+    nan_text = (HEADER + "\n" + rows_text()).replace(",2.5,", ",nan,")
+    good_folder(tmp_path, b=nan_text, c="")
+    meta = "id,outcome\na,mounted\nb,jammed\nc,mounted\nd,mounted\ne,exploded\n"
+    (tmp_path / "meta.csv").write_text(meta)
+    (tmp_path / "data/e.csv").write_text(HEADER + "\n" + rows_text())
+    with pytest.warns(UserWarning, match="skipped 4 bad episode"):
+        ds = load_dataset(tmp_path, on_error="skip", cache=False)
+    assert ds.ids == ["a"]
+    reasons = dict(ds.report.skipped)
+    assert list(reasons) == ["b", "c", "d", "e"]
+    assert "b.csv, line 3, column 'vz': NaN is not allowed" in reasons["b"]
+    assert "the file is empty" in reasons["c"]
+    assert "data/d.csv does not exist" in reasons["d"]
+    assert "unknown label 'exploded'" in reasons["e"]
+    with pytest.raises(DataError, match="NaN is not allowed"):  # strict stops at the first bad one
+        load_dataset(tmp_path, cache=False)
+
+
+def test_many_bad_cells_are_counted(tmp_path):
+    rows = [line.split(",") for line in rows_text(30).splitlines()]
+    text = HEADER + "\n" + "".join(",".join(r[:1] + ["q"] + r[2:]) + "\n" for r in rows)
+    (tmp_path / "f.csv").write_text(text)
+    errors = read_episode_file(tmp_path / "f.csv").errors
+    assert [e.row for e in errors[:-1]] == list(range(2, 2 + MAX_LISTED))
+    assert all(e.column == "x" and "'q' is not a number" in e.reason for e in errors[:-1])
+    assert errors[-1].reason == f"{30 - MAX_LISTED} more non-numeric cells not listed"

@@ -1,0 +1,83 @@
+"""Online scoring of prefixes: equal to the batch replay, incremental, priors before contact."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from collar_gym.data import CHANNELS
+
+from classifiers.online import OnlineScorer, score_prefixes
+from tests.test_artifacts import contact_episode, small_artifact
+
+torch.set_num_threads(1)
+
+
+@pytest.mark.parametrize("model", ["lstm", "cnn", "transformer"])
+def test_step_by_step_equals_the_batch_replay(model: str) -> None:
+    art, data = small_artifact(model)
+    e = data[5]
+    scorer = OnlineScorer(art)
+    stepped = np.array([scorer.update(s) for s in e.signals])
+    replay = score_prefixes(art, e)
+    assert stepped.shape == (len(e), 3)
+    assert np.allclose(stepped, replay, atol=1e-6)
+    assert np.allclose(stepped.sum(axis=1), 1)
+
+
+def test_priors_before_contact_then_one_change_per_segment() -> None:
+    art, data = small_artifact("lstm")
+    e = data[0]  # contact at sample 40; segments of 96 / 16 = 6 samples
+    scorer = OnlineScorer(art)
+    out = np.array([scorer.update(s) for s in e.signals])
+    assert scorer.contact_index == 40
+    assert np.array_equal(out[:45], np.tile(art.priors, (45, 1)))  # rows complete from sample 46 on
+    changes = np.flatnonzero(np.abs(np.diff(out, axis=0)).max(axis=1) > 0) + 1
+    assert changes.tolist() == [45 + 6 * i for i in range(16)]  # after sample 40 + 6(i + 1) - 1
+    assert scorer.ready and scorer.k == 16
+
+
+def test_complete_stream_equals_the_whole_episode() -> None:
+    for model in ("lstm", "vit"):
+        art, data = small_artifact(model)
+        e = data[2]  # 190 samples: 150 past contact cover the 96 of the input
+        scorer = OnlineScorer(art)
+        for s in e.signals:
+            last = scorer.update(s)
+        assert np.allclose(last, art.predict_proba(e)[0], atol=1e-6)
+
+
+def test_chunks_equal_single_samples_and_reset_forgets() -> None:
+    art, data = small_artifact("lstm")
+    e = data[7]
+    one = OnlineScorer(art)
+    singles = [one.update(s) for s in e.signals][-1]
+    chunked = OnlineScorer(art)
+    for i in range(0, len(e), 25):
+        out = chunked.update(e.signals[i : i + 25])
+    assert np.allclose(out, singles, atol=1e-6)
+    chunked.reset()
+    assert not chunked.ready and chunked.t == 0
+    assert np.array_equal(chunked.update(e.signals[0]), art.priors)
+
+
+def test_stream_channels_are_checked() -> None:
+    art, _ = small_artifact("mlp", epochs=1)
+    with pytest.raises(ValueError, match=r"lacks channels \['rotz'\]"):
+        OnlineScorer(art, channels=("fx", "fy", "fz", "mx", "my", "mz"))
+    scorer = OnlineScorer(art, channels=CHANNELS)
+    with pytest.raises(ValueError, match="expected samples of shape"):
+        scorer.update(np.zeros(5))
+    with pytest.raises(ValueError, match="NaN"):
+        scorer.update(np.full(len(CHANNELS), np.nan))
+
+
+def test_a_stream_in_another_column_order() -> None:
+    art, _ = small_artifact("cnn")
+    e = contact_episode("x", "jammed", 150, seed=99)
+    order = list(reversed(CHANNELS))
+    scorer = OnlineScorer(art, channels=order)
+    reordered = e.signals[:, [CHANNELS.index(c) for c in order]]
+    out = [scorer.update(s) for s in reordered][-1]
+    assert np.allclose(out, score_prefixes(art, e)[-1], atol=1e-6)

@@ -1,0 +1,126 @@
+"""Each policy on hand-made episodes whose correct decisions are worked out by hand."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.common import Belief
+from agents.evaluation import run_policy
+from agents.policies import (
+    AlwaysMountedPolicy,
+    CostAwarePolicy,
+    FullLengthPolicy,
+    OraclePolicy,
+    ThresholdPolicy,
+    WaitingCost,
+)
+from agents.traces import record_traces
+from collar_gym.data import SAMPLE_PERIOD
+from tests.test_agents_support import LENGTH, REVEAL, LevelScorer, level_env, reveal_step_time
+
+END = (LENGTH - 1) * SAMPLE_PERIOD
+
+
+@pytest.fixture
+def env():
+    e = level_env()
+    yield e
+    e.close()
+
+
+def by_class(results):
+    return {r.episode_id: r for r in results}
+
+
+def test_threshold_commits_after_k_confident_steps(env):
+    for k in (1, 2):
+        results = run_policy(env, ThresholdPolicy(Belief(LevelScorer), threshold=0.9, k=k))
+        for r in results:
+            assert r.verdict == r.label
+            assert r.decision_time == pytest.approx(reveal_step_time(k))
+            assert r.cost_verdict == 0.0
+            assert r.cost_time == pytest.approx(0.005 * r.decision_time)
+            onset = REVEAL * SAMPLE_PERIOD
+            assert r.cost_damage == pytest.approx(0.1 * (r.decision_time - onset) if r.label == 2 else 0.0)
+
+
+def test_threshold_never_confident_decides_at_end_or_accepts(env):
+    # a threshold no belief reaches: the verdict comes at the last step from the top class
+    results = run_policy(env, ThresholdPolicy(Belief(LevelScorer), threshold=1.0, k=1))
+    assert all(r.decision_time == pytest.approx(END) and r.verdict == r.label for r in results)
+    unbound = ThresholdPolicy(Belief(LevelScorer), threshold=1.0, decide_at_end=False)
+    assert all(r.verdict == 0 for r in run_policy(env, unbound))
+
+
+def test_full_length_scores_once_at_the_end(env):
+    scorers = []
+
+    def factory():
+        scorers.append(LevelScorer())
+        return scorers[-1]
+
+    results = run_policy(env, FullLengthPolicy(Belief(factory)))
+    assert all(r.verdict == r.label and r.decision_time == pytest.approx(END) for r in results)
+    assert len(scorers) == len(results) and all(s.calls == 1 for s in scorers)
+
+
+def test_always_mounted_and_oracle(env):
+    always = run_policy(env, AlwaysMountedPolicy())
+    assert all(r.verdict == 0 and r.decision_time == pytest.approx(END) for r in always)
+    oracle = run_policy(env, OraclePolicy())
+    assert all(r.verdict == r.label and r.decision_time == 0.0 and r.cost == 0.0 for r in oracle)
+    at_onset = run_policy(env, OraclePolicy(at_onset=True))
+    for r in at_onset:
+        assert r.verdict == r.label
+        assert r.decision_time == pytest.approx(reveal_step_time(1) if r.label == 2 else END)
+
+
+def test_cost_aware_waits_while_vague_and_aborts_jams_at_once(env):
+    belief = Belief(LevelScorer)
+    waiting = WaitingCost.fit(record_traces(env, belief))
+    results = run_policy(env, CostAwarePolicy(belief, waiting))
+    for r in results:
+        assert r.verdict == r.label
+        assert r.decision_time >= reveal_step_time(1) - 1e-9  # never on the vague belief
+        if r.label == 2:  # 0.995 sure of a jam: waiting only adds damage
+            assert r.decision_time == pytest.approx(reveal_step_time(1))
+
+
+def test_waiting_cost_table_by_hand():
+    from agents.traces import BeliefTrace
+
+    # one mounted episode, steps every 1 s: vague, vague, confident mounted
+    proba = np.array([[0.6, 0.25, 0.15], [0.6, 0.25, 0.15], [0.995, 0.003, 0.002]])
+    trace = BeliefTrace("a", 0, np.array([0.0, 1.0, 2.0]), proba, duration=2.0)
+    w = WaitingCost.fit([trace], time_bin=10.0, shrinkage=0.0)
+    # the vague Bayes verdict is "jammed" (0.6·1 + 0.25·0.5 = 0.725 < 1.05 < 2.75): cost 1 on a
+    # mounted episode; the confident one is "mounted": cost 0. The 0.3 s horizon rounds up to 1 step.
+    assert w.step_seconds == 1.0 and w.horizons[0] == 1
+    vague_group = int(WaitingCost.group(proba[0]))
+    # one step on: vague -> vague (cost 1), vague -> confident (0); two steps: both reach 0
+    assert w.table[0, vague_group, :2] == pytest.approx([0.5, 0.0])
+    # waiting from the vague belief costs (0.005 + 0.1 × 0.15) = 0.02 per second on top:
+    # min(0.5 + 1 × 0.02, 0 + 2 × 0.02, longer horizons cost more time) = 0.04
+    assert w.expected(0.0, proba[0]) == pytest.approx(0.04)
+
+
+def test_predict_handles_a_batch_like_single_observations(env):
+    policy = ThresholdPolicy(Belief(LevelScorer), threshold=0.9, k=2, env=env)
+    obs_a, _ = env.reset(options={"episode": 0})
+    env_b = level_env()
+    obs_b, _ = env_b.reset(options={"episode": 8})
+    batch_state, single = None, [None, None]
+    for step in range(12):
+        batch = {key: np.stack([obs_a[key], obs_b[key]]) for key in obs_a}
+        actions, batch_state = policy.predict(batch, batch_state, episode_start=np.array([step == 0] * 2))
+        for i, obs in enumerate((obs_a, obs_b)):
+            action, single[i] = policy.predict(obs, single[i])
+            assert action == actions[i]
+        assert isinstance(actions, np.ndarray) and actions.shape == (2,)
+        if actions.any():
+            break
+        obs_a, *_ = env.step(0)
+        obs_b, *_ = env_b.step(0)
+    assert list(actions) == [1, 3]  # episode 0 mounted, episode 8 jammed, both at the 2nd confident step
+    env_b.close()

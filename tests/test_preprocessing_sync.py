@@ -1,0 +1,123 @@
+"""Synchronisation at first contact, on synthetic episodes whose contact we place."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from collar_gym.data import CHANNELS, SAMPLE_PERIOD, Episode
+from collar_gym.preprocessing import (
+    CONTACT_THRESHOLD_N,
+    contact_deviation,
+    first_contact_index,
+    synchronise,
+)
+
+FORCE = [CHANNELS.index(c) for c in ("fx", "fy", "fz")]
+
+
+def contact_episode(
+    episode_id: str = "c0",
+    outcome: str = "mounted",
+    contact: int | None = 60,
+    length: int = 400,
+    seed: int = 0,
+    noise: float = 0.1,
+    push: float = 25.0,
+) -> Episode:
+    """Free air (sensor bias + noise) until ``contact``, then a force ramp to ``push`` N.
+
+    ``contact=None`` gives an episode that never touches the pin.
+    """
+    rng = np.random.default_rng(seed)
+    signals = np.cumsum(rng.normal(scale=0.05, size=(length, len(CHANNELS))), axis=0)
+    signals[:, FORCE] = np.array([0.8, -0.4, -6.0]) + rng.normal(scale=noise, size=(length, 3))
+    if contact is not None:
+        ramp = np.minimum(np.arange(length - contact) / 10.0 + 0.5, 1.0) * push
+        signals[contact:, FORCE[2]] -= ramp  # the pin pushes back along the axis
+        signals[contact:, FORCE[0]] += 0.2 * ramp  # and a little laterally
+    time = np.arange(length) * SAMPLE_PERIOD
+    phases = np.zeros(length, dtype=np.int8)
+    phases[length // 2 :] = 2
+    events = {} if contact is None else {"first_contact": float(time[contact])}
+    return Episode(
+        id=episode_id, outcome=outcome, signals=signals.astype(np.float32), time=time,
+        phases=phases, events=events, source="test",
+    )  # fmt: skip
+
+
+@settings(max_examples=25, deadline=None)
+@given(contact=st.integers(30, 300), seed=st.integers(0, 10_000), noise=st.floats(0.0, 0.3))
+def test_finds_the_contact_we_placed(contact, seed, noise):
+    ep = contact_episode(contact=contact, seed=seed, noise=noise)
+    assert first_contact_index(ep) == contact
+    assert ep.events["first_contact"] == pytest.approx(contact * SAMPLE_PERIOD)
+
+
+def test_agrees_with_a_recorded_first_contact_event():
+    ep = contact_episode(contact=123)
+    i = first_contact_index(ep)
+    assert abs(ep.time[i] - ep.events["first_contact"]) <= SAMPLE_PERIOD
+
+
+def test_never_in_contact_returns_none_and_synchronise_says_why():
+    ep = contact_episode("free", contact=None)
+    assert first_contact_index(ep) is None
+    with pytest.raises(ValueError, match=r"episode free: no first contact found.*never exceeded"):
+        synchronise(ep)
+
+
+def test_noise_spike_shorter_than_min_samples_is_not_contact():
+    ep = contact_episode(contact=200)
+    ep.signals[100:102, FORCE[2]] -= 50.0  # two samples: a spike, not a contact
+    assert first_contact_index(ep) == 200
+    assert first_contact_index(ep, min_samples=1) == 100
+
+
+def test_threshold_is_the_floor_or_the_noise_level():
+    quiet = contact_episode(noise=0.0)
+    assert contact_deviation(quiet)[1] == CONTACT_THRESHOLD_N  # noiseless: the floor
+    noisy = contact_episode(noise=2.0, push=80.0)
+    d, thr = contact_deviation(noisy)
+    assert thr > 5.0  # adapts to a noisy sensor
+    assert first_contact_index(noisy) == 60
+    # a gentle touch below the floor is not contact; lowering the floor finds it
+    soft = contact_episode(noise=0.0, push=1.5)
+    assert first_contact_index(soft) is None
+    assert first_contact_index(soft, threshold=0.5) == 60
+
+
+def test_is_causal_on_prefixes():
+    ep = contact_episode(contact=90, noise=0.2, seed=3)
+    forces = ep.signals[:, FORCE]
+    assert first_contact_index(forces[:92]) is None  # 2 samples past contact: not yet
+    early = contact_episode(contact=15, noise=0.2, seed=3).signals[:, FORCE]
+    assert first_contact_index(early[:24]) is None  # baseline (25 samples) not complete yet
+    assert first_contact_index(early[:25]) == first_contact_index(early) == 15
+    for t in (93, 150, 400):
+        assert first_contact_index(forces[:t]) == 90
+
+
+def test_synchronise_cuts_and_shifts_consistently():
+    ep = contact_episode(contact=80, length=300)
+    ep.events["thread_engagement"] = 2.0
+    s = synchronise(ep)
+    assert len(s) == 220 and s.time[0] == 0.0
+    np.testing.assert_allclose(s.time, ep.time[80:] - ep.time[80])
+    np.testing.assert_array_equal(s.signals, ep.signals[80:])
+    np.testing.assert_array_equal(s.phases, ep.phases[80:])
+    offset = ep.time[80]
+    assert s.meta["sync"] == {"index": 80, "offset_s": offset}
+    assert s.events["thread_engagement"] == pytest.approx(2.0 - offset)
+    assert s.events["first_contact"] == pytest.approx(0.0)  # recorded contact == detected
+    # original times are recoverable, and the input is untouched
+    assert s.events["thread_engagement"] + s.meta["sync"]["offset_s"] == pytest.approx(2.0)
+    assert len(ep) == 300 and "sync" not in ep.meta
+
+
+def test_needs_the_force_channels():
+    ep = contact_episode().select(["mx", "my", "mz"])
+    with pytest.raises(ValueError, match="needs channels"):
+        first_contact_index(ep)
+    with pytest.raises(ValueError, match=r"shape \(T, 3\)"):
+        first_contact_index(np.zeros((10, 2)))

@@ -1,0 +1,126 @@
+"""The search: persistent Optuna studies that resume without losing finished trials."""
+
+from __future__ import annotations
+
+import optuna
+import pytest
+import torch
+
+from classifiers.estimator import TimeSeriesClassifier
+from classifiers.search import (
+    SearchSettings,
+    best_trial,
+    n_finished,
+    open_storage,
+    search,
+    study_name,
+)
+from tests.test_cv_data import learnable_dataset
+
+torch.set_num_threads(1)
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+SETTINGS = SearchSettings(folds=2, epochs=1, preprocessing={"segments": 8, "clean": False}, seed=3)
+
+
+@pytest.fixture(scope="module")
+def train():
+    return learnable_dataset((36, 14, 10)).train_test_split()[0]
+
+
+class Interrupted(TimeSeriesClassifier):
+    """The real estimator, with a Ctrl-C arriving during its ``stop_at``-th fit."""
+
+    fits = 0
+    stop_at = 0
+
+    def fit(self, X, y):
+        Interrupted.fits += 1
+        if Interrupted.fits == Interrupted.stop_at:
+            raise KeyboardInterrupt
+        return super().fit(X, y)
+
+
+@pytest.mark.parametrize("kind", ["sqlite", "journal"])
+def test_interrupted_study_resumes_keeping_finished_trials(tmp_path, train, kind):
+    url = None if kind == "sqlite" else f"journal:{tmp_path / 'studies.log'}"
+    lines: list[str] = []
+    # 2 folds per trial: the 5th fit is the first fold of trial 2; stop the run there
+    Interrupted.fits, Interrupted.stop_at = 0, 5
+    with pytest.raises(KeyboardInterrupt):
+        search(
+            train,
+            "mlp",
+            "original",
+            "ft",
+            4,
+            open_storage(url, tmp_path),
+            SETTINGS,
+            lines.append,
+            Interrupted,
+        )
+    study = optuna.load_study(
+        study_name="mlp-original-ft-mounted_precision", storage=open_storage(url, tmp_path)
+    )
+    before = {
+        t.number: (t.params, t.value)
+        for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    }
+    assert sorted(before) == [0, 1]
+    assert [line.split()[1:4] for line in lines] == [
+        ["trial", "0", "complete"],
+        ["trial", "1", "complete"],
+    ]
+
+    # a fresh process on the same storage: runs the 2 missing trials, keeps the first 2
+    study = search(
+        train, "mlp", "original", "ft", 4, open_storage(url, tmp_path), SETTINGS, lines.append
+    )
+    assert n_finished(study) == 4
+    after = {t.number: (t.params, t.value) for t in study.trials if t.number in before}
+    assert after == before
+    new = [
+        t.params
+        for t in study.trials
+        if t.state == optuna.trial.TrialState.COMPLETE and t.number not in before
+    ]
+    assert len(new) == 2 and all(p not in [v[0] for v in before.values()] for p in new)
+
+    # all folds kept with the trial, and nothing left to run
+    best = best_trial(study)
+    assert len(best.user_attrs["cv"]["mounted_precision"]) == 2
+    assert best.value == pytest.approx(sum(best.user_attrs["fold_scores"]) / 2)
+    search(train, "mlp", "original", "ft", 4, open_storage(url, tmp_path), SETTINGS, lines.append)
+    assert "nothing to run" in lines[-1]
+
+
+def test_more_trials_on_the_same_storage_add_to_the_study(tmp_path, train):
+    storage = open_storage(f"sqlite:///{tmp_path / 'x.db'}", tmp_path)
+    search(train, "cnn", "cw", "ft", 2, storage, SETTINGS, None)
+    study = search(train, "cnn", "cw", "ft", 3, storage, SETTINGS, None)
+    assert n_finished(study) == 3 and study.study_name == study_name(
+        "cnn", "cw", "ft", "mounted_precision"
+    )
+
+
+def test_task_cost_objective_minimises_the_mean_cost(tmp_path, train):
+    settings = SearchSettings(
+        folds=2, epochs=1, preprocessing={"segments": 8, "clean": False}, objective="task_cost"
+    )
+    study = search(train, "mlp", "original", "ft", 1, open_storage(None, tmp_path), settings, None)
+    assert study.direction == optuna.study.StudyDirection.MINIMIZE
+    trial = best_trial(study)
+    assert trial.value == pytest.approx(sum(trial.user_attrs["cv"]["expected_cost"]) / 2)
+
+
+def test_other_settings_on_an_existing_study_are_refused(tmp_path, train):
+    storage = open_storage(None, tmp_path)
+    search(train, "mlp", "original", "ft", 1, storage, SETTINGS, None)
+    other = SearchSettings(folds=3, epochs=1, preprocessing={"segments": 8, "clean": False}, seed=3)
+    with pytest.raises(ValueError, match="folds: stored 2, asked 3"):
+        search(train, "mlp", "original", "ft", 2, storage, other, None)
+
+
+def test_bad_storage_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="expected an Optuna storage URL"):
+        open_storage("results.db", tmp_path)

@@ -1,0 +1,95 @@
+"""validate_dataset: every problem of every episode, with its file, line and column."""
+
+from __future__ import annotations
+
+import pytest
+
+from collar_gym.data import validate_dataset, write_dataset
+from tests.conftest import make_episode
+from tests.test_io import HEADER, make_folder, rows_text
+
+
+def broken_folder(root):
+    """Seven listed episodes with six different problems, and an unlisted file."""
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    nan = lines[:3] + [lines[3].replace(",3,", ",nan,")] + lines[4:]
+    text = lines[:2] + [lines[2].replace(",1.1,", ",oops,")] + lines[3:]
+    backwards = lines[:5] + ["0.0" + lines[5][lines[5].index(",") :]]
+    files = {
+        "good.csv": "\n".join(lines) + "\n",
+        "nan.csv": "\n".join(nan) + "\n",
+        "text.csv": "\n".join(text) + "\n",
+        "backwards.csv": "\n".join(backwards) + "\n",
+        "header_only.csv": HEADER + "\n",
+        "semicolons.csv": "\n".join(lines).replace(",", ";") + "\n",
+        "stray.csv": "\n".join(lines) + "\n",
+    }
+    meta = "id,outcome\ngood,mounted\nnan,jammed\ntext,mounted\nbackwards,mounted\nheader_only,jammed\n"
+    meta += "semicolons,mounted\nmissing,mounted\nodd,exploded\ngood,jammed\n"
+    files["odd.csv"] = files["good.csv"]
+    return make_folder(root, meta, files)
+
+
+EXPECTED = [
+    ("meta.csv", 2, "id", "duplicate id 'good': listed on lines 2, 10"),
+    ("data/nan.csv", 4, "mx", "NaN is not allowed"),
+    ("data/text.csv", 3, "x", "'oops' is not a number"),
+    ("data/backwards.csv", 6, "time", "time 0.0 does not increase from 0.036"),
+    ("data/header_only.csv", 1, None, "header but no data rows"),
+    ("data/semicolons.csv", 1, None, "separated by semicolons"),
+    ("data/missing.csv", None, None, "its data file data/missing.csv does not exist"),
+    ("meta.csv", 9, "outcome", "unknown label 'exploded'"),
+    ("meta.csv", 10, "id", "duplicate id 'good'"),
+]
+
+
+def test_every_problem_is_reported(tmp_path):
+    problems = validate_dataset(broken_folder(tmp_path))
+    errors = [p for p in problems if p.severity == "error"]
+    assert len(errors) == len(EXPECTED)
+    for p, (file, row, column, reason) in zip(errors, EXPECTED):
+        assert (p.file, p.row, p.column) == (file, row, column)
+        assert reason in p.reason
+    (warning,) = [p for p in problems if p.severity == "warning"]
+    assert warning.file == "data" and "stray.csv" in warning.reason
+
+
+def test_all_problems_of_one_file(tmp_path):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    lines[2] = lines[2].replace(",1.1,", ",abc,").replace(",2.3,", ",inf,")
+    lines[4] = "0.0" + lines[4][lines[4].index(",") :]
+    make_folder(tmp_path, "id,outcome\na,mounted\n", {"a.csv": "\n".join(lines) + "\n"})
+    found = [(p.row, p.column, p.reason.split(":")[0]) for p in validate_dataset(tmp_path)]
+    assert found == [
+        (3, "x", "'abc' is not a number"),
+        (3, "vx", "infinity is not allowed"),
+        (5, "time", "time 0.0 does not increase from 0.024 on line 4"),
+    ]
+
+
+def test_without_meta_every_data_file_is_still_checked(tmp_path):
+    make_folder(tmp_path, "", {"a.csv": HEADER + "\n", "b.csv": HEADER + "\n" + rows_text()})
+    (tmp_path / "meta.csv").unlink()
+    problems = validate_dataset(tmp_path)
+    assert [(p.file, p.reason.split(":")[0]) for p in problems] == [
+        (str(tmp_path), "no meta.csv"),
+        ("data/a.csv", "the file has a header but no data rows"),
+    ]
+
+
+def test_clean_dataset_has_no_problems(tmp_path):
+    write_dataset([make_episode("a", "mounted", 30), make_episode("b", "jammed", 30)], tmp_path / "ds")
+    assert validate_dataset(tmp_path / "ds") == []
+
+
+@pytest.mark.parametrize("missing", ["meta.csv", "data"])
+def test_structural_problems(tmp_path, missing):
+    write_dataset([make_episode("a", "mounted", 30)], tmp_path / "ds")
+    target = tmp_path / "ds" / missing
+    if missing == "data":
+        (target / "a.csv").unlink()
+        target.rmdir()
+    else:
+        target.unlink()
+    (problem,) = validate_dataset(tmp_path / "ds")
+    assert problem.file == str(tmp_path / "ds") and f"no {missing}" in problem.reason

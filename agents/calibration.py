@@ -19,13 +19,17 @@ from agents.common.belief import apply_temperature
 from agents.traces import BeliefTrace
 
 
-def negative_log_likelihood(proba: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None) -> float:
+def negative_log_likelihood(
+    proba: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None
+) -> float:
     """Mean (weighted) negative log-likelihood of ``labels`` under (N, K) ``proba``."""
     p = np.clip(proba[np.arange(len(labels)), labels], 1e-12, 1.0)
     return float(np.average(-np.log(p), weights=weights))
 
 
-def fit_temperature(proba: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None) -> float:
+def fit_temperature(
+    proba: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None
+) -> float:
     """The temperature minimising the validation NLL (searched over 0.05 to 20).
 
     :param proba: (N, K) uncalibrated probabilities.
@@ -36,7 +40,9 @@ def fit_temperature(proba: np.ndarray, labels: np.ndarray, weights: np.ndarray |
     if len(proba) == 0:
         raise ValueError("cannot fit a temperature without validation probabilities")
     result = minimize_scalar(
-        lambda log_t: negative_log_likelihood(apply_temperature(proba, np.exp(log_t)), labels, weights),
+        lambda log_t: negative_log_likelihood(
+            apply_temperature(proba, np.exp(log_t)), labels, weights
+        ),
         bounds=(np.log(0.05), np.log(20.0)),
         method="bounded",
     )
@@ -63,7 +69,9 @@ def expected_calibration_error(
         m = bins == b
         if m.any():
             wb = w[m].sum()
-            ece += wb * abs(np.average(correct[m], weights=w[m]) - np.average(confidence[m], weights=w[m]))
+            ece += wb * abs(
+                np.average(correct[m], weights=w[m]) - np.average(confidence[m], weights=w[m])
+            )
     return float(ece / w.sum())
 
 

@@ -1,11 +1,151 @@
-"""The ``collar-screw`` command: every package's commands in one app."""
+"""The ``collar-screw`` command: every package's commands in one app.
+
+This module adds the ``agents`` group (``train-rl``, ``evaluate``) and ``demo``.
+"""
 
 from __future__ import annotations
 
-from collar_gym.cli import app, run
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from collar_gym.cli import app, console, run
 
 # classifiers and agents add their commands to the same app (imports register them)
 import classifiers.cli  # noqa: E402,F401  isort: skip
+
+agents_app = typer.Typer(
+    help="Early-decision policies, RL early stopping and their evaluation.", no_args_is_help=True
+)
+app.add_typer(agents_app, name="agents")
+
+
+def _say(line: str) -> None:
+    console.print(line, highlight=False, markup=False)
+
+
+def _load_classifier(path: Path):
+    from classifiers.artifacts import Artifact
+
+    if not path.exists():
+        raise FileNotFoundError(
+            f"{path}: no classifier artifact (save one with classifiers.artifacts or run the demo)"
+        )
+    return Artifact.load(path)
+
+
+@agents_app.command("train-rl")
+def train_rl_command(
+    classifier: Annotated[
+        Path | None,
+        typer.Option(help="Classifier artifact folder (needed for --observation belief)."),
+    ] = None,
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
+    ] = None,
+    out: Annotated[
+        Path, typer.Option(help="Output folder: model.zip, rl.json, checkpoints/, tensorboard/.")
+    ] = Path("rl"),
+    algo: Annotated[str, typer.Option(help="ppo or dqn.")] = "ppo",
+    observation: Annotated[
+        str, typer.Option(help="belief (classifier probabilities + time) or window (raw).")
+    ] = "belief",
+    timesteps: Annotated[int, typer.Option(min=1, help="Environment steps in all.")] = 30_000,
+    n_envs: Annotated[int, typer.Option(min=1, help="Vectorised environments.")] = 4,
+    seed: Annotated[int, typer.Option(help="Seed of SB3, the environments and the weights.")] = 0,
+    checkpoint_freq: Annotated[
+        int, typer.Option(min=1, help="Environment steps between checkpoints.")
+    ] = 10_000,
+) -> None:
+    """Train an RL early-stopping agent on the validation part of the training split.
+
+    The belief agent reads the classifier's calibrated probabilities (temperature fitted on
+    the same validation episodes); the window agent reads the environment's raw window.
+    """
+    from collar_gym.sources import resolve_dataset
+
+    from agents import rl
+    from agents.experiment import scorer_factory
+    from agents.validation import STRIDE, WINDOW, calibrated_belief, split_validation
+
+    config = rl.RLConfig(
+        algo=algo, observation=observation, total_timesteps=timesteps, n_envs=n_envs, seed=seed,
+        stride=STRIDE, window=WINDOW, checkpoint_freq=checkpoint_freq,
+    )  # fmt: skip
+    dataset = resolve_dataset(data)
+    _, validation = split_validation(dataset.split("train"))
+    belief = None
+    if observation == "belief":
+        if classifier is None:
+            raise ValueError("--observation belief needs --classifier (an artifact folder)")
+        belief, _, _ = calibrated_belief(
+            scorer_factory(_load_classifier(classifier)), validation, progress=_say
+        )
+    _say(
+        f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
+    )
+    rl.train(validation, config, out, belief=belief)
+    _say(
+        f"saved {out / 'model.zip'}; TensorBoard logs in {out / 'tensorboard'}; checkpoints in {out / 'checkpoints'}"
+    )
+
+
+@agents_app.command("evaluate")
+def evaluate_command(
+    classifier: Annotated[Path, typer.Option(help="Classifier artifact folder.")],
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
+    ] = None,
+    rl_model: Annotated[
+        Path | None, typer.Option("--rl", help="Folder written by train-rl (optional).")
+    ] = None,
+    sim_episodes: Annotated[
+        int, typer.Option(min=0, help="Also evaluate on this many freshly simulated episodes.")
+    ] = 0,
+    out: Annotated[Path, typer.Option(help="Output folder: results.json, report.md, PNGs.")] = Path(
+        "agents-eval"
+    ),
+) -> None:
+    """Fit the policies on validation and evaluate them all on the test split (and fresh simulations)."""
+    from collar_gym.sources import resolve_dataset
+
+    from agents.demo import fresh_simulated_set
+    from agents.experiment import evaluate
+
+    artifact = _load_classifier(classifier)
+    dataset = resolve_dataset(data)
+    simulated = fresh_simulated_set(sim_episodes) if sim_episodes else None
+    meta = {
+        "data": str(data) if data else "embedded default",
+        "classifier": str(classifier),
+        "rl": str(rl_model),
+    }
+    evaluate(artifact, dataset, out, rl_model, simulated, progress=_say, meta=meta)
+
+
+@app.command("demo")
+def demo_command(
+    out: Annotated[
+        Path, typer.Option(help="Output folder: report.md, results.json, PNGs, classifier/, rl/.")
+    ] = Path("demo"),
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
+    ] = None,
+    rl_timesteps: Annotated[int, typer.Option(min=1, help="PPO's environment steps.")] = 30_000,
+    sim_episodes: Annotated[
+        int, typer.Option(min=0, help="Fresh simulated episodes to evaluate on (0: none).")
+    ] = 60,
+    epochs: Annotated[int | None, typer.Option(min=1, help="The classifier's most epochs.")] = None,
+    seed: Annotated[int, typer.Option(help="Seed of the classifier and the agent.")] = 0,
+) -> None:
+    """The whole task: data, a classifier, every policy, an RL agent, evaluation and report."""
+    from agents.demo import run_demo
+
+    run_demo(out, data, rl_timesteps, sim_episodes, epochs, seed, progress=_say)
 
 
 def main() -> None:

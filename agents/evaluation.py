@@ -120,12 +120,18 @@ def summarise(results: Sequence[EpisodeResult], costs: TaskCosts = DEFAULT_COSTS
     }
     jam = Outcome.JAMMED.code
     out["jam_onset_delay"] = _spread(
-        [r.decision_time - r.onset for r in results if r.label == jam == r.verdict and r.onset is not None]
+        [
+            r.decision_time - r.onset
+            for r in results
+            if r.label == jam == r.verdict and r.onset is not None
+        ]
     )
     earliness = np.array([r.earliness for r in results])
     out["earliness"] = float(earliness.mean())
     for i, c in enumerate(CLASSES):
-        out[f"earliness_{c}"] = float(earliness[labels == i].mean()) if np.any(labels == i) else None
+        out[f"earliness_{c}"] = (
+            float(earliness[labels == i].mean()) if np.any(labels == i) else None
+        )
     acc, late = out["accuracy"], 1.0 - out["earliness"]
     out["harmonic_mean"] = float(2 * acc * late / (acc + late)) if acc + late > 0 else 0.0
     out["abort_rate"] = float(np.mean(verdicts != Outcome.MOUNTED.code))
@@ -137,7 +143,9 @@ def results_table(results: Sequence[EpisodeResult]) -> list[dict]:
     return [asdict(r) | {"cost": r.cost} for r in results]
 
 
-def run_policy(env, policy: BasePolicy, episodes: Sequence[str] | None = None) -> list[EpisodeResult]:
+def run_policy(
+    env, policy: BasePolicy, episodes: Sequence[str] | None = None
+) -> list[EpisodeResult]:
     """Play ``policy`` on each episode of ``env`` once, in dataset order.
 
     The cost terms are the environment's own (``info["cost_verdict"]``, ``"cost_time"``,

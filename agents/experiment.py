@@ -79,8 +79,14 @@ def evaluate(
     if rl_dir is not None:
         model, config = rl.load(rl_dir)
         if config.stride != STRIDE:
-            progress(f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}")
-        extra.append(rl.RLPolicy(model, config, belief=fitted.belief if config.observation == "belief" else None))
+            progress(
+                f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}"
+            )
+        extra.append(
+            rl.RLPolicy(
+                model, config, belief=fitted.belief if config.observation == "belief" else None
+            )
+        )
     policies = fitted.policies(extra)
     sets = {"test": (dataset, "test")}
     if simulated is not None:
@@ -89,7 +95,12 @@ def evaluate(
         "policies": {},
         "sets": {},
         "calibration": fitted.calibration,
-        "choices": {"threshold": fitted.threshold, "k": fitted.k, "search": fitted.search, "stride": STRIDE},
+        "choices": {
+            "threshold": fitted.threshold,
+            "k": fitted.k,
+            "search": fitted.search,
+            "stride": STRIDE,
+        },
         "episodes": {},
     }
     for name, (data, split) in sets.items():
@@ -98,16 +109,36 @@ def evaluate(
         progress(f"evaluating {len(policies)} policies on the {name} set ({n} episodes)")
         summaries, episodes = evaluate_policies(env, policies, costs, progress)
         progress(f"  sweeping thresholds {THRESHOLDS} (k={fitted.k}) on the {name} set")
-        curve = sweep_thresholds(env, lambda t: ThresholdPolicy(fitted.belief, t, fitted.k), THRESHOLDS, costs)
+        curve = sweep_thresholds(
+            env, lambda t: ThresholdPolicy(fitted.belief, t, fitted.k), THRESHOLDS, costs
+        )
         env.close()
         results["sets"][name] = {"n_episodes": n, "policies": summaries, "sweep": curve}
         results["episodes"][name] = {p: results_table(r) for p, r in episodes.items()}
-        figures.detection_histograms(episodes, out / f"detection_times_{name}.png", f"time to detection, {name} set")
-        shown = {k: summaries[k] for k in ("rl", "full_length", "cost_aware", "threshold", "always_mounted") if k in summaries}
-        figures.cost_earliness(curve, shown, out / f"cost_vs_earliness_{name}.png", f"cost versus earliness, {name} set")
+        figures.detection_histograms(
+            episodes, out / f"detection_times_{name}.png", f"time to detection, {name} set"
+        )
+        shown = {
+            k: summaries[k]
+            for k in (
+                "rl",
+                "full_length",
+                "full_length_bayes",
+                "cost_aware",
+                "threshold",
+                "always_mounted",
+            )
+            if k in summaries
+        }
+        figures.cost_earliness(
+            curve,
+            shown,
+            out / f"cost_vs_earliness_{name}.png",
+            f"cost versus earliness, {name} set",
+        )
     results["policies"] = results["sets"]["test"]["policies"]
     results["meta"] = dict(meta or {}) | {"evaluation_seconds": time.perf_counter() - started}
+    write_report(results, out / "report.md")  # adds the computed conclusion to results
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
-    write_report(results, out / "report.md")
     progress(f"wrote {out / 'results.json'}, {out / 'report.md'} and figures")
     return results

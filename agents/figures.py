@@ -18,7 +18,9 @@ from collar_gym.data import CLASSES  # noqa: E402
 TIMED = ("threshold", "cost_aware", "rl", "full_length")
 
 
-def detection_histograms(episodes: dict[str, Sequence[EpisodeResult]], path: str | Path, title: str = "") -> Path:
+def detection_histograms(
+    episodes: dict[str, Sequence[EpisodeResult]], path: str | Path, title: str = ""
+) -> Path:
     """Histograms of the decision times of right calls, one panel per true class.
 
     :param episodes: per-episode results by policy name.
@@ -31,10 +33,17 @@ def detection_histograms(episodes: dict[str, Sequence[EpisodeResult]], path: str
         for name in TIMED:
             times = [r.decision_time for r in episodes.get(name, []) if r.label == c == r.verdict]
             if times:
-                ax.hist(times, bins=bins, histtype="step", linewidth=1.6, label=f"{name} (n={len(times)})")
+                ax.hist(
+                    times,
+                    bins=bins,
+                    histtype="step",
+                    linewidth=1.6,
+                    label=f"{name} (n={len(times)})",
+                )
         ax.set_title(f"true {CLASSES[c]}, called right")
         ax.set_xlabel("decision time (s)")
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     axes[0].set_ylabel("episodes")
     fig.suptitle(title or "time to detection")
     fig.tight_layout()
@@ -57,8 +66,22 @@ def cost_earliness(
     y = [p["mean_cost"] for p in curve]
     ax.plot(x, y, "o-", color="0.5", label="threshold sweep")
     for p in curve:
-        ax.annotate(f"{p['threshold']:g}", (p["earliness"], p["mean_cost"]), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    markers = {"rl": "*", "full_length": "s", "cost_aware": "D", "threshold": "^", "always_mounted": "v", "oracle": "P"}
+        ax.annotate(
+            f"{p['threshold']:g}",
+            (p["earliness"], p["mean_cost"]),
+            fontsize=7,
+            xytext=(3, 3),
+            textcoords="offset points",
+        )
+    markers = {
+        "rl": "*",
+        "full_length": "s",
+        "full_length_bayes": "X",
+        "cost_aware": "D",
+        "threshold": "^",
+        "always_mounted": "v",
+        "oracle": "P",
+    }
     for name, s in points.items():
         low, high = s["cost_ci95"]
         ax.errorbar(

@@ -14,7 +14,10 @@ EARLY: tuple[str, ...] = ("threshold", "cost_aware", "rl")
 WELL_BEFORE = 0.75
 
 COLUMNS = (
-    ("mean cost [95 % CI]", lambda s: f"{s['mean_cost']:.3f} [{s['cost_ci95'][0]:.3f}, {s['cost_ci95'][1]:.3f}]"),
+    (
+        "mean cost [95 % CI]",
+        lambda s: f"{s['mean_cost']:.3f} [{s['cost_ci95'][0]:.3f}, {s['cost_ci95'][1]:.3f}]",
+    ),
     ("mounted precision", lambda s: f"{s['mounted_precision']:.3f}"),
     ("jammed recall", lambda s: f"{s['jammed_recall']:.3f}"),
     ("not-mounted recall", lambda s: f"{s['recall_not_mounted']:.3f}"),
@@ -38,7 +41,10 @@ def _spread(d: dict) -> str:
 
 def policy_table(summaries: dict[str, dict]) -> str:
     """A Markdown table, one row per policy."""
-    lines = ["| policy | " + " | ".join(c for c, _ in COLUMNS) + " |", "|---" * (len(COLUMNS) + 1) + "|"]
+    lines = [
+        "| policy | " + " | ".join(c for c, _ in COLUMNS) + " |",
+        "|---" * (len(COLUMNS) + 1) + "|",
+    ]
     for name, s in summaries.items():
         lines.append(f"| {name} | " + " | ".join(f(s) for _, f in COLUMNS) + " |")
     return "\n".join(lines)
@@ -62,10 +68,16 @@ def conclusion(summaries: dict[str, dict], episodes: dict[str, list[dict]] | Non
             "lower_cost": s["mean_cost"] < base["mean_cost"],
             "precision_ok": s["mounted_precision"] >= base["mounted_precision"],
             "recall_ok": s["jammed_recall"] >= base["jammed_recall"],
-            "jams_early": s["earliness_jammed"] is not None and s["earliness_jammed"] <= WELL_BEFORE,
+            "jams_early": s["earliness_jammed"] is not None
+            and s["earliness_jammed"] <= WELL_BEFORE,
         }
         if episodes and name in episodes:
-            diff = np.array([a["cost"] - b["cost"] for a, b in zip(episodes[name], episodes["full_length"])])
+            diff = np.array(
+                [
+                    a["cost"] - b["cost"]
+                    for a, b in zip(episodes[name], episodes["full_length"], strict=True)
+                ]
+            )
             mean, low, high = mean_ci(diff)
             row["paired_cost_difference"] = [mean, low, high]
         row["all"] = all(row[k] for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early"))
@@ -75,10 +87,20 @@ def conclusion(summaries: dict[str, dict], episodes: dict[str, list[dict]] | Non
 
 def _conclusion_text(name: str, c: dict, summaries: dict[str, dict]) -> list[str]:
     base = summaries["full_length"]
-    lines = [f"**{name} set**: " + ("an early-decision policy meets every criterion." if c["achieved"] else "no early-decision policy meets every criterion.")]
+    lines = [
+        f"**{name} set**: "
+        + (
+            "an early-decision policy meets every criterion."
+            if c["achieved"]
+            else "no early-decision policy meets every criterion."
+        )
+    ]
     for policy, row in c["policies"].items():
         s = summaries[policy]
-        marks = {k: "yes" if row[k] else "no" for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early")}
+        marks = {
+            k: "yes" if row[k] else "no"
+            for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early")
+        }
         text = (
             f"- {policy}: mean cost {s['mean_cost']:.3f} vs {base['mean_cost']:.3f} (lower: {marks['lower_cost']}); "
             f"mounted precision {s['mounted_precision']:.3f} vs {base['mounted_precision']:.3f} (≥: {marks['precision_ok']}); "

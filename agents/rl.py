@@ -80,11 +80,17 @@ class RLConfig:
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
-            raise ValueError(f"unknown algorithm {self.algo!r}: expected one of {sorted(ALGORITHMS)}")
+            raise ValueError(
+                f"unknown algorithm {self.algo!r}: expected one of {sorted(ALGORITHMS)}"
+            )
         if self.observation not in OBSERVATIONS:
-            raise ValueError(f"unknown observation {self.observation!r}: expected one of {list(OBSERVATIONS)}")
+            raise ValueError(
+                f"unknown observation {self.observation!r}: expected one of {list(OBSERVATIONS)}"
+            )
         if self.stride > self.window:
-            raise ValueError(f"stride {self.stride} exceeds window {self.window}: agents would miss samples")
+            raise ValueError(
+                f"stride {self.stride} exceeds window {self.window}: agents would miss samples"
+            )
 
 
 def belief_features(proba: np.ndarray, elapsed: float) -> np.ndarray:
@@ -124,7 +130,12 @@ def make_env(dataset: Dataset, config: RLConfig, belief: Belief | None = None) -
         "CollarScrew-v0",
         n_envs=config.n_envs,
         seed=config.seed,
-        env_kwargs={"dataset": dataset, "split": "all", "stride": config.stride, "window": config.window},
+        env_kwargs={
+            "dataset": dataset,
+            "split": "all",
+            "stride": config.stride,
+            "window": config.window,
+        },
         wrapper_class=BeliefObservation if config.observation == "belief" else None,
         wrapper_kwargs={"belief": belief} if config.observation == "belief" else None,
     )
@@ -182,7 +193,12 @@ def train(
         save_path=str(out / "checkpoints"),
         name_prefix=config.algo,
     )
-    model.learn(config.total_timesteps, callback=checkpoints, progress_bar=progress_bar, tb_log_name=config.algo)
+    model.learn(
+        config.total_timesteps,
+        callback=checkpoints,
+        progress_bar=progress_bar,
+        tb_log_name=config.algo,
+    )
     model.save(out / "model.zip")
     (out / "rl.json").write_text(json.dumps(asdict(config), indent=2))
     env.close()
@@ -198,7 +214,9 @@ def load(path: str | Path) -> tuple[BaseAlgorithm, RLConfig]:
     folder = path.parent if path.suffix == ".zip" else path
     settings = folder / "rl.json"
     if not settings.is_file():
-        raise FileNotFoundError(f"{settings}: no rl.json next to the model (train it with agents train-rl)")
+        raise FileNotFoundError(
+            f"{settings}: no rl.json next to the model (train it with agents train-rl)"
+        )
     config = RLConfig(**json.loads(settings.read_text()))
     model = ALGORITHMS[config.algo].load(folder / "model.zip", device="cpu")
     return model, config
@@ -215,9 +233,13 @@ class RLPolicy(BasePolicy):
 
     name = "rl"
 
-    def __init__(self, model: BaseAlgorithm, config: RLConfig, belief: Belief | None = None, env=None) -> None:
+    def __init__(
+        self, model: BaseAlgorithm, config: RLConfig, belief: Belief | None = None, env=None
+    ) -> None:
         if config.observation == "belief" and belief is None:
-            raise ValueError("an agent trained on the belief observation needs the classifier's belief")
+            raise ValueError(
+                "an agent trained on the belief observation needs the classifier's belief"
+            )
         self.model = model
         self.config = config
         self.belief = belief

@@ -67,7 +67,7 @@ def record_traces(env, belief: Belief) -> list[BeliefTrace]:
             obs, _, terminated, truncated, _ = env.step(WAIT)
             done = terminated or truncated
         episode = current_episode(env)
-        times, proba = zip(*state[0].memory["trace"])
+        times, proba = zip(*state[0].memory["trace"], strict=True)
         traces.append(
             BeliefTrace(
                 episode_id=episode.id,

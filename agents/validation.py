@@ -47,9 +47,13 @@ def split_validation(train: Dataset) -> tuple[Dataset, Dataset]:
     return train.train_test_split(seed=VALIDATION_SEED, test_size=VALIDATION_SIZE)
 
 
-def make_eval_env(dataset: Dataset, split: str = "all", costs: TaskCosts = DEFAULT_COSTS) -> gym.Env:
+def make_eval_env(
+    dataset: Dataset, split: str = "all", costs: TaskCosts = DEFAULT_COSTS
+) -> gym.Env:
     """The environment every policy is fitted and evaluated on (stride :data:`STRIDE`)."""
-    return gym.make("CollarScrew-v0", dataset=dataset, split=split, stride=STRIDE, window=WINDOW, costs=costs)
+    return gym.make(
+        "CollarScrew-v0", dataset=dataset, split=split, stride=STRIDE, window=WINDOW, costs=costs
+    )
 
 
 @dataclass
@@ -77,6 +81,7 @@ class FittedPolicies:
             ThresholdPolicy(self.belief, self.threshold, self.k),
             CostAwarePolicy(self.belief, self.waiting),
             FullLengthPolicy(self.belief),
+            FullLengthPolicy(self.belief, self.waiting.costs),
             AlwaysMountedPolicy(),
             OraclePolicy(),
             *(extra or []),
@@ -84,7 +89,10 @@ class FittedPolicies:
 
 
 def calibrated_belief(
-    scorer_factory: Callable, validation: Dataset, costs: TaskCosts = DEFAULT_COSTS, progress: Callable[[str], None] = print
+    scorer_factory: Callable,
+    validation: Dataset,
+    costs: TaskCosts = DEFAULT_COSTS,
+    progress: Callable[[str], None] = print,
 ) -> tuple[Belief, list[BeliefTrace], dict]:
     """The classifier's belief, its temperature fitted on validation episodes.
 
@@ -128,7 +136,14 @@ def fit_policies(
     for threshold in THRESHOLDS:
         for k in KS:
             s = summarise(run_policy(env, ThresholdPolicy(belief, threshold, k)), costs)
-            search.append({"threshold": threshold, "k": k, "mean_cost": s["mean_cost"], "earliness": s["earliness"]})
+            search.append(
+                {
+                    "threshold": threshold,
+                    "k": k,
+                    "mean_cost": s["mean_cost"],
+                    "earliness": s["earliness"],
+                }
+            )
     env.close()
     best = min(search, key=lambda r: (r["mean_cost"], -r["threshold"]))
     progress(

@@ -64,6 +64,16 @@ def vec_step_rate(envs: gym.vector.VectorEnv, actions: np.ndarray) -> float:
     return batches.size / (time.perf_counter() - start)
 
 
+def best_of(
+    rounds: int, ours: Callable[[], float], theirs: Callable[[], float]
+) -> tuple[float, float]:
+    """The best rate of each over interleaved rounds, so load from other processes hits both."""
+    best = [0.0, 0.0]
+    for _ in range(rounds):
+        best = [max(best[0], ours()), max(best[1], theirs())]
+    return best[0], best[1]
+
+
 def memory_kb(pid: int) -> dict[str, int]:
     """PSS and RSS of a process in kB."""
     fields = {}
@@ -121,9 +131,18 @@ def memory_of_workers(dataset: str | None, n_envs: int, n_bare: int) -> dict[str
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--dataset", default=None, help="dataset folder (default: the default dataset)")
-    parser.add_argument("--steps", type=int, default=200_000, help="steps per single-env measurement")
-    parser.add_argument("--vec-steps", type=int, default=80_000, help="env steps per vector measurement")
+    parser.add_argument(
+        "--dataset", default=None, help="dataset folder (default: the default dataset)"
+    )
+    parser.add_argument(
+        "--steps", type=int, default=100_000, help="steps per single-env measurement"
+    )
+    parser.add_argument(
+        "--vec-steps", type=int, default=24_000, help="env steps per vector measurement"
+    )
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="repeats of each measurement (best kept)"
+    )
     parser.add_argument("--skip-memory", action="store_true")
     args = parser.parse_args()
 
@@ -132,28 +151,32 @@ def main() -> None:
     kwargs = {"dataset": args.dataset}
     env = gym.make(ENV_ID, **kwargs)
     print(f"CollarScrew-v0: {len(env.unwrapped.dataset)} training episodes, "
-          f"{len(env.unwrapped._table.data)} table rows, window {env.unwrapped.window}")  # fmt: skip
+          f"{len(env.unwrapped._table.data)} table rows, window {env.unwrapped.window}; "
+          f"best of {args.rounds} interleaved rounds")  # fmt: skip
     cartpole = gym.make("CartPole-v1")
-    ratios = {}
     for name, draw in policies(args.steps).items():
-        ours = step_rate(env, draw(4))
-        theirs = step_rate(cartpole, draw(2))
-        ratios[f"single, {name}"] = ours / theirs
+        ours, theirs = best_of(
+            args.rounds,
+            lambda draw=draw: step_rate(env, draw(4)),
+            lambda draw=draw: step_rate(cartpole, draw(2)),
+        )
         print(f"single env, {name:11s}: CollarScrew {ours:9.0f} steps/s, CartPole {theirs:9.0f} steps/s,"
               f" ratio {ours / theirs:.2f}")  # fmt: skip
     env.close()
 
     for mode in ("sync", "async"):
+        ours_envs = gym.make_vec(ENV_ID, num_envs=WORKERS, vectorization_mode=mode, **kwargs)
+        their_envs = gym.make_vec("CartPole-v1", num_envs=WORKERS, vectorization_mode=mode)
         for name, draw in policies(args.vec_steps).items():
-            envs = gym.make_vec(ENV_ID, num_envs=WORKERS, vectorization_mode=mode, **kwargs)
-            ours = vec_step_rate(envs, draw(4))
-            envs.close()
-            envs = gym.make_vec("CartPole-v1", num_envs=WORKERS, vectorization_mode=mode)
-            theirs = vec_step_rate(envs, draw(2))
-            envs.close()
-            ratios[f"make_vec({WORKERS}) {mode}, {name}"] = ours / theirs
+            ours, theirs = best_of(
+                args.rounds,
+                lambda envs=ours_envs, draw=draw: vec_step_rate(envs, draw(4)),
+                lambda envs=their_envs, draw=draw: vec_step_rate(envs, draw(2)),
+            )
             print(f"make_vec({WORKERS}) {mode:5s}, {name:11s}: CollarScrew {ours:9.0f} steps/s, "
                   f"CartPole {theirs:9.0f} steps/s, ratio {ours / theirs:.2f}")  # fmt: skip
+        ours_envs.close()
+        their_envs.close()
 
     if not args.skip_memory:
         eight = memory_of_workers(args.dataset, WORKERS, 0)

@@ -21,28 +21,30 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, Dataset, Episode
-from collar_gym.preprocessing.pipeline import Pipeline
-
 from classifiers import Artifact, OnlineScorer, TimeSeriesClassifier
 from classifiers.estimator import hold_after
+from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, Dataset, Episode
+from collar_gym.preprocessing.pipeline import Pipeline
 
 CYCLE_MS = SAMPLE_PERIOD * 1000
 
 #: Representative configurations, sized like the paper's chosen models where it gives
 #: their parameter counts (MLP 7.31 M, CNN 94.4 k, Transformer 10.3 k, ViT 16.7 M).
 CONFIGS: dict[str, tuple[str, dict]] = {
-    "mlp": ("mlp", {"n_layers": 2, "n_units": 2048}),
+    "mlp": ("mlp", {"n_layers": 3, "n_units": 512}),
+    "mlp-paper-size": ("mlp", {"n_layers": 2, "n_units": 2048}),
     "cnn": ("cnn", {"n_conv": 3, "kernel": 5, "pool": 2, "n_layers": 1, "n_units": 128}),
     "lstm": ("lstm", {"n_lstm": 2}),
     "transformer": ("transformer", {"n_encoder": 2, "kernel": 8, "d_model": 16}),
-    "vit": ("vit", {"kernel": 2, "pool": 2, "d_model": 64, "n_layers": 2}),
+    "vit": ("vit", {"kernel": 2, "pool": 2, "d_model": 32, "n_layers": 2}),
+    "vit-d64": ("vit", {"kernel": 2, "pool": 2, "d_model": 64, "n_layers": 2}),
     "vit-largest": ("vit", {"kernel": 2, "pool": 2, "d_model": 256, "n_layers": 4}),
     "transformer-largest": ("transformer", {"n_encoder": 8, "kernel": 16, "d_model": 256}),
 }
@@ -80,7 +82,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", type=Path, default=None, help="JSON of chosen configurations")
     parser.add_argument("--repeats", type=int, default=300, help="forward passes timed per model")
-    parser.add_argument("--seconds", type=float, default=60.0, help="length of the streamed episode")
+    parser.add_argument(
+        "--seconds", type=float, default=60.0, help="length of the streamed episode"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -96,11 +100,14 @@ def main() -> None:
         ref.append(time.perf_counter_ns() - t0)
     ref_ms = float(np.median(ref)) / 1e6
     print(f"input {X.shape[1]} x {X.shape[2]}; cycle {CYCLE_MS:.0f} ms; torch threads {torch.get_num_threads()}; "
-          f"reference transform_prefix(4600 samples) {ref_ms:.3f} ms")  # fmt: skip
+          f"reference transform_prefix(4600 samples) {ref_ms:.3f} ms; load average {os.getloadavg()[0]:.1f} "
+          f"on {os.cpu_count()} CPUs")  # fmt: skip
     header = f"{'config':<20} {'params':>10} {'fwd p50':>8} {'fwd p99':>8} {'upd p50':>8} {'upd p99':>8} {'p99/cycle':>9} {'upd/ref':>7}  goal"
     print(header)
     for name, (model, params) in load_configs(args.params).items():
-        clf = TimeSeriesClassifier(model, params, epochs=1, val_fraction=0.0, device="cpu").fit(X, y)
+        clf = TimeSeriesClassifier(model, params, epochs=1, val_fraction=0.0, device="cpu").fit(
+            X, y
+        )
         art = Artifact(clf, pipe, SAMPLE_PERIOD)
         net = clf.model_
         x = torch.as_tensor(X[:1])
@@ -125,7 +132,10 @@ def main() -> None:
         f50, f99 = percentiles(times)
         u50, u99 = percentiles(updates)
         ok = "met" if u99 <= 0.1 * CYCLE_MS else "MISSED"
-        print(f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {u50:>8.3f} {u99:>8.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f}  {ok}", flush=True)
+        print(
+            f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {u50:>8.3f} {u99:>8.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f}  {ok}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -32,7 +32,16 @@ from collar_gym.preprocessing.sync import FORCE_CHANNELS
 FORMAT_VERSION = 1
 #: Relative tolerance on the sample period (1 %): a 12 ms recording is not a 10 ms one.
 PERIOD_RTOL = 0.01
-_SETTINGS = ("epochs", "batch_size", "lr", "patience", "val_fraction", "treatment", "prefix_augmentation", "seed")
+_SETTINGS = (
+    "epochs",
+    "batch_size",
+    "lr",
+    "patience",
+    "val_fraction",
+    "treatment",
+    "prefix_augmentation",
+    "seed",
+)
 
 
 def _json_weights(clf: TimeSeriesClassifier) -> None | str | list[float]:
@@ -80,7 +89,9 @@ class Artifact:
         self.class_names = tuple(class_names)
         codes = [int(c) for c in classifier.classes_]
         if any(c not in range(len(self.class_names)) for c in codes):
-            raise ValueError(f"classifier labels {codes} are not codes of the classes {list(self.class_names)}")
+            raise ValueError(
+                f"classifier labels {codes} are not codes of the classes {list(self.class_names)}"
+            )
         if period <= 0:
             raise ValueError(f"sample period must be positive, got {period}")
         k = len(self.class_names)
@@ -162,7 +173,8 @@ class Artifact:
             "format_version": FORMAT_VERSION,
             "model": clf.model,
             "params": dict(clf.params or {}),
-            "settings": {k: getattr(clf, k) for k in _SETTINGS} | {"class_weight": _json_weights(clf)},
+            "settings": {k: getattr(clf, k) for k in _SETTINGS}
+            | {"class_weight": _json_weights(clf)},
             "length": int(clf.length_),
             "n_channels": int(clf.n_channels_),
             "classes": [int(c) for c in clf.classes_],
@@ -190,7 +202,9 @@ class Artifact:
         try:
             info = json.loads(info_path.read_text())
         except FileNotFoundError:
-            raise DataError("no artifact.json: not a saved classifier artifact", path=path) from None
+            raise DataError(
+                "no artifact.json: not a saved classifier artifact", path=path
+            ) from None
         except json.JSONDecodeError as err:
             raise DataError(f"not valid JSON ({err})", path=info_path) from None
         if info.get("format_version") != FORMAT_VERSION:
@@ -200,15 +214,21 @@ class Artifact:
             )
         pipeline = Pipeline.load(path / "pipeline.json")
         dev = resolve_device(device)
-        clf = TimeSeriesClassifier(model=info["model"], params=info["params"], device=device, **info["settings"])
-        model = build_model(info["model"], info["params"], info["n_channels"], info["length"], len(info["classes"]))
+        clf = TimeSeriesClassifier(
+            model=info["model"], params=info["params"], device=device, **info["settings"]
+        )
+        model = build_model(
+            info["model"], info["params"], info["n_channels"], info["length"], len(info["classes"])
+        )
         try:
             state = torch.load(path / "model.pt", map_location=dev, weights_only=True)
             model.load_state_dict(state)
         except FileNotFoundError:
             raise DataError("missing model weights", path=path / "model.pt") from None
         except (RuntimeError, KeyError) as err:
-            raise DataError(f"weights do not fit the saved model ({err})", path=path / "model.pt") from None
+            raise DataError(
+                f"weights do not fit the saved model ({err})", path=path / "model.pt"
+            ) from None
         clf.model_ = model.to(dev).eval()
         clf.classes_ = np.asarray(info["classes"])
         clf.length_, clf.n_channels_ = info["length"], info["n_channels"]
@@ -216,7 +236,10 @@ class Artifact:
 
 
 def train_artifact(
-    train: Dataset, classifier: TimeSeriesClassifier, pipeline: Pipeline | None = None, meta: dict[str, Any] | None = None
+    train: Dataset,
+    classifier: TimeSeriesClassifier,
+    pipeline: Pipeline | None = None,
+    meta: dict[str, Any] | None = None,
 ) -> Artifact:
     """Fit ``pipeline`` (default :class:`Pipeline()`) and ``classifier`` on training episodes.
 
@@ -226,7 +249,9 @@ def train_artifact(
     pipeline = pipeline or Pipeline()
     periods = sorted({e.period for e in train})
     if len(periods) != 1:
-        raise ValueError(f"training episodes have different sample periods {periods}: resample them first")
+        raise ValueError(
+            f"training episodes have different sample periods {periods}: resample them first"
+        )
     X, y = pipeline.fit_transform(train)
     classifier.fit(X, y)
     priors = np.bincount(y, minlength=len(CLASSES)) / len(y)

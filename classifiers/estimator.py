@@ -31,11 +31,15 @@ def check_series(X: Any, name: str = "X") -> np.ndarray:
     """``X`` as a finite float32 array of shape (N, T, C), or a ValueError saying what is wrong."""
     X = np.asarray(X, dtype=np.float32)
     if X.ndim != 3 or 0 in X.shape:
-        raise ValueError(f"{name} must be a non-empty array of shape (n_series, time, channels), got {X.shape}")
+        raise ValueError(
+            f"{name} must be a non-empty array of shape (n_series, time, channels), got {X.shape}"
+        )
     bad = ~np.isfinite(X)
     if bad.any():
         n, t, c = np.argwhere(bad)[0]
-        raise ValueError(f"{name} holds {int(bad.sum())} NaN or infinite values, the first at series {n}, step {t}, channel {c}")
+        raise ValueError(
+            f"{name} holds {int(bad.sum())} NaN or infinite values, the first at series {n}, step {t}, channel {c}"
+        )
     return X
 
 
@@ -113,27 +117,37 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         if self.model not in MODELS:
             raise ValueError(f"unknown model {self.model!r}: expected one of {list(MODELS)}")
         if self.treatment not in TREATMENTS:
-            raise ValueError(f"unknown treatment {self.treatment!r}: expected one of {list(TREATMENTS)}")
+            raise ValueError(
+                f"unknown treatment {self.treatment!r}: expected one of {list(TREATMENTS)}"
+            )
         if self.epochs < 1 or self.batch_size < 1 or self.patience < 1:
             raise ValueError("epochs, batch_size and patience must be at least 1")
         if not 0.0 <= self.val_fraction < 1.0:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         if not 0.0 <= self.prefix_augmentation <= 1.0:
-            raise ValueError(f"prefix_augmentation must be in [0, 1], got {self.prefix_augmentation}")
+            raise ValueError(
+                f"prefix_augmentation must be in [0, 1], got {self.prefix_augmentation}"
+            )
 
-    def _loss_weights(self, y_fit: np.ndarray, treatment_weights: np.ndarray | None) -> np.ndarray | None:
+    def _loss_weights(
+        self, y_fit: np.ndarray, treatment_weights: np.ndarray | None
+    ) -> np.ndarray | None:
         k = len(self.classes_)
         cw = self.class_weight
         if cw is None:
             w = treatment_weights
         elif isinstance(cw, str):
             if cw != "balanced":
-                raise ValueError(f"class_weight must be None, 'balanced', an array or a dict, got {cw!r}")
+                raise ValueError(
+                    f"class_weight must be None, 'balanced', an array or a dict, got {cw!r}"
+                )
             w = count_class_weights(y_fit)
         elif isinstance(cw, dict):
             unknown = set(cw) - set(self.classes_.tolist())
             if unknown:
-                raise ValueError(f"class_weight names classes {sorted(unknown)} not in y {self.classes_.tolist()}")
+                raise ValueError(
+                    f"class_weight names classes {sorted(unknown)} not in y {self.classes_.tolist()}"
+                )
             w = np.array([float(cw.get(c, 1.0)) for c in self.classes_.tolist()])
         else:
             w = np.asarray(cw, dtype=np.float64)
@@ -147,10 +161,14 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
             return idx, idx[:0]
         n_val = max(len(self.classes_), int(round(self.val_fraction * len(y))))
         if n_val >= len(y):
-            raise ValueError(f"{len(y)} series are too few to hold out a validation part of {n_val}")
+            raise ValueError(
+                f"{len(y)} series are too few to hold out a validation part of {n_val}"
+            )
         # stratified where every class can give one sample to each side, else a plain random split
         stratify = y if np.bincount(y).min() >= 2 else None
-        return train_test_split(idx, test_size=n_val, stratify=stratify, random_state=self.seed, shuffle=True)
+        return train_test_split(
+            idx, test_size=n_val, stratify=stratify, random_state=self.seed, shuffle=True
+        )
 
     # -- training -----------------------------------------------------------------------
     def fit(self, X: np.ndarray, y: np.ndarray) -> TimeSeriesClassifier:
@@ -166,19 +184,42 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"y must have one label per series: shape ({len(X)},), got {y.shape}")
         self.classes_, y_idx = np.unique(y, return_inverse=True)
         if len(self.classes_) < 2:
-            raise ValueError(f"need at least two classes to train, y holds only {self.classes_.tolist()}")
+            raise ValueError(
+                f"need at least two classes to train, y holds only {self.classes_.tolist()}"
+            )
         _, self.length_, self.n_channels_ = X.shape
         device = resolve_device(self.device)
+        if device.type == "cuda":  # cuDNN's deterministic kernels cost little for these sizes
+            torch.backends.cudnn.deterministic = True
+            torch.backends.cudnn.benchmark = False
         params = dict(self.params or {})
 
         fit_idx, val_idx = self._split(y_idx)
-        X_fit, y_fit, treatment_weights = apply_treatment(self.treatment, X[fit_idx], y_idx[fit_idx], self.seed)
+        X_fit, y_fit, treatment_weights = apply_treatment(
+            self.treatment, X[fit_idx], y_idx[fit_idx], self.seed
+        )
         weights = self._loss_weights(y_fit, treatment_weights)
 
-        with torch.random.fork_rng(devices=[device] if device.type == "cuda" else []):
+        cuda_ids = (
+            [torch.cuda.current_device() if device.index is None else device.index]
+            if device.type == "cuda"
+            else []
+        )
+        with torch.random.fork_rng(devices=cuda_ids):
             torch.manual_seed(self.seed)
-            model = build_model(self.model, params, self.n_channels_, self.length_, len(self.classes_)).to(device)
-            self._train(model, X_fit, y_fit, X[val_idx], y_idx[val_idx], weights, float(params.get("weight_decay", 0.0)), device)
+            model = build_model(
+                self.model, params, self.n_channels_, self.length_, len(self.classes_)
+            ).to(device)
+            self._train(
+                model,
+                X_fit,
+                y_fit,
+                X[val_idx],
+                y_idx[val_idx],
+                weights,
+                float(params.get("weight_decay", 0.0)),
+                device,
+            )
         self.model_ = model.eval()
         return self
 
@@ -191,7 +232,11 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         yt = torch.as_tensor(y_fit, dtype=torch.long, device=device)
         xv = torch.as_tensor(X_val, device=device)
         yv = torch.as_tensor(y_val, dtype=torch.long, device=device)
-        w = None if weights is None else torch.as_tensor(weights, dtype=torch.float32, device=device)
+        w = (
+            None
+            if weights is None
+            else torch.as_tensor(weights, dtype=torch.float32, device=device)
+        )
         opt = torch.optim.Adam(model.parameters(), lr=self.lr, weight_decay=weight_decay)
         n, length = len(xt), xt.shape[1]
         best, best_state, stale = float("inf"), None, 0
@@ -221,10 +266,21 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
                     row["val_loss"] = float(F.cross_entropy(self._logits(model, xv), yv, weight=w))
             self.history_.append(row)
             if self.verbose:
-                print("  ".join(f"{k} {v:.4f}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()), flush=True)
+                print(
+                    "  ".join(
+                        f"{k} {v:.4f}" if isinstance(v, float) else f"{k} {v}"
+                        for k, v in row.items()
+                    ),
+                    flush=True,
+                )
             if len(xv):
                 if row["val_loss"] < best - 1e-6:
-                    best, best_state, stale, self.best_epoch_ = row["val_loss"], copy.deepcopy(model.state_dict()), 0, epoch
+                    best, best_state, stale, self.best_epoch_ = (
+                        row["val_loss"],
+                        copy.deepcopy(model.state_dict()),
+                        0,
+                        epoch,
+                    )
                 else:
                     stale += 1
                     if stale >= self.patience:
@@ -234,7 +290,9 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
 
     # -- prediction -----------------------------------------------------------------------
     @staticmethod
-    def _logits(model: SeriesModel, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
+    def _logits(
+        model: SeriesModel, x: torch.Tensor, lengths: torch.Tensor | None = None
+    ) -> torch.Tensor:
         parts = []
         for s in range(0, len(x), PREDICT_BATCH):
             part = None if lengths is None else lengths[s : s + PREDICT_BATCH]

@@ -52,7 +52,9 @@ class PrefixClock:
     def __init__(self, artifact: Artifact, channels: Sequence[str]) -> None:
         pipe = artifact.pipeline
         if pipe.length is None:
-            raise ValueError("online scoring needs a pipeline with a fixed length (length=None given)")
+            raise ValueError(
+                "online scoring needs a pipeline with a fixed length (length=None given)"
+            )
         self.pipe = pipe
         self.force_idx = [list(channels).index(c) for c in FORCE_CHANNELS] if pipe.sync else []
         self.reset()
@@ -65,10 +67,16 @@ class PrefixClock:
         p = self.pipe
         t = len(stream)
         if self.start is None:
-            if t < p.baseline_samples:  # the baseline is not final yet: a contact found now may move
+            if (
+                t < p.baseline_samples
+            ):  # the baseline is not final yet: a contact found now may move
                 return 0
             self.start = first_contact_index(
-                stream[:, self.force_idx], p.contact_threshold, p.contact_k, p.baseline_samples, p.min_contact_samples
+                stream[:, self.force_idx],
+                p.contact_threshold,
+                p.contact_k,
+                p.baseline_samples,
+                p.min_contact_samples,
             )
             if self.start is None:
                 return 0
@@ -127,11 +135,15 @@ class OnlineScorer:
         x = np.asarray(samples, dtype=np.float32)
         x = x[None] if x.ndim == 1 else x
         if x.ndim != 2 or x.shape[1] != len(self.channels):
-            raise ValueError(f"expected samples of shape ({len(self.channels)},) or (n, {len(self.channels)}), got {np.shape(samples)}")
+            raise ValueError(
+                f"expected samples of shape ({len(self.channels)},) or (n, {len(self.channels)}), got {np.shape(samples)}"
+            )
         if not np.all(np.isfinite(x)):
             raise ValueError(f"samples {self.t}..{self.t + len(x) - 1} hold NaN or infinite values")
         if self.t + len(x) > len(self._buf):
-            grown = np.empty((max(2 * len(self._buf), self.t + len(x)), len(self.channels)), dtype=np.float32)
+            grown = np.empty(
+                (max(2 * len(self._buf), self.t + len(x)), len(self.channels)), dtype=np.float32
+            )
             grown[: self.t] = self._buf[: self.t]
             self._buf = grown
         self._buf[self.t : self.t + len(x)] = x
@@ -141,13 +153,15 @@ class OnlineScorer:
         if k > self.k:
             rows = self.artifact.pipeline.transform_prefix(stream, self.channels, pad=False)
             if len(rows) != k:  # the pipeline and the clock must agree on what is complete
-                raise RuntimeError(f"pipeline gave {len(rows)} complete rows where {k} were expected")
+                raise RuntimeError(
+                    f"pipeline gave {len(rows)} complete rows where {k} were expected"
+                )
             self._proba = self._score(rows)
             self.k = k
         return self._proba.copy()
 
     def _score(self, rows: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
+        with torch.inference_mode():
             device = next(self.model.parameters()).device
             if self.model.incremental:
                 new = torch.as_tensor(rows[self.k :][None], device=device)
@@ -171,7 +185,9 @@ def score_prefixes(artifact: Artifact, episode: Episode) -> np.ndarray:
     """
     artifact.check_episode(episode)
     clock = PrefixClock(artifact, episode.channels)
-    ks = np.array([clock.rows(episode.signals[: t + 1]) for t in range(len(episode))], dtype=np.int64)
+    ks = np.array(
+        [clock.rows(episode.signals[: t + 1]) for t in range(len(episode))], dtype=np.int64
+    )
     out = np.tile(artifact.priors, (len(episode), 1))
     if ks.max(initial=0) == 0:
         return out

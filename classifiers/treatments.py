@@ -40,7 +40,9 @@ def count_class_weights(y: np.ndarray) -> np.ndarray:
     return len(y) / (len(counts) * counts.astype(np.float64))
 
 
-def smote(X: np.ndarray, y: np.ndarray, targets: dict[int, int], seed: int) -> tuple[np.ndarray, np.ndarray]:
+def smote(
+    X: np.ndarray, y: np.ndarray, targets: dict[int, int], seed: int
+) -> tuple[np.ndarray, np.ndarray]:
     """SMOTE series ``X`` (N, T, C) until each class ``c`` has ``targets[c]`` samples.
 
     :param targets: the wanted count of every class; each at least the class's count.
@@ -48,7 +50,7 @@ def smote(X: np.ndarray, y: np.ndarray, targets: dict[int, int], seed: int) -> t
     :raises ValueError: for a class to grow that has a single sample.
     """
     classes, counts = np.unique(y, return_counts=True)
-    grown = {int(c): int(n) for c, n in zip(classes, counts) if targets[int(c)] > n}
+    grown = {int(c): int(n) for c, n in zip(classes, counts, strict=True) if targets[int(c)] > n}
     if not grown:
         return X, y
     tiny = {c: n for c, n in grown.items() if n < 2}
@@ -58,7 +60,11 @@ def smote(X: np.ndarray, y: np.ndarray, targets: dict[int, int], seed: int) -> t
             "(it needs at least 2 to interpolate between)"
         )
     k = min(K_NEIGHBORS, min(grown.values()) - 1)
-    sampler = SMOTE(sampling_strategy={int(c): int(targets[int(c)]) for c in classes}, k_neighbors=k, random_state=seed)
+    sampler = SMOTE(
+        sampling_strategy={int(c): int(targets[int(c)]) for c in classes},
+        k_neighbors=k,
+        random_state=seed,
+    )
     flat, y_out = sampler.fit_resample(X.reshape(len(X), -1), y)
     return flat.reshape((-1,) + X.shape[1:]).astype(np.float32, copy=False), y_out
 
@@ -81,7 +87,9 @@ def apply_treatment(
     X = np.asarray(X, dtype=np.float32)
     y = np.asarray(y)
     if X.ndim != 3 or y.shape != (len(X),):
-        raise ValueError(f"expected X of shape (N, T, C) and y of shape (N,), got {X.shape} and {y.shape}")
+        raise ValueError(
+            f"expected X of shape (N, T, C) and y of shape (N,), got {X.shape} and {y.shape}"
+        )
     if name == "original":
         return X, y, None
     if name == "cw":

@@ -62,7 +62,11 @@ class LevelScorer:
 
 def level_env(dataset: Dataset | None = None):
     return gym.make(
-        "CollarScrew-v0", dataset=dataset or level_dataset(), split="all", stride=STRIDE, window=WINDOW
+        "CollarScrew-v0",
+        dataset=dataset or level_dataset(),
+        split="all",
+        stride=STRIDE,
+        window=WINDOW,
     )
 
 

@@ -9,16 +9,17 @@ import numpy as np
 import pytest
 import torch
 
-from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, Dataset, DataError, Episode
-from collar_gym.preprocessing.pipeline import Pipeline
-
 from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
+from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, DataError, Dataset, Episode
+from collar_gym.preprocessing.pipeline import Pipeline
 
 torch.set_num_threads(1)
 
 
-def contact_episode(episode_id: str, outcome: str, length: int = 160, seed: int = 0, contact: int = 40) -> Episode:
+def contact_episode(
+    episode_id: str, outcome: str, length: int = 160, seed: int = 0, contact: int = 40
+) -> Episode:
     """Free air (sensor noise) until ``contact``, then a class-dependent axial force and torque."""
     rng = np.random.default_rng(seed)
     code = CLASSES.index(outcome)
@@ -31,9 +32,16 @@ def contact_episode(episode_id: str, outcome: str, length: int = 160, seed: int 
     return Episode(id=episode_id, outcome=outcome, signals=s.astype(np.float32), time=time)
 
 
-def contact_dataset(counts: tuple[int, int, int] = (20, 12, 8), lengths: tuple[int, ...] = (150, 170, 190)) -> Dataset:
-    outcomes = [c for c, n in zip(CLASSES, counts) for _ in range(n)]
-    return Dataset([contact_episode(f"e{i:03d}", o, lengths[i % len(lengths)], i) for i, o in enumerate(outcomes)])
+def contact_dataset(
+    counts: tuple[int, int, int] = (20, 12, 8), lengths: tuple[int, ...] = (150, 170, 190)
+) -> Dataset:
+    outcomes = [c for c, n in zip(CLASSES, counts, strict=True) for _ in range(n)]
+    return Dataset(
+        [
+            contact_episode(f"e{i:03d}", o, lengths[i % len(lengths)], i)
+            for i, o in enumerate(outcomes)
+        ]
+    )
 
 
 def small_artifact(model: str = "cnn", epochs: int = 3, **kwargs) -> tuple[Artifact, Dataset]:
@@ -48,7 +56,11 @@ def test_reloaded_artifact_predicts_identically(tmp_path: Path, model: str) -> N
     art, data = small_artifact(model)
     before = art.predict_proba(data)
     art.save(tmp_path / "a")
-    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["artifact.json", "model.pt", "pipeline.json"]
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == [
+        "artifact.json",
+        "model.pt",
+        "pipeline.json",
+    ]
     again = Artifact.load(tmp_path / "a")
     assert np.array_equal(again.predict_proba(data), before)
     assert again.channels == ("fx", "fy", "fz", "mx", "my", "mz", "rotz")
@@ -63,7 +75,9 @@ def test_predictions_are_per_class_name_and_accept_one_episode() -> None:
     art, data = small_artifact("mlp", epochs=1)
     proba = art.predict_proba(data)
     assert proba.shape == (len(data), 3) and np.allclose(proba.sum(axis=1), 1)
-    assert np.allclose(art.predict_proba(data[0]), proba[:1], atol=1e-6)  # batch size changes rounding only
+    assert np.allclose(
+        art.predict_proba(data[0]), proba[:1], atol=1e-6
+    )  # batch size changes rounding only
     assert np.array_equal(art.predict(data), proba.argmax(axis=1))
 
 

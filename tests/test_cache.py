@@ -22,7 +22,10 @@ def cache(tmp_path, monkeypatch):
 
 @pytest.fixture
 def folder(tmp_path):
-    episodes = [make_episode(f"e{i}", o, 40 + i, seed=i) for i, o in enumerate(["mounted", "jammed", "not_mounted"])]
+    episodes = [
+        make_episode(f"e{i}", o, 40 + i, seed=i)
+        for i, o in enumerate(["mounted", "jammed", "not_mounted"])
+    ]
     return write_dataset(episodes, tmp_path / "ds")
 
 
@@ -44,7 +47,7 @@ def test_second_load_reads_the_cache_without_parsing(folder, cache, monkeypatch)
     no_csv_parsing(monkeypatch)
     second = load_dataset(folder)
     assert second.ids == first.ids and second.labels.tolist() == first.labels.tolist()
-    for a, b in zip(first, second):
+    for a, b in zip(first, second, strict=True):
         np.testing.assert_array_equal(a.signals, b.signals)
         np.testing.assert_array_equal(a.phases, b.phases)
         assert a.events == b.events and a.period == b.period

@@ -83,7 +83,9 @@ def test_window_is_zero_padded_with_newest_sample_last(hand_dataset):
     np.testing.assert_allclose(obs["signals"], z[4:8], rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(obs["elapsed"], [7 * SAMPLE_PERIOD], rtol=1e-6)
     # inverting the exposed normalisation gives the recorded forces back
-    np.testing.assert_allclose(obs["signals"] * env.std + env.mean, episode.signals[4:8, FT], atol=1e-4)
+    np.testing.assert_allclose(
+        obs["signals"] * env.std + env.mean, episode.signals[4:8, FT], atol=1e-4
+    )
 
 
 def test_wait_costs_time_and_reports_terms(hand_dataset):
@@ -135,7 +137,7 @@ def test_jam_return_by_hand(hand_dataset):
     assert info["cost_damage"] == pytest.approx(0.6)
     assert info["cost_verdict"] == 3.0
     assert sum(rewards) == pytest.approx(-(0.18 + 0.6 + 3.0))
-    for r, i in zip(rewards, infos):
+    for r, i in zip(rewards, infos, strict=True):
         assert r == pytest.approx(-(i["cost_verdict"] + i["cost_time"] + i["cost_damage"]))
 
 
@@ -211,7 +213,7 @@ def test_seeded_resets_reproduce_observations_and_rewards(hand_dataset):
     first = rollout(make_env(hand_dataset), 11)
     again = rollout(make_env(hand_dataset), 11)
     assert len(first) == len(again)
-    for x, y in zip(first, again):
+    for x, y in zip(first, again, strict=True):
         np.testing.assert_array_equal(x, y)
 
 

@@ -57,7 +57,9 @@ def test_standard_wrappers(small_dataset):
         total += reward
         assert obs.shape == (49,) and np.isfinite(obs).all() and not truncated
     assert info["episode"]["r"] == pytest.approx(total)
-    assert info["episode"]["l"] == len(small_dataset.split("train").by_id(info["episode_id"])) // 5 + 1
+    assert (
+        info["episode"]["l"] == len(small_dataset.split("train").by_id(info["episode_id"])) // 5 + 1
+    )
 
     limited = TimeLimit(gym.make(ENV_ID, dataset=small_dataset), max_episode_steps=3)
     limited.reset(seed=0)
@@ -106,8 +108,14 @@ def test_make_without_prior_import(tmp_path):
         "obs, info = env.reset(seed=0)\n"
         "print(obs['signals'].shape, info['episode_id'])\n"
     )
-    env = {**os.environ, "COLLAR_GYM_DATA": str(tmp_path / "data"), "COLLAR_GYM_CACHE": str(tmp_path / "cache")}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    env = {
+        **os.environ,
+        "COLLAR_GYM_DATA": str(tmp_path / "data"),
+        "COLLAR_GYM_CACHE": str(tmp_path / "cache"),
+    }
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith("(4, 6) x0")
 
@@ -128,3 +136,17 @@ def test_random_steps_stay_finite(small_dataset):
             accepted += not info["committed"]
             obs, _ = env.reset()
     assert committed > 100 and accepted > 100
+
+
+def test_sb3_multi_input_policy_learns_on_it(small_dataset):
+    torch = pytest.importorskip("torch")
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    env = gym.make(ENV_ID, dataset=small_dataset, window=8, stride=10)
+    model = PPO(
+        "MultiInputPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu"
+    )
+    model.learn(total_timesteps=128)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(int(action))

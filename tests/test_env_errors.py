@@ -15,7 +15,9 @@ from tests.conftest import make_episode
 def test_invalid_action(small_dataset, action):
     env = CollarScrewEnv(dataset=small_dataset)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"invalid action .*expected an integer in \[0, 4\): 0 wait"):
+    with pytest.raises(
+        ValueError, match=r"invalid action .*expected an integer in \[0, 4\): 0 wait"
+    ):
         env.step(action)
 
 
@@ -53,7 +55,9 @@ def test_empty_dataset_and_unsplittable_split():
     with pytest.raises(ValueError, match="the dataset has no episodes"):
         CollarScrewEnv(dataset=Dataset([]))
     tiny = Dataset([make_episode("x1", "mounted", 30), make_episode("x2", "jammed", 30)])
-    with pytest.raises(ValueError, match=r"cannot take the 'train' split of the dataset \(2 episodes"):
+    with pytest.raises(
+        ValueError, match=r"cannot take the 'train' split of the dataset \(2 episodes"
+    ):
         CollarScrewEnv(dataset=tiny)
 
 

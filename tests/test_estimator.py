@@ -14,7 +14,9 @@ from classifiers.estimator import TimeSeriesClassifier, hold_after, resolve_devi
 torch.set_num_threads(1)
 
 
-def separable(n: int = 40, length: int = 32, channels: int = 6, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def separable(
+    n: int = 40, length: int = 32, channels: int = 6, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Noise series whose class sets the level of channel 0 over the second half."""
     rng = np.random.default_rng(seed)
     y = np.array(([0, 0, 0, 0, 1, 1, 2] * n)[:n])
@@ -55,9 +57,21 @@ def test_learns_a_separable_task(model: str) -> None:
 
 def test_same_seed_same_model_other_seed_other_model() -> None:
     X, y = separable()
-    a = TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1).fit(X, y).predict_proba(X)
-    b = TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1).fit(X, y).predict_proba(X)
-    c = TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=2).fit(X, y).predict_proba(X)
+    a = (
+        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1)
+        .fit(X, y)
+        .predict_proba(X)
+    )
+    b = (
+        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1)
+        .fit(X, y)
+        .predict_proba(X)
+    )
+    c = (
+        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=2)
+        .fit(X, y)
+        .predict_proba(X)
+    )
     assert np.array_equal(a, b)
     assert not np.allclose(a, c)
 
@@ -121,7 +135,11 @@ def test_class_weights_accepted_forms_and_errors() -> None:
 def test_class_weights_change_the_loss() -> None:
     X, y = separable()
     a = TimeSeriesClassifier("mlp", epochs=2).fit(X, y).history_[0]["loss"]
-    b = TimeSeriesClassifier("mlp", epochs=2, class_weight=[1.0, 1.0, 50.0]).fit(X, y).history_[0]["loss"]
+    b = (
+        TimeSeriesClassifier("mlp", epochs=2, class_weight=[1.0, 1.0, 50.0])
+        .fit(X, y)
+        .history_[0]["loss"]
+    )
     assert a != b
 
 

@@ -73,7 +73,10 @@ def test_temperature_recovers_overconfidence():
     overconfident = apply_temperature(p_true, 0.5)  # logits doubled
     assert fit_temperature(overconfident, labels) == pytest.approx(2.0, rel=0.1)
     # one single-step trace per sample: calibrate() weighs every episode equally
-    traces = [BeliefTrace(f"e{i}", int(y), np.zeros(1), p[None], 1.0) for i, (y, p) in enumerate(zip(labels, overconfident))]
+    traces = [
+        BeliefTrace(f"e{i}", int(y), np.zeros(1), p[None], 1.0)
+        for i, (y, p) in enumerate(zip(labels, overconfident, strict=True))
+    ]
     report = calibrate(traces)
     assert report["temperature"] == pytest.approx(2.0, rel=0.1)
     assert report["ece_after"] < report["ece_before"]

@@ -6,8 +6,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
-from collar_gym.data import COLUMNS, DataError, Outcome, load_dataset, write_dataset
+from collar_gym.data import COLUMNS, DataError, Episode, Outcome, load_dataset, write_dataset
 from collar_gym.data.io import MAX_LISTED, read_episode_file
 from tests.conftest import make_episode
 
@@ -53,11 +56,19 @@ def load_error(root: Path) -> DataError:
 
 
 def test_round_trip_is_lossless(tmp_path):
-    episodes = [make_episode(f"x{i}", o, 120 + i, seed=i, source="sim") for i, o in enumerate(["mounted", "jammed", "not_mounted"])]
-    episodes[0].meta = {"conditions": {"lateral_error_mm": 3.1, "pitch_mm": 0.907, "seed": 4}, "tag": "a,b \"q\""}
+    episodes = [
+        make_episode(f"x{i}", o, 120 + i, seed=i, source="sim")
+        for i, o in enumerate(["mounted", "jammed", "not_mounted"])
+    ]
+    episodes[0].meta = {
+        "conditions": {"lateral_error_mm": 3.1, "pitch_mm": 0.907, "seed": 4},
+        "tag": 'a,b "q"',
+    }
     episodes[1].events.update(jam_onset=1.23456789, thread_engagement=0.7, custom_event=0.5)
     episodes[1].period = 0.0125
-    episodes[2].phases = np.r_[np.zeros(40), np.full(len(episodes[2]) - 40, 2)].astype(np.int8)  # no backspin
+    episodes[2].phases = np.r_[np.zeros(40), np.full(len(episodes[2]) - 40, 2)].astype(
+        np.int8
+    )  # no backspin
     extreme = np.array([3.4e38, -1.1754944e-38, 1e-45, -0.0, 123456.789, np.pi], dtype=np.float32)
     episodes[0].signals[: len(extreme), 0] = extreme
     real = make_episode("r1", "mounted", 50, seed=9)
@@ -68,7 +79,7 @@ def test_round_trip_is_lossless(tmp_path):
     for cache in (False, True, True):
         loaded = load_dataset(tmp_path / "ds", cache=cache)
         assert loaded.ids == [e.id for e in episodes]
-        for a, b in zip(episodes, loaded):
+        for a, b in zip(episodes, loaded, strict=True):
             assert b.outcome is a.outcome and b.source == a.source and b.period == a.period
             assert b.signals.dtype == np.float32 and b.time.dtype == np.float64
             np.testing.assert_array_equal(b.signals, a.signals)
@@ -81,13 +92,32 @@ def test_round_trip_is_lossless(tmp_path):
         assert loaded.report.clean
 
 
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(
+    signals=arrays(
+        np.float32, (7, 18), elements=st.floats(width=32, allow_nan=False, allow_infinity=False)
+    ),
+    steps=arrays(np.float64, 7, elements=st.floats(1e-6, 10.0)),
+)
+def test_any_finite_values_round_trip_bit_for_bit(tmp_path, signals, steps):
+    episode = Episode("h", "jammed", signals, np.cumsum(steps))
+    write_dataset([episode], tmp_path / "h", overwrite=True)
+    loaded = load_dataset(tmp_path / "h", cache=False)[0]
+    assert loaded.signals.tobytes() == signals.tobytes()  # -0.0 and subnormals included
+    assert loaded.time.tobytes() == episode.time.tobytes()
+
+
 def test_round_trip_keeps_extra_columns(tmp_path):
     episode = make_episode("e1", "mounted", 30)
     episode.meta = {"extra": {"temperature": np.linspace(20, 21, 30), "tool": np.array(["A"] * 30)}}
     write_dataset([episode], tmp_path / "ds")
     assert (tmp_path / "ds/data/e1.csv").read_text().splitlines()[0] == HEADER + ",temperature,tool"
     kept = load_dataset(tmp_path / "ds", extra_columns="keep")[0]
-    np.testing.assert_array_equal(kept.meta["extra"]["temperature"], episode.meta["extra"]["temperature"])
+    np.testing.assert_array_equal(
+        kept.meta["extra"]["temperature"], episode.meta["extra"]["temperature"]
+    )
     assert kept.meta["extra"]["tool"].tolist() == ["A"] * 30
     assert "extra" not in load_dataset(tmp_path / "ds")[0].meta
 
@@ -119,7 +149,9 @@ def test_writer_refuses_what_it_cannot_write_back(tmp_path):
 
 
 def test_writer_overwrite(tmp_path):
-    write_dataset([make_episode("a", "mounted", 12), make_episode("b", "jammed", 12)], tmp_path / "ds")
+    write_dataset(
+        [make_episode("a", "mounted", 12), make_episode("b", "jammed", 12)], tmp_path / "ds"
+    )
     with pytest.raises(FileExistsError, match="overwrite=True"):
         write_dataset([make_episode("c", "mounted", 12)], tmp_path / "ds")
     write_dataset([make_episode("c", "mounted", 12)], tmp_path / "ds", overwrite=True)
@@ -148,23 +180,36 @@ def test_public_layout_variants_load(tmp_path):
     make_folder(tmp_path, meta, files)  # id B matches b.csv, ignoring case
     ds = load_dataset(tmp_path, cache=False)
     assert ds.ids == ["a", "B", "c", "d"]
-    assert [e.outcome for e in ds] == [Outcome.MOUNTED, Outcome.NOT_MOUNTED, Outcome.NOT_MOUNTED, Outcome.JAMMED]
+    assert [e.outcome for e in ds] == [
+        Outcome.MOUNTED,
+        Outcome.NOT_MOUNTED,
+        Outcome.NOT_MOUNTED,
+        Outcome.JAMMED,
+    ]
     for episode in ds:
         np.testing.assert_allclose(episode.time, np.arange(5) * 0.012)
         np.testing.assert_allclose(episode.channel("x"), np.arange(5) + 0.1, rtol=1e-6)
         np.testing.assert_allclose(episode.channel("vrotz"), np.arange(5) + 1.8, rtol=1e-6)
-        assert episode.period == pytest.approx(0.012) and episode.source == "real" and episode.phases is None
+        assert (
+            episode.period == pytest.approx(0.012)
+            and episode.source == "real"
+            and episode.phases is None
+        )
     assert ds[0].meta == {"operator": "ann"} and ds[1].meta == {}
     assert ds.report.clean
     kept = load_dataset(tmp_path, cache=False, extra_columns="keep")
     np.testing.assert_array_equal(kept[1].meta["extra"]["extra"], np.full(5, 7.0))
 
 
-@pytest.mark.parametrize("id_name", ["id", "ID", "sample", "Sample_ID", "file", "filename", "File Name", "name"])
+@pytest.mark.parametrize(
+    "id_name", ["id", "ID", "sample", "Sample_ID", "file", "filename", "File Name", "name"]
+)
 @pytest.mark.parametrize("label_name", ["label", "Outcome", "CLASS", "result", "status"])
 def test_id_and_label_column_names(tmp_path, id_name, label_name):
     good_folder(tmp_path)
-    (tmp_path / "meta.csv").write_text(f"{id_name},{label_name}\na.csv,mounted\nb,Not_Mounted\nc,jammed\n")
+    (tmp_path / "meta.csv").write_text(
+        f"{id_name},{label_name}\na.csv,mounted\nb,Not_Mounted\nc,jammed\n"
+    )
     assert load_dataset(tmp_path, cache=False).labels.tolist() == [0, 1, 2]
 
 
@@ -223,7 +268,10 @@ def test_listed_file_missing(tmp_path):
     (tmp_path / "data/b.csv").unlink()
     error = load_error(tmp_path)
     assert error.path == tmp_path / "data/b.csv"
-    assert "episode 'b' is listed on line 3 of meta.csv but its data file data/b.csv does not exist" in str(error)
+    assert (
+        "episode 'b' is listed on line 3 of meta.csv but its data file data/b.csv does not exist"
+        in str(error)
+    )
 
 
 def test_duplicate_ids(tmp_path):
@@ -243,8 +291,12 @@ def test_unknown_label(tmp_path):
 
 
 def test_missing_required_column(tmp_path):
-    text = HEADER.replace(",fy", "") + "\n" + "".join(
-        ",".join(r.split(",")[:8] + r.split(",")[9:]) + "\n" for r in rows_text().splitlines()
+    text = (
+        HEADER.replace(",fy", "")
+        + "\n"
+        + "".join(
+            ",".join(r.split(",")[:8] + r.split(",")[9:]) + "\n" for r in rows_text().splitlines()
+        )
     )
     error = load_error(good_folder(tmp_path, b=text))
     assert (error.path.name, error.row, error.column) == ("b.csv", 1, "fy")
@@ -263,10 +315,15 @@ def test_empty_cell(tmp_path):
     lines = (HEADER + "\n" + rows_text()).splitlines()
     lines[2] = lines[2].replace(",2.3,", ",,")
     error = load_error(good_folder(tmp_path, a="\n".join(lines) + "\n"))
-    assert (error.row, error.column) == (3, "vx") and "an empty cell: expected a number" in str(error)
+    assert (error.row, error.column) == (3, "vx") and "an empty cell: expected a number" in str(
+        error
+    )
 
 
-@pytest.mark.parametrize(("cell", "word"), [("nan", "NaN"), ("NaN", "NaN"), ("inf", "infinity"), ("-Infinity", "infinity")])
+@pytest.mark.parametrize(
+    ("cell", "word"),
+    [("nan", "NaN"), ("NaN", "NaN"), ("inf", "infinity"), ("-Infinity", "infinity")],
+)
 def test_nan_or_infinity(tmp_path, cell, word):
     lines = (HEADER + "\n" + rows_text()).splitlines()
     lines[5] = lines[5].replace(",4.3,", f",{cell},")
@@ -290,7 +347,9 @@ def test_header_only_file(tmp_path):
 
 def test_empty_file(tmp_path):
     error = load_error(good_folder(tmp_path, c=""))
-    assert error.path.name == "c.csv" and "the file is empty: expected the header time,x," in str(error)
+    assert error.path.name == "c.csv" and "the file is empty: expected the header time,x," in str(
+        error
+    )
 
 
 def test_data_file_in_another_delimiter(tmp_path):
@@ -304,7 +363,10 @@ def test_row_with_a_wrong_field_count(tmp_path):
     lines = (HEADER + "\n" + rows_text()).splitlines()
     lines[2] += ",99"
     error = load_error(good_folder(tmp_path, a="\n".join(lines) + "\n"))
-    assert (error.path.name, error.row) == ("a.csv", 3) and "the row has 20 fields: the header has 19" in str(error)
+    assert (error.path.name, error.row) == (
+        "a.csv",
+        3,
+    ) and "the row has 20 fields: the header has 19" in str(error)
 
 
 def test_not_utf8(tmp_path):
@@ -334,10 +396,15 @@ def test_meta_without_label_column(tmp_path):
     good_folder(tmp_path)
     (tmp_path / "meta.csv").write_text("id,comment\na,fine\n")
     error = load_error(tmp_path)
-    assert (error.path.name, error.row) == ("meta.csv", 1) and "no recognisable label column" in str(error)
+    assert (error.path.name, error.row) == (
+        "meta.csv",
+        1,
+    ) and "no recognisable label column" in str(error)
 
 
-@pytest.mark.parametrize(("text", "message"), [("", "meta.csv is empty"), ("id,outcome\n", "lists no episodes")])
+@pytest.mark.parametrize(
+    ("text", "message"), [("", "meta.csv is empty"), ("id,outcome\n", "lists no episodes")]
+)
 def test_empty_or_header_only_meta(tmp_path, text, message):
     good_folder(tmp_path)
     (tmp_path / "meta.csv").write_text(text)
@@ -346,12 +413,16 @@ def test_empty_or_header_only_meta(tmp_path, text, message):
 
 def test_bad_project_fields_in_meta(tmp_path):
     good_folder(tmp_path)
-    (tmp_path / "meta.csv").write_text('id,outcome,first_contact,meta\na,mounted,soon,\nb,jammed,,"[1, 2]"\n')
+    (tmp_path / "meta.csv").write_text(
+        'id,outcome,first_contact,meta\na,mounted,soon,\nb,jammed,,"[1, 2]"\n'
+    )
     with pytest.raises(DataError) as info:
         load_dataset(tmp_path, cache=False)
     assert (info.value.row, info.value.column) == (2, "first_contact")
     assert "'soon' is not a finite number of seconds" in str(info.value)
-    ds = load_dataset(tmp_path, on_error="skip", cache=False)
+    (tmp_path / "data/c.csv").unlink()
+    with pytest.warns(UserWarning, match="skipped 2"):
+        ds = load_dataset(tmp_path, on_error="skip", cache=False)
     assert "not a JSON object" in dict(ds.report.skipped)["b"]
 
 

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from classifiers.models import MODELS, build_model, search_space
+from classifiers.models.base import pad_to_windows
 from classifiers.models.transformer import D_MODELS
 
 torch.set_num_threads(1)
@@ -68,8 +69,19 @@ def test_parameter_count_grows_with_width() -> None:
 
 
 RANGES = {
-    "mlp": {"n_layers": (1, 10), "n_units": (1, 2048), "dropout": (0, 0.5), "weight_decay": (1e-3, 0.1)},
-    "cnn": {"n_conv": (1, 8), "n_layers": (1, 6), "n_units": (1, 2048), "dropout": (0, 0.5), "weight_decay": (1e-3, 0.1)},
+    "mlp": {
+        "n_layers": (1, 10),
+        "n_units": (1, 2048),
+        "dropout": (0, 0.5),
+        "weight_decay": (1e-3, 0.1),
+    },
+    "cnn": {
+        "n_conv": (1, 8),
+        "n_layers": (1, 6),
+        "n_units": (1, 2048),
+        "dropout": (0, 0.5),
+        "weight_decay": (1e-3, 0.1),
+    },
     "lstm": {"n_lstm": (1, 5), "dropout": (0, 0.5)},
     "transformer": {"n_encoder": (1, 8), "dropout": (0, 0.5)},
     "vit": {"n_layers": (1, 4), "dropout": (0, 0.5)},
@@ -118,3 +130,11 @@ def test_same_seed_same_weights() -> None:
     torch.manual_seed(3)
     b = build_model("vit", {}, 6, 32).state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_windows_cover_every_step_by_repeating_the_last() -> None:
+    x = torch.arange(10.0).view(1, 1, 10)
+    padded = pad_to_windows(x, kernel=8, stride=4)
+    assert padded.shape[2] == 12 and padded[0, 0, -3:].tolist() == [9.0, 9.0, 9.0]
+    assert pad_to_windows(x, 5, 5).shape[2] == 10  # already whole windows
+    assert pad_to_windows(x[..., :2], 16, 8).shape[2] == 16  # shorter than one window

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from collar_gym.data import CHANNELS
-
 from classifiers.online import OnlineScorer, score_prefixes
+from collar_gym.data import CHANNELS
 from tests.test_artifacts import contact_episode, small_artifact
 
 torch.set_num_threads(1)

@@ -16,6 +16,7 @@ from agents.policies import (
     WaitingCost,
 )
 from agents.traces import record_traces
+from collar_gym.costs import DEFAULT_COSTS
 from collar_gym.data import SAMPLE_PERIOD
 from tests.test_agents_support import LENGTH, REVEAL, LevelScorer, level_env, reveal_step_time
 
@@ -42,7 +43,9 @@ def test_threshold_commits_after_k_confident_steps(env):
             assert r.cost_verdict == 0.0
             assert r.cost_time == pytest.approx(0.005 * r.decision_time)
             onset = REVEAL * SAMPLE_PERIOD
-            assert r.cost_damage == pytest.approx(0.1 * (r.decision_time - onset) if r.label == 2 else 0.0)
+            assert r.cost_damage == pytest.approx(
+                0.1 * (r.decision_time - onset) if r.label == 2 else 0.0
+            )
 
 
 def test_threshold_never_confident_decides_at_end_or_accepts(env):
@@ -63,6 +66,9 @@ def test_full_length_scores_once_at_the_end(env):
     results = run_policy(env, FullLengthPolicy(Belief(factory)))
     assert all(r.verdict == r.label and r.decision_time == pytest.approx(END) for r in results)
     assert len(scorers) == len(results) and all(s.calls == 1 for s in scorers)
+    bayes = FullLengthPolicy(Belief(LevelScorer), DEFAULT_COSTS)
+    assert bayes.name == "full_length_bayes"
+    assert [r.verdict for r in run_policy(env, bayes)] == [r.verdict for r in results]
 
 
 def test_always_mounted_and_oracle(env):
@@ -113,7 +119,9 @@ def test_predict_handles_a_batch_like_single_observations(env):
     batch_state, single = None, [None, None]
     for step in range(12):
         batch = {key: np.stack([obs_a[key], obs_b[key]]) for key in obs_a}
-        actions, batch_state = policy.predict(batch, batch_state, episode_start=np.array([step == 0] * 2))
+        actions, batch_state = policy.predict(
+            batch, batch_state, episode_start=np.array([step == 0] * 2)
+        )
         for i, obs in enumerate((obs_a, obs_b)):
             action, single[i] = policy.predict(obs, single[i])
             assert action == actions[i]
@@ -122,5 +130,8 @@ def test_predict_handles_a_batch_like_single_observations(env):
             break
         obs_a, *_ = env.step(0)
         obs_b, *_ = env_b.step(0)
-    assert list(actions) == [1, 3]  # episode 0 mounted, episode 8 jammed, both at the 2nd confident step
+    assert list(actions) == [
+        1,
+        3,
+    ]  # episode 0 mounted, episode 8 jammed, both at the 2nd confident step
     env_b.close()

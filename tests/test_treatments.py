@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from classifiers.treatments import SYNTHETIC_FACTOR, TREATMENTS, apply_treatment, count_class_weights
+from classifiers.treatments import (
+    SYNTHETIC_FACTOR,
+    TREATMENTS,
+    apply_treatment,
+    count_class_weights,
+)
 
 
 def imbalanced(counts=(12, 5, 3), length: int = 8, channels: int = 2, seed: int = 0):
@@ -51,7 +56,9 @@ def test_counts_of_every_treatment() -> None:
 def test_count_weights() -> None:
     w = count_class_weights(np.array([0] * 6 + [1] * 3 + [2] * 1))
     assert np.allclose(w, [10 / 18, 10 / 9, 10 / 3])
-    assert np.allclose(apply_treatment("cw", *imbalanced())[2], count_class_weights(imbalanced()[1]))
+    assert np.allclose(
+        apply_treatment("cw", *imbalanced())[2], count_class_weights(imbalanced()[1])
+    )
 
 
 def test_synthetic_grows_balanced_which_keeps_the_originals() -> None:

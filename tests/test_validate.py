@@ -47,7 +47,7 @@ def test_every_problem_is_reported(tmp_path):
     problems = validate_dataset(broken_folder(tmp_path))
     errors = [p for p in problems if p.severity == "error"]
     assert len(errors) == len(EXPECTED)
-    for p, (file, row, column, reason) in zip(errors, EXPECTED):
+    for p, (file, row, column, reason) in zip(errors, EXPECTED, strict=True):
         assert (p.file, p.row, p.column) == (file, row, column)
         assert reason in p.reason
     (warning,) = [p for p in problems if p.severity == "warning"]
@@ -78,7 +78,9 @@ def test_without_meta_every_data_file_is_still_checked(tmp_path):
 
 
 def test_clean_dataset_has_no_problems(tmp_path):
-    write_dataset([make_episode("a", "mounted", 30), make_episode("b", "jammed", 30)], tmp_path / "ds")
+    write_dataset(
+        [make_episode("a", "mounted", 30), make_episode("b", "jammed", 30)], tmp_path / "ds"
+    )
     assert validate_dataset(tmp_path / "ds") == []
 
 

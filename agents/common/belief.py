@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from agents.common.stream import StreamState
+from collar_gym.costs import TaskCosts
 
 
 class Scorer(Protocol):
@@ -39,6 +40,12 @@ def apply_temperature(proba: np.ndarray, temperature: float) -> np.ndarray:
     logits -= logits.max(axis=-1, keepdims=True)
     e = np.exp(logits)
     return e / e.sum(axis=-1, keepdims=True)
+
+
+def bayes_verdict(proba: np.ndarray, costs: TaskCosts) -> tuple[np.ndarray, np.ndarray]:
+    """The verdict of least expected cost and that cost, for (..., 3) probabilities."""
+    expected = np.asarray(proba) @ costs.matrix
+    return expected.argmin(axis=-1), expected.min(axis=-1)
 
 
 class Belief:

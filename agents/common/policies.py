@@ -86,7 +86,9 @@ class BasePolicy(ABC):
         actions = np.empty(n, dtype=np.int64)
         for i in range(n):
             t = float(elapsed[i].reshape(-1)[0])
-            new_rows = state[i].update(self.spec, signals[i], t) if self.needs_stream else signals[i]
+            new_rows = (
+                state[i].update(self.spec, signals[i], t) if self.needs_stream else signals[i]
+            )
             actions[i] = self.act(state[i], new_rows, t, i)
         return (int(actions[0]) if single else actions), state
 

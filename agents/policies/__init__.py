@@ -1,11 +1,11 @@
 """The policies, one module per family; all share :class:`agents.common.BasePolicy`."""
 
 from agents.policies.baselines import AlwaysMountedPolicy, FullLengthPolicy
-from agents.policies.cost_aware import CostAwarePolicy, WaitingCost, bayes_verdict
+from agents.policies.cost_aware import CostAwarePolicy, WaitingCost
 from agents.policies.oracle import OraclePolicy
 from agents.policies.threshold import ThresholdPolicy
 
 __all__ = [
     "AlwaysMountedPolicy", "CostAwarePolicy", "FullLengthPolicy", "OraclePolicy",
-    "ThresholdPolicy", "WaitingCost", "bayes_verdict",
+    "ThresholdPolicy", "WaitingCost",
 ]  # fmt: skip

@@ -9,33 +9,47 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.common.belief import Belief
+from agents.common.belief import Belief, bayes_verdict
 from agents.common.env_access import is_last_step
 from agents.common.policies import WAIT, BasePolicy, verdict_action
 from agents.common.stream import StreamState
+from collar_gym.costs import TaskCosts
+
 
 class FullLengthPolicy(BasePolicy):
-    """Wait to the recording's last step, then commit the classifier's top class.
+    """Wait to the recording's last step, then commit the classifier's verdict.
 
     It reads the end of the recording from the environment it is bound to
     (:mod:`agents.common.env_access`), and scores the stream only there.
 
     :param belief: the classifier's belief.
+    :param costs: None: the top class (the paper's verdict, policy ``full_length``); a
+        :class:`~collar_gym.costs.TaskCosts`: the verdict of least expected cost under the
+        calibrated belief (``full_length_bayes``), which separates the gain of deciding
+        early from the gain of weighing the cost matrix.
     :param env: the environment it acts on; required before the first step.
     """
 
     name = "full_length"
 
-    def __init__(self, belief: Belief, env=None) -> None:
+    def __init__(self, belief: Belief, costs: TaskCosts | None = None, env=None) -> None:
         self.belief = belief
+        self.costs = costs
+        if costs is not None:
+            self.name = "full_length_bayes"
         super().__init__(env)
 
     def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
         if self.env is None:
-            raise ValueError("full_length needs the environment to see the recording's end: bind(env)")
-        if is_last_step(self.env, index):
+            raise ValueError(
+                "full_length needs the environment to see the recording's end: bind(env)"
+            )
+        if not is_last_step(self.env, index):
+            return WAIT
+        if self.costs is None:
             return verdict_action(int(np.argmax(self.belief.raw(state))))
-        return WAIT
+        return verdict_action(int(bayes_verdict(self.belief(state), self.costs)[0]))
+
 
 class AlwaysMountedPolicy(BasePolicy):
     """Never abort: wait to the end, where the attempt counts as an accepted "mounted"."""

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.common.belief import Belief, apply_temperature
+from agents.common.belief import Belief, apply_temperature, bayes_verdict
 from agents.common.env_access import is_last_step
 from agents.common.policies import WAIT, BasePolicy, verdict_action
 from agents.common.stream import StreamState
@@ -37,12 +37,6 @@ from collar_gym.data import Outcome
 HORIZONS_S: tuple[float, ...] = (0.3, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0)
 #: Upper edges of the top-probability bins that, with the top class, form belief groups.
 CONFIDENCE_EDGES: tuple[float, ...] = (0.6, 0.8, 0.95)
-
-
-def bayes_verdict(proba: np.ndarray, costs: TaskCosts) -> tuple[np.ndarray, np.ndarray]:
-    """The verdict of least expected cost and that cost, for (..., 3) probabilities."""
-    expected = np.asarray(proba) @ costs.matrix
-    return expected.argmin(axis=-1), expected.min(axis=-1)
 
 
 @dataclass
@@ -91,7 +85,9 @@ class WaitingCost:
             raise ValueError("the waiting cost needs at least one validation trace")
         steps = [np.diff(t.times) for t in traces if len(t.times) > 1]
         step_seconds = float(np.median(np.concatenate(steps))) if steps else 1.0
-        horizons = np.unique(np.maximum(1, np.round(np.array(HORIZONS_S) / step_seconds)).astype(int))
+        horizons = np.unique(
+            np.maximum(1, np.round(np.array(HORIZONS_S) / step_seconds)).astype(int)
+        )
         n_bins = int(max(t.times[-1] for t in traces) // time_bin) + 1
         n_groups = 3 * (len(CONFIDENCE_EDGES) + 1)
         sums = np.zeros((n_bins, n_groups, len(horizons)))
@@ -106,13 +102,17 @@ class WaitingCost:
             groups = cls.group(proba)
             np.add.at(sums, (bins, groups), later)
             np.add.at(counts, (bins, groups), 1.0)
-        pooled = sums.sum(axis=1, keepdims=True) / np.maximum(counts.sum(axis=1, keepdims=True), 1.0)
+        pooled = sums.sum(axis=1, keepdims=True) / np.maximum(
+            counts.sum(axis=1, keepdims=True), 1.0
+        )
         # empty time bins (no validation episode that long) borrow the last filled one
         filled = counts.sum(axis=(1, 2)) > 0
         last = np.maximum.accumulate(np.where(filled, np.arange(n_bins), 0))
         pooled = pooled[last]
         weight = counts + shrinkage
-        table = np.where(weight > 0, (sums + shrinkage * pooled) / np.maximum(weight, 1e-12), pooled)
+        table = np.where(
+            weight > 0, (sums + shrinkage * pooled) / np.maximum(weight, 1e-12), pooled
+        )
         return cls(table, horizons, step_seconds, time_bin, costs)
 
     def expected(self, elapsed: float, proba: np.ndarray) -> float:
@@ -138,7 +138,9 @@ class CostAwarePolicy(BasePolicy):
 
     name = "cost_aware"
 
-    def __init__(self, belief: Belief, waiting: WaitingCost, decide_at_end: bool = True, env=None) -> None:
+    def __init__(
+        self, belief: Belief, waiting: WaitingCost, decide_at_end: bool = True, env=None
+    ) -> None:
         self.belief = belief
         self.waiting = waiting
         self.decide_at_end = decide_at_end

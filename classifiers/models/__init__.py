@@ -65,8 +65,14 @@ def build_model(
     try:
         return cls(n_channels, length, n_classes, **kwargs)
     except TypeError as err:  # an unknown keyword: name it and the accepted ones
-        accepted = [p for p in inspect.signature(cls).parameters if p not in ("n_channels", "length", "n_classes")]
-        raise ValueError(f"bad parameters {sorted(kwargs)} for model {name!r} ({err}); accepted: {accepted}") from None
+        accepted = [
+            p
+            for p in inspect.signature(cls).parameters
+            if p not in ("n_channels", "length", "n_classes")
+        ]
+        raise ValueError(
+            f"bad parameters {sorted(kwargs)} for model {name!r} ({err}); accepted: {accepted}"
+        ) from None
 
 
 def search_space(name: str, trial: optuna.Trial) -> dict[str, Any]:

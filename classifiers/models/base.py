@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -55,13 +56,17 @@ class SeriesModel(nn.Module):
             )
 
 
-def dense_head(in_features: int, n_layers: int, n_units: int, dropout: float, n_classes: int) -> nn.Sequential:
+def dense_head(
+    in_features: int, n_layers: int, n_units: int, dropout: float, n_classes: int
+) -> nn.Sequential:
     """``n_layers`` hidden dense layers of ``n_units`` (ReLU, dropout), then the output layer.
 
     ``n_layers`` may be 0: dropout then the output layer alone.
     """
     if n_layers < 0 or (n_layers and n_units < 1):
-        raise ValueError(f"dense head needs n_layers >= 0 and n_units >= 1, got {n_layers}, {n_units}")
+        raise ValueError(
+            f"dense head needs n_layers >= 0 and n_units >= 1, got {n_layers}, {n_units}"
+        )
     if not 0.0 <= dropout < 1.0:
         raise ValueError(f"dropout must be in [0, 1), got {dropout}")
     layers: list[nn.Module] = []
@@ -78,11 +83,25 @@ def dense_head(in_features: int, n_layers: int, n_units: int, dropout: float, n_
 def sinusoidal_positions(n: int, d_model: int, device: torch.device) -> torch.Tensor:
     """Fixed sine/cosine positions (n, d_model): any sequence length works, nothing learned."""
     pos = torch.arange(n, device=device, dtype=torch.float32)[:, None]
-    div = torch.exp(torch.arange(0, d_model, 2, device=device, dtype=torch.float32) * (-math.log(10000.0) / d_model))
+    div = torch.exp(
+        torch.arange(0, d_model, 2, device=device, dtype=torch.float32)
+        * (-math.log(10000.0) / d_model)
+    )
     pe = torch.zeros(n, d_model, device=device)
     pe[:, 0::2] = torch.sin(pos * div)
     pe[:, 1::2] = torch.cos(pos * div[: d_model // 2])
     return pe
+
+
+def pad_to_windows(x: torch.Tensor, kernel: int, stride: int) -> torch.Tensor:
+    """Pad (batch, channels, time) at the end, repeating the last step, so that windows of
+    ``kernel`` steps every ``stride`` steps cover every step (and at least one window fits).
+
+    Short series are handled by construction: a series shorter than ``kernel`` becomes one window.
+    """
+    t = x.shape[2]
+    extra = kernel - t if t < kernel else (-(t - kernel)) % stride
+    return F.pad(x, (0, extra), mode="replicate") if extra else x
 
 
 def clamped_pool(pool: int, length: int) -> tuple[nn.Module, int]:

@@ -31,14 +31,22 @@ class CNN(SeriesModel):
     ) -> None:  # fmt: skip
         super().__init__(n_channels, length, n_classes)
         if kernel < 1 or kernel % 2 == 0:
-            raise ValueError(f"CNN kernel must be an odd size >= 1 (Table 1: 1, 3, 5), got {kernel}")
+            raise ValueError(
+                f"CNN kernel must be an odd size >= 1 (Table 1: 1, 3, 5), got {kernel}"
+            )
         if n_conv < 1 or filters < 1 or pool < 1:
-            raise ValueError(f"CNN needs n_conv, filters and pool >= 1, got {n_conv}, {filters}, {pool}")
+            raise ValueError(
+                f"CNN needs n_conv, filters and pool >= 1, got {n_conv}, {filters}, {pool}"
+            )
         blocks: list[nn.Module] = []
         width, steps = n_channels, length
         for _ in range(n_conv):
             pool_layer, steps = clamped_pool(pool, steps)
-            blocks += [nn.Conv1d(width, filters, kernel, padding=kernel // 2), nn.ReLU(), pool_layer]
+            blocks += [
+                nn.Conv1d(width, filters, kernel, padding=kernel // 2),
+                nn.ReLU(),
+                pool_layer,
+            ]
             width = filters
         self.features = nn.Sequential(*blocks)
         self.head = dense_head(width * steps, n_layers, n_units, dropout, n_classes)

@@ -32,7 +32,9 @@ class LSTM(SeriesModel):
         super().__init__(n_channels, length, n_classes)
         if n_lstm < 1 or hidden < 1:
             raise ValueError(f"LSTM needs n_lstm >= 1 and hidden >= 1, got {n_lstm}, {hidden}")
-        self.lstm = nn.LSTM(n_channels, hidden, n_lstm, batch_first=True, dropout=dropout if n_lstm > 1 else 0.0)
+        self.lstm = nn.LSTM(
+            n_channels, hidden, n_lstm, batch_first=True, dropout=dropout if n_lstm > 1 else 0.0
+        )
         self.head = dense_head(hidden, 0, 0, dropout, n_classes)
 
     def forward(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
@@ -45,7 +47,9 @@ class LSTM(SeriesModel):
             last = out.gather(1, idx.expand(-1, 1, out.shape[2])).squeeze(1)
         return self.head(last)
 
-    def step(self, x: torch.Tensor, state: LSTMState | None = None) -> tuple[torch.Tensor, LSTMState]:
+    def step(
+        self, x: torch.Tensor, state: LSTMState | None = None
+    ) -> tuple[torch.Tensor, LSTMState]:
         """Advance by new steps ``x`` (batch, steps, channels) from ``state``; logits after the last.
 
         Equal to :meth:`forward` on the whole series seen so far, at the cost of the new steps only.

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import optuna
 import torch
-import torch.nn.functional as F
 from torch import nn
 
-from classifiers.models.base import SeriesModel, dense_head, sinusoidal_positions
+from classifiers.models.base import SeriesModel, dense_head, pad_to_windows, sinusoidal_positions
 
 #: Attention heads of every encoder layer: divides every d_model of Table 1 (16-256).
 N_HEADS = 4
@@ -22,16 +21,25 @@ def encoder(d_model: int, n_layers: int, dropout: float) -> nn.TransformerEncode
     if n_layers < 1:
         raise ValueError(f"need at least one encoder layer, got {n_layers}")
     layer = nn.TransformerEncoderLayer(
-        d_model, N_HEADS, dim_feedforward=4 * d_model, dropout=dropout, batch_first=True, norm_first=True
+        d_model,
+        N_HEADS,
+        dim_feedforward=4 * d_model,
+        dropout=dropout,
+        batch_first=True,
+        norm_first=True,
     )
     return nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
 
 
 class Transformer(SeriesModel):
-    """A convolution maps each step to ``d_model`` features, sine positions are added, an
-    encoder attends over all steps, the mean over time goes to one dense layer of 64.
+    """A strided convolution turns windows of ``kernel`` steps, every ``kernel // 2`` steps
+    (half-overlapping), into ``d_model``-wide tokens; sine positions are added, an encoder
+    attends over all tokens, and their mean goes to one dense layer of 64.
 
-    The "same"-padded front end keeps the length, so any length >= 1 works.
+    The stride shortens the sequence the encoder attends over (200 steps give 49 tokens with
+    kernel 8, 24 with 16), which keeps attention cheap enough to score every control step.
+    The series is padded by repeating its last step so that the windows cover it (one window
+    at least), so any length >= 1 works.
 
     :param n_encoder: encoder layers (Table 1: 1-8).
     :param kernel: front-end kernel size ({8, 16}).
@@ -47,14 +55,14 @@ class Transformer(SeriesModel):
         super().__init__(n_channels, length, n_classes)
         if kernel < 1:
             raise ValueError(f"Transformer kernel must be >= 1, got {kernel}")
-        self.embed = nn.Conv1d(n_channels, d_model, kernel)
-        self.pad = ((kernel - 1) // 2, kernel // 2)  # "same" length, also for even kernels
+        self.kernel, self.stride = kernel, max(1, kernel // 2)
+        self.embed = nn.Conv1d(n_channels, d_model, kernel, stride=self.stride)
         self.encoder = encoder(d_model, n_encoder, dropout)
         self.head = dense_head(d_model, 1, n_units, dropout, n_classes)
 
     def forward(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
         self.check_input(x, fixed_length=False)
-        h = self.embed(F.pad(x.transpose(1, 2), self.pad)).transpose(1, 2)
+        h = self.embed(pad_to_windows(x.transpose(1, 2), self.kernel, self.stride)).transpose(1, 2)
         h = h + sinusoidal_positions(h.shape[1], h.shape[2], h.device)
         return self.head(self.encoder(h).mean(dim=1))
 

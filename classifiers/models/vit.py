@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from classifiers.models.base import SeriesModel, dense_head, sinusoidal_positions
+from classifiers.models.base import SeriesModel, dense_head, pad_to_windows, sinusoidal_positions
 from classifiers.models.transformer import D_MODELS, encoder
 
 
@@ -15,7 +15,7 @@ class ViT(SeriesModel):
     """Non-overlapping temporal patches of all channels embedded by a convolution (kernel =
     stride = patch), max-pooled, then transformer blocks; the token mean goes to the head.
 
-    A series shorter than one patch is padded by repeating its last step up to one patch,
+    The series is padded by repeating its last step to a whole number of patches (one at least),
     and a pool larger than the token count is dropped, so any length >= 1 works.
 
     :param kernel: patch length ({2, 3}).
@@ -44,9 +44,7 @@ class ViT(SeriesModel):
     def forward(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
         self.check_input(x, fixed_length=False)
         x = x.transpose(1, 2)
-        if x.shape[2] < self.kernel:
-            x = F.pad(x, (0, self.kernel - x.shape[2]), mode="replicate")
-        tokens = self.patch(x)
+        tokens = self.patch(pad_to_windows(x, self.kernel, self.kernel))
         if self.pool_size > 1 and tokens.shape[2] >= self.pool_size:
             tokens = F.max_pool1d(tokens, self.pool_size)
         h = tokens.transpose(1, 2)

@@ -36,7 +36,7 @@ def run(typer_app: typer.Typer | Callable[[], object]) -> None:
     """Run a typer app, turning bad-input errors into one clear line and exit code 2."""
     try:
         typer_app()
-    except (DataError, ValueError, FileNotFoundError) as error:
+    except (DataError, ValueError, FileNotFoundError, FileExistsError) as error:
         if os.environ.get(DEBUG_ENV) == "1":
             raise
         err_console.print(f"[bold red]error:[/] {error}", highlight=False)

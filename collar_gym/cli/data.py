@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import typer
@@ -11,11 +12,15 @@ from rich.table import Table
 from collar_gym.cli.app import console, data_app
 from collar_gym.data import CLASSES, load_dataset, validate_dataset
 
+DatasetPath = Annotated[Path, typer.Argument(help="Dataset folder holding meta.csv and data/.")]
+
 
 @data_app.command("describe")
 def describe(
-    path: Path = typer.Argument(..., help="Dataset folder holding meta.csv and data/."),
-    no_cache: bool = typer.Option(False, "--no-cache", help="Parse the CSV files even when cached."),
+    path: DatasetPath,
+    no_cache: Annotated[
+        bool, typer.Option("--no-cache", help="Parse the CSV files even when cached.")
+    ] = False,
 ) -> None:
     """Class counts, episode lengths, channels and sample period of a dataset."""
     dataset = load_dataset(path, on_error="skip", cache=not no_cache)
@@ -32,7 +37,9 @@ def describe(
         lengths = np.array([len(e) for e in dataset])
         durations = np.array([e.duration for e in dataset])
         periods = np.array([e.period for e in dataset])
-        sources = {s: sum(e.source == s for e in dataset) for s in sorted({e.source for e in dataset})}
+        sources = {
+            s: sum(e.source == s for e in dataset) for s in sorted({e.source for e in dataset})
+        }
         summary = Table(show_header=False)
         summary.add_column("property", style="bold")
         summary.add_column("value")
@@ -50,15 +57,21 @@ def describe(
             soft_wrap=True, highlight=False,
         )  # fmt: skip
     if report is not None and report.unlisted:
-        console.print(f"[yellow]not listed in meta.csv, not loaded:[/] {', '.join(report.unlisted)}", soft_wrap=True)
+        console.print(
+            f"[yellow]not listed in meta.csv, not loaded:[/] {', '.join(report.unlisted)}",
+            soft_wrap=True,
+        )
 
 
 def _min_median_max(values: np.ndarray, fmt: str) -> str:
-    return " / ".join(fmt.format(v) for v in (values.min(), np.median(values), values.max())) + "  (min / median / max)"
+    return (
+        " / ".join(fmt.format(v) for v in (values.min(), np.median(values), values.max()))
+        + "  (min / median / max)"
+    )
 
 
 @data_app.command("validate")
-def validate(path: Path = typer.Argument(..., help="Dataset folder holding meta.csv and data/.")) -> None:
+def validate(path: DatasetPath) -> None:
     """Check every episode and list every problem; exit code 0 when there are no errors."""
     problems = validate_dataset(path)
     errors = [p for p in problems if p.severity == "error"]
@@ -67,6 +80,12 @@ def validate(path: Path = typer.Argument(..., help="Dataset folder holding meta.
         console.print(f"[{style}]{p.severity}[/] {p}", soft_wrap=True, highlight=False, markup=True)
     n_warn = len(problems) - len(errors)
     if errors:
-        console.print(f"[bold red]{path}: {len(errors)} error(s), {n_warn} warning(s)[/]", highlight=False, soft_wrap=True)
+        console.print(
+            f"[bold red]{path}: {len(errors)} error(s), {n_warn} warning(s)[/]",
+            highlight=False,
+            soft_wrap=True,
+        )
         raise typer.Exit(1)
-    console.print(f"[bold green]{path}: valid[/] ({n_warn} warning(s))", highlight=False, soft_wrap=True)
+    console.print(
+        f"[bold green]{path}: valid[/] ({n_warn} warning(s))", highlight=False, soft_wrap=True
+    )

@@ -47,10 +47,15 @@ class DatasetCache:
 
     def __init__(self, root: Path, options: dict[str, Any]) -> None:
         self.root = root
-        ident = json.dumps({"version": CACHE_VERSION, "root": str(root.resolve()), "options": options}, sort_keys=True)
+        ident = json.dumps(
+            {"version": CACHE_VERSION, "root": str(root.resolve()), "options": options},
+            sort_keys=True,
+        )
         self.prefix = hashlib.sha256(ident.encode()).hexdigest()[:16]
         content = _content_key(root)
-        self.folder = None if content is None else cache_dir() / "datasets" / f"{self.prefix}-{content}"
+        self.folder = (
+            None if content is None else cache_dir() / "datasets" / f"{self.prefix}-{content}"
+        )
 
     def load(self) -> Dataset | None:
         """The cached dataset, or None when there is no valid entry."""
@@ -82,7 +87,9 @@ class DatasetCache:
             return _read_entry(self.folder, self.root)
         except OSError as error:
             shutil.rmtree(tmp, ignore_errors=True)
-            warnings.warn(f"could not write the dataset cache in {self.folder.parent}: {error}", stacklevel=3)
+            warnings.warn(
+                f"could not write the dataset cache in {self.folder.parent}: {error}", stacklevel=3
+            )
             return read_only(dataset)
 
     def _remove_stale(self) -> None:
@@ -109,7 +116,9 @@ def _content_key(root: Path) -> str | None:
 def _write_entry(folder: Path, dataset: Dataset) -> None:
     folder.mkdir(parents=True)
     total = sum(len(e) for e in dataset)
-    signals = np.lib.format.open_memmap(folder / "signals.npy", "w+", np.float32, (total, len(CHANNELS)))
+    signals = np.lib.format.open_memmap(
+        folder / "signals.npy", "w+", np.float32, (total, len(CHANNELS))
+    )
     time = np.lib.format.open_memmap(folder / "time.npy", "w+", np.float64, (total,))
     phases = np.lib.format.open_memmap(folder / "phases.npy", "w+", np.int8, (total,))
     index, extra, offset = [], {}, 0

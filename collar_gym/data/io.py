@@ -164,7 +164,9 @@ class _Problems:
         self.errors: list[DataError] = []
         self._count: Counter[str] = Counter()
 
-    def add(self, kind: str, message: str, row: int | None = None, column: str | None = None) -> None:
+    def add(
+        self, kind: str, message: str, row: int | None = None, column: str | None = None
+    ) -> None:
         self._count[kind] += 1
         if self._count[kind] <= MAX_LISTED:
             self.errors.append(DataError(message, self.path, row, column))
@@ -235,7 +237,8 @@ def read_episode_file(path: Path, extra_columns: ExtraColumns = "ignore") -> Fil
     except DataError as error:
         return FileCheck(None, [error])
     if not text.strip():
-        return FileCheck(None, [DataError(f"the file is empty: expected the header {_HEADER_DOC} and data rows", path)])
+        empty = f"the file is empty: expected the header {_HEADER_DOC} and data rows"
+        return FileCheck(None, [DataError(empty, path)])
     header, _, body = text.partition("\n")
     problem = _delimiter_problem(header, path)
     if problem is not None:
@@ -273,7 +276,9 @@ def _parse_header(header: str, path: Path) -> tuple[list[str], list[DataError]]:
             errors.append(DataError(f"column {i + 1} of the header has no name", path, row=1))
     for name, n in Counter(names).items():
         if name and n > 1:
-            errors.append(DataError(f"the header names column {name!r} {n} times", path, row=1, column=name))
+            errors.append(
+                DataError(f"the header names column {name!r} {n} times", path, row=1, column=name)
+            )
     missing = [c for c in COLUMNS if c not in names]
     if missing:
         s = "s" if len(missing) > 1 else ""
@@ -308,7 +313,12 @@ def _parse_fast(body: str, n_fields: int, columns: list[int]):
     lines = np.flatnonzero(filled) + 2  # line 1 is the header
     try:
         values = np.loadtxt(
-            io.BytesIO(data), delimiter=",", comments=None, usecols=columns, dtype=np.float64, ndmin=2
+            io.BytesIO(data),
+            delimiter=",",
+            comments=None,
+            usecols=columns,
+            dtype=np.float64,
+            ndmin=2,
         )
     except ValueError:
         return None
@@ -329,7 +339,11 @@ def _parse_slow(body: str, names: list[str], columns: list[int], problems: _Prob
         if len(fields) == n + 1 and fields[-1] == "":
             fields.pop()
         if len(fields) != n:
-            problems.add("rows with a wrong field count", f"the row has {len(fields)} fields: the header has {n}", line)
+            problems.add(
+                "rows with a wrong field count",
+                f"the row has {len(fields)} fields: the header has {n}",
+                line,
+            )
         rows.append(fields)
         lines.append(line)
     values = np.full((len(rows), len(COLUMNS)), np.nan)
@@ -344,20 +358,29 @@ def _parse_slow(body: str, names: list[str], columns: list[int], problems: _Prob
                 reported[r, j] = True
                 cell = fields[c].strip()
                 what = "an empty cell" if not cell else f"{cell!r} is not a number"
-                problems.add("non-numeric cells", f"{what}: expected a number", lines[r], COLUMNS[j])
+                problems.add(
+                    "non-numeric cells", f"{what}: expected a number", lines[r], COLUMNS[j]
+                )
             else:
                 values[r, j] = number
     return values, reported, np.asarray(lines, dtype=np.int64)
 
 
-def _check_values(values: np.ndarray, reported, lines: np.ndarray, problems: _Problems) -> EpisodeTable:
+def _check_values(
+    values: np.ndarray, reported, lines: np.ndarray, problems: _Problems
+) -> EpisodeTable:
     """NaN and infinity, time that does not increase, values beyond float32."""
     bad = ~np.isfinite(values)
     if reported is not None:
         bad &= ~reported
     for r, c in np.argwhere(bad):
         kind = "NaN" if np.isnan(values[r, c]) else "infinity"
-        problems.add("NaN or infinite values", f"{kind} is not allowed: expected a finite number", int(lines[r]), COLUMNS[c])
+        problems.add(
+            "NaN or infinite values",
+            f"{kind} is not allowed: expected a finite number",
+            int(lines[r]),
+            COLUMNS[c],
+        )
     time = values[:, 0]
     for i in np.flatnonzero(np.diff(time) <= 0):
         problems.add(
@@ -370,7 +393,10 @@ def _check_values(values: np.ndarray, reported, lines: np.ndarray, problems: _Pr
         signals = values[:, 1:].astype(np.float32)
     for r, c in np.argwhere(np.isfinite(values[:, 1:]) & ~np.isfinite(signals)):
         problems.add(
-            "values beyond float32", f"{float(values[r, c + 1])!r} does not fit a float32", int(lines[r]), CHANNELS[c]
+            "values beyond float32",
+            f"{float(values[r, c + 1])!r} does not fit a float32",
+            int(lines[r]),
+            CHANNELS[c],
         )
     steps = np.diff(time)
     period = float(np.median(steps)) if steps.size and np.all(steps > 0) else SAMPLE_PERIOD
@@ -428,10 +454,14 @@ def read_meta(root: Path) -> list[MetaRow]:
         raise DataError("no such folder: expected a dataset folder with meta.csv and data/", root)
     path = root / META_FILE
     if not path.is_file():
-        raise DataError(f"no {META_FILE}: expected {META_FILE} listing each episode's id and outcome", root)
+        raise DataError(
+            f"no {META_FILE}: expected {META_FILE} listing each episode's id and outcome", root
+        )
     text = _read_text(path)
     if not text.strip():
-        raise DataError("meta.csv is empty: expected a header with an id and an outcome column", path)
+        raise DataError(
+            "meta.csv is empty: expected a header with an id and an outcome column", path
+        )
     problem = _delimiter_problem(text.partition("\n")[0], path)
     if problem is not None:
         raise problem
@@ -453,24 +483,28 @@ def read_meta(root: Path) -> list[MetaRow]:
     for fields in reader:
         if not any(f.strip() for f in fields):
             continue
-        rows.append(_meta_row(reader.line_num, fields, header, keys, id_col, label_col, path))
+        rows.append(_meta_row(reader.line_num, fields, header, id_col, label_col, path))
     if not rows:
         raise DataError("meta.csv has a header but lists no episodes", path, row=1)
     _mark_duplicates(rows, header[id_col], path)
     return rows
 
 
-def _meta_row(line, fields, header, keys, id_col, label_col, path) -> MetaRow:
+def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:
     if len(fields) == len(header) + 1 and fields[-1].strip() == "":
         fields = fields[:-1]
     row = MetaRow(line=line, id="")
     if len(fields) != len(header):
-        row.errors.append(DataError(f"the row has {len(fields)} fields: the header has {len(header)}", path, line))
+        row.errors.append(
+            DataError(f"the row has {len(fields)} fields: the header has {len(header)}", path, line)
+        )
         fields = fields + [""] * (len(header) - len(fields))
     raw_id = fields[id_col].strip().replace("\\", "/").rsplit("/", 1)[-1]
     row.id = raw_id[:-4] if raw_id.lower().endswith(".csv") else raw_id
     if not row.id:
-        row.errors.append(DataError("empty id: expected the stem of a file in data/", path, line, header[id_col]))
+        row.errors.append(
+            DataError("empty id: expected the stem of a file in data/", path, line, header[id_col])
+        )
     label = fields[label_col].strip()
     row.outcome = LABEL_SPELLINGS.get(re.sub(r"[^a-z]", "", label.lower()))
     if row.outcome is None:
@@ -479,14 +513,18 @@ def _meta_row(line, fields, header, keys, id_col, label_col, path) -> MetaRow:
             f"{what}: expected mounted, not_mounted or jammed (any case; spaces, '_' or '-' between words)",
             path, line, header[label_col],
         ))  # fmt: skip
-    for j, (name, key) in enumerate(zip(header, keys)):
+    for j, name in enumerate(header):
         cell = fields[j].strip()
         if j in (id_col, label_col) or not cell:
             continue
         _project_field(row, name, cell, path)
     starts = [row.phase_starts[c] for c in sorted(row.phase_starts)]
     if starts != sorted(starts):
-        row.errors.append(DataError("phase starts are out of order: expected alignment, backspin, screwing", path, line))
+        row.errors.append(
+            DataError(
+                "phase starts are out of order: expected alignment, backspin, screwing", path, line
+            )
+        )
     return row
 
 
@@ -503,13 +541,24 @@ def _project_field(row: MetaRow, name: str, cell: str, path: Path) -> None:
         else:
             reason = "" if isinstance(value, dict) else "not a JSON object"
         if reason:
-            row.errors.append(DataError(f"{reason}: expected a JSON object of metadata", path, row.line, name))
+            row.errors.append(
+                DataError(f"{reason}: expected a JSON object of metadata", path, row.line, name)
+            )
         else:
             row.meta.update(value)
-    elif lower == "period" or lower in PHASE_COLUMNS or lower in EVENTS or lower.startswith(EVENT_PREFIX):
+    elif (
+        lower == "period"
+        or lower in PHASE_COLUMNS
+        or lower in EVENTS
+        or lower.startswith(EVENT_PREFIX)
+    ):
         number = _number(cell)
         if number is None or not math.isfinite(number) or (lower == "period" and number <= 0):
-            expected = "a positive number of seconds" if lower == "period" else "a finite number of seconds"
+            expected = (
+                "a positive number of seconds"
+                if lower == "period"
+                else "a finite number of seconds"
+            )
             row.errors.append(DataError(f"{cell!r} is not {expected}", path, row.line, name))
         elif lower == "period":
             row.period = number
@@ -545,7 +594,9 @@ def list_data_files(root: Path) -> dict[str, Path]:
     """
     folder = root / DATA_DIR
     if not folder.is_dir():
-        raise DataError(f"no {DATA_DIR}/ folder: expected {DATA_DIR}/<id>.csv for each episode", root)
+        raise DataError(
+            f"no {DATA_DIR}/ folder: expected {DATA_DIR}/<id>.csv for each episode", root
+        )
     return {p.name: p for p in sorted(folder.iterdir())}
 
 
@@ -613,7 +664,11 @@ def load_dataset(
     from collar_gym.data.cache import DatasetCache  # the cache builds on this module
 
     root = Path(path).expanduser()
-    store = DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns}) if cache else None
+    store = (
+        DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns})
+        if cache
+        else None
+    )
     dataset = store.load() if store is not None else None
     if dataset is None:
         dataset = _parse_dataset(root, on_error, extra_columns)
@@ -672,7 +727,10 @@ def _warn(report: LoadReport | None) -> None:
     if report is None:
         return
     if report.skipped:
-        warnings.warn(f"skipped {len(report.skipped)} bad episode(s): see dataset.report.skipped", stacklevel=3)
+        warnings.warn(
+            f"skipped {len(report.skipped)} bad episode(s): see dataset.report.skipped",
+            stacklevel=3,
+        )
     if report.unlisted:
         warnings.warn(unlisted_message(report.unlisted), stacklevel=3)
 
@@ -680,7 +738,9 @@ def _warn(report: LoadReport | None) -> None:
 # --------------------------------------------------------------------------- writing
 
 
-def write_dataset(dataset: Dataset | Iterable[Episode], path: str | Path, *, overwrite: bool = False) -> Path:
+def write_dataset(
+    dataset: Dataset | Iterable[Episode], path: str | Path, *, overwrite: bool = False
+) -> Path:
     """Write episodes in the public layout with the project's meta.csv schema.
 
     Every episode is checked before anything is written, so a bad one leaves no half-written
@@ -699,7 +759,9 @@ def write_dataset(dataset: Dataset | Iterable[Episode], path: str | Path, *, ove
     lower = Counter(e.id.lower() for e in episodes)
     clash = sorted(i for i, n in lower.items() if n > 1)
     if clash:
-        raise ValueError(f"episode ids {clash} repeat (ignoring case): ids must be unique file names")
+        raise ValueError(
+            f"episode ids {clash} repeat (ignoring case): ids must be unique file names"
+        )
     root = Path(path).expanduser()
     _prepare_folder(root, overwrite)
     (root / DATA_DIR).mkdir(parents=True)
@@ -711,7 +773,7 @@ def write_dataset(dataset: Dataset | Iterable[Episode], path: str | Path, *, ove
     with open(root / META_FILE, "w", newline="", encoding="utf-8") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(header)
-        for episode, meta_json in zip(episodes, meta_cells):
+        for episode, meta_json in zip(episodes, meta_cells, strict=True):
             writer.writerow(_meta_cells(episode, other_events, meta_json))
     return root
 
@@ -723,9 +785,13 @@ def _check_writable(episode: Episode) -> str:
         not name or name != name.strip() or name.startswith(".") or name.lower().endswith(".csv")
         or re.search(r'[/\\\x00-\x1f,"]', name)
     ):  # fmt: skip
-        raise ValueError(f"episode id {name!r} is not a plain file stem (no path separators, commas, quotes or .csv)")
+        raise ValueError(
+            f"episode id {name!r} is not a plain file stem (no path separators, commas, quotes or .csv)"
+        )
     if tuple(episode.channels) != CHANNELS:
-        raise ValueError(f"episode {name}: has channels {list(episode.channels)}; the layout needs all of {list(CHANNELS)}")
+        raise ValueError(
+            f"episode {name}: has channels {list(episode.channels)}; the layout needs all of {list(CHANNELS)}"
+        )
     if not (np.all(np.isfinite(episode.signals)) and np.all(np.isfinite(episode.time))):
         raise ValueError(f"episode {name}: signals and time must be finite to be written")
     if len(episode) == 0 or np.any(np.diff(episode.time) <= 0):
@@ -733,13 +799,17 @@ def _check_writable(episode: Episode) -> str:
     if episode.phases is not None and (
         np.any(np.diff(episode.phases) < 0) or not set(np.unique(episode.phases)) <= {0, 1, 2}
     ):
-        raise ValueError(f"episode {name}: phases must run alignment, backspin, screwing in that order to be written")
+        raise ValueError(
+            f"episode {name}: phases must run alignment, backspin, screwing in that order to be written"
+        )
     if not all(math.isfinite(v) for v in episode.events.values()):
         raise ValueError(f"episode {name}: event times must be finite")
     extra = episode.meta.get("extra", {})
     for key, values in extra.items():
         if key.lower() in COLUMNS or np.shape(values) != (len(episode),):
-            raise ValueError(f"episode {name}: extra column {key!r} must be a new name with {len(episode)} values")
+            raise ValueError(
+                f"episode {name}: extra column {key!r} must be a new name with {len(episode)} values"
+            )
     meta = {k: v for k, v in episode.meta.items() if k != "extra"}
     try:
         return json.dumps(meta, default=_json_default) if meta else ""
@@ -763,9 +833,13 @@ def _prepare_folder(root: Path, overwrite: bool) -> None:
     if not any(root.iterdir()):
         return
     if not overwrite:
-        raise FileExistsError(f"{root} exists and is not empty: pass overwrite=True to replace the dataset there")
+        raise FileExistsError(
+            f"{root} exists and is not empty: pass overwrite=True to replace the dataset there"
+        )
     if not (root / META_FILE).is_file():
-        raise FileExistsError(f"{root} is not a dataset folder (no {META_FILE}): refusing to overwrite it")
+        raise FileExistsError(
+            f"{root} is not a dataset folder (no {META_FILE}): refusing to overwrite it"
+        )
     (root / META_FILE).unlink()
     shutil.rmtree(root / DATA_DIR, ignore_errors=True)
 
@@ -779,13 +853,15 @@ def _write_data_file(path: Path, episode: Episode) -> None:
         values = np.asarray(extra[name])
         numeric = values.dtype.kind in "fiub"
         if not numeric and any(re.search(r'[,"\n\r]', str(v)) for v in values):
-            raise ValueError(f"episode {episode.id}: extra column {name!r} has text with commas, quotes or line ends")
+            raise ValueError(
+                f"episode {episode.id}: extra column {name!r} has text with commas, quotes or line ends"
+            )
         columns.append(values.astype(np.float64).tolist() if numeric else [str(v) for v in values])
         fmt += ",%r" if numeric else ",%s"
     fmt += "\n"
     with open(path, "w", newline="", encoding="utf-8") as f:
         f.write(",".join([*COLUMNS, *names]) + "\n")
-        f.write("".join(fmt % row for row in zip(*columns)))
+        f.write("".join(fmt % row for row in zip(*columns, strict=True)))
 
 
 def _meta_cells(episode: Episode, other_events: list[str], meta_json: str) -> list[str]:

@@ -88,7 +88,9 @@ def validate_dataset(path: str | Path) -> list[Problem]:
 
 def _file_problems(file: Path, root: Path) -> list[Problem]:
     check = read_episode_file(file)
-    return [_problem(e, root) for e in check.errors] + [_problem(w, root, "warning") for w in check.warnings]
+    return [_problem(e, root) for e in check.errors] + [
+        _problem(w, root, "warning") for w in check.warnings
+    ]
 
 
 def _problem(error: DataError, root: Path, severity: Severity = "error") -> Problem:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from os import PathLike
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +14,9 @@ from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import CLASSES, PHASES, Dataset, resolve_channels
 from collar_gym.envs.live import LiveWindow
 from collar_gym.envs.replay import ReplayTable, fit_normaliser
+
+if TYPE_CHECKING:
+    from collar_gym.simulation import SimParams
 
 #: Action meanings, in action order.
 ACTIONS: tuple[str, ...] = ("wait",) + CLASSES
@@ -119,7 +122,7 @@ class CollarScrewEnv(gym.Env):
     | `costs`       | `TaskCosts` or None   | `None`      | cost matrix and time weights; None: :data:`~collar_gym.costs.DEFAULT_COSTS` |
     | `time_cost`   | float or None         | `None`      | cost per second waited; None: `costs.time_cost` (0.005 by default: a 60 s recording costs 0.3, less than a third of a false alarm) |
     | `damage_cost` | float or None         | `None`      | cost per second screwed after a jam's onset; None: `costs.damage_cost` (0.1 by default: 10 s on a jam cost a false alarm) |
-    | `sim_params`  | simulator parameters or None | `None` | parameters of :class:`~collar_gym.simulation.Simulator` (`"sim"` only); None: its defaults |
+    | `sim_params`  | `SimParams` or None   | `None`      | protocol and model parameters of the simulator (`"sim"` only); None: the lab's protocol |
     | `render_mode` | str or None           | `None`      | `"rgb_array"`: replay draws the signals seen so far with the decision marked; sim renders the MuJoCo scene |
 
     The normalisation statistics come from the training split of `dataset` (for `"sim"`
@@ -142,7 +145,7 @@ class CollarScrewEnv(gym.Env):
         costs: TaskCosts | None = None,
         time_cost: float | None = None,
         damage_cost: float | None = None,
-        sim_params: Any = None,
+        sim_params: SimParams | None = None,
         render_mode: str | None = None,
     ) -> None:
         if source not in ("replay", "sim"):
@@ -159,6 +162,8 @@ class CollarScrewEnv(gym.Env):
             time_cost=costs.time_cost if time_cost is None else float(time_cost),
             damage_cost=costs.damage_cost if damage_cost is None else float(damage_cost),
         )
+        self._matrix: list[list[float]] = self.costs.matrix.tolist()
+        self._time_cost = self.costs.time_cost
         self.source = source
         self.window = int(window)
         self.stride = int(stride)
@@ -174,30 +179,38 @@ class CollarScrewEnv(gym.Env):
         if source == "replay":
             self.dataset = _split(data, split)
             self._table = ReplayTable(self.dataset, self.channels, self.normaliser, self.window)
+            # what a reset needs of each episode, looked up once
+            self._replay_state = [
+                (e, e.id, e.time, float(e.time[0]), e.phases, len(e), int(start))
+                for e, start in zip(self.dataset, self._table.starts, strict=True)
+            ]
             period = float(np.median([e.period for e in self.dataset]))
         else:
             from collar_gym.simulation import Simulator
 
             self.dataset = None
             self._simulator = Simulator(sim_params)
-            self._sim_params = self._simulator.params
             self._live_window = LiveWindow(self.channels, self.normaliser, self.window)
             self._live = None
             period = self._simulator.params.period
+        self._period = period
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / (period * self.stride)))}
 
         self.action_space = spaces.Discrete(len(ACTIONS))
         self.observation_space = spaces.Dict(
             {
-                "signals": spaces.Box(-FLOAT_MAX, FLOAT_MAX, (self.window, len(self.channels)), np.float32),
+                "signals": spaces.Box(
+                    -FLOAT_MAX, FLOAT_MAX, (self.window, len(self.channels)), np.float32
+                ),
                 "elapsed": spaces.Box(0.0, FLOAT_MAX, (1,), np.float32),
             }
         )
         self._order = np.zeros(0, dtype=np.int64)
         self._cursor = 0
-        self._n_sim = 0
         self._over = True
         self._verdict: str | None = None
+        self._episode_id: str | None = None
+        self._decision_frame: np.ndarray | None = None
 
     # ---- episode flow -------------------------------------------------------------------
 
@@ -209,15 +222,18 @@ class CollarScrewEnv(gym.Env):
         if seed is not None:
             self._order = self._order[:0]
             self._cursor = 0
-            self._n_sim = 0
         self._over = False
         self._verdict = None
         if self.source == "replay":
             self._start_replay(self._pick(options))
         else:
-            self._start_sim()
+            self._start_sim(options)
         obs = self._observation()
-        return obs, {"phase": self._phase(), "episode_id": self._episode_id, "elapsed": self._elapsed}
+        return obs, {
+            "phase": self._phase(),
+            "episode_id": self._episode_id,
+            "elapsed": self._elapsed,
+        }
 
     def step(
         self, action: int | np.integer
@@ -227,11 +243,12 @@ class CollarScrewEnv(gym.Env):
                 "no episode is running (it ended with a verdict or the end of the recording, "
                 "or reset() was never called): call reset() first"
             )
-        action = _action_index(action)
+        if action.__class__ is not int or not 0 <= action < 4:  # the fast path: a plain int
+            action = _action_index(action)
         if action == WAIT and not self._at_end():
             before = self._elapsed
             self._advance()
-            cost_time = self.costs.time_cost * (self._elapsed - before)
+            cost_time = self._time_cost * (self._elapsed - before)
             info = {
                 "cost_verdict": 0.0,
                 "cost_time": cost_time,
@@ -243,8 +260,11 @@ class CollarScrewEnv(gym.Env):
             return self._observation(), -cost_time, False, False, info
         # a verdict, or waiting past the last sample: the robot finishes, an accepted "mounted"
         verdict = action - 1 if action != WAIT else 0
+        phase = self._phase()  # before the simulator plays the rest of the attempt out
+        if self.render_mode is not None and self.source == "sim":
+            self._decision_frame = self._live.render()
         label, jam_onset = self._outcome()
-        cost_verdict = float(self.costs.matrix[label, verdict])
+        cost_verdict = self._matrix[label][verdict]
         decided_at = self._time_of_newest()
         cost_damage = (
             0.0 if jam_onset is None else self.costs.damage_cost * max(0.0, decided_at - jam_onset)
@@ -255,7 +275,7 @@ class CollarScrewEnv(gym.Env):
             "cost_verdict": cost_verdict,
             "cost_time": 0.0,
             "cost_damage": cost_damage,
-            "phase": self._phase(),
+            "phase": phase,
             "episode_id": self._episode_id,
             "elapsed": self._elapsed,
             "outcome": CLASSES[label],
@@ -269,24 +289,27 @@ class CollarScrewEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode: pass render_mode='rgb_array'")
             return None
+        if self._episode_id is None:
+            raise RuntimeError("nothing to render yet: call reset() first")
         if self.source == "replay":
             from collar_gym.envs.rendering import signals_frame  # matplotlib only when drawing
 
             return signals_frame(self._episode, self.channels, self._seen, self._verdict)
-        return self._live.render()
-
-    def close(self) -> None:
-        if self.source == "sim" and self._live is not None:
-            self._live.close()
-            self._live = None
+        # after a verdict the simulator has played the attempt out: show the decision's scene
+        return self._decision_frame if self._over else self._live.render()
 
     # ---- replay -------------------------------------------------------------------------
 
     def _pick(self, options: dict[str, Any] | None) -> int:
+        """The position of the next episode: chosen in ``options`` or next in the order."""
         if options and "episode" in options:
             choice = options["episode"]
             if isinstance(choice, str):
-                return self.dataset.ids.index(choice) if choice in self.dataset.ids else _no_episode(choice, self.dataset)
+                return (
+                    self.dataset.ids.index(choice)
+                    if choice in self.dataset.ids
+                    else _no_episode(choice, self.dataset)
+                )
             if not 0 <= int(choice) < len(self.dataset):
                 _no_episode(choice, self.dataset)
             return int(choice)
@@ -298,33 +321,27 @@ class CollarScrewEnv(gym.Env):
         return index
 
     def _start_replay(self, index: int) -> None:
-        episode = self.dataset[index]
-        self._episode = episode
-        self._episode_id = episode.id
-        self._time = episode.time
-        self._t0 = float(episode.time[0])
-        self._phases = episode.phases
-        self._length = len(episode)
-        self._start = int(self._table.starts[index])
+        (
+            self._episode, self._episode_id, self._time, self._t0,
+            self._phases, self._length, self._start,
+        ) = self._replay_state[index]  # fmt: skip
         self._seen = 1
         self._elapsed = 0.0
 
     # ---- simulation ---------------------------------------------------------------------
 
-    def _start_sim(self) -> None:
+    def _start_sim(self, options: dict[str, Any] | None) -> None:
         from collar_gym.simulation import Conditions
 
-        if self._live is not None:
-            self._live.close()
-        conditions = Conditions.sample(self.np_random, self._sim_params)
-        self._episode_id = f"sim{self._n_sim:06d}"
-        self._n_sim += 1
+        if options and "episode" in options:
+            raise ValueError("options['episode'] picks a recorded episode: use source='replay'")
+        conditions = Conditions.sample(self.np_random, self._simulator.params)
+        self._episode_id = f"sim-{conditions.seed:010d}"
         self._live = self._simulator.start(conditions, self._episode_id)
         self._live_window.clear()
         self._live_window.push(self._live.step())
         self._t0 = 0.0
-        self._elapsed = float(self._live.time)
-        self._finished = None
+        self._elapsed = 0.0
 
     # ---- source-independent helpers (kept cheap: they run every step) -------------------
 
@@ -343,12 +360,13 @@ class CollarScrewEnv(gym.Env):
             window.push(live.step())
             if live.done:
                 break
-        self._elapsed = float(live.time)
+        # the live clock gives the time of the *next* sample
+        self._elapsed = (live.n_samples - 1) * self._period
 
     def _observation(self) -> dict[str, np.ndarray]:
         if self.source == "replay":
             end = self._start + self._seen
-            signals = self._table.data[end - self.window : end].copy()
+            signals = self._table.data[end - self.window : end].copy()  # a fresh (window, C) array
         else:
             signals = self._live_window.latest()
         return {"signals": signals, "elapsed": np.array([self._elapsed], dtype=np.float32)}

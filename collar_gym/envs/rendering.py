@@ -33,7 +33,7 @@ def signals_frame(
     units = list(dict.fromkeys(UNITS[c] for c in channels))
     axes = fig.subplots(len(units), 1, sharex=True, squeeze=False)[:, 0]
     t = episode.time[:seen]
-    for ax, unit in zip(axes, units):
+    for ax, unit in zip(axes, units, strict=True):
         for name in channels:
             if UNITS[name] == unit:
                 ax.plot(t, episode.channel(name)[:seen], linewidth=0.8, label=name)

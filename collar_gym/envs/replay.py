@@ -36,7 +36,9 @@ def fit_normaliser(train: Dataset, channels: Sequence[str]) -> Normaliser:
     if len(train) == 0:
         raise ValueError("cannot fit the observation statistics: the training split is empty")
     columns = channel_columns(train, channels)
-    return Normaliser().fit([finite_signals(e, c, channels, train.root) for e, c in zip(train, columns)])
+    return Normaliser().fit(
+        [finite_signals(e, c, channels, train.root) for e, c in zip(train, columns, strict=True)]
+    )
 
 
 def finite_signals(
@@ -78,17 +80,18 @@ class ReplayTable:
     ) -> None:
         columns = channel_columns(episodes, channels)
         self.lengths = np.array([len(e) for e in episodes], dtype=np.int64)
-        for episode, n in zip(episodes, self.lengths):
+        for episode, n in zip(episodes, self.lengths, strict=True):
             if n == 0:
                 raise DataError(f"episode {episode.id} has no samples", path=episodes.root)
         pad = window - 1
         self.starts = pad + np.concatenate([[0], np.cumsum(self.lengths + pad)[:-1]])
         data = np.zeros((int(self.lengths.sum()) + pad * len(episodes), len(channels)), np.float32)
-        for episode, cols, start, n in zip(episodes, columns, self.starts, self.lengths):
+        for episode, cols, start, n in zip(
+            episodes, columns, self.starts, self.lengths, strict=True
+        ):
             data[start : start + n] = normaliser.transform(
                 finite_signals(episode, cols, channels, episodes.root)
             )
         data.setflags(write=False)
         self.data = data
         self.window = window
-

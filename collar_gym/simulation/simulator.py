@@ -82,6 +82,7 @@ class LiveEpisode:
         p = self.params = simulator.params
         self.conditions = c = conditions
         self.id = episode_id
+        self._base_model = simulator.model  # shared by renderers: same visuals
         m = self.model = copy.copy(simulator.model)  # per-episode settings stay local
         self.data = d = mujoco.MjData(m)
         self._ids(m)
@@ -343,4 +344,4 @@ class LiveEpisode:
         """An RGB frame (height, width, 3) of the scene now; needs an OpenGL backend."""
         from collar_gym.simulation.render import render_frame
 
-        return render_frame(self.model, self.data, width, height, camera)
+        return render_frame(self._base_model, self.data, width, height, camera)

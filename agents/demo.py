@@ -1,0 +1,163 @@
+"""``collar-screw demo``: the whole task on the embedded default data, in minutes.
+
+1. the default dataset (simulated once, then read from the cache: :func:`collar_gym.sources.resolve_dataset`);
+2. a classifier (:data:`DEMO_CLASSIFIER`: the paper's CNN, a small configuration, trained
+   with prefix augmentation so it can score streams) on the classifier part of the
+   training split;
+3. every policy fitted on the validation part (:mod:`agents.validation`);
+4. a PPO agent on the classifier's belief, trained briefly on the validation episodes;
+5. every policy evaluated on the test split and on a freshly simulated set (a seed the
+   default dataset does not use), with ``report.md``, ``results.json`` and figures.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from agents import rl
+from agents.experiment import evaluate, scorer_factory
+from agents.report import write_report
+from agents.validation import STRIDE, WINDOW, fit_policies, split_validation
+from classifiers.artifacts import Artifact, train_artifact
+from classifiers.estimator import TimeSeriesClassifier
+from collar_gym.data import Dataset
+from collar_gym.preprocessing import Pipeline
+
+#: The demo's classifier: a small CNN that trains in about a minute on 2 CPU cores.
+DEMO_CLASSIFIER: dict = {
+    "model": "cnn",
+    "params": {
+        "n_conv": 3,
+        "kernel": 5,
+        "pool": 2,
+        "filters": 32,
+        "n_layers": 1,
+        "n_units": 64,
+        "dropout": 0.2,
+    },
+    "epochs": 40,
+    "patience": 8,
+    "class_weight": "balanced",
+    "prefix_augmentation": 0.5,
+}
+#: PAA segments of the demo's pre-processing (4500 samples -> 100 rows of 0.54 s).
+DEMO_SEGMENTS = 100
+#: Seed of the fresh simulated evaluation set (the default dataset uses others).
+FRESH_SEED = 20_250_505
+
+
+def train_classifier(
+    fit: Dataset, seed: int = 0, epochs: int | None = None, progress: Callable[[str], None] = print
+) -> Artifact:
+    """The demo's classifier, fitted on ``fit`` (the classifier part of the training split)."""
+    settings = dict(DEMO_CLASSIFIER)
+    if epochs is not None:
+        settings["epochs"] = epochs
+    progress(
+        f"classifier: {settings['model']} {settings['params']} for at most {settings['epochs']} epochs on {len(fit)} episodes"
+    )
+    clf = TimeSeriesClassifier(**settings, seed=seed, device="cpu")
+    return train_artifact(
+        fit,
+        clf,
+        Pipeline(channels="ft", segments=DEMO_SEGMENTS),
+        meta={"trained_by": "collar-screw demo"},
+    )
+
+
+def fresh_simulated_set(n: int, seed: int = FRESH_SEED) -> Dataset:
+    """``n`` newly simulated episodes for evaluation only."""
+    from collar_gym.simulation import simulate_dataset
+
+    return simulate_dataset(n, seed=seed)
+
+
+def run_demo(
+    out: str | Path,
+    data: str | Path | None = None,
+    rl_timesteps: int = 30_000,
+    sim_episodes: int = 60,
+    epochs: int | None = None,
+    seed: int = 0,
+    progress: Callable[[str], None] = print,
+) -> dict:
+    """Run the demo end to end (see the module docstring) and return its results.
+
+    :param out: output folder: ``report.md``, ``results.json``, PNGs, ``classifier/``, ``rl/``.
+    :param data: a dataset folder in the public layout; None: the embedded default.
+    :param rl_timesteps: PPO's environment steps.
+    :param sim_episodes: episodes of the fresh simulated set (0: none).
+    :param epochs: the classifier's most epochs (None: :data:`DEMO_CLASSIFIER`'s).
+    :param seed: seed of the classifier and the agent.
+    :param progress: receives progress lines.
+    """
+    from collar_gym.sources import resolve_dataset
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    timings: dict[str, float] = {}
+    started = time.perf_counter()
+
+    def stage(name: str, t0: float) -> None:
+        timings[name] = round(time.perf_counter() - t0, 1)
+        progress(f"[{time.perf_counter() - started:6.0f} s] {name} done in {timings[name]:.0f} s")
+
+    t0 = time.perf_counter()
+    progress(
+        "data: the embedded default dataset (simulated on first use, then cached)"
+        if data is None
+        else f"data: {data}"
+    )
+    dataset = resolve_dataset(data)
+    train, test = dataset.train_test_split()
+    fit, validation = split_validation(train)
+    progress(
+        f"data: {len(dataset)} episodes {dataset.class_counts()}: {len(fit)} classifier, {len(validation)} validation, {len(test)} test"
+    )
+    stage("data", t0)
+
+    t0 = time.perf_counter()
+    artifact = train_classifier(fit, seed, epochs, progress)
+    artifact.save(out / "classifier")
+    stage("classifier", t0)
+
+    t0 = time.perf_counter()
+    fitted = fit_policies(scorer_factory(artifact), validation, progress=progress)
+    stage("validation", t0)
+
+    t0 = time.perf_counter()
+    config = rl.RLConfig(total_timesteps=rl_timesteps, seed=seed, stride=STRIDE, window=WINDOW)
+    progress(
+        f"RL: {config.algo.upper()} on the belief observation, {rl_timesteps} steps on {len(validation)} validation episodes"
+    )
+    rl.train(validation, config, out / "rl", belief=fitted.belief)
+    stage("rl", t0)
+
+    simulated = None
+    if sim_episodes:
+        t0 = time.perf_counter()
+        progress(f"simulating {sim_episodes} fresh episodes (seed {FRESH_SEED})")
+        simulated = fresh_simulated_set(sim_episodes)
+        stage("fresh simulation", t0)
+
+    t0 = time.perf_counter()
+    meta = {
+        "data": str(data) if data is not None else "embedded default (simulated)",
+        "episodes": f"{len(dataset)} ({len(fit)} classifier / {len(validation)} validation / {len(test)} test)",
+        "classifier": f"{artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments",
+        "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",
+        "fresh simulated episodes": sim_episodes,
+    }
+    results = evaluate(
+        artifact, dataset, out, out / "rl", simulated, progress=progress, meta=meta, fitted=fitted
+    )
+    stage("evaluation", t0)
+    timings["total"] = round(time.perf_counter() - started, 1)
+    results["meta"]["timings_s"] = timings
+    write_report(results, out / "report.md")
+    (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+    progress(f"demo finished in {timings['total']:.0f} s: {out / 'report.md'}")
+    return results

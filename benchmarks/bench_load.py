@@ -1,0 +1,72 @@
+"""Load time of a dataset the size of the public one: CSV parsing versus the binary cache.
+
+Writes 479 synthetic episodes of about 5000 rows (19 columns) with the project's writer to a
+temporary folder, then measures the first load (CSV parsing, building the cache) and the
+cached load (memory-mapped), in the same run. Goal: cached load under 1 s.
+
+    /work/venv/bin/python benchmarks/bench_load.py [--episodes 479] [--rows 5000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from rich.progress import track
+
+from collar_gym.data import CHANNELS, CLASSES, Episode, load_dataset, write_dataset
+
+
+def synthetic(n: int, rows: int, seed: int = 0) -> list[Episode]:
+    """Episodes with the public dataset's class shares and lengths of rows ± 10 %."""
+    rng = np.random.default_rng(seed)
+    outcomes = rng.choice(CLASSES, size=n, p=[0.639, 0.234, 0.127])
+    episodes = []
+    for i in track(range(n), description="making episodes"):
+        length = int(rows * rng.uniform(0.9, 1.1))
+        signals = np.cumsum(rng.normal(size=(length, len(CHANNELS))), axis=0).astype(np.float32)
+        episodes.append(Episode(f"x{i:07d}", outcomes[i], signals, np.arange(length) * 0.012))
+    return episodes
+
+
+def timed(label: str, fn):
+    start = time.perf_counter()
+    result = fn()
+    seconds = time.perf_counter() - start
+    print(f"{label:<42} {seconds:8.3f} s")
+    return result, seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=479)
+    parser.add_argument("--rows", type=int, default=5000)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bench_load_") as tmp:
+        os.environ["COLLAR_GYM_CACHE"] = str(Path(tmp) / "cache")
+        episodes = synthetic(args.episodes, args.rows)
+        root = Path(tmp) / "ds"
+        timed("write (CSV)", lambda: write_dataset(episodes, root))
+        size = sum(p.stat().st_size for p in (root / "data").iterdir()) / 1e6
+        rows = sum(len(e) for e in episodes)
+        print(f"{len(episodes)} episodes, {rows} rows, {size:.0f} MB of CSV")
+        _, parse = timed("load, no cache (CSV parse)", lambda: load_dataset(root, cache=False))
+        _, first = timed("first load (CSV parse + cache build)", lambda: load_dataset(root))
+        ds, cached = timed("cached load (memory map)", lambda: load_dataset(root))
+        _, touched = timed(
+            "cached load + reading every sample",
+            lambda: float(sum(e.signals.sum() for e in load_dataset(root))),
+        )
+        assert len(ds) == len(episodes) and np.array_equal(ds[-1].signals, episodes[-1].signals)
+        print(
+            f"first / cached load: {first / cached:.0f}x faster cached; parse-only / cached: {parse / cached:.0f}x"
+        )
+        print(f"cached load {'meets' if cached < 1.0 else 'MISSES'} the goal of < 1 s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,138 @@
+"""Simulated datasets: many episodes over the available cores, and the cached default one."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+import tempfile
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+from collar_gym.data import Dataset, Episode
+from collar_gym.paths import cache_dir
+from collar_gym.simulation.params import Conditions, SimParams
+from collar_gym.simulation.simulator import SIM_VERSION, Simulator
+
+#: The default dataset: as many episodes as the public one, from seed 0.
+DEFAULT_EPISODES = 479
+DEFAULT_SEED = 0
+
+_worker_sim: Simulator | None = None
+
+
+def episode_id(seed: int, index: int) -> str:
+    """The id of episode ``index`` of the dataset simulated from ``seed``."""
+    return f"sim{seed}-{index:04d}"
+
+
+def episode_conditions(n: int, seed: int, params: SimParams | None = None) -> list[Conditions]:
+    """The conditions of the ``n`` episodes of ``seed``: one child seed per episode, so
+    episode ``i`` is the same whatever ``n`` and whatever the number of workers."""
+    children = np.random.SeedSequence(seed).spawn(n)
+    return [Conditions.sample(np.random.default_rng(c), params) for c in children]
+
+
+def _init_worker(params: SimParams) -> None:
+    global _worker_sim
+    _worker_sim = Simulator(params)
+
+
+def _simulate_one(job: tuple[Conditions, str]) -> Episode:
+    assert _worker_sim is not None
+    return _worker_sim.run(*job)
+
+
+def simulate_dataset(
+    n: int,
+    seed: int = 0,
+    workers: int | None = None,
+    progress: bool = True,
+    params: SimParams | None = None,
+) -> Dataset:
+    """Simulate ``n`` episodes from ``seed``, spread over processes.
+
+    :param n: number of episodes.
+    :param seed: the dataset's seed; the result is identical for a seed whatever ``workers``.
+    :param workers: processes to use (default: the available cores; 1 runs in this process).
+    :param progress: show a progress bar.
+    :param params: simulator parameters (default :class:`SimParams`).
+    :return: the episodes in index order.
+    """
+    if n < 1:
+        raise ValueError(f"n={n}: expected at least one episode")
+    params = params or SimParams()
+    jobs = [(c, episode_id(seed, i)) for i, c in enumerate(episode_conditions(n, seed, params))]
+    workers = min(n, workers or len(os.sched_getaffinity(0)))
+    bar = Progress(
+        TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+        disable=not progress,
+    )  # fmt: skip
+    episodes: list[Episode] = []
+    with bar:
+        task = bar.add_task("episodes", total=n)
+        if workers <= 1:
+            _init_worker(params)
+            for job in jobs:
+                episodes.append(_simulate_one(job))
+                bar.advance(task)
+        else:
+            context = multiprocessing.get_context("spawn")  # safe with threads and GL state
+            with ProcessPoolExecutor(workers, context, _init_worker, (params,)) as pool:
+                for episode in pool.map(_simulate_one, jobs, chunksize=max(1, n // (8 * workers))):
+                    episodes.append(episode)
+                    bar.advance(task)
+    return Dataset(episodes)
+
+
+def default_key(params: SimParams | None = None, n: int = DEFAULT_EPISODES, seed: int = DEFAULT_SEED) -> str:
+    """The cache key of a simulated dataset: simulator version, parameters, size and seed."""
+    params = params or SimParams()
+    return f"sim-v{SIM_VERSION}-{params.digest()}-n{n}-s{seed}"
+
+
+def cached_dataset(
+    n: int = DEFAULT_EPISODES,
+    seed: int = DEFAULT_SEED,
+    params: SimParams | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> Dataset:
+    """A simulated dataset from the cache, generated and written there on first use.
+
+    The folder ``cache_dir()/simulated/<key>`` holds it in the public layout; it is written to a
+    temporary folder and renamed into place, so concurrent first uses never see half of it.
+    """
+    from collar_gym.data.io import load_dataset, write_dataset
+
+    params = params or SimParams()
+    root = cache_dir() / "simulated"
+    folder = root / default_key(params, n, seed)
+    if not (folder / "meta.csv").exists():
+        dataset = simulate_dataset(n, seed, workers=workers, progress=progress, params=params)
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
+        write_dataset(dataset, tmp / "data", overwrite=True)
+        try:
+            os.replace(tmp / "data", folder)
+        except OSError:  # another process got there first: keep its copy
+            pass
+        shutil.rmtree(tmp, ignore_errors=True)
+    return load_dataset(folder)
+
+
+def default_dataset(progress: bool = True) -> Dataset:
+    """The project's default data: 479 simulated episodes from seed 0 (generated once, cached)."""
+    return cached_dataset(DEFAULT_EPISODES, DEFAULT_SEED, progress=progress)
+
+
+def class_frequencies(labels: Sequence[int] | np.ndarray) -> dict[str, float]:
+    """Fraction of each class (mounted, not mounted, jammed) among labels."""
+    from collar_gym.data import CLASSES
+
+    counts = np.bincount(np.asarray(labels, dtype=int), minlength=len(CLASSES))
+    return {c: float(k) / max(1, len(labels)) for c, k in zip(CLASSES, counts)}

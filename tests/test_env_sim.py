@@ -1,0 +1,126 @@
+"""CollarScrew-v0 with the live MuJoCo simulator, on a short protocol."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils import seeding
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+simulation = pytest.importorskip("collar_gym.simulation")
+if not hasattr(simulation, "Simulator"):
+    pytest.skip("the simulator's public API is not there yet", allow_module_level=True)
+
+from collar_gym.costs import DEFAULT_COSTS  # noqa: E402
+from collar_gym.data import CHANNELS, CLASSES, FT_CHANNELS  # noqa: E402
+from collar_gym.envs.collar_screw import CollarScrewEnv  # noqa: E402
+
+#: A protocol of about 10 s (830 samples) instead of about 60 s.
+SHORT = simulation.SimParams(
+    alignment_duration=0.5, screw_angle=40.0, backspin_max_angle=60.0, settle=0.2
+)
+FT = [CHANNELS.index(c) for c in FT_CHANNELS]
+
+
+def make_env(small_dataset, **kwargs) -> CollarScrewEnv:
+    return CollarScrewEnv(source="sim", dataset=small_dataset, sim_params=SHORT, **kwargs)
+
+
+def test_checkers_pass_without_warnings(small_dataset):
+    env = gym.make("collar_gym:CollarScrew-v0", source="sim", dataset=small_dataset,
+                   sim_params=SHORT, window=16, stride=100)  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
+        warnings.filterwarnings("ignore", message="Your observation signals has an unconventional")
+        sb3_check_env(env.unwrapped)
+
+
+def test_observations_are_the_simulated_samples_normalised(small_dataset):
+    env = make_env(small_dataset, window=8, stride=5)
+    obs, info = env.reset(seed=7)
+    # the same conditions, drawn from the same seed, simulated in one go
+    rng, _ = seeding.np_random(7)
+    episode = simulation.Simulator(SHORT).run(simulation.Conditions.sample(rng, SHORT))
+    z = (episode.signals[:, FT] - env.mean) / env.std
+    np.testing.assert_allclose(obs["signals"][-1], z[0], rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(obs["signals"][:-1], 0.0)
+    for _ in range(1, 30):
+        obs, reward, terminated, _, info = env.step(0)
+        assert not terminated
+    # 29 waits of 5 samples: 146 samples seen, the newest at index 145
+    np.testing.assert_allclose(obs["signals"], z[138:146], rtol=1e-4, atol=1e-4)
+    assert info["elapsed"] == pytest.approx(145 * SHORT.period)
+    assert obs["elapsed"][0] == pytest.approx(145 * SHORT.period)
+    assert reward == pytest.approx(-DEFAULT_COSTS.time_cost * 5 * SHORT.period)
+    _, reward, terminated, _, info = env.step(2)
+    assert terminated and info["outcome"] == episode.outcome.value
+    verdict = DEFAULT_COSTS.matrix[episode.label, 1]
+    onset = episode.events.get("jam_onset")
+    damage = (
+        0.0 if onset is None else DEFAULT_COSTS.damage_cost * max(0.0, 145 * SHORT.period - onset)
+    )
+    assert info["cost_verdict"] == verdict and info["cost_damage"] == pytest.approx(damage)
+    assert reward == pytest.approx(-(verdict + damage))
+
+
+def test_end_of_the_simulation_is_an_accepted_mounted(small_dataset):
+    env = make_env(small_dataset, stride=64)
+    env.reset(seed=1)
+    steps, terminated = 0, False
+    while not terminated:
+        _, _, terminated, truncated, info = env.step(0)
+        steps += 1
+        assert not truncated
+    assert info["verdict"] == "mounted" and info["committed"] is False
+    assert info["outcome"] in CLASSES
+    assert info["cost_verdict"] == DEFAULT_COSTS.matrix[CLASSES.index(info["outcome"]), 0]
+    assert 10 < steps < 20  # about 830 samples in strides of 64, plus the final wait
+    assert info["decision_time"] > 9.0
+
+
+def test_seeded_resets_reproduce_episodes(small_dataset):
+    def rollout(seed):
+        env = make_env(small_dataset, stride=50)
+        obs, info = env.reset(seed=seed)
+        trace = [info["episode_id"], obs["signals"]]
+        for action in [0, 0, 0, 1, 0, 0, 3, 0, 0, 0, 0, 2]:
+            obs, reward, terminated, _, info = env.step(action)
+            trace += [obs["signals"], reward]
+            if terminated:
+                obs, info = env.reset()
+                trace += [info["episode_id"], obs["signals"]]
+        return trace
+
+    first, again, other = rollout(3), rollout(3), rollout(4)
+    for x, y in zip(first, again, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert first[0] != other[0]
+
+
+def test_phases_follow_the_protocol(small_dataset):
+    env = make_env(small_dataset, stride=20)
+    _, info = env.reset(seed=2)
+    phases = [info["phase"]]
+    terminated = False
+    while not terminated:
+        _, _, terminated, _, info = env.step(0)
+        phases.append(info["phase"])
+    seen = list(dict.fromkeys(phases))
+    assert seen[0] == "alignment" and seen[-1] == "screwing"
+
+
+@pytest.mark.render
+def test_sim_frame(small_dataset):
+    env = make_env(small_dataset, render_mode="rgb_array", stride=100)
+    env.reset(seed=0)
+    try:
+        frame = env.render()
+    except Exception as error:  # no OpenGL backend on this machine
+        pytest.skip(f"MuJoCo cannot render here: {error}")
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    env.close()

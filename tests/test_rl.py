@@ -1,0 +1,74 @@
+"""RL early stopping: a few hundred steps of training, saved, reloaded, acting identically."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from agents import rl
+from agents.common import Belief
+from agents.evaluation import run_policy
+from tests.test_agents_support import STRIDE, WINDOW, LevelScorer, level_dataset, level_env
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    torch.set_num_threads(1)
+
+
+def config(**kw) -> rl.RLConfig:
+    return rl.RLConfig(
+        total_timesteps=256, n_envs=2, stride=STRIDE, window=WINDOW, checkpoint_freq=128, **kw
+    )
+
+
+def parameters(model) -> list[np.ndarray]:
+    return [p.detach().numpy().copy() for p in model.policy.parameters()]
+
+
+def test_ppo_on_belief_trains_saves_reloads_and_acts_identically(tmp_path):
+    data, belief = level_dataset(), Belief(LevelScorer)
+    model = rl.train(data, config(), tmp_path / "a", belief=belief, progress_bar=False)
+    assert (tmp_path / "a" / "model.zip").is_file() and (tmp_path / "a" / "rl.json").is_file()
+    assert list((tmp_path / "a" / "checkpoints").glob("ppo_*_steps.zip"))
+    assert list((tmp_path / "a" / "tensorboard").rglob("events.out.tfevents.*"))
+    loaded, cfg = rl.load(tmp_path / "a")
+    assert cfg == config()
+    for p, q in zip(parameters(model), parameters(loaded), strict=True):
+        np.testing.assert_array_equal(p, q)
+    env = level_env(data)
+    first = run_policy(env, rl.RLPolicy(model, cfg, belief=belief))
+    again = run_policy(env, rl.RLPolicy(loaded, cfg, belief=belief))
+    assert [(r.verdict, r.decision_time) for r in first] == [
+        (r.verdict, r.decision_time) for r in again
+    ]
+    # the same seed trains the same weights
+    twin = rl.train(data, config(), tmp_path / "b", belief=Belief(LevelScorer), progress_bar=False)
+    for p, q in zip(parameters(model), parameters(twin), strict=True):
+        np.testing.assert_array_equal(p, q)
+
+
+def test_dqn_on_the_raw_window(tmp_path):
+    data = level_dataset()
+    model = rl.train(data, config(algo="dqn", observation="window"), tmp_path, progress_bar=False)
+    loaded, cfg = rl.load(tmp_path / "model.zip")
+    env = level_env(data)
+    obs, _ = env.reset(seed=0)
+    policy = rl.RLPolicy(loaded, cfg)
+    for _ in range(10):
+        expected, _ = model.predict(obs, deterministic=True)
+        action, _ = policy.predict(obs)
+        assert action == int(expected)
+        obs, _, terminated, _, _ = env.step(action)
+        if terminated:
+            obs, _ = env.reset()
+
+
+def test_bad_configuration_is_refused():
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        rl.RLConfig(algo="a2c")
+    with pytest.raises(ValueError, match="stride"):
+        rl.RLConfig(stride=100, window=64)
+    with pytest.raises(ValueError, match="belief"):
+        rl.make_env(level_dataset(), config(), belief=None)

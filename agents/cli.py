@@ -64,11 +64,10 @@ def train_rl_command(
     The belief agent reads the classifier's calibrated probabilities (temperature fitted on
     the same validation episodes); the window agent reads the environment's raw window.
     """
-    from collar_gym.sources import resolve_dataset
-
     from agents import rl
     from agents.experiment import scorer_factory
     from agents.validation import STRIDE, WINDOW, calibrated_belief, split_validation
+    from collar_gym.sources import resolve_dataset
 
     config = rl.RLConfig(
         algo=algo, observation=observation, total_timesteps=timesteps, n_envs=n_envs, seed=seed,
@@ -81,12 +80,12 @@ def train_rl_command(
         if classifier is None:
             raise ValueError("--observation belief needs --classifier (an artifact folder)")
         belief, _, _ = calibrated_belief(
-            scorer_factory(_load_classifier(classifier)), validation, progress=_say
+            scorer_factory(_load_classifier(classifier)), dataset, validation, progress=_say
         )
     _say(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
     )
-    rl.train(validation, config, out, belief=belief)
+    rl.train(dataset, config, out, belief=belief, episodes=validation.ids)
     _say(
         f"saved {out / 'model.zip'}; TensorBoard logs in {out / 'tensorboard'}; checkpoints in {out / 'checkpoints'}"
     )
@@ -110,10 +109,9 @@ def evaluate_command(
     ),
 ) -> None:
     """Fit the policies on validation and evaluate them all on the test split (and fresh simulations)."""
-    from collar_gym.sources import resolve_dataset
-
     from agents.demo import fresh_simulated_set
     from agents.experiment import evaluate
+    from collar_gym.sources import resolve_dataset
 
     artifact = _load_classifier(classifier)
     dataset = resolve_dataset(data)

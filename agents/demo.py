@@ -125,7 +125,7 @@ def run_demo(
     stage("classifier", t0)
 
     t0 = time.perf_counter()
-    fitted = fit_policies(scorer_factory(artifact), validation, progress=progress)
+    fitted = fit_policies(scorer_factory(artifact), dataset, validation, progress=progress)
     stage("validation", t0)
 
     t0 = time.perf_counter()
@@ -133,7 +133,7 @@ def run_demo(
     progress(
         f"RL: {config.algo.upper()} on the belief observation, {rl_timesteps} steps on {len(validation)} validation episodes"
     )
-    rl.train(validation, config, out / "rl", belief=fitted.belief)
+    rl.train(dataset, config, out / "rl", belief=fitted.belief, episodes=validation.ids)
     stage("rl", t0)
 
     simulated = None

@@ -185,12 +185,19 @@ def run_policy(
 
 
 def evaluate_policies(
-    env, policies: Sequence[BasePolicy], costs: TaskCosts = DEFAULT_COSTS, progress=print
+    env,
+    policies: Sequence[BasePolicy],
+    costs: TaskCosts = DEFAULT_COSTS,
+    progress=print,
+    ids: Sequence[str] | None = None,
 ) -> tuple[dict[str, dict], dict[str, list[EpisodeResult]]]:
-    """Every policy on every episode of ``env``: summaries and per-episode results by name."""
+    """Every policy on the same episodes: summaries and per-episode results by policy name.
+
+    :param ids: the episode ids (default: every episode of the environment's split).
+    """
     summaries, episodes = {}, {}
     for policy in policies:
-        results = run_policy(env, policy)
+        results = run_policy(env, policy, ids)
         summaries[policy.name] = summarise(results, costs)
         episodes[policy.name] = results
         s = summaries[policy.name]
@@ -202,17 +209,22 @@ def evaluate_policies(
 
 
 def sweep_thresholds(
-    env, make_policy, thresholds: Sequence[float], costs: TaskCosts = DEFAULT_COSTS
+    env,
+    make_policy,
+    thresholds: Sequence[float],
+    costs: TaskCosts = DEFAULT_COSTS,
+    ids: Sequence[str] | None = None,
 ) -> list[dict]:
     """The cost-versus-earliness curve: a threshold policy's results for each threshold.
 
     :param make_policy: ``threshold -> policy``.
+    :param ids: the episode ids (default: every episode of the environment's split).
     :return: one dict per threshold: ``threshold``, ``mean_cost``, ``earliness``,
         ``mounted_precision``, ``jammed_recall``.
     """
     curve = []
     for threshold in thresholds:
-        s = summarise(run_policy(env, make_policy(threshold)), costs)
+        s = summarise(run_policy(env, make_policy(threshold), ids), costs)
         curve.append(
             {"threshold": threshold}
             | {k: s[k] for k in ("mean_cost", "earliness", "mounted_precision", "jammed_recall")}

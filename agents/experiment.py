@@ -23,6 +23,7 @@ from agents.validation import (
     STRIDE,
     THRESHOLDS,
     FittedPolicies,
+    alongside,
     fit_policies,
     make_eval_env,
     split_validation,
@@ -74,7 +75,7 @@ def evaluate(
     if fitted is None:
         train, _ = dataset.train_test_split()
         _, validation = split_validation(train)
-        fitted = fit_policies(scorer_factory(artifact), validation, costs, progress)
+        fitted = fit_policies(scorer_factory(artifact), dataset, validation, costs, progress)
     extra = []
     if rl_dir is not None:
         model, config = rl.load(rl_dir)
@@ -88,9 +89,10 @@ def evaluate(
             )
         )
     policies = fitted.policies(extra)
-    sets = {"test": (dataset, "test")}
+    sets = {"test": (dataset, "test", None)}
     if simulated is not None:
-        sets["simulated"] = (simulated, "all")
+        both = alongside(dataset, simulated)
+        sets["simulated"] = (both, "all", both.ids[len(dataset) :])
     results: dict = {
         "policies": {},
         "sets": {},
@@ -103,14 +105,14 @@ def evaluate(
         },
         "episodes": {},
     }
-    for name, (data, split) in sets.items():
+    for name, (data, split, ids) in sets.items():
         env = make_eval_env(data, split, costs)
-        n = len(env.unwrapped.dataset)
+        n = len(env.unwrapped.dataset) if ids is None else len(ids)
         progress(f"evaluating {len(policies)} policies on the {name} set ({n} episodes)")
-        summaries, episodes = evaluate_policies(env, policies, costs, progress)
+        summaries, episodes = evaluate_policies(env, policies, costs, progress, ids)
         progress(f"  sweeping thresholds {THRESHOLDS} (k={fitted.k}) on the {name} set")
         curve = sweep_thresholds(
-            env, lambda t: ThresholdPolicy(fitted.belief, t, fitted.k), THRESHOLDS, costs
+            env, lambda t: ThresholdPolicy(fitted.belief, t, fitted.k), THRESHOLDS, costs, ids
         )
         env.close()
         results["sets"][name] = {"n_episodes": n, "policies": summaries, "sweep": curve}

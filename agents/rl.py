@@ -23,6 +23,7 @@ Saved next to the SB3 model (``model.zip``): ``rl.json`` with the configuration,
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -39,6 +40,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from agents.common.belief import Belief
 from agents.common.policies import BasePolicy
 from agents.common.stream import StreamSpec, StreamState
+from agents.common.wrappers import ReplaySubset
 from collar_gym.data import Dataset
 
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN}
@@ -122,22 +124,40 @@ class BeliefObservation(gym.ObservationWrapper):
         return belief_features(self.belief(self._state), elapsed)
 
 
-def make_env(dataset: Dataset, config: RLConfig, belief: Belief | None = None) -> VecEnv:
-    """Vectorised ``CollarScrew-v0`` replaying ``dataset`` (all of it), as ``config`` observes it."""
+def make_env(
+    dataset: Dataset,
+    config: RLConfig,
+    belief: Belief | None = None,
+    split: str = "train",
+    episodes: Sequence[str] | None = None,
+) -> VecEnv:
+    """Vectorised ``CollarScrew-v0`` replaying ``dataset``'s ``split``, as ``config`` observes it.
+
+    :param dataset: the whole dataset (its training split gives the normalisation).
+    :param config: what the agent observes, how many copies, the seed.
+    :param belief: the classifier's calibrated belief (``"belief"`` observation).
+    :param split: the split replayed.
+    :param episodes: only these ids of the split (:class:`~agents.common.wrappers.ReplaySubset`).
+    """
     if config.observation == "belief" and belief is None:
         raise ValueError("the belief observation needs the classifier's belief")
+
+    def wrap(env: gym.Env) -> gym.Env:
+        if episodes is not None:
+            env = ReplaySubset(env, episodes)
+        return BeliefObservation(env, belief) if config.observation == "belief" else env
+
     return make_vec_env(
         "CollarScrew-v0",
         n_envs=config.n_envs,
         seed=config.seed,
         env_kwargs={
             "dataset": dataset,
-            "split": "all",
+            "split": split,
             "stride": config.stride,
             "window": config.window,
         },
-        wrapper_class=BeliefObservation if config.observation == "belief" else None,
-        wrapper_kwargs={"belief": belief} if config.observation == "belief" else None,
+        wrapper_class=wrap,
     )
 
 
@@ -173,20 +193,23 @@ def train(
     config: RLConfig,
     out: str | Path,
     belief: Belief | None = None,
+    episodes: Sequence[str] | None = None,
     progress_bar: bool = True,
 ) -> BaseAlgorithm:
-    """Train an agent on ``dataset``; write checkpoints, TensorBoard logs and the final model.
+    """Train an agent on ``dataset``'s training split; write checkpoints, TensorBoard logs, the model.
 
-    :param dataset: the episodes to learn on (validation episodes for the belief agent).
+    :param dataset: the whole dataset.
     :param config: what to train.
     :param out: folder for ``model.zip``, ``rl.json``, ``checkpoints/`` and ``tensorboard/``.
     :param belief: the classifier's calibrated belief (``"belief"`` observation).
+    :param episodes: learn on these ids of the training split only (the validation episodes
+        for the belief agent); None: the whole training split.
     :param progress_bar: show SB3's progress bar.
     :return: the trained model.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    env = make_env(dataset, config, belief)
+    env = make_env(dataset, config, belief, "train", episodes)
     model = _algorithm(config, env, str(out / "tensorboard"))
     checkpoints = CheckpointCallback(
         save_freq=max(1, config.checkpoint_freq // config.n_envs),

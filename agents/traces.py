@@ -7,6 +7,7 @@ the environment, so they hold exactly the probabilities the policies will see.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,15 +52,16 @@ class _Recorder(BasePolicy):
         return WAIT
 
 
-def record_traces(env, belief: Belief) -> list[BeliefTrace]:
-    """Play every episode of ``env``'s dataset to its end and record the belief at each step.
+def record_traces(env, belief: Belief, episodes: Sequence[str] | None = None) -> list[BeliefTrace]:
+    """Play episodes to their end and record the belief at each step.
 
     :param env: a ``CollarScrew-v0`` environment (replay source).
     :param belief: the classifier's belief (its cache fills as a side effect).
+    :param episodes: episode ids to play (default: every episode of the environment's split).
     """
     recorder = _Recorder(belief, env)
     traces = []
-    for episode_id in episode_ids(env):
+    for episode_id in episode_ids(env) if episodes is None else episodes:
         obs, _ = env.reset(options={"episode": episode_id})
         state, done = None, False
         while not done:

@@ -11,7 +11,7 @@ cost on validation. The test episodes are only ever evaluated (:mod:`agents.eval
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
 
@@ -45,6 +45,16 @@ WINDOW = 64
 def split_validation(train: Dataset) -> tuple[Dataset, Dataset]:
     """The classifier's training part and the validation part of a training split."""
     return train.train_test_split(seed=VALIDATION_SEED, test_size=VALIDATION_SIZE)
+
+
+def alongside(dataset: Dataset, fresh: Dataset) -> Dataset:
+    """``dataset`` with ``fresh`` episodes appended (ids prefixed ``fresh-``).
+
+    Replayed with ``split="all"`` and the fresh ids, the fresh episodes are observed with
+    statistics fitted mostly on ``dataset``'s episodes, close to those of its training split.
+    """
+    renamed = [replace(e, id=f"fresh-{e.id}") for e in fresh]
+    return Dataset(list(dataset) + renamed, dataset.root)
 
 
 def make_eval_env(
@@ -90,6 +100,7 @@ class FittedPolicies:
 
 def calibrated_belief(
     scorer_factory: Callable,
+    dataset: Dataset,
     validation: Dataset,
     costs: TaskCosts = DEFAULT_COSTS,
     progress: Callable[[str], None] = print,
@@ -97,15 +108,16 @@ def calibrated_belief(
     """The classifier's belief, its temperature fitted on validation episodes.
 
     :param scorer_factory: makes the classifier's online scorer (one per environment).
-    :param validation: the validation episodes.
+    :param dataset: the whole dataset (the environment replays its training split).
+    :param validation: the validation episodes (part of the training split).
     :param costs: the task's costs.
     :param progress: receives one line per stage.
     :return: the calibrated belief, the validation traces, and the calibration report.
     """
-    env = make_eval_env(validation, costs=costs)
+    env = make_eval_env(dataset, "train", costs)
     belief = Belief(scorer_factory)
     progress(f"validation: recording the classifier's beliefs on {len(validation)} episodes")
-    traces = record_traces(env, belief)
+    traces = record_traces(env, belief, validation.ids)
     env.close()
     calibration = calibrate(traces)
     belief.temperature = calibration["temperature"]
@@ -118,6 +130,7 @@ def calibrated_belief(
 
 def fit_policies(
     scorer_factory: Callable,
+    dataset: Dataset,
     validation: Dataset,
     costs: TaskCosts = DEFAULT_COSTS,
     progress: Callable[[str], None] = print,
@@ -125,17 +138,22 @@ def fit_policies(
     """Calibrate, fit the waiting cost and choose (threshold, k), all on validation episodes.
 
     :param scorer_factory: makes the classifier's online scorer (one per environment).
-    :param validation: the validation episodes.
+    :param dataset: the whole dataset (the environment replays its training split).
+    :param validation: the validation episodes (part of the training split).
     :param costs: the task's costs.
     :param progress: receives one line per stage.
     """
-    belief, traces, calibration = calibrated_belief(scorer_factory, validation, costs, progress)
+    belief, traces, calibration = calibrated_belief(
+        scorer_factory, dataset, validation, costs, progress
+    )
     waiting = WaitingCost.fit(traces, belief.temperature, costs)
-    env = make_eval_env(validation, costs=costs)
+    env = make_eval_env(dataset, "train", costs)
     search = []
     for threshold in THRESHOLDS:
         for k in KS:
-            s = summarise(run_policy(env, ThresholdPolicy(belief, threshold, k)), costs)
+            s = summarise(
+                run_policy(env, ThresholdPolicy(belief, threshold, k), validation.ids), costs
+            )
             search.append(
                 {
                     "threshold": threshold,

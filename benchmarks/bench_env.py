@@ -64,6 +64,14 @@ def vec_step_rate(envs: gym.vector.VectorEnv, actions: np.ndarray) -> float:
     return batches.size / (time.perf_counter() - start)
 
 
+class DropInfo(gym.Wrapper):
+    """Diagnostic: the environment with an empty ``info``, to show what batching info costs."""
+
+    def step(self, action):
+        obs, reward, terminated, truncated, _ = self.env.step(action)
+        return obs, reward, terminated, truncated, {}
+
+
 def best_of(
     rounds: int, ours: Callable[[], float], theirs: Callable[[], float]
 ) -> tuple[float, float]:
@@ -176,6 +184,18 @@ def main() -> None:
             print(f"make_vec({WORKERS}) {mode:5s}, {name:11s}: CollarScrew {ours:9.0f} steps/s, "
                   f"CartPole {theirs:9.0f} steps/s, ratio {ours / theirs:.2f}")  # fmt: skip
         ours_envs.close()
+        if mode == "sync":
+            # where the vector time goes: gymnasium batches every info key of every env per step
+            lean = gym.make_vec(ENV_ID, WORKERS, "sync", wrappers=[DropInfo], **kwargs)
+            draw = policies(args.vec_steps)["wait"]
+            ours, theirs = best_of(
+                args.rounds,
+                lambda: vec_step_rate(lean, draw(4)),
+                lambda: vec_step_rate(their_envs, draw(2)),
+            )
+            lean.close()
+            print(f"make_vec({WORKERS}) sync , wait, info dropped (diagnostic): CollarScrew "
+                  f"{ours:9.0f} steps/s, CartPole {theirs:9.0f} steps/s, ratio {ours / theirs:.2f}")  # fmt: skip
         their_envs.close()
 
     if not args.skip_memory:

@@ -10,9 +10,13 @@ PAA to 200 segments, 7 channels F/T + rotation):
   everything included (contact detection, PAA of the prefix, the model); most samples only
   append, so its p99 is the cost of the steps where a segment completes.
 
-Times are printed in ms and as a fraction of the 12 ms control cycle (goal: p99 <= 0.1
-cycle for all but the largest ViT), with ``update`` also against a reference measured in
-the same run: the pipeline's own ``transform_prefix`` on a full-length stream.
+Each is timed two ways: wall time, and the thread's CPU time (``time.thread_time_ns``; torch
+runs on the calling thread with one thread). On a shared machine the wall-time p99 counts
+the time other processes held the core (preemption), the CPU-time p99 what the step itself
+costs, which is the wall time on a dedicated core; the goal is judged on the CPU time and
+both are printed. Times are in ms and as a fraction of the 12 ms control cycle (goal: p99
+<= 0.1 cycle for all but the largest ViT), with ``update`` also against a reference
+measured in the same run: the pipeline's own ``transform_prefix`` on a full-length stream.
 
 Run: ``/work/venv/bin/python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]``
 """
@@ -61,8 +65,21 @@ def stream_episode(i: int, outcome: str, seconds: float = 60.0, contact: int = 1
 
 
 def percentiles(ns: list[int]) -> tuple[float, float]:
+    """p50 and p99 in ms of times in ns."""
     a = np.asarray(ns) / 1e6
     return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+
+
+def timed(fn, *args) -> tuple[int, int]:
+    """Wall and thread-CPU nanoseconds of one call."""
+    w, c = time.perf_counter_ns(), time.thread_time_ns()
+    fn(*args)
+    return time.perf_counter_ns() - w, time.thread_time_ns() - c
+
+
+def decide(net: torch.nn.Module, x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+    """What a fixed-input model computes when a segment completes: the held prefix's logits."""
+    return net(hold_after(x, lengths), lengths)
 
 
 def load_configs(path: Path | None) -> dict[str, tuple[str, dict]]:
@@ -92,17 +109,21 @@ def main() -> None:
     pipe = Pipeline(channels="ft+rot", clean=False)
     X, y = pipe.fit_transform(train)
     stream = stream_episode(99, "mounted", args.seconds)
-    n_ref = 50
-    ref = []
-    for _ in range(n_ref):
-        t0 = time.perf_counter_ns()
-        pipe.transform_prefix(stream.signals[:4600], stream.channels, pad=False)
-        ref.append(time.perf_counter_ns() - t0)
+    ref = [
+        timed(pipe.transform_prefix, stream.signals[:4600], stream.channels, False)[1]
+        for _ in range(50)
+    ]
     ref_ms = float(np.median(ref)) / 1e6
     print(f"input {X.shape[1]} x {X.shape[2]}; cycle {CYCLE_MS:.0f} ms; torch threads {torch.get_num_threads()}; "
-          f"reference transform_prefix(4600 samples) {ref_ms:.3f} ms; load average {os.getloadavg()[0]:.1f} "
+          f"reference transform_prefix(4600 samples) {ref_ms:.3f} ms cpu; load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} CPUs")  # fmt: skip
-    header = f"{'config':<20} {'params':>10} {'fwd p50':>8} {'fwd p99':>8} {'upd p50':>8} {'upd p99':>8} {'p99/cycle':>9} {'upd/ref':>7}  goal"
+    print(
+        "times in ms; wall = elapsed, cpu = this thread's CPU time; goal judged on cpu p99 of update"
+    )
+    header = (
+        f"{'config':<20} {'params':>10} {'fwd p50':>8} {'fwd p99':>8} {'fwd wall99':>10} "
+        f"{'upd p50':>8} {'upd p99':>8} {'upd wall99':>10} {'p99/cycle':>9} {'upd/ref':>7}  goal"
+    )
     print(header)
     for name, (model, params) in load_configs(args.params).items():
         clf = TimeSeriesClassifier(model, params, epochs=1, val_fraction=0.0, device="cpu").fit(
@@ -111,29 +132,31 @@ def main() -> None:
         art = Artifact(clf, pipe, SAMPLE_PERIOD)
         net = clf.model_
         x = torch.as_tensor(X[:1])
-        times = []
-        with torch.no_grad():
+        lengths = torch.tensor([100])
+        fwd_wall, fwd_cpu = [], []
+        with torch.inference_mode():
             state = net.step(x[:, :100])[1] if net.incremental else None
             for r in range(args.repeats + 10):
-                t0 = time.perf_counter_ns()
                 if net.incremental:
-                    net.step(x[:, 100:101], state)
+                    w, c = timed(net.step, x[:, 100:101], state)
                 else:
-                    lengths = torch.tensor([100])
-                    net(hold_after(x, lengths), lengths)
+                    w, c = timed(decide, net, x, lengths)
                 if r >= 10:  # warm-up
-                    times.append(time.perf_counter_ns() - t0)
+                    fwd_wall.append(w)
+                    fwd_cpu.append(c)
         scorer = OnlineScorer(art, stream.channels)
-        updates = []
+        upd_wall, upd_cpu = [], []
         for s in stream.signals:
-            t0 = time.perf_counter_ns()
-            scorer.update(s)
-            updates.append(time.perf_counter_ns() - t0)
-        f50, f99 = percentiles(times)
-        u50, u99 = percentiles(updates)
+            w, c = timed(scorer.update, s)
+            upd_wall.append(w)
+            upd_cpu.append(c)
+        f50, f99 = percentiles(fwd_cpu)
+        u50, u99 = percentiles(upd_cpu)
+        fw99, uw99 = percentiles(fwd_wall)[1], percentiles(upd_wall)[1]
         ok = "met" if u99 <= 0.1 * CYCLE_MS else "MISSED"
         print(
-            f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {u50:>8.3f} {u99:>8.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f}  {ok}",
+            f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {fw99:>10.3f} {u50:>8.3f} "
+            f"{u99:>8.3f} {uw99:>10.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f}  {ok}",
             flush=True,
         )
 

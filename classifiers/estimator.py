@@ -63,7 +63,8 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
 
     :param model: ``mlp``, ``cnn``, ``lstm``, ``transformer`` or ``vit``.
     :param params: the model's hyperparameters (:func:`~classifiers.models.build_model`),
-        plus ``weight_decay`` (Table 1's L2, as Adam's weight decay on all weights; 0 if absent).
+        plus ``weight_decay`` (Table 1's L2 of the fully connected layers: Adam's weight decay
+        on the dense head's weights; 0 if absent).
     :param epochs: the most passes over the training data.
     :param batch_size: series per gradient step.
     :param lr: Adam's learning rate.
@@ -237,7 +238,13 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
             if weights is None
             else torch.as_tensor(weights, dtype=torch.float32, device=device)
         )
-        opt = torch.optim.Adam(model.parameters(), lr=self.lr, weight_decay=weight_decay)
+        # Table 1's L2 is on the fully connected layers: weight decay on the dense head only
+        head = {id(p) for p in model.head.parameters()}
+        rest = [p for p in model.parameters() if id(p) not in head]
+        groups = [{"params": list(model.head.parameters()), "weight_decay": weight_decay}]
+        opt = torch.optim.Adam(
+            groups + ([{"params": rest, "weight_decay": 0.0}] if rest else []), lr=self.lr
+        )
         n, length = len(xt), xt.shape[1]
         best, best_state, stale = float("inf"), None, 0
         self.history_: list[dict[str, float]] = []

@@ -19,7 +19,7 @@ from tests.test_agents_support import level_dataset
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     torch.set_num_threads(1)
-    dataset = level_dataset(per_class=24)
+    dataset = level_dataset(per_class=12)
     train, _ = dataset.train_test_split()
     fit, validation = split_validation(train)
     clf = TimeSeriesClassifier(
@@ -32,11 +32,13 @@ def trained(tmp_path_factory):
     )
     artifact = train_artifact(fit, clf, Pipeline(length=200, segments=20, clean=False))
     out = tmp_path_factory.mktemp("rl")
-    belief, _, _ = calibrated_belief(scorer_factory(artifact), validation, progress=lambda _: None)
+    belief, _, _ = calibrated_belief(
+        scorer_factory(artifact), dataset, validation, progress=lambda _: None
+    )
     config = rl.RLConfig(
         total_timesteps=128, n_envs=2, stride=STRIDE, window=WINDOW, checkpoint_freq=64
     )
-    rl.train(validation, config, out, belief=belief, progress_bar=False)
+    rl.train(dataset, config, out, belief=belief, episodes=validation.ids, progress_bar=False)
     return dataset, artifact, out, validation
 
 

@@ -94,8 +94,7 @@ def test_vector_envs(small_dataset, mode):
 
 
 def test_make_without_prior_import(tmp_path):
-    io = pytest.importorskip("collar_gym.data.io")
-    pytest.importorskip("collar_gym.sources")
+    from collar_gym.data import io
     from tests.conftest import make_episode
 
     outcomes = ["mounted"] * 6 + ["not_mounted"] * 5 + ["jammed"] * 5

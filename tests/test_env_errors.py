@@ -94,6 +94,5 @@ def test_non_finite_samples_name_the_episode(small_dataset):
 
 
 def test_missing_dataset_folder(tmp_path):
-    pytest.importorskip("collar_gym.sources")
     with pytest.raises((DataError, FileNotFoundError), match="nowhere"):
         gym.make("collar_gym:CollarScrew-v0", dataset=tmp_path / "nowhere")

@@ -11,13 +11,10 @@ from gymnasium.utils import seeding
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-simulation = pytest.importorskip("collar_gym.simulation")
-if not hasattr(simulation, "Simulator"):
-    pytest.skip("the simulator's public API is not there yet", allow_module_level=True)
-
-from collar_gym.costs import DEFAULT_COSTS  # noqa: E402
-from collar_gym.data import CHANNELS, CLASSES, FT_CHANNELS  # noqa: E402
-from collar_gym.envs.collar_screw import CollarScrewEnv  # noqa: E402
+from collar_gym import simulation
+from collar_gym.costs import DEFAULT_COSTS
+from collar_gym.data import CHANNELS, CLASSES, FT_CHANNELS
+from collar_gym.envs.collar_screw import CollarScrewEnv
 
 #: A protocol of about 10 s (830 samples) instead of about 60 s.
 SHORT = simulation.SimParams(
@@ -120,7 +117,27 @@ def test_sim_frame(small_dataset):
     env.reset(seed=0)
     try:
         frame = env.render()
-    except Exception as error:  # no OpenGL backend on this machine
-        pytest.skip(f"MuJoCo cannot render here: {error}")
+    except simulation.RenderUnavailable as error:
+        pytest.skip(str(error))
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-    env.close()
+    for _ in range(3):
+        env.step(0)
+    later = env.render()
+    assert later.shape == frame.shape
+    env.step(1)
+    decided = env.render()  # the scene at the decision, not after the attempt played out
+    np.testing.assert_array_equal(decided, env.unwrapped._decision_frame)
+
+
+@pytest.mark.render
+def test_checker_renders_the_sim_source(small_dataset):
+    env = gym.make("collar_gym:CollarScrew-v0", source="sim", dataset=small_dataset,
+                   sim_params=SHORT, window=16, stride=200, render_mode="rgb_array")  # fmt: skip
+    try:
+        env.reset(seed=0)
+        env.render()
+    except simulation.RenderUnavailable as error:
+        pytest.skip(str(error))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)

@@ -58,17 +58,17 @@ def test_learns_a_separable_task(model: str) -> None:
 def test_same_seed_same_model_other_seed_other_model() -> None:
     X, y = separable()
     a = (
-        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1)
+        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1, device="cpu")
         .fit(X, y)
         .predict_proba(X)
     )
     b = (
-        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1)
+        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=1, device="cpu")
         .fit(X, y)
         .predict_proba(X)
     )
     c = (
-        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=2)
+        TimeSeriesClassifier("transformer", epochs=2, prefix_augmentation=0.5, seed=2, device="cpu")
         .fit(X, y)
         .predict_proba(X)
     )
@@ -179,3 +179,20 @@ def test_cross_validation_and_devices() -> None:
     assert scores.shape == (2,)
     assert resolve_device("cpu").type == "cpu"
     assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def test_l2_acts_on_the_dense_head_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    groups = []
+
+    class RecordingAdam(torch.optim.Adam):
+        def __init__(self, params, **kwargs) -> None:
+            groups.extend(params)
+            super().__init__(params, **kwargs)
+
+    monkeypatch.setattr(torch.optim, "Adam", RecordingAdam)
+    X, y = separable()
+    est = TimeSeriesClassifier("cnn", params={"weight_decay": 0.05}, epochs=1).fit(X, y)
+    decayed = {id(p) for g in groups if g["weight_decay"] == 0.05 for p in g["params"]}
+    free = {id(p) for g in groups if g["weight_decay"] == 0.0 for p in g["params"]}
+    assert decayed == {id(p) for p in est.model_.head.parameters()}
+    assert free == {id(p) for p in est.model_.features.parameters()}

@@ -138,3 +138,13 @@ def test_windows_cover_every_step_by_repeating_the_last() -> None:
     assert padded.shape[2] == 12 and padded[0, 0, -3:].tolist() == [9.0, 9.0, 9.0]
     assert pad_to_windows(x, 5, 5).shape[2] == 10  # already whole windows
     assert pad_to_windows(x[..., :2], 16, 8).shape[2] == 16  # shorter than one window
+
+
+@pytest.mark.parametrize("name", ["transformer", "vit"])
+def test_positions_cached_under_inference_still_train(name: str) -> None:
+    model = build_model(name, {"d_model": 16}, 3, 12)
+    x = torch.randn(2, 12, 3)
+    with torch.inference_mode():
+        model.eval()(x)
+    model.train()(x).sum().backward()  # the cached positions are plain tensors
+    assert all(p.grad is not None for p in model.parameters() if p.requires_grad)

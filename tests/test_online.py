@@ -80,3 +80,12 @@ def test_a_stream_in_another_column_order() -> None:
     reordered = e.signals[:, [CHANNELS.index(c) for c in order]]
     out = [scorer.update(s) for s in reordered][-1]
     assert np.allclose(out, score_prefixes(art, e)[-1], atol=1e-6)
+
+
+def test_without_synchronisation_rows_count_from_the_first_sample() -> None:
+    art, data = small_artifact("lstm", sync=False)
+    e = data[4]
+    scorer = OnlineScorer(art)
+    stepped = np.array([scorer.update(s) for s in e.signals])
+    assert np.array_equal(stepped[4], art.priors) and not np.array_equal(stepped[5], art.priors)
+    assert np.allclose(stepped, score_prefixes(art, e), atol=1e-6)

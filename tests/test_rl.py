@@ -72,3 +72,17 @@ def test_bad_configuration_is_refused():
         rl.RLConfig(stride=100, window=64)
     with pytest.raises(ValueError, match="belief"):
         rl.make_env(level_dataset(), config(), belief=None)
+
+
+def test_replay_subset_draws_only_its_episodes_in_a_seeded_order():
+    from agents.common.wrappers import ReplaySubset
+
+    env = level_env()
+    ids = ["e001", "e005", "e009"]
+    wrapped = ReplaySubset(env, ids)
+    first = [wrapped.reset(seed=3 if i == 0 else None)[1]["episode_id"] for i in range(6)]
+    again = [wrapped.reset(seed=3 if i == 0 else None)[1]["episode_id"] for i in range(6)]
+    assert first == again and sorted(first[:3]) == ids and sorted(first[3:]) == ids
+    assert wrapped.reset(options={"episode": "e000"})[1]["episode_id"] == "e000"
+    with pytest.raises(ValueError, match="not in the environment"):
+        ReplaySubset(env, ["nope"])

@@ -1,5 +1,21 @@
 """The paper's five classifiers as PyTorch modules built from a hyperparameter dict.
 
+How Table 1 is read (where it leaves something open):
+
+- "FC layers x neurons" counts hidden dense layers of one width; the output layer to the
+  three classes comes on top. The LSTM's "1 x 1" is read as the output layer alone, and the
+  Transformer's "1 x 64" and the ViT's "1-4 x 64" as hidden layers of 64.
+- "conv/enc layers": the CNN's conv blocks (32 filters each, not in Table 1), the
+  Transformer's encoder layers, the LSTM's stacked layers, the ViT's 5 blocks.
+- "kernel": the CNN's convolution, the Transformer's front-end convolution (stride
+  kernel // 2), the ViT's patch length; "pool": max-pool sizes (CNN after each block, ViT
+  over tokens). Encoders use 4 heads and a feed-forward width of 4 x d_model.
+- "L2" (of the FC layers) is weight decay: Adam's ``weight_decay`` on the dense head (every
+  model's ``head``), searched for the MLP and CNN only, as in Table 1; the others train without.
+- Short series never crash on shapes: convolutions are padded, pools larger than what is
+  left are dropped, series shorter than a patch or front-end window are padded by repeating
+  their last step.
+
 ``params`` may carry ``weight_decay`` (the L2 term of Table 1), a training setting the
 estimator reads; :func:`build_model` passes every other key to the model's constructor.
 """

@@ -21,6 +21,8 @@ class SeriesModel(nn.Module):
     :param n_channels: input channels C.
     :param length: the series length T the model is built for.
     :param n_classes: output classes.
+
+    Every model keeps its dense layers in ``self.head`` (where the estimator applies L2).
     """
 
     #: True where per-step scoring can carry a state instead of recomputing the prefix.
@@ -80,17 +82,32 @@ def dense_head(
     return nn.Sequential(*layers)
 
 
-def sinusoidal_positions(n: int, d_model: int, device: torch.device) -> torch.Tensor:
-    """Fixed sine/cosine positions (n, d_model): any sequence length works, nothing learned."""
-    pos = torch.arange(n, device=device, dtype=torch.float32)[:, None]
-    div = torch.exp(
-        torch.arange(0, d_model, 2, device=device, dtype=torch.float32)
-        * (-math.log(10000.0) / d_model)
-    )
-    pe = torch.zeros(n, d_model, device=device)
-    pe[:, 0::2] = torch.sin(pos * div)
-    pe[:, 1::2] = torch.cos(pos * div[: d_model // 2])
-    return pe
+class SinePositions(nn.Module):
+    """Adds fixed sine/cosine positions to (batch, n, d_model) tokens: any n works, nothing
+    is learned. Positions are computed once per sequence length and kept (not saved)."""
+
+    def __init__(self, d_model: int) -> None:
+        super().__init__()
+        self.d_model = d_model
+        self._cache: dict[tuple[int, torch.device], torch.Tensor] = {}
+
+    def table(self, n: int, device: torch.device) -> torch.Tensor:
+        """The (n, d_model) positions."""
+        pe = self._cache.get((n, device))
+        if pe is None:
+            # a plain tensor even when first asked for under inference mode, so training can use it
+            with torch.inference_mode(False), torch.no_grad():
+                pos = torch.arange(n, device=device, dtype=torch.float32)[:, None]
+                step = torch.arange(0, self.d_model, 2, device=device, dtype=torch.float32)
+                div = torch.exp(step * (-math.log(10000.0) / self.d_model))
+                pe = torch.zeros(n, self.d_model, device=device)
+                pe[:, 0::2] = torch.sin(pos * div)
+                pe[:, 1::2] = torch.cos(pos * div[: self.d_model // 2])
+            self._cache[(n, device)] = pe
+        return pe
+
+    def forward(self, h: torch.Tensor) -> torch.Tensor:
+        return h + self.table(h.shape[1], h.device)
 
 
 def pad_to_windows(x: torch.Tensor, kernel: int, stride: int) -> torch.Tensor:

@@ -6,7 +6,7 @@ import optuna
 import torch
 from torch import nn
 
-from classifiers.models.base import SeriesModel, dense_head, pad_to_windows, sinusoidal_positions
+from classifiers.models.base import SeriesModel, SinePositions, dense_head, pad_to_windows
 
 #: Attention heads of every encoder layer: divides every d_model of Table 1 (16-256).
 N_HEADS = 4
@@ -57,13 +57,14 @@ class Transformer(SeriesModel):
             raise ValueError(f"Transformer kernel must be >= 1, got {kernel}")
         self.kernel, self.stride = kernel, max(1, kernel // 2)
         self.embed = nn.Conv1d(n_channels, d_model, kernel, stride=self.stride)
+        self.positions = SinePositions(d_model)
         self.encoder = encoder(d_model, n_encoder, dropout)
         self.head = dense_head(d_model, 1, n_units, dropout, n_classes)
 
     def forward(self, x: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
         self.check_input(x, fixed_length=False)
         h = self.embed(pad_to_windows(x.transpose(1, 2), self.kernel, self.stride)).transpose(1, 2)
-        h = h + sinusoidal_positions(h.shape[1], h.shape[2], h.device)
+        h = self.positions(h)
         return self.head(self.encoder(h).mean(dim=1))
 
 

@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from classifiers.models.base import SeriesModel, dense_head, pad_to_windows, sinusoidal_positions
+from classifiers.models.base import SeriesModel, SinePositions, dense_head, pad_to_windows
 from classifiers.models.transformer import D_MODELS, encoder
 
 
@@ -38,6 +38,7 @@ class ViT(SeriesModel):
         self.kernel = kernel
         self.patch = nn.Conv1d(n_channels, d_model, kernel, stride=kernel)
         self.pool_size = pool
+        self.positions = SinePositions(d_model)
         self.blocks = encoder(d_model, n_blocks, dropout)
         self.head = dense_head(d_model, n_layers, n_units, dropout, n_classes)
 
@@ -48,7 +49,7 @@ class ViT(SeriesModel):
         if self.pool_size > 1 and tokens.shape[2] >= self.pool_size:
             tokens = F.max_pool1d(tokens, self.pool_size)
         h = tokens.transpose(1, 2)
-        h = h + sinusoidal_positions(h.shape[1], h.shape[2], h.device)
+        h = self.positions(h)
         return self.head(self.blocks(h).mean(dim=1))
 
 

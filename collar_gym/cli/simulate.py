@@ -1,1 +1,43 @@
-"""``collar-screw simulate``."""
+"""``collar-screw simulate``: write simulated episodes in the public layout."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from collar_gym.cli.app import app, console
+
+
+@app.command("simulate")
+def simulate(
+    out: Annotated[Path, typer.Option("--out", help="Folder to write (meta.csv and data/).")],
+    episodes: Annotated[int, typer.Option("--episodes", min=1, help="Number of episodes.")] = 479,
+    seed: Annotated[int, typer.Option("--seed", help="Dataset seed.")] = 0,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="Processes (default: all cores).")
+    ] = None,
+    alignment: Annotated[
+        float | None,
+        typer.Option("--alignment", min=0.0, help="Alignment phase duration in s (default 20)."),
+    ] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing dataset.")] = False,
+) -> None:
+    """Simulate screwing attempts with MuJoCo; the result is the same for a seed on any core count."""
+    from collar_gym.data.io import write_dataset
+    from collar_gym.simulation import SimParams, class_frequencies, simulate_dataset
+
+    params = SimParams() if alignment is None else SimParams(alignment_duration=alignment)
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        raise FileExistsError(f"{out} exists and is not empty: pass --overwrite to replace it")
+    start = time.perf_counter()
+    dataset = simulate_dataset(episodes, seed, workers=workers, progress=True, params=params)
+    write_dataset(dataset, out, overwrite=overwrite)
+    shares = class_frequencies(dataset.labels)
+    console.print(
+        f"wrote {len(dataset)} episodes to {out} in {time.perf_counter() - start:.1f} s: "
+        + ", ".join(f"{k} {v:.1%}" for k, v in shares.items()),
+        highlight=False,
+    )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from os import PathLike
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 import gymnasium as gym
@@ -13,7 +14,7 @@ from gymnasium import spaces
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import CLASSES, PHASES, Dataset, resolve_channels
 from collar_gym.envs.live import LiveWindow
-from collar_gym.envs.replay import ReplayTable, fit_normaliser
+from collar_gym.envs.replay import ReplayTable, fit_normaliser, shared_table
 
 if TYPE_CHECKING:
     from collar_gym.simulation import SimParams
@@ -169,30 +170,38 @@ class CollarScrewEnv(gym.Env):
         self.stride = int(stride)
         self.render_mode = render_mode
 
-        data = _as_dataset(dataset)
+        data, dataset_key = _load(dataset)
         self.channels: tuple[str, ...] = resolve_channels(channels)
-        self.normaliser = fit_normaliser(_split(data, "train"), self.channels)
-        #: per-channel statistics of the observation, float32 (C,): ``x = z * std + mean``
-        self.mean = self.normaliser.mean_.astype(np.float32)
-        self.std = self.normaliser.std_.astype(np.float32)
-
+        train = data.subset(_split_positions(data, "train"))
         if source == "replay":
-            self.dataset = _split(data, split)
-            self._table = ReplayTable(self.dataset, self.channels, self.normaliser, self.window)
-            # what a reset needs of each episode, looked up once
+            positions = _split_positions(data, split)
+            self.dataset = data.subset(positions)
+            if dataset_key is None:
+                self.normaliser = fit_normaliser(train, self.channels)
+                table = ReplayTable.build(data, self.channels, self.normaliser, self.window)
+            else:
+                table, self.normaliser = shared_table(
+                    data, train, self.channels, self.window, dataset_key
+                )
+            self._table = table
+            # what a reset needs of each episode of the split, looked up once
             self._replay_state = [
-                (e, e.id, e.time, float(e.time[0]), e.phases, len(e), int(start))
-                for e, start in zip(self.dataset, self._table.starts, strict=True)
+                (e, e.id, e.time, float(e.time[0]), e.phases, len(e), int(table.starts[i]))
+                for i, e in zip(positions, self.dataset, strict=True)
             ]
             period = float(np.median([e.period for e in self.dataset]))
         else:
             from collar_gym.simulation import Simulator
 
             self.dataset = None
+            self.normaliser = fit_normaliser(train, self.channels)
             self._simulator = Simulator(sim_params)
             self._live_window = LiveWindow(self.channels, self.normaliser, self.window)
             self._live = None
             period = self._simulator.params.period
+        #: per-channel statistics of the observation, float32 (C,): ``x = z * std + mean``
+        self.mean = self.normaliser.mean_.astype(np.float32)
+        self.std = self.normaliser.std_.astype(np.float32)
         self._period = period
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / (period * self.stride)))}
 
@@ -389,32 +398,44 @@ class CollarScrewEnv(gym.Env):
         return episode.label, episode.events.get("jam_onset")
 
 
-def _as_dataset(dataset: str | PathLike[str] | Dataset | None) -> Dataset:
+def _load(dataset: str | PathLike[str] | Dataset | None) -> tuple[Dataset, str | None]:
+    """The dataset, and a key of its folder's content when this call loaded it from one.
+
+    A ``Dataset`` object gets no key: it may have been changed since it was loaded.
+    """
     if isinstance(dataset, Dataset):
-        return dataset
-    try:  # TEMP until helper C's sources module lands
-        from collar_gym.sources import resolve_dataset
-    except ImportError:
-        from collar_gym.data.io import load_dataset as resolve_dataset
+        return dataset, None
+    from collar_gym.data.cache import DatasetCache
+    from collar_gym.sources import resolve_dataset
 
-    return resolve_dataset(dataset)
+    data = resolve_dataset(dataset)
+    if data.root is None:
+        return data, None
+    # the dataset cache's entry name hashes the folder's path, load options and content
+    entry = DatasetCache(Path(data.root), {"on_error": "raise", "extra_columns": "ignore"}).folder
+    return data, None if entry is None else entry.name
 
 
-def _split(dataset: Dataset, name: str) -> Dataset:
-    """One part of the dataset's fixed split, or an error saying why there is none."""
+def _split_positions(dataset: Dataset, name: str) -> np.ndarray:
+    """Positions of one part of the dataset's fixed split, or an error saying why there is none."""
     where = f" at {dataset.root}" if dataset.root else ""
+    if name not in ("train", "test", "all"):
+        raise ValueError(f"unknown split {name!r}: expected 'train', 'test' or 'all'")
     if len(dataset) == 0:
         raise ValueError(f"the dataset{where} has no episodes")
+    if name == "all":
+        return np.arange(len(dataset))
     try:
-        part = dataset.split(name)  # type: ignore[arg-type]
+        train, test = dataset.split_indices()
     except ValueError as error:
         raise ValueError(
             f"cannot take the {name!r} split of the dataset{where} ({len(dataset)} episodes, "
             f"{dataset.class_counts()}): {error}"
         ) from error
-    if len(part) == 0:
+    positions = train if name == "train" else test
+    if len(positions) == 0:
         raise ValueError(f"the {name!r} split of the dataset{where} has no episodes")
-    return part
+    return positions
 
 
 def _no_episode(choice: Any, dataset: Dataset) -> int:

@@ -81,7 +81,9 @@ def simulate_dataset(
                 episodes.append(_simulate_one(job))
                 bar.advance(task)
         else:
-            context = multiprocessing.get_context("spawn")  # safe with threads and GL state
+            # fork: workers need no re-import of the caller's script (no __main__ guard needed)
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            context = multiprocessing.get_context(method)
             with ProcessPoolExecutor(workers, context, _init_worker, (params,)) as pool:
                 for episode in pool.map(_simulate_one, jobs, chunksize=max(1, n // (8 * workers))):
                     episodes.append(episode)

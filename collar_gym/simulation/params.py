@@ -80,9 +80,12 @@ class SimParams:
     #: Tilt above which the collar enters the thread crossed and binds (deg).
     cross_tilt: float = 1.5
     #: Binding torque slope per degree of excess tilt and radian of rotation (N·m/(deg·rad)).
-    cross_binding: float = 1.6
-    #: Smallest flank overlap (fraction of nominal) that meshes; below it the threads slip.
+    cross_binding: float = 3.0
+    #: Smallest flank overlap (fraction of nominal) that meshes; below it the collar rides over.
     min_overlap: float = 0.8
+    #: Below this overlap the meshed thread strips after an engaged rotation proportional to
+    #: ``(overlap - min_overlap) / (strip_overlap - min_overlap)`` times ``screw_angle``.
+    strip_overlap: float = 0.93
     #: Nominal torque limit of the wrist drive / gripper (N·m).
     torque_limit: float = 1.5
 
@@ -104,7 +107,7 @@ class SimParams:
     # --- distributions of the per-episode factors (see Conditions.sample) ----------------
     offset_mean: float = 3.0e-3
     offset_std: float = 0.6e-3
-    tilt_scale: float = 0.8
+    tilt_scale: float = 0.9
     clearance_min: float = 0.8e-3
     clearance_max: float = 2.5e-3
     fixture_std: float = 0.2e-3
@@ -113,9 +116,10 @@ class SimParams:
     running_torque: float = 0.15
     running_torque_spread: float = 0.3
     overlap_mean: float = 1.0
-    overlap_std: float = 0.12
-    p_debris: float = 0.08
-    p_damaged: float = 0.08
+    overlap_std: float = 0.11
+    start_ramp_scale: float = 15.0
+    p_debris: float = 0.12
+    p_damaged: float = 0.12
     severity_median: float = 0.8
     severity_spread: float = 0.6
     gain_std: float = 0.05
@@ -151,6 +155,8 @@ class Conditions:
     :param friction: sliding friction coefficient of the collar on the pin.
     :param running_torque: prevailing torque of the engaged thread (N·m).
     :param overlap: flank overlap of collar and pin threads, a fraction of nominal (tolerances).
+    :param start_ramp: wear of the pin's thread start: the rotation over which the collar's
+        start drops off it when turning backwards (deg); 0 is a sharp start (a clear click).
     :param damage_kind: ``none``, ``debris`` (a local bump) or ``damaged`` (a lasting bind).
     :param damage_angle: engaged rotation at which the damage is met (deg).
     :param damage_severity: its peak torque as a fraction of the drive's torque limit.
@@ -170,6 +176,7 @@ class Conditions:
     friction: float = 0.2
     running_torque: float = 0.15
     overlap: float = 1.0
+    start_ramp: float = 0.0
     damage_kind: str = "none"
     damage_angle: float = 0.0
     damage_severity: float = 0.0
@@ -219,14 +226,15 @@ class Conditions:
         factor              distribution (defaults)
         ==================  ==========================================================
         offset              radius N(3.0, 0.6) mm (>= 0), direction uniform
-        tilt                magnitude half-normal, scale 0.8 deg; direction uniform
+        tilt                magnitude half-normal, scale 0.9 deg; direction uniform
         clearance           U(0.8, 2.5) mm above the pin top at the recording start
         fixture_z           N(0, 0.2) mm
         thread_phase        U(0, 360) deg
         friction            N(0.2, 0.04), clipped to [0.05, 0.5]
         running_torque      log-normal, median 0.15 N·m, sigma 0.3
-        overlap             N(1.0, 0.12) (thread tolerances of collar and pin)
-        damage_kind         debris 8 %, damaged 8 %, none otherwise
+        overlap             N(1.0, 0.11) (thread tolerances of collar and pin)
+        start_ramp          exponential, mean 15 deg (worn thread starts)
+        damage_kind         debris 12 %, damaged 12 %, none otherwise
         damage_angle        U(0, screw_angle) deg of engaged rotation
         damage_severity     log-normal, median 0.8, sigma 0.6 (x torque limit)
         cross_delay         U(0, 0.8 screw_angle) deg
@@ -258,6 +266,7 @@ class Conditions:
             friction=float(np.clip(rng.normal(p.friction_mean, p.friction_std), 0.05, 0.5)),
             running_torque=float(p.running_torque * math.exp(rng.normal(0, p.running_torque_spread))),
             overlap=float(rng.normal(p.overlap_mean, p.overlap_std)),
+            start_ramp=float(rng.exponential(p.start_ramp_scale)),
             damage_kind=kind,
             damage_angle=float(rng.uniform(0.0, p.screw_angle)),
             damage_severity=float(p.severity_median * math.exp(rng.normal(0, p.severity_spread))),

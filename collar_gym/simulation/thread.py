@@ -11,7 +11,8 @@ and pin and handed back to MuJoCo, which integrates it:
   crest, a saw tooth of one pitch per turn: ``psi = theta - theta_face (mod 360 deg)`` is the
   angle past the pin's thread-start face and the flank falls one pitch per turn of ``psi``.
   Turning backwards across the face the collar's start drops off it, one pitch at once (the
-  "click" backspin looks for: the collar falls under the preload, the axial load dips);
+  "click" backspin looks for: the collar falls under the preload, the axial load dips), or
+  over ``start_ramp`` degrees on a worn start (a slow slide the detector may miss);
   turning forwards it meets the face, where it either *engages* or rides over it (lifted by
   one pitch over ``start_face`` degrees).
 * **Engagement** happens at a forward face crossing when the flanks can mesh: the collar's
@@ -19,7 +20,9 @@ and pin and handed back to MuJoCo, which integrates it:
   ``engage_tilt``, the thread tolerances leave at least ``min_overlap`` of flank overlap, and
   the collar is down on the flank. From then on the flank follows the helix
   ``s = s_e - pitch * (theta - theta_e) / 360 deg``: the collar advances one pitch per turn.
-  A collar engaged with a tilt above ``cross_tilt`` is cross-threaded.
+  A collar engaged with a tilt above ``cross_tilt`` is cross-threaded. With a flank overlap
+  below ``strip_overlap`` the thread strips after an engaged rotation that shrinks with the
+  overlap: the flank then stays at its height and the collar turns without advancing.
 * **Thread torque** about the pin axis (applied to the collar through ``xfrc_applied``), as a
   function of the engaged rotation ``phi = theta - theta_e``: the collar's prevailing torque
   (reached over the first 60 deg), a cross-threading bind growing linearly with ``phi`` after
@@ -79,6 +82,12 @@ class Thread:
             params.cross_binding * (tilt - params.cross_tilt) if tilt > params.cross_tilt else 0.0
         )
         self.meshable = tilt < params.engage_tilt and conditions.overlap >= params.min_overlap
+        self.ramp = math.radians(conditions.start_ramp)
+        band = (conditions.overlap - params.min_overlap) / (params.strip_overlap - params.min_overlap)
+        self.strip_at = math.radians(params.screw_angle) * band if band < 1.0 else math.inf
+        self.stripped = False
+        self.height_s = math.nan
+        self.height = self.free_height(0.0)
 
     def _crossings(self, theta: float) -> int:
         return math.floor((theta - self.theta_face) / TWO_PI)
@@ -89,7 +98,10 @@ class Thread:
         top = self.p.thread_start
         if self.last_forward and psi < self.face:
             return top - self.pitch + self.pitch * psi / self.face
-        return top - self.pitch * psi / TWO_PI
+        height = top - self.pitch * psi / TWO_PI
+        if self.ramp > 0.0 and psi > TWO_PI - self.ramp:  # the worn start's slope
+            height = max(height, top - self.pitch * (TWO_PI - psi) / self.ramp)
+        return height
 
     def update(self, theta: float, crest_offset: float, crest_gap: float) -> ThreadOutput:
         """Advance the thread state to the collar's current pose.
@@ -107,12 +119,18 @@ class Thread:
                     self.engaged = True
                     self.crossed = self.bind_slope > 0.0
                     self.theta_e = self.theta_face + TWO_PI * crossings
-                    self.height_e = self.p.thread_start - self.pitch
+                    self.height_e = self.height  # the flank carries on from where it is
             self.crossings = crossings
         if not self.engaged:
-            return ThreadOutput(self.free_height(theta), 0.0, 0.0, 0.0)
+            self.height = self.free_height(theta)
+            return ThreadOutput(self.height, 0.0, 0.0, 0.0)
         phi = theta - self.theta_e
-        height = self.height_e - self.pitch * phi / TWO_PI
+        if phi > self.strip_at:
+            if not self.stripped:
+                self.stripped = True
+                self.height_s = self.height_e - self.pitch * self.strip_at / TWO_PI
+            return ThreadOutput(self.height_s, 0.3 * self.c.running_torque, 0.0, 0.0)
+        height = self.height = self.height_e - self.pitch * phi / TWO_PI
         running = self.c.running_torque * min(1.0, max(0.0, phi) / math.radians(60.0))
         bind = self.binding(phi)
         return ThreadOutput(height, running + bind, 3.0 * bind, 0.4 * bind)

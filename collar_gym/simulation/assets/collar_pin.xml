@@ -66,14 +66,14 @@
       <joint name="wrist" type="hinge" axis="0 0 -1" damping="0.02"/>
       <geom class="visual" type="cylinder" size="0.02 0.004" pos="0 0 0.004" rgba="0.9 0.45 0.1 1"/>
       <!-- force/torque sensor and pneumatic gripper -->
-      <body name="ft" pos="0 0 -0.010">
+      <body name="ft" pos="0 0 -0.010" gravcomp="1">
         <inertial pos="0 0 -0.008" mass="0.35" diaginertia="0.0002 0.0002 0.0001"/>
         <site name="ft_site" pos="0 0 0" euler="180 0 0" size="0.004"/>
         <geom class="visual" type="cylinder" size="0.012 0.006" pos="0 0 0" rgba="0.2 0.2 0.25 1"/>
         <geom class="visual" type="box" size="0.003 0.009 0.006" pos="0.008 0 -0.012" rgba="0.3 0.3 0.35 1"/>
         <geom class="visual" type="box" size="0.003 0.009 0.006" pos="-0.008 0 -0.012" rgba="0.3 0.3 0.35 1"/>
         <!-- the collar; its tilt in the gripper is set per episode (Conditions.tilt) -->
-        <body name="collar" pos="0 0 -0.015">
+        <body name="collar" pos="0 0 -0.015" gravcomp="1">
           <inertial pos="0 0 0.0025" mass="0.005" diaginertia="1e-7 1e-7 1e-7"/>
           <geom class="visual" type="cylinder" size="0.0058 0.0025" pos="0 0 0.0025" rgba="0.8 0.7 0.3 0.5"/>
         <geom name="lead_in0" class="bore" fromto="0.0042 0 0.0003 0.00275 0 0.00175"/>

@@ -1,0 +1,49 @@
+"""CollarScrew-v0's replay table: built once per dataset folder, memory-mapped by every env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from collar_gym.data import io
+from collar_gym.envs.collar_screw import CollarScrewEnv
+
+
+@pytest.fixture
+def folder(tmp_path, monkeypatch, small_dataset):
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "cache"))
+    return io.write_dataset(small_dataset, tmp_path / "data")
+
+
+def test_envs_on_a_folder_share_one_mapped_table(folder, small_dataset):
+    first = CollarScrewEnv(dataset=folder, window=16)
+    tables = list((folder.parent / "cache" / "env").glob("*/table.npy"))
+    assert len(tables) == 1
+    second = CollarScrewEnv(dataset=str(folder), window=16, split="test")
+    assert not second._table.data.flags.owndata and not second._table.data.flags.writeable
+    # the same table and statistics as an env built in memory from the same episodes
+    in_memory = CollarScrewEnv(dataset=small_dataset, window=16, split="test")
+    np.testing.assert_allclose(second.mean, in_memory.mean, rtol=1e-6)
+    np.testing.assert_allclose(second._table.data, in_memory._table.data, rtol=1e-5, atol=1e-6)
+    for env in (first, second, in_memory):
+        env.reset(seed=0)
+    assert second.dataset.ids == in_memory.dataset.ids
+    a, b = second.reset(seed=4), in_memory.reset(seed=4)
+    np.testing.assert_array_equal(a[0]["signals"], b[0]["signals"])
+    assert a[1]["episode_id"] == b[1]["episode_id"]
+
+
+def test_another_window_or_channel_set_gets_its_own_table(folder):
+    CollarScrewEnv(dataset=folder, window=16)
+    CollarScrewEnv(dataset=folder, window=8)
+    CollarScrewEnv(dataset=folder, window=8, channels="ft+rot")
+    assert len(list((folder.parent / "cache" / "env").glob("*/table.npy"))) == 3
+
+
+def test_a_broken_table_is_rebuilt_with_a_warning(folder):
+    CollarScrewEnv(dataset=folder, window=16)
+    (table,) = (folder.parent / "cache" / "env").glob("*/table.npy")
+    table.write_bytes(b"not a table")
+    with pytest.warns(UserWarning, match="ignoring a broken table cache"):
+        env = CollarScrewEnv(dataset=folder, window=16)
+    assert np.isfinite(env.reset(seed=0)[0]["signals"]).all()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
@@ -61,6 +62,13 @@ def study_command(
     seed: Annotated[
         int | None, typer.Option(help="Seed of the samplers, treatments and estimators.")
     ] = None,
+    max_params: Annotated[
+        int | None,
+        typer.Option(
+            min=0,
+            help="Parameter budget: larger sampled configurations are redrawn untrained; 0: none.",
+        ),
+    ] = None,
 ) -> None:
     """Search, cross-validate, retrain and report the paper's models on one dataset.
 
@@ -68,9 +76,9 @@ def study_command(
     storage resumes the studies: finished trials are kept and only missing ones run.
     """
     import optuna
-    from collar_gym.sources import resolve_dataset
 
     from classifiers.study import parse_list, profile_config, run_study
+    from collar_gym.sources import resolve_dataset
 
     preprocessing = None
     base = profile_config(profile)
@@ -87,7 +95,10 @@ def study_command(
         preprocessing=preprocessing,
         objective=objective,
         seed=seed,
+        max_params=max_params or None,
     )
+    if max_params == 0:  # an explicit 0 lifts the profile's budget
+        config = replace(config, max_params=None)
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # our own line per trial instead
     dataset = resolve_dataset(data)
     source = str(data) if data is not None else "the embedded default (simulated) dataset"
@@ -102,6 +113,6 @@ def study_command(
         config,
         out,
         storage,
-        progress=lambda line: console.print(line, highlight=False, markup=False),
+        progress=lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True),
         meta={"profile": profile, "data": source},
     )

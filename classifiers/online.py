@@ -9,9 +9,11 @@ How a prefix becomes a model input (the choice agents rely on):
 2. Only **complete** PAA segments are used: after ``t'`` samples past contact the model
    has ``k = floor(min(t', length) * segments / length)`` rows, and these rows equal the
    first ``k`` rows of the whole episode's input (:meth:`Pipeline.transform_prefix` with
-   ``pad=False``). A segment (270 ms by default) that is still filling is not used, so a
-   verdict never rests on a half-averaged segment; between segment ends the probability
-   stays the same.
+   ``pad=False``, kept up to date incrementally by
+   :class:`~collar_gym.preprocessing.streaming.StreamingTransform`: contact detection and
+   PAA on the new samples only). A segment (25 samples = 300 ms by default) that is still
+   filling is not used, so a verdict never rests on a half-averaged segment; between
+   segment ends the probability stays the same and the model does not run.
 3. Fixed-input models (MLP, CNN, Transformer, ViT) see those ``k`` rows with the last one
    held up to the full length ``L``; the LSTM reads the ``k`` rows alone, advancing its
    recurrent state by the new rows only (incremental: one LSTM step per new segment).
@@ -31,57 +33,18 @@ layers read the whole flattened input, so a cache would not save the dense part)
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+import warnings
+import weakref
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
+from torch import nn
 
 from classifiers.artifacts import Artifact
-from classifiers.estimator import hold_after
 from collar_gym.data import Episode
-from collar_gym.preprocessing.sync import FORCE_CHANNELS, first_contact_index
-
-
-class PrefixClock:
-    """Counts the complete model rows of a growing stream: the contact, then whole segments.
-
-    :param artifact: gives the pipeline's synchronisation, length and segment settings.
-    :param channels: the names of the stream's columns.
-    """
-
-    def __init__(self, artifact: Artifact, channels: Sequence[str]) -> None:
-        pipe = artifact.pipeline
-        if pipe.length is None:
-            raise ValueError(
-                "online scoring needs a pipeline with a fixed length (length=None given)"
-            )
-        self.pipe = pipe
-        self.force_idx = [list(channels).index(c) for c in FORCE_CHANNELS] if pipe.sync else []
-        self.reset()
-
-    def reset(self) -> None:
-        self.start: int | None = None if self.pipe.sync else 0
-
-    def rows(self, stream: np.ndarray) -> int:
-        """Complete model rows once the stream holds the samples ``stream`` (t, C)."""
-        p = self.pipe
-        t = len(stream)
-        if self.start is None:
-            if (
-                t < p.baseline_samples
-            ):  # the baseline is not final yet: a contact found now may move
-                return 0
-            self.start = first_contact_index(
-                stream[:, self.force_idx],
-                p.contact_threshold,
-                p.contact_k,
-                p.baseline_samples,
-                p.min_contact_samples,
-            )
-            if self.start is None:
-                return 0
-        seen = min(t - self.start, p.length)
-        return seen if p.segments is None else seen * p.segments // p.length
+from collar_gym.preprocessing.streaming import StreamingTransform, prefix_rows
 
 
 class OnlineScorer:
@@ -91,11 +54,22 @@ class OnlineScorer:
     (C,) or chunk (n, C) in ``channels`` order; each call returns the probabilities (one per
     class name of the artifact) given everything seen so far.
 
+    Per sample, the pre-processing does the work of the new samples only
+    (:class:`~collar_gym.preprocessing.streaming.StreamingTransform`); the model runs only
+    when a segment completes, on an input tensor kept between calls and rewritten in place
+    (new rows, then the last row held to the end), or, for the LSTM, on the new rows alone.
+
     :param artifact: the trained classifier and its pre-processing.
     :param channels: names of the stream's columns; None: the pipeline's input channels.
+    :param trace: run a fixed-input model through a TorchScript trace of its forward at
+        the scorer's one input shape (1, L, C) (:func:`fixed_input_forward`): the same
+        operations without Python's per-layer overhead, about half the time of a small
+        Transformer or ViT; False runs the module itself.
     """
 
-    def __init__(self, artifact: Artifact, channels: Sequence[str] | None = None) -> None:
+    def __init__(
+        self, artifact: Artifact, channels: Sequence[str] | None = None, trace: bool = True
+    ) -> None:
         self.artifact = artifact
         self.channels = tuple(artifact.pipeline.input_channels_ if channels is None else channels)
         missing = [c for c in artifact.required_channels if c not in self.channels]
@@ -103,19 +77,34 @@ class OnlineScorer:
             raise ValueError(
                 f"the stream lacks channels {missing}; the classifier needs {list(artifact.required_channels)}"
             )
-        self.model = artifact.classifier.model_
+        self.model = artifact.classifier.model_.eval()
         self.length = artifact.classifier.length_
-        self.clock = PrefixClock(artifact, self.channels)
+        self.stream = StreamingTransform(artifact.pipeline, self.channels)
+        device = next(self.model.parameters()).device
+        # inference tensors (written in place under inference mode only)
+        with torch.inference_mode():
+            self._x = torch.zeros((1, self.length, len(artifact.channels)), device=device)
+            self._lengths = torch.zeros(1, dtype=torch.int64, device=device)
+        self._forward = self.model
+        if trace and not self.model.incremental:
+            self._forward = fixed_input_forward(self.model, self._x.shape)
         self.reset()
 
     def reset(self) -> None:
         """Forget the stream: a new episode starts."""
-        self._buf = np.empty((1024, len(self.channels)), dtype=np.float32)
-        self.t = 0
-        self.k = 0
+        self.stream.reset()
         self._state = None
         self._proba = self.artifact.priors.copy()
-        self.clock.reset()
+
+    @property
+    def t(self) -> int:
+        """Samples seen."""
+        return self.stream.t
+
+    @property
+    def k(self) -> int:
+        """Complete model rows scored so far."""
+        return self.stream.k
 
     @property
     def ready(self) -> bool:
@@ -125,14 +114,14 @@ class OnlineScorer:
     @property
     def contact_index(self) -> int | None:
         """The sample index of the detected first contact, once found."""
-        return self.clock.start
+        return self.stream.contact_index
 
     def update(self, samples: np.ndarray) -> np.ndarray:
         """Add one sample (C,) or a chunk (n, C); return the class probabilities now.
 
         :raises ValueError: for samples of the wrong width or with NaN/infinite values.
         """
-        x = np.asarray(samples, dtype=np.float32)
+        x = np.asarray(samples, dtype=np.float32)  # recordings are float32: score what they hold
         x = x[None] if x.ndim == 1 else x
         if x.ndim != 2 or x.shape[1] != len(self.channels):
             raise ValueError(
@@ -140,39 +129,58 @@ class OnlineScorer:
             )
         if not np.all(np.isfinite(x)):
             raise ValueError(f"samples {self.t}..{self.t + len(x) - 1} hold NaN or infinite values")
-        if self.t + len(x) > len(self._buf):
-            grown = np.empty(
-                (max(2 * len(self._buf), self.t + len(x)), len(self.channels)), dtype=np.float32
-            )
-            grown[: self.t] = self._buf[: self.t]
-            self._buf = grown
-        self._buf[self.t : self.t + len(x)] = x
-        self.t += len(x)
-        stream = self._buf[: self.t]
-        k = self.clock.rows(stream)
-        if k > self.k:
-            rows = self.artifact.pipeline.transform_prefix(stream, self.channels, pad=False)
-            if len(rows) != k:  # the pipeline and the clock must agree on what is complete
-                raise RuntimeError(
-                    f"pipeline gave {len(rows)} complete rows where {k} were expected"
-                )
-            self._proba = self._score(rows)
-            self.k = k
+        new = self.stream.update(x)
+        if len(new):
+            self._proba = self._score(new)
         return self._proba.copy()
 
-    def _score(self, rows: np.ndarray) -> np.ndarray:
+    def _score(self, new: np.ndarray) -> np.ndarray:
+        """Probabilities once rows ``k - len(new) .. k - 1`` have completed."""
+        k = self.k
         with torch.inference_mode():
-            device = next(self.model.parameters()).device
+            rows = torch.from_numpy(new).to(self._x.device)
             if self.model.incremental:
-                new = torch.as_tensor(rows[self.k :][None], device=device)
-                logits, self._state = self.model.step(new, self._state)
-            else:
-                x = torch.zeros((1, self.length, rows.shape[1]), device=device)
-                x[0, : len(rows)] = torch.as_tensor(rows, device=device)
-                lengths = torch.tensor([len(rows)], device=device)
-                logits = self.model(hold_after(x, lengths), lengths)
+                logits, self._state = self.model.step(rows[None], self._state)
+            else:  # the held prefix of hold_after, built in place
+                self._x[0, k - len(new) : k] = rows
+                self._x[0, k:] = self._x[0, k - 1]
+                self._lengths[0] = k
+                logits = self._forward(self._x, self._lengths)
             proba = torch.softmax(logits, dim=1).double().cpu().numpy()
         return self.artifact.expand(proba)[0]
+
+
+#: Traces of fixed-input models, made once per model (scorers are made once per episode).
+_TRACES: weakref.WeakKeyDictionary[nn.Module, tuple[tuple, torch.jit.ScriptModule]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def fixed_input_forward(model: nn.Module, shape: Sequence[int]) -> Callable:
+    """``model``'s forward traced for inputs of one ``shape`` (batch, L, C), in eval mode.
+
+    The trace records the ATen operations the module runs (the models' Python branches
+    depend on shapes only, fixed here), shares the module's parameters, and skips Python's
+    per-module and per-attention-call overhead. Made under inference mode, it selects the
+    same kernels as the module, and is checked against it once on a fixed input.
+
+    :raises RuntimeError: when the trace and the module disagree (beyond 1e-6).
+    """
+    device = next(model.parameters()).device
+    key = (tuple(shape), device)
+    cached = _TRACES.get(model)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    x = torch.linspace(-3.0, 3.0, math.prod(shape), device=device).reshape(tuple(shape))
+    lengths = torch.full((shape[0],), shape[1], dtype=torch.int64, device=device)
+    with torch.inference_mode(), warnings.catch_warnings():
+        # shape-only branches (TracerWarning) and the API's deprecation notice
+        warnings.simplefilter("ignore")
+        traced = torch.jit.trace(model.eval(), (x, lengths), check_trace=False)
+        if not torch.allclose(traced(x, lengths), model(x, lengths), rtol=0.0, atol=1e-6):
+            raise RuntimeError(f"the trace of {type(model).__name__} differs from the module")
+    _TRACES[model] = (key, traced)
+    return traced
 
 
 def score_prefixes(artifact: Artifact, episode: Episode) -> np.ndarray:
@@ -184,10 +192,7 @@ def score_prefixes(artifact: Artifact, episode: Episode) -> np.ndarray:
     :return: float64 (T, n_classes), row ``t`` after samples ``0..t``.
     """
     artifact.check_episode(episode)
-    clock = PrefixClock(artifact, episode.channels)
-    ks = np.array(
-        [clock.rows(episode.signals[: t + 1]) for t in range(len(episode))], dtype=np.int64
-    )
+    ks = prefix_rows(artifact.pipeline, episode.signals, episode.channels)
     out = np.tile(artifact.priors, (len(episode), 1))
     if ks.max(initial=0) == 0:
         return out

@@ -29,8 +29,10 @@ Resuming
 ``n_trials`` is the number of finished (complete or pruned) trials a study should hold:
 a search on a study that already holds some runs only the missing ones, so rerunning an
 interrupted command resumes it without losing finished trials, and rerunning a finished
-one trains nothing. A study records the settings it was created with (data, folds,
-epochs, pre-processing, seed) and refuses to continue under others.
+one trains nothing. With a parameter budget (``max_params``), configurations over it are
+drawn, recorded as pruned with ``over_budget`` and not counted. A study records the
+settings it was created with (data, folds, epochs, pre-processing, seed, budget) and
+refuses to continue under others.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from __future__ import annotations
 import hashlib
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -57,8 +59,9 @@ from optuna.trial import TrialState
 
 from classifiers.cv import RunSpec, cross_validate
 from classifiers.estimator import TimeSeriesClassifier
-from classifiers.models import search_space
-from collar_gym.data import Dataset
+from classifiers.models import build_model, search_space
+from collar_gym.data import Dataset, resolve_channels
+from collar_gym.preprocessing import Pipeline
 
 Objective = Literal["mounted_precision", "task_cost"]
 
@@ -134,6 +137,9 @@ class SearchSettings:
         (e.g. ``{"segments": 50}``); JSON-ready, since the study records them.
     :param seed: seed of the sampler, the treatments and the estimators.
     :param objective: ``mounted_precision`` or ``task_cost``.
+    :param max_params: a parameter budget: a sampled configuration with more trainable
+        parameters is set aside untrained (a pruned trial marked ``over_budget``, not
+        counted towards ``n_trials``) and another one is drawn. None: no budget (the paper's).
     """
 
     folds: int = 10
@@ -141,6 +147,7 @@ class SearchSettings:
     preprocessing: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
     objective: Objective = "mounted_precision"
+    max_params: int | None = None
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -165,8 +172,18 @@ def _check_settings(study: optuna.Study, recorded: dict[str, Any]) -> None:
 
 
 def n_finished(study: optuna.Study) -> int:
-    """Complete and pruned trials of a study."""
-    return len(study.get_trials(deepcopy=False, states=FINISHED))
+    """Complete and pruned trials of a study, those set aside over the parameter budget left out."""
+    trials = study.get_trials(deepcopy=False, states=FINISHED)
+    return sum(not t.user_attrs.get("over_budget") for t in trials)
+
+
+def model_input_shape(
+    inputs: str, preprocessing: dict[str, Any], channels: Sequence[str]
+) -> tuple[int, int] | None:
+    """(time steps, channels) the pre-processing gives the model, or None while lengths vary."""
+    pipeline = Pipeline(channels=inputs, **preprocessing)
+    steps = pipeline.segments if pipeline.segments is not None else pipeline.length
+    return None if steps is None else (steps, len(resolve_channels(inputs, channels)))
 
 
 def _progress_line(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> str:
@@ -227,18 +244,25 @@ def search(
         {
             "model": model, "treatment": treatment, "inputs": inputs, "folds": settings.folds,
             "epochs": settings.epochs, "preprocessing": settings.preprocessing, "seed": settings.seed,
-            "data": data_fingerprint(train),
+            "max_params": settings.max_params, "data": data_fingerprint(train),
         },
     )  # fmt: skip
     # seeded from the trials already there, so a resumed study draws new configurations
     # instead of replaying the first run's, and a rerun from scratch draws the same ones
     study.sampler = optuna.samplers.TPESampler(seed=settings.seed + len(study.trials))
+    shape = model_input_shape(inputs, settings.preprocessing, train.channels)
 
     def objective(trial: optuna.Trial) -> float:
         params = search_space(model, trial)
-        trial.set_user_attr(
-            "params", params
-        )  # as the model takes them (may differ from trial.params)
+        # as the model takes them (they may differ from trial.params)
+        trial.set_user_attr("params", params)
+        if settings.max_params is not None and shape is not None:
+            size = build_model(model, params, shape[1], shape[0]).n_params
+            if size > settings.max_params:
+                trial.set_user_attr("over_budget", True)
+                raise optuna.TrialPruned(
+                    f"{size} parameters, over the budget of {settings.max_params}"
+                )
         spec = RunSpec(
             model,
             treatment,
@@ -268,16 +292,19 @@ def search(
         return float(np.mean(scores))
 
     def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        if progress is not None:
+        if progress is not None and not trial.user_attrs.get("over_budget"):
             progress(_progress_line(study, trial))
+        if n_finished(study) >= n_trials:  # also stops the other workers' loops on this study
+            study.stop()
 
     remaining = n_trials - n_finished(study)
     if remaining > 0:
         started = time.perf_counter()
         study.optimize(
             objective,
-            n_trials=remaining,
-            callbacks=[optuna.study.MaxTrialsCallback(n_trials, states=FINISHED), report],
+            # over-budget draws cost no training; the bound only ends a budget nothing fits
+            n_trials=remaining if settings.max_params is None else 50 * remaining,
+            callbacks=[report],
             gc_after_trial=True,
         )
         if progress is not None:

@@ -62,6 +62,8 @@ class StudyConfig:
     :param preprocessing: :class:`~collar_gym.preprocessing.Pipeline` keyword arguments.
     :param objective: ``mounted_precision`` (the paper's) or ``task_cost``.
     :param seed: seed of the samplers, treatments and estimators.
+    :param max_params: parameter budget of a configuration (None: none, the paper's);
+        configurations over it are drawn again untrained (:class:`~classifiers.search.SearchSettings`).
     """
 
     models: tuple[str, ...] = tuple(MODELS)
@@ -73,6 +75,7 @@ class StudyConfig:
     preprocessing: dict[str, Any] = field(default_factory=dict)
     objective: str = "mounted_precision"
     seed: int = 0
+    max_params: int | None = None
 
     def __post_init__(self) -> None:
         for name, values, known in (
@@ -97,7 +100,12 @@ class StudyConfig:
     @property
     def settings(self) -> SearchSettings:
         return SearchSettings(
-            self.folds, self.epochs, dict(self.preprocessing), self.seed, self.objective
+            self.folds,
+            self.epochs,
+            dict(self.preprocessing),
+            self.seed,
+            self.objective,
+            self.max_params,
         )  # type: ignore[arg-type]
 
     @property

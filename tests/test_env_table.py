@@ -17,7 +17,7 @@ def folder(tmp_path, monkeypatch, small_dataset):
 
 def test_envs_on_a_folder_share_one_mapped_table(folder, small_dataset):
     first = CollarScrewEnv(dataset=folder, window=16)
-    tables = list((folder.parent / "cache" / "env").glob("*/table.npy"))
+    tables = list((folder.parent / "cache" / "datasets").glob("*/env/*/table.npy"))
     assert len(tables) == 1
     second = CollarScrewEnv(dataset=str(folder), window=16, split="test")
     assert not second._table.data.flags.owndata and not second._table.data.flags.writeable
@@ -37,12 +37,12 @@ def test_another_window_or_channel_set_gets_its_own_table(folder):
     CollarScrewEnv(dataset=folder, window=16)
     CollarScrewEnv(dataset=folder, window=8)
     CollarScrewEnv(dataset=folder, window=8, channels="ft+rot")
-    assert len(list((folder.parent / "cache" / "env").glob("*/table.npy"))) == 3
+    assert len(list((folder.parent / "cache" / "datasets").glob("*/env/*/table.npy"))) == 3
 
 
 def test_a_broken_table_is_rebuilt_with_a_warning(folder):
     CollarScrewEnv(dataset=folder, window=16)
-    (table,) = (folder.parent / "cache" / "env").glob("*/table.npy")
+    (table,) = (folder.parent / "cache" / "datasets").glob("*/env/*/table.npy")
     table.write_bytes(b"not a table")
     with pytest.warns(UserWarning, match="ignoring a broken table cache"):
         env = CollarScrewEnv(dataset=folder, window=16)

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 import torch
 
-from classifiers.online import OnlineScorer, score_prefixes
+from classifiers.online import OnlineScorer, fixed_input_forward, score_prefixes
 from collar_gym.data import CHANNELS
 from tests.test_artifacts import contact_episode, small_artifact
 
 torch.set_num_threads(1)
 
 
-@pytest.mark.parametrize("model", ["lstm", "cnn", "transformer"])
+@pytest.mark.parametrize("model", ["lstm", "cnn", "transformer", "vit", "mlp"])
 def test_step_by_step_equals_the_batch_replay(model: str) -> None:
     art, data = small_artifact(model)
     e = data[5]
@@ -89,3 +89,28 @@ def test_without_synchronisation_rows_count_from_the_first_sample() -> None:
     stepped = np.array([scorer.update(s) for s in e.signals])
     assert np.array_equal(stepped[4], art.priors) and not np.array_equal(stepped[5], art.priors)
     assert np.allclose(stepped, score_prefixes(art, e), atol=1e-6)
+
+
+@pytest.mark.parametrize("model", ["transformer", "vit"])
+def test_the_traced_forward_computes_what_the_module_does(model: str) -> None:
+    art, data = small_artifact(model, epochs=1)
+    e = data[3]
+    traced, plain = OnlineScorer(art), OnlineScorer(art, trace=False)
+    assert traced._forward is not art.classifier.model_ and plain._forward is art.classifier.model_
+    for s in e.signals:
+        np.testing.assert_allclose(traced.update(s), plain.update(s), rtol=0, atol=1e-6)
+    assert traced.k == 16
+    # made once per model: the scorers of later episodes reuse it
+    assert OnlineScorer(art)._forward is traced._forward
+    assert fixed_input_forward(art.classifier.model_, (1, 16, 7)) is traced._forward
+
+
+def test_the_stream_is_preprocessed_incrementally() -> None:
+    art, data = small_artifact("lstm", epochs=1)
+    e = data[1]
+    scorer = OnlineScorer(art)
+    for t, s in enumerate(e.signals, start=1):
+        scorer.update(s)
+        batch = art.pipeline.transform_prefix(e.signals[:t], pad=False)
+        np.testing.assert_array_equal(scorer.stream.rows, batch)
+    assert scorer.t == len(e) and scorer.contact_index == 40

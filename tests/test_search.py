@@ -124,3 +124,19 @@ def test_other_settings_on_an_existing_study_are_refused(tmp_path, train):
 def test_bad_storage_is_refused(tmp_path):
     with pytest.raises(ValueError, match="expected an Optuna storage URL"):
         open_storage("results.db", tmp_path)
+
+
+def test_configurations_over_the_parameter_budget_are_redrawn_untrained(tmp_path, train):
+    settings = SearchSettings(
+        folds=2, epochs=1, preprocessing={"segments": 8, "clean": False}, max_params=5_000
+    )
+    study = search(train, "mlp", "original", "ft", 2, open_storage(None, tmp_path), settings, None)
+    assert n_finished(study) == 2
+    over = [t for t in study.trials if t.user_attrs.get("over_budget")]
+    assert over and all(
+        t.state == optuna.trial.TrialState.PRUNED and "cv" not in t.user_attrs for t in over
+    )
+    from classifiers.models import build_model
+
+    for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,)):
+        assert build_model("mlp", t.user_attrs["params"], 6, 8).n_params <= 5_000

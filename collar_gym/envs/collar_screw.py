@@ -60,15 +60,25 @@ class CollarScrewEnv(gym.Env):
 
     | Key       | Space                                | Content                                          |
     |-----------|--------------------------------------|--------------------------------------------------|
-    | "signals" | ``Box(-inf, inf, (window, C), float32)`` | the last ``window`` samples of the C channels, newest in the last row |
-    | "elapsed" | ``Box(0, inf, (1,), float32)``        | seconds since the recording started (time of the newest sample) |
+    | "signals" | ``Box(-F, F, (window, C), float32)`` | the last ``window`` samples of the C channels, newest in the last row |
+    | "elapsed" | ``Box(0, F, (1,), float32)``         | seconds from the recording's first sample to its newest one |
+
+    ``F`` is the largest float32 (:data:`FLOAT_MAX`): the values are unbounded in
+    principle, and finite bounds keep Gymnasium's checker from warning about infinite ones.
 
     Each channel is normalised as ``(x - mean) / std`` with per-channel statistics of the
     training split (:attr:`mean`, :attr:`std`, :attr:`channels`; ``x = z * std + mean``
     inverts it). Rows before the first sample are zeros. With the default ``channels="ft"``
     C = 6: ``fx, fy, fz`` (N) and ``mx, my, mz`` (N·m) in the sensor frame. The space works
     as is with Stable-Baselines3's ``MultiInputPolicy`` and with ``FlattenObservation``
-    (then also with ``NormalizeObservation``, which needs a ``Box``).
+    (then also with ``NormalizeObservation``, which needs a ``Box``). Stable-Baselines3's
+    checker advises flattening the 2-D ``signals``; ``MultiInputPolicy`` flattens it itself.
+    Through wrappers, read the statistics with ``env.get_wrapper_attr("mean")``.
+
+    Replay precomputes the normalised, zero-padded samples of every episode in one float32
+    table, so a step is a slice of it. For a dataset given as a folder (or the default
+    dataset) the table is stored once beside the folder's dataset cache entry and
+    memory-mapped, shared by every process replaying that folder.
 
     ## Rewards
     The reward is minus the task's cost, in three terms reported in ``info``:
@@ -88,7 +98,7 @@ class CollarScrewEnv(gym.Env):
 
     ## Starting State
     ``reset`` starts an episode with its first sample seen: ``signals`` is zeros but for
-    its last row, ``elapsed`` is 0 for recordings starting at time 0. Replay draws the
+    its last row, ``elapsed`` is 0. Replay draws the
     episodes of the split in a random order, a new permutation of the split each pass, from
     the environment's RNG; ``reset(options={"episode": i_or_id})`` picks one by position in
     :attr:`dataset` or by id instead. The simulator draws each attempt's conditions
@@ -102,9 +112,11 @@ class CollarScrewEnv(gym.Env):
     thus always ends by the task's own rule; the environment never truncates (``truncated``
     only comes from wrappers such as ``TimeLimit``). Stepping again before ``reset`` raises.
     At the end ``info`` also holds ``outcome`` (the true class name), ``verdict``,
-    ``decision_time`` (seconds) and ``committed``. Every step's ``info`` holds the three
-    cost terms, ``phase`` (the process phase of the newest sample, ``"unknown"`` without
-    phase labels), ``episode_id`` and ``elapsed``.
+    ``decision_time`` (seconds, the ``elapsed`` of the decision) and ``committed``. Every
+    step's ``info`` holds the three cost terms, ``phase`` (the process phase at the newest
+    sample, ``"unknown"`` for recordings without phase labels), ``episode_id`` and
+    ``elapsed``; ``reset``'s the last three. With ``stride > 1`` the last wait before the
+    end stops at the last sample.
 
     ## Arguments
     ```python
@@ -126,8 +138,9 @@ class CollarScrewEnv(gym.Env):
     | `sim_params`  | `SimParams` or None   | `None`      | protocol and model parameters of the simulator (`"sim"` only); None: the lab's protocol |
     | `render_mode` | str or None           | `None`      | `"rgb_array"`: replay draws the signals seen so far with the decision marked; sim renders the MuJoCo scene |
 
-    The normalisation statistics come from the training split of `dataset` (for `"sim"`
-    with `dataset=None`: of the default dataset, the simulator's own reference set).
+    The normalisation statistics always come from the training split of `dataset`, whatever
+    `split` is replayed; for `"sim"` with `dataset=None` that is the default (simulated)
+    dataset's, so a policy sees the same scale live and in replay.
 
     ## Version History
     * v0: Initial version.
@@ -166,29 +179,32 @@ class CollarScrewEnv(gym.Env):
         self._matrix: list[list[float]] = self.costs.matrix.tolist()
         self._time_cost = self.costs.time_cost
         self.source = source
+        self._replay = source == "replay"  # the per-step branches test a bool
         self.window = int(window)
         self.stride = int(stride)
         self.render_mode = render_mode
 
-        data, dataset_key = _load(dataset)
+        data, cache_entry = _load(dataset)
         self.channels: tuple[str, ...] = resolve_channels(channels)
         train = data.subset(_split_positions(data, "train"))
         if source == "replay":
             positions = _split_positions(data, split)
             self.dataset = data.subset(positions)
-            if dataset_key is None:
+            if cache_entry is None:
                 self.normaliser = fit_normaliser(train, self.channels)
                 table = ReplayTable.build(data, self.channels, self.normaliser, self.window)
             else:
                 table, self.normaliser = shared_table(
-                    data, train, self.channels, self.window, dataset_key
+                    data, train, self.channels, self.window, cache_entry
                 )
             self._table = table
+            self._data = table.data  # read on every step
             # what a reset needs of each episode of the split, looked up once
             self._replay_state = [
-                (e, e.id, e.time, float(e.time[0]), e.phases, len(e), int(table.starts[i]))
+                (e, e.id, e.time, float(e.time[0]), e.phases, len(e), int(table.starts[i]),
+                 e.label, e.events.get("jam_onset"))
                 for i, e in zip(positions, self.dataset, strict=True)
-            ]
+            ]  # fmt: skip
             period = float(np.median([e.period for e in self.dataset]))
         else:
             from collar_gym.simulation import Simulator
@@ -233,7 +249,7 @@ class CollarScrewEnv(gym.Env):
             self._cursor = 0
         self._over = False
         self._verdict = None
-        if self.source == "replay":
+        if self._replay:
             self._start_replay(self._pick(options))
         else:
             self._start_sim(options)
@@ -331,9 +347,11 @@ class CollarScrewEnv(gym.Env):
 
     def _start_replay(self, index: int) -> None:
         (
-            self._episode, self._episode_id, self._time, self._t0,
-            self._phases, self._length, self._start,
+            self._episode, self._episode_id, self._time, self._t0, phases,
+            self._length, self._start, self._label, self._jam_onset,
         ) = self._replay_state[index]  # fmt: skip
+        # phase codes as bytes: indexing them is cheaper than indexing a numpy array
+        self._phase_codes = None if phases is None else phases.tobytes()
         self._seen = 1
         self._elapsed = 0.0
 
@@ -355,12 +373,12 @@ class CollarScrewEnv(gym.Env):
     # ---- source-independent helpers (kept cheap: they run every step) -------------------
 
     def _at_end(self) -> bool:
-        if self.source == "replay":
+        if self._replay:
             return self._seen == self._length
         return self._live.done
 
     def _advance(self) -> None:
-        if self.source == "replay":
+        if self._replay:
             self._seen = min(self._seen + self.stride, self._length)
             self._elapsed = float(self._time[self._seen - 1]) - self._t0
             return
@@ -373,17 +391,17 @@ class CollarScrewEnv(gym.Env):
         self._elapsed = (live.n_samples - 1) * self._period
 
     def _observation(self) -> dict[str, np.ndarray]:
-        if self.source == "replay":
+        if self._replay:
             end = self._start + self._seen
-            signals = self._table.data[end - self.window : end].copy()  # a fresh (window, C) array
+            signals = self._data[end - self.window : end].copy()  # a fresh (window, C) array
         else:
             signals = self._live_window.latest()
         return {"signals": signals, "elapsed": np.array([self._elapsed], dtype=np.float32)}
 
     def _phase(self) -> str:
-        if self.source == "sim":
+        if not self._replay:
             return self._live.phase
-        return "unknown" if self._phases is None else PHASES[self._phases[self._seen - 1]]
+        return "unknown" if self._phase_codes is None else PHASES[self._phase_codes[self._seen - 1]]
 
     def _time_of_newest(self) -> float:
         """The newest sample's time on the episode's clock (the one its events use)."""
@@ -391,17 +409,16 @@ class CollarScrewEnv(gym.Env):
 
     def _outcome(self) -> tuple[int, float | None]:
         """The true class index and the jam onset (None if unknown) of the episode."""
-        if self.source == "replay":
-            episode = self._episode
-        else:
-            episode = self._live.finish()
+        if self._replay:
+            return self._label, self._jam_onset
+        episode = self._live.finish()
         return episode.label, episode.events.get("jam_onset")
 
 
-def _load(dataset: str | PathLike[str] | Dataset | None) -> tuple[Dataset, str | None]:
-    """The dataset, and a key of its folder's content when this call loaded it from one.
+def _load(dataset: str | PathLike[str] | Dataset | None) -> tuple[Dataset, Path | None]:
+    """The dataset, and its dataset cache entry when this call loaded it from a folder.
 
-    A ``Dataset`` object gets no key: it may have been changed since it was loaded.
+    A ``Dataset`` object gets no entry: it may have been changed since it was loaded.
     """
     if isinstance(dataset, Dataset):
         return dataset, None
@@ -411,9 +428,9 @@ def _load(dataset: str | PathLike[str] | Dataset | None) -> tuple[Dataset, str |
     data = resolve_dataset(dataset)
     if data.root is None:
         return data, None
-    # the dataset cache's entry name hashes the folder's path, load options and content
+    # the entry of the folder's content as resolve_dataset loaded it (default options)
     entry = DatasetCache(Path(data.root), {"on_error": "raise", "extra_columns": "ignore"}).folder
-    return data, None if entry is None else entry.name
+    return data, entry if entry is not None and entry.is_dir() else None
 
 
 def _split_positions(dataset: Dataset, name: str) -> np.ndarray:

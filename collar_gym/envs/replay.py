@@ -1,9 +1,10 @@
 """The replay source's table: every episode normalised and zero-padded in one float32 array.
 
 Stepping through a recording is then a slice of this table, with no arithmetic per step.
-For a dataset folder the table and its statistics are stored once in the user cache
-(``cache_dir()/env/``) and memory-mapped, so every process replaying that folder (the
-workers of an async vector environment, say) shares one copy in the page cache.
+For a dataset folder the table and its statistics are stored once inside the folder's
+dataset cache entry (:mod:`collar_gym.data.cache`; so they go when the entry goes) and
+memory-mapped, so every process replaying that folder (the workers of an async vector
+environment, say) shares one copy in the page cache.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 from collar_gym.data import DataError, Dataset, Episode
-from collar_gym.paths import cache_dir
 from collar_gym.preprocessing.normalise import Normaliser
 
 #: Bump when the table's layout or its statistics change: older entries are then ignored.
@@ -122,7 +122,7 @@ class ReplayTable:
 
 
 def shared_table(
-    dataset: Dataset, train: Dataset, channels: Sequence[str], window: int, dataset_key: str
+    dataset: Dataset, train: Dataset, channels: Sequence[str], window: int, entry: Path
 ) -> tuple[ReplayTable, Normaliser]:
     """The table of all of ``dataset``'s episodes and the statistics of ``train``, from the cache.
 
@@ -131,16 +131,10 @@ def shared_table(
 
     :param dataset: the episodes as loaded from their folder.
     :param train: its training split, for the statistics.
-    :param dataset_key: identifies the folder's content (the dataset cache's entry name).
+    :param entry: the folder's dataset cache entry, which holds this content's tables.
     """
-    ident = {
-        "version": TABLE_VERSION,
-        "dataset": dataset_key,
-        "channels": list(channels),
-        "window": window,
-    }
-    key = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
-    folder = cache_dir() / "env" / key
+    ident = {"version": TABLE_VERSION, "channels": list(channels), "window": window}
+    folder = entry / "env" / hashlib.sha256(json.dumps(ident).encode()).hexdigest()[:16]
     lengths = np.array([len(e) for e in dataset], dtype=np.int64)
     stats_file, table_file = folder / "stats.json", folder / "table.npy"
     if stats_file.is_file() and table_file.is_file():

@@ -23,6 +23,7 @@ from collar_gym.preprocessing.pipeline import (
     DEFAULT_SEGMENTS,
     Pipeline,
 )
+from collar_gym.preprocessing.streaming import StreamingTransform, complete_rows, prefix_rows
 from collar_gym.preprocessing.sync import (
     BASELINE_SAMPLES,
     CONTACT_K,
@@ -37,7 +38,7 @@ from collar_gym.preprocessing.sync import (
 __all__ = [
     "BASELINE_SAMPLES", "CONTACT_K", "CONTACT_THRESHOLD_N", "DEFAULT_CHANNELS", "DEFAULT_LENGTH",
     "DEFAULT_SEGMENTS", "FORCE_CHANNELS", "MIN_CONTACT_SAMPLES", "MIN_GROUP_SIZE", "MIN_SCALE_LOG_RANGE", "MIN_SCALE_SAMPLES", "MIN_STD", "OUTLIER_THRESHOLD",
-    "Normaliser", "OutlierRecord", "OutlierReport", "Pad", "Pipeline",
-    "clean_outliers", "contact_deviation", "first_contact_index", "fix_length", "paa",
-    "robust_z", "synchronise",
+    "Normaliser", "OutlierRecord", "OutlierReport", "Pad", "Pipeline", "StreamingTransform",
+    "clean_outliers", "complete_rows", "contact_deviation", "first_contact_index", "fix_length", "paa",
+    "prefix_rows", "robust_z", "synchronise",
 ]  # fmt: skip

@@ -32,13 +32,35 @@ def paa(x: np.ndarray, n_segments: int) -> np.ndarray:
     t = x.shape[0]
     if t == 0:
         raise ValueError("cannot compute the PAA of an empty series")
+    cum = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)], axis=0)
+    return paa_segments(cum, x, t, n_segments, 0, n_segments)
+
+
+def paa_segments(
+    cum: np.ndarray, x: np.ndarray, t: int, n_segments: int, first: int, stop: int
+) -> np.ndarray:
+    """Segments ``first..stop-1`` of the PAA of a ``t``-sample series to ``n_segments``.
+
+    The one computation behind :func:`paa`, also used on a series still arriving
+    (:class:`~collar_gym.preprocessing.streaming.StreamingTransform`): segment ``j`` needs
+    only the samples before its right edge ``(j + 1) * t / n_segments``, so ``x`` and
+    ``cum`` may hold just the samples seen so far.
+
+    :param cum: the running sums ``cum[i] = x[0] + ... + x[i - 1]`` (``cum[0] = 0``), float64,
+        at least up to the right edge of segment ``stop - 1``.
+    :param x: the samples seen so far, float64 (at least those that straddle an edge).
+    :param t: the length of the whole series.
+    :param n_segments: the number of segments of the whole series.
+    :param first: the first segment wanted.
+    :param stop: one past the last segment wanted.
+    :return: float64 array (stop - first,) or (stop - first, C).
+    """
     # Integral of the step function at the segment edges j*T/N, in exact integer parts:
-    # edge = whole + frac, integral = cumsum[whole] + frac * x[whole].
-    edges = np.arange(n_segments + 1, dtype=np.int64) * t
+    # edge = whole + frac, integral = cum[whole] + frac * x[whole].
+    edges = np.arange(first, stop + 1, dtype=np.int64) * t
     whole, rest = np.divmod(edges, n_segments)
     frac = rest / n_segments
-    cum = np.concatenate([np.zeros((1,) + x.shape[1:]), np.cumsum(x, axis=0)], axis=0)
-    step = x[np.minimum(whole, t - 1)]  # at the last edge frac is 0, any sample will do
+    step = x[np.minimum(whole, len(x) - 1)]  # where frac is 0 any sample will do
     if x.ndim == 2:
         frac = frac[:, None]
     integral = cum[whole] + frac * step

@@ -23,7 +23,8 @@ padded with their last sample. PAA to 200 segments of 25 samples (300 ms each) s
 sensor noise and gives the models a short input.
 
 Online use: :meth:`Pipeline.transform_prefix` maps the stream seen so far to the model
-input (see there).
+input (see there); :class:`~collar_gym.preprocessing.streaming.StreamingTransform` keeps
+its ``pad=False`` rows up to date sample by sample, at the cost of the new samples only.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from collar_gym.preprocessing.length import Pad, fix_length
 from collar_gym.preprocessing.normalise import Normaliser
 from collar_gym.preprocessing.outliers import OUTLIER_THRESHOLD, OutlierReport, clean_outliers
 from collar_gym.preprocessing.paa import paa
+from collar_gym.preprocessing.streaming import complete_rows
 from collar_gym.preprocessing.sync import (
     BASELINE_SAMPLES,
     CONTACT_K,
@@ -330,8 +332,7 @@ class Pipeline:
             return self._finish(np.asarray(seen, dtype=np.float64))
         if self.length is None:
             raise ValueError("pad=False with PAA needs a fixed length to know the segment width")
-        complete = min(len(x), self.length) * self.segments // self.length
-        return self._finish(self._shape(x)[:complete])
+        return self._finish(self._shape(x)[: complete_rows(self, len(x))])
 
     # ----------------------------------------------------------------- persistence
     def to_dict(self) -> dict[str, Any]:

@@ -78,12 +78,35 @@ def contact_deviation(
     forces = _forces(source)
     if len(forces) == 0:
         return np.zeros(0), float(threshold)
-    base = forces[:baseline_samples]
-    d = np.linalg.norm(forces - np.median(base, axis=0), axis=1)
-    d_base = d[: len(base)]
+    centre, thr = contact_baseline(forces[:baseline_samples], threshold, k)
+    return deviation(forces, centre), thr
+
+
+def deviation(forces: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """``|f - centre|`` of (T, 3) forces, row by row (so any slice of rows gives the same values)."""
+    return np.linalg.norm(forces - centre, axis=1)
+
+
+def contact_baseline(base: np.ndarray, threshold: float, k: float) -> tuple[np.ndarray, float]:
+    """The free-air centre and the contact threshold of :func:`contact_deviation`.
+
+    :param base: the (b, 3) free-air force samples, float64.
+    :param threshold: the absolute floor of the threshold, in N.
+    :param k: multiplier of the baseline's robust spread (1.4826 * MAD).
+    :return: ``(centre, thr)``: the per-axis median of ``base`` and the threshold in N.
+    """
+    centre = np.median(base, axis=0)
+    d_base = deviation(base, centre)
     med = float(np.median(d_base))
     spread = 1.4826 * float(np.median(np.abs(d_base - med)))
-    return d, max(float(threshold), med + k * spread)
+    return centre, max(float(threshold), med + k * spread)
+
+
+def first_run(above: np.ndarray, min_samples: int) -> int | None:
+    """The index of the first of ``min_samples`` consecutive True values of ``above``, or None."""
+    runs = np.convolve(above.astype(np.int64), np.ones(min_samples, dtype=np.int64), mode="valid")
+    hits = np.flatnonzero(runs == min_samples)
+    return int(hits[0]) if len(hits) else None
 
 
 def first_contact_index(
@@ -113,10 +136,7 @@ def first_contact_index(
     d, thr = contact_deviation(source, threshold, k, baseline_samples)
     if len(d) < max(baseline_samples, min_samples):
         return None  # the baseline is not complete: a contact found now could still move
-    above = (d > thr).astype(np.int64)
-    runs = np.convolve(above, np.ones(min_samples, dtype=np.int64), mode="valid")
-    hits = np.flatnonzero(runs == min_samples)
-    return int(hits[0]) if len(hits) else None
+    return first_run(d > thr, min_samples)
 
 
 def synchronise(

@@ -137,4 +137,4 @@ def class_frequencies(labels: Sequence[int] | np.ndarray) -> dict[str, float]:
     from collar_gym.data import CLASSES
 
     counts = np.bincount(np.asarray(labels, dtype=int), minlength=len(CLASSES))
-    return {c: float(k) / max(1, len(labels)) for c, k in zip(CLASSES, counts)}
+    return {c: float(k) / max(1, len(labels)) for c, k in zip(CLASSES, counts, strict=True)}

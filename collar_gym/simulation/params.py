@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -31,9 +31,9 @@ class SimParams:
 
     # --- integration -------------------------------------------------------------------
     #: Physics timestep (s); the control period is ``timestep * substeps``.
-    timestep: float = 0.002
+    timestep: float = 0.004
     #: Physics steps per 12 ms control cycle.
-    substeps: int = 6
+    substeps: int = 3
 
     # --- protocol ----------------------------------------------------------------------
     #: Approach speed towards the pin (m/s).
@@ -117,9 +117,9 @@ class SimParams:
     running_torque_spread: float = 0.3
     overlap_mean: float = 1.0
     overlap_std: float = 0.11
-    start_ramp_scale: float = 15.0
+    start_ramp_scale: float = 14.0
     p_debris: float = 0.12
-    p_damaged: float = 0.12
+    p_damaged: float = 0.13
     severity_median: float = 0.8
     severity_spread: float = 0.6
     gain_std: float = 0.05
@@ -233,8 +233,8 @@ class Conditions:
         friction            N(0.2, 0.04), clipped to [0.05, 0.5]
         running_torque      log-normal, median 0.15 N·m, sigma 0.3
         overlap             N(1.0, 0.11) (thread tolerances of collar and pin)
-        start_ramp          exponential, mean 15 deg (worn thread starts)
-        damage_kind         debris 12 %, damaged 12 %, none otherwise
+        start_ramp          exponential, mean 14 deg (worn thread starts)
+        damage_kind         debris 12 %, damaged 13 %, none otherwise
         damage_angle        U(0, screw_angle) deg of engaged rotation
         damage_severity     log-normal, median 0.8, sigma 0.6 (x torque limit)
         cross_delay         U(0, 0.8 screw_angle) deg

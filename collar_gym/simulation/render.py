@@ -22,10 +22,10 @@ def _camera(model: mujoco.MjModel) -> mujoco.MjvCamera:
     """A free camera looking at the collar and the pin tip from the side, slightly above."""
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = (0.0, 0.0, -0.002)
-    cam.distance = 0.06
-    cam.azimuth = 135.0
-    cam.elevation = -20.0
+    cam.lookat[:] = (0.0, 0.0, -0.003)
+    cam.distance = 0.04
+    cam.azimuth = 120.0
+    cam.elevation = -12.0
     return cam
 
 

@@ -119,17 +119,17 @@ class LiveEpisode:
         # sensor errors: one noise stream per episode, drawn up front
         rng = np.random.default_rng(c.seed)
         scale = np.array([p.noise_force] * 3 + [p.noise_moment] * 3)
-        self._noise = rng.standard_normal((self._n_max, 6)) * scale
+        noise = rng.standard_normal((self._n_max, 6)) * scale
         self._jitter = rng.normal(0.0, p.time_jitter, self._n_max) if p.time_jitter > 0 else None
-        self._bias = np.asarray(c.ft_bias)
-        self._drift = np.asarray(c.ft_drift)
+        times = np.arange(self._n_max)[:, None] * p.period
+        self._error = noise + np.asarray(c.ft_bias) + np.asarray(c.ft_drift) * times
 
         # initial state: hovering over the pin with the approach offset
         d.qpos[:] = (c.offset[0], c.offset[1], self._z_start, 0.0)
         d.ctrl[:] = d.qpos
         d.mocap_pos[0] = (0.0, 0.0, self.thread.free_height(0.0))
         mujoco.mj_forward(m, d)
-        self._tare = d.sensordata[:6].copy()
+        self._error -= d.sensordata[:6]  # the robot tares the sensor before the approach
 
         # protocol state
         self._stage = _ALIGN
@@ -180,27 +180,24 @@ class LiveEpisode:
             raise RuntimeError(f"episode {self.id} is over: call finish() for the episode")
         p, d, k = self.params, self.data, self._k_step
         t = k * p.period
-        sd = d.sensordata
-        ft = sd[:6] - self._tare + self._bias + self._drift * t + self._noise[k]
-        qpos, qvel = d.qpos, d.qvel
+        ft = d.sensordata[:6] + self._error[k]
+        x, y, z, theta = d.qpos.tolist()
+        vx, vy, vz, omega = d.qvel.tolist()
         ox, oy, oz = p.work_origin
         row = self._signals[k]
-        row[0] = ox + 1000.0 * qpos[0]
-        row[1] = oy + 1000.0 * qpos[1]
-        row[2] = oz + 1000.0 * (qpos[2] + _COLLAR_Z0)
-        row[5] = math.degrees(qpos[3])
+        row[0:3] = (ox + 1000.0 * x, oy + 1000.0 * y, oz + 1000.0 * (z + _COLLAR_Z0))
+        row[5] = math.degrees(theta)
         row[6:12] = ft
-        row[12] = 1000.0 * qvel[0]
-        row[13] = 1000.0 * qvel[1]
-        row[14] = 1000.0 * qvel[2]
-        row[17] = math.degrees(qvel[3])
+        row[12:15] = (1000.0 * vx, 1000.0 * vy, 1000.0 * vz)
+        row[17] = math.degrees(omega)
         self._phases[k] = self._stage
-        if "first_contact" not in self.events and d.ncon > 0:
+        if d.ncon > 0 and "first_contact" not in self.events:
             self.events["first_contact"] = t
 
-        self._protocol(t, float(ft[2]))
+        ft = ft.tolist()
+        self._protocol(t, ft[2])
         self._admittance(ft)
-        self._thread_forces(t)
+        self._thread_forces(t, theta)
         mujoco.mj_step(self.model, d, p.substeps)
         self._k_step = k + 1
         if t >= self._screw_end + p.settle - 1e-9 or self._k_step >= self._n_max:
@@ -246,11 +243,11 @@ class LiveEpisode:
         level = sum(hist[-n - 3 : -3]) / n
         return recent < level - p.backspin_drop
 
-    def _admittance(self, ft: np.ndarray) -> None:
+    def _admittance(self, ft: list[float]) -> None:
         """M a + B v + K x = F_env on the measured force, semi-implicit Euler at 12 ms."""
         p, d = self.params, self.data
-        r = d.site_xmat[self._site]
-        f0, f1, f2 = float(ft[0]), float(ft[1]), float(ft[2])
+        r = d.site_xmat[self._site].tolist()
+        f0, f1, f2 = ft[0], ft[1], ft[2]
         # the sensor reads the flange's push on the tool: the environment's force is opposite
         env = (
             -(r[0] * f0 + r[1] * f1 + r[2] * f2),
@@ -269,24 +266,23 @@ class LiveEpisode:
         ctrl[1] = c.offset[1] + self._xa[1]
         ctrl[2] = z_ref + self._xa[2]
 
-    def _thread_forces(self, t: float) -> None:
+    def _thread_forces(self, t: float, theta: float) -> None:
         d, th = self.data, self.thread
-        crest = d.geom_xpos[self._crest]
-        gap = crest[2] - CREST_RADIUS - d.mocap_pos[0, 2]
+        cx, cy, cz = d.geom_xpos[self._crest].tolist()
+        gap = cz - CREST_RADIUS - th.height
         was_engaged = th.engaged
-        out = th.update(float(d.qpos[3]), math.hypot(crest[0], crest[1]), gap)
+        out = th.update(theta, math.hypot(cx, cy), gap)
         if th.engaged and not was_engaged:
             self.events["thread_engagement"] = t
-            self._crest_e = float(crest[2])
+            self._crest_e = cz
         if th.engaged and "jam_onset" not in self.events:
-            if th.binding(float(d.qpos[3]) - th.theta_e) > 0.25 * self.conditions.torque_limit:
+            if th.binding(theta - th.theta_e) > 0.25 * self.conditions.torque_limit:
                 self.events["jam_onset"] = t
         d.mocap_pos[0, 2] = out.flank_height
-        f = d.xfrc_applied[self._collar]
-        f[2] = out.lift
-        f[3] = out.bend * self._bend_axis[0]
-        f[4] = out.bend * self._bend_axis[1]
-        f[5] = out.torque  # about +z: against screwing (screwing turns about -z)
+        # about +z: against screwing (screwing turns about -z)
+        d.xfrc_applied[self._collar, 2:] = (
+            out.lift, out.bend * self._bend_axis[0], out.bend * self._bend_axis[1], out.torque,
+        )
 
     # --- the end ----------------------------------------------------------------------
     def outcome_rule(self) -> tuple[Outcome, dict[str, float]]:

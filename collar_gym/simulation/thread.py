@@ -129,6 +129,7 @@ class Thread:
             if not self.stripped:
                 self.stripped = True
                 self.height_s = self.height_e - self.pitch * self.strip_at / TWO_PI
+            self.height = self.height_s
             return ThreadOutput(self.height_s, 0.3 * self.c.running_torque, 0.0, 0.0)
         height = self.height = self.height_e - self.pitch * phi / TWO_PI
         running = self.c.running_torque * min(1.0, max(0.0, phi) / math.radians(60.0))

@@ -18,13 +18,13 @@
 -->
 <mujoco model="collar_pin">
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.002" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic">
+  <option timestep="0.004" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic">
     <flag warmstart="enable"/>
   </option>
   <size memory="256K"/>
 
   <default>
-    <geom contype="0" conaffinity="0" solref="0.004 1" solimp="0.95 0.99 0.0002" friction="0.2 0.005 0.0001" margin="0.00002"/>
+    <geom contype="0" conaffinity="0" solref="0.004 1" solimp="0.95 0.99 0.0002" friction="0.2 0.005 0.0001" margin="0.000005"/>
     <default class="bore">
       <geom type="capsule" size="0.0003" contype="1" conaffinity="0" mass="0.0002" rgba="0.75 0.75 0.8 1"/>
     </default>
@@ -38,6 +38,7 @@
 
   <visual>
     <global offwidth="640" offheight="480"/>
+    <headlight ambient="0.45 0.45 0.45" diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1"/>
   </visual>
 
   <asset>
@@ -49,8 +50,7 @@
     <light pos="0.05 -0.05 0.15" dir="-0.3 0.3 -1" directional="false"/>
     <!-- the structure (aircraft skin) and the threaded pin (#10-32 UNF: 4.8 mm major diameter) -->
     <geom name="structure" type="box" pos="0 0 -0.013" size="0.03 0.03 0.005" material="grid" contype="0" conaffinity="0"/>
-    <geom name="pin_tip" type="sphere" pos="0 0 -0.0024" size="0.0024" contype="0" conaffinity="1" rgba="0.55 0.55 0.6 1"/>
-    <geom name="pin" type="capsule" fromto="0 0 -0.0080 0 0 -0.0048" size="0.0024" contype="0" conaffinity="1" rgba="0.55 0.55 0.6 1"/>
+    <geom name="pin" type="capsule" fromto="0 0 -0.0080 0 0 -0.0024" size="0.0024" contype="0" conaffinity="1" rgba="0.55 0.55 0.6 1"/>
 
     <!-- the pin's thread flank under the collar's thread start: height set by thread.py -->
     <body name="thread_flank" mocap="true" pos="0 0 -0.003">
@@ -69,29 +69,29 @@
       <body name="ft" pos="0 0 -0.010" gravcomp="1">
         <inertial pos="0 0 -0.008" mass="0.35" diaginertia="0.0002 0.0002 0.0001"/>
         <site name="ft_site" pos="0 0 0" euler="180 0 0" size="0.004"/>
-        <geom class="visual" type="cylinder" size="0.012 0.006" pos="0 0 0" rgba="0.2 0.2 0.25 1"/>
-        <geom class="visual" type="box" size="0.003 0.009 0.006" pos="0.008 0 -0.012" rgba="0.3 0.3 0.35 1"/>
-        <geom class="visual" type="box" size="0.003 0.009 0.006" pos="-0.008 0 -0.012" rgba="0.3 0.3 0.35 1"/>
+        <geom class="visual" type="cylinder" size="0.012 0.006" pos="0 0 0" rgba="0.2 0.2 0.25 0.6"/>
+        <geom class="visual" type="box" size="0.003 0.009 0.006" pos="0.008 0 -0.012" rgba="0.3 0.3 0.35 0.35"/>
+        <geom class="visual" type="box" size="0.003 0.009 0.006" pos="-0.008 0 -0.012" rgba="0.3 0.3 0.35 0.35"/>
         <!-- the collar; its tilt in the gripper is set per episode (Conditions.tilt) -->
         <body name="collar" pos="0 0 -0.015" gravcomp="1">
           <inertial pos="0 0 0.0025" mass="0.005" diaginertia="1e-7 1e-7 1e-7"/>
           <geom class="visual" type="cylinder" size="0.0058 0.0025" pos="0 0 0.0025" rgba="0.8 0.7 0.3 0.5"/>
-        <geom name="lead_in0" class="bore" fromto="0.0042 0 0.0003 0.00275 0 0.00175"/>
-        <geom name="lead_in1" class="bore" fromto="0.0021 0.00363731 0.0003 0.001375 0.00238157 0.00175"/>
-        <geom name="lead_in2" class="bore" fromto="-0.0021 0.00363731 0.0003 -0.001375 0.00238157 0.00175"/>
-        <geom name="lead_in3" class="bore" fromto="-0.0042 5.14352e-19 0.0003 -0.00275 3.36778e-19 0.00175"/>
-        <geom name="lead_in4" class="bore" fromto="-0.0021 -0.00363731 0.0003 -0.001375 -0.00238157 0.00175"/>
-        <geom name="lead_in5" class="bore" fromto="0.0021 -0.00363731 0.0003 0.001375 -0.00238157 0.00175"/>
-        <geom name="bore0" class="bore" fromto="0.00194454 0.00194454 0.00175 0.00194454 0.00194454 0.005"/>
-        <geom name="bore1" class="bore" fromto="-0.00194454 0.00194454 0.00175 -0.00194454 0.00194454 0.005"/>
-        <geom name="bore2" class="bore" fromto="-0.00194454 -0.00194454 0.00175 -0.00194454 -0.00194454 0.005"/>
-        <geom name="bore3" class="bore" fromto="0.00194454 -0.00194454 0.00175 0.00194454 -0.00194454 0.005"/>
-        <geom name="face0" class="face" pos="0.00446003 0.002575 0.0003" euler="0 0 30.0"/>
-        <geom name="face1" class="face" pos="3.15347e-19 0.00515 0.0003" euler="0 0 90.0"/>
-        <geom name="face2" class="face" pos="-0.00446003 0.002575 0.0003" euler="0 0 150.0"/>
-        <geom name="face3" class="face" pos="-0.00446003 -0.002575 0.0003" euler="0 0 210.0"/>
-        <geom name="face4" class="face" pos="-9.4604e-19 -0.00515 0.0003" euler="0 0 270.0"/>
-        <geom name="face5" class="face" pos="0.00446003 -0.002575 0.0003" euler="0 0 330.0"/>
+          <geom name="lead_in0" class="bore" fromto="0.0042 0 0.0003 0.0028 0 0.00175"/>
+          <geom name="lead_in1" class="bore" fromto="0.0021 0.00363731 0.0003 0.0014 0.00242487 0.00175"/>
+          <geom name="lead_in2" class="bore" fromto="-0.0021 0.00363731 0.0003 -0.0014 0.00242487 0.00175"/>
+          <geom name="lead_in3" class="bore" fromto="-0.0042 5.14352e-19 0.0003 -0.0028 3.42901e-19 0.00175"/>
+          <geom name="lead_in4" class="bore" fromto="-0.0021 -0.00363731 0.0003 -0.0014 -0.00242487 0.00175"/>
+          <geom name="lead_in5" class="bore" fromto="0.0021 -0.00363731 0.0003 0.0014 -0.00242487 0.00175"/>
+          <geom name="bore0" class="bore" fromto="0.0019799 0.0019799 0.00175 0.0019799 0.0019799 0.0026"/>
+          <geom name="bore1" class="bore" fromto="-0.0019799 0.0019799 0.00175 -0.0019799 0.0019799 0.0026"/>
+          <geom name="bore2" class="bore" fromto="-0.0019799 -0.0019799 0.00175 -0.0019799 -0.0019799 0.0026"/>
+          <geom name="bore3" class="bore" fromto="0.0019799 -0.0019799 0.00175 0.0019799 -0.0019799 0.0026"/>
+          <geom name="face0" class="face" pos="0.00446003 0.002575 0.0003" euler="0 0 30.0"/>
+          <geom name="face1" class="face" pos="3.15347e-19 0.00515 0.0003" euler="0 0 90.0"/>
+          <geom name="face2" class="face" pos="-0.00446003 0.002575 0.0003" euler="0 0 150.0"/>
+          <geom name="face3" class="face" pos="-0.00446003 -0.002575 0.0003" euler="0 0 210.0"/>
+          <geom name="face4" class="face" pos="-9.4604e-19 -0.00515 0.0003" euler="0 0 270.0"/>
+          <geom name="face5" class="face" pos="0.00446003 -0.002575 0.0003" euler="0 0 330.0"/>
           <!-- the collar's thread start, resting on the pin's thread flank -->
           <geom name="crest" type="sphere" size="0.0002" pos="0 0 0.00175" contype="2" conaffinity="0" group="3" mass="0"/>
         </body>

@@ -1,0 +1,100 @@
+"""``collar-screw data plot``: example episodes of each class, phases and events marked."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from collar_gym.cli.app import console, data_app
+from collar_gym.data import CLASSES, EVENTS, PHASES, Dataset
+
+_PHASE_COLOURS = {"alignment": "#e8eef7", "backspin": "#fdf1dc", "screwing": "#e6f4e6"}
+_EVENT_STYLES = {
+    "first_contact": ("tab:green", "--"),
+    "thread_engagement": ("tab:blue", "-."),
+    "jam_onset": ("tab:red", ":"),
+}
+
+
+def plot_examples(dataset: Dataset, out: Path, per_class: int = 2, seed: int = 0) -> Path:
+    """Draw ``per_class`` random episodes of each class: axial force, torque and rotation.
+
+    Phase spans are shaded (when the episodes carry phases) and event times drawn as lines.
+
+    :param dataset: the episodes (all 18 channels, or at least fz, mz and rotz).
+    :param out: the PNG file to write.
+    :param per_class: examples per class (columns).
+    :param seed: picks the examples.
+    :return: the file written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rng = np.random.default_rng(seed)
+    labels = dataset.labels
+    fig, axes = plt.subplots(
+        len(CLASSES), per_class, figsize=(5.5 * per_class, 3.2 * len(CLASSES)), squeeze=False
+    )
+    for row in range(len(CLASSES)):
+        members = np.flatnonzero(labels == row)
+        chosen = rng.choice(members, size=min(per_class, len(members)), replace=False)
+        for col in range(per_class):
+            ax = axes[row, col]
+            if col >= len(chosen):
+                ax.set_axis_off()
+                continue
+            _draw(ax, dataset[int(chosen[col])])
+    handles = [
+        plt.Line2D([], [], color=c, linestyle=s, label=e.replace("_", " "))
+        for e, (c, s) in _EVENT_STYLES.items()
+    ] + [plt.Rectangle((0, 0), 1, 1, color=c, label=p) for p, c in _PHASE_COLOURS.items()]
+    fig.legend(handles=handles, loc="lower center", ncol=6, fontsize="small", frameon=False)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def _draw(ax, episode) -> None:
+    t = episode.time
+    if episode.phases is not None:
+        for code, phase in enumerate(PHASES):
+            inside = np.flatnonzero(episode.phases == code)
+            if inside.size:
+                ax.axvspan(t[inside[0]], t[inside[-1]], color=_PHASE_COLOURS[phase], zorder=0)
+    ax.plot(t, episode.channel("fz"), color="tab:purple", linewidth=0.7, label="fz (N)")
+    ax.set_ylabel("fz (N)", color="tab:purple", fontsize="small")
+    twin = ax.twinx()
+    twin.plot(t, episode.channel("mz"), color="tab:orange", linewidth=0.7)
+    twin.set_ylabel("mz (N·m)", color="tab:orange", fontsize="small")
+    rot = ax.twinx()
+    rot.spines["right"].set_position(("axes", 1.13))
+    rot.plot(t, episode.channel("rotz"), color="0.35", linewidth=0.8)
+    rot.set_ylabel("rotz (deg)", color="0.35", fontsize="small")
+    for event in EVENTS:
+        if event in episode.events:
+            colour, style = _EVENT_STYLES[event]
+            ax.axvline(episode.events[event], color=colour, linestyle=style, linewidth=1.2)
+    ax.set_title(f"{episode.id}: {episode.outcome.value}", fontsize="small")
+    ax.set_xlabel("time (s)", fontsize="small")
+    ax.set_xlim(t[0], t[-1])
+
+
+@data_app.command("plot")
+def plot(
+    path: Annotated[Path, typer.Argument(help="Dataset folder holding meta.csv and data/.")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path("episodes.png"),
+    per_class: Annotated[int, typer.Option("--per-class", min=1, help="Examples per class.")] = 2,
+    seed: Annotated[int, typer.Option("--seed", help="Picks the examples.")] = 0,
+) -> None:
+    """Draw example episodes of each class with phase boundaries and event times (PNG)."""
+    from collar_gym.data.io import load_dataset
+
+    written = plot_examples(load_dataset(path), out, per_class, seed)
+    console.print(f"wrote {written}", highlight=False)

@@ -1,0 +1,223 @@
+"""The MuJoCo simulator: determinism, output layout, outcomes from the physics, live API."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from collar_gym.data import CHANNELS, COLUMNS, PHASES, SAMPLE_PERIOD
+from collar_gym.data.io import load_dataset, write_dataset
+from collar_gym.data.validate import validate_dataset
+from collar_gym.simulation import (
+    Conditions,
+    RenderUnavailable,
+    SimParams,
+    Simulator,
+    cached_dataset,
+    class_frequencies,
+    episode_conditions,
+    simulate_dataset,
+)
+
+#: A short protocol for tests: 1 s alignment, fast backspin and screwing (300 deg in 10 s).
+FAST = SimParams(alignment_duration=1.0, backspin_speed=60.0, screw_speed=30.0)
+
+
+@pytest.fixture(scope="module")
+def simulator() -> Simulator:
+    return Simulator(FAST)
+
+
+def test_same_seed_same_episodes_whatever_the_workers():
+    one = simulate_dataset(3, seed=5, workers=1, progress=False, params=FAST)
+    again = simulate_dataset(3, seed=5, workers=1, progress=False, params=FAST)
+    two = simulate_dataset(3, seed=5, workers=2, progress=False, params=FAST)
+    for a, b, c in zip(one, again, two, strict=True):
+        assert a.id == b.id == c.id
+        assert a.outcome == b.outcome == c.outcome
+        np.testing.assert_array_equal(a.signals, b.signals)
+        np.testing.assert_array_equal(a.signals, c.signals)
+        assert a.events == c.events
+    other = simulate_dataset(1, seed=6, workers=1, progress=False, params=FAST)
+    assert not np.array_equal(other[0].signals[:100], one[0].signals[:100])
+
+
+def test_episode_conditions_do_not_depend_on_count():
+    assert episode_conditions(2, 3)[1] == episode_conditions(5, 3)[1]
+
+
+def test_written_dataset_validates_and_loads_back(tmp_path):
+    dataset = simulate_dataset(2, seed=1, workers=1, progress=False, params=FAST)
+    root = write_dataset(dataset, tmp_path / "sim")
+    assert [p for p in validate_dataset(root) if p.severity == "error"] == []
+    header = (root / "data" / f"{dataset[0].id}.csv").read_text().splitlines()[0]
+    assert header.split(",") == list(COLUMNS)
+    loaded = load_dataset(root, cache=False)
+    for original, back in zip(dataset, loaded, strict=True):
+        assert back.channels == CHANNELS and back.source == "sim"
+        assert back.period == pytest.approx(SAMPLE_PERIOD)
+        np.testing.assert_allclose(np.diff(back.time), SAMPLE_PERIOD, atol=1e-9)
+        assert back.outcome == original.outcome
+        np.testing.assert_allclose(back.signals, original.signals, rtol=1e-6, atol=1e-6)
+        np.testing.assert_array_equal(back.phases, original.phases)
+        assert back.events == pytest.approx(original.events)
+        assert back.meta["conditions"] == original.meta["conditions"]
+
+
+@pytest.mark.parametrize(
+    ("conditions", "expected"),
+    [
+        (Conditions(offset=(0.0005, 0.0), thread_phase=90.0), "mounted"),
+        (Conditions(offset=(0.003, 0.0), thread_phase=250.0), "mounted"),
+        (Conditions(tilt=(3.0, 0.0), cross_delay=0.0), "jammed"),
+        (Conditions(damage_kind="damaged", damage_severity=2.0, damage_angle=60.0), "jammed"),
+        (Conditions(offset=(0.0052, 0.0)), "not_mounted"),
+        (Conditions(overlap=0.7), "not_mounted"),
+    ],
+    ids=["aligned", "3mm-offset", "gross-tilt", "damaged-thread", "beyond-chamfer", "loose-thread"],
+)
+def test_hand_set_conditions_lead_to_their_outcome(simulator, conditions, expected):
+    episode = simulator.run(conditions, "case")
+    assert episode.outcome.value == expected, episode.meta["final"]
+    final = episode.meta["final"]
+    if expected == "mounted":
+        assert final["advance_mm"] >= 1000 * FAST.min_advance
+        assert "thread_engagement" in episode.events
+    if expected == "jammed":
+        assert final["rotation_lag_deg"] > FAST.stall_lag
+        assert episode.events["thread_engagement"] <= episode.events["jam_onset"]
+
+
+def test_episode_layout_phases_and_events(simulator):
+    episode = simulator.run(Conditions(offset=(0.003, 0.0), thread_phase=250.0), "layout")
+    assert episode.signals.dtype == np.float32 and episode.signals.shape[1] == len(CHANNELS)
+    assert episode.time[0] == 0.0
+    np.testing.assert_allclose(np.diff(episode.time), SAMPLE_PERIOD)
+    assert set(np.unique(episode.phases)) == set(range(len(PHASES)))
+    assert np.all(np.diff(episode.phases) >= 0)
+    # a recording starts shortly before the collar touches the pin
+    assert 0.1 < episode.events["first_contact"] < 3.0
+    # the axial load is near zero in the air and near the preload once pressed on the pin
+    fz = episode.channel("fz")
+    assert abs(fz[:5].mean()) < 1.0
+    aligned = episode.phases == 0
+    assert 5.0 < np.median(fz[aligned][-20:]) < 15.0
+    # screwing turns the collar by the protocol's angle, carried by rotz
+    rotz = episode.channel("rotz")
+    start = episode.meta["protocol"]["screwing_start"]
+    turned = rotz[-1] - rotz[np.searchsorted(episode.time, start)]
+    assert turned == pytest.approx(FAST.screw_angle, abs=5.0)
+    json.dumps(episode.meta)  # serialisable as the project's meta column
+
+
+def test_live_steps_reproduce_run(simulator):
+    conditions = Conditions.sample(np.random.default_rng(3), FAST)
+    whole = simulator.run(conditions, "live")
+    live = simulator.start(conditions, "live")
+    rows = []
+    assert live.phase == "alignment" and not live.done
+    while not live.done:
+        assert live.t == pytest.approx(len(rows) * SAMPLE_PERIOD)
+        row = live.step()
+        assert row.shape == (len(CHANNELS),) and row.dtype == np.float32
+        rows.append(row)
+    np.testing.assert_array_equal(np.stack(rows), whole.signals)
+    assert live.finish().outcome == whole.outcome
+    with pytest.raises(RuntimeError):
+        live.step()
+
+
+def test_finish_early_simulates_the_rest(simulator):
+    conditions = Conditions.sample(np.random.default_rng(4), FAST)
+    whole = simulator.run(conditions, "early")
+    live = simulator.start(conditions, "early")
+    for _ in range(100):
+        live.step()
+    episode = live.finish()
+    assert episode.outcome == whole.outcome
+    np.testing.assert_array_equal(episode.signals, whole.signals)
+
+
+def test_conditions_round_trip_and_checks():
+    conditions = Conditions.sample(np.random.default_rng(0))
+    assert Conditions.from_dict(json.loads(json.dumps(conditions.to_dict()))) == conditions
+    with pytest.raises(ValueError, match="damage_kind"):
+        Conditions(damage_kind="rusty")
+    with pytest.raises(ValueError, match="12 ms"):
+        Simulator(SimParams(timestep=0.002, substeps=5))
+
+
+def test_sampled_conditions_follow_their_distributions():
+    rng = np.random.default_rng(0)
+    draws = [Conditions.sample(rng) for _ in range(400)]
+    offsets = np.array([np.hypot(*c.offset) for c in draws])
+    assert 2.8e-3 < offsets.mean() < 3.2e-3
+    kinds = [c.damage_kind for c in draws]
+    assert 0.15 < (np.array(kinds) != "none").mean() < 0.35
+    assert len({c.seed for c in draws}) == len(draws)
+
+
+def test_cached_dataset_generates_once_then_loads(tmp_path, monkeypatch):
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path))
+    first = cached_dataset(2, seed=9, params=FAST, workers=1, progress=False)
+    folders = list((tmp_path / "simulated").iterdir())
+    assert len(folders) == 1 and (folders[0] / "meta.csv").exists()
+    stamp = (folders[0] / "meta.csv").stat().st_mtime_ns
+    second = cached_dataset(2, seed=9, params=FAST, workers=1, progress=False)
+    assert (folders[0] / "meta.csv").stat().st_mtime_ns == stamp  # not regenerated
+    assert second.ids == first.ids
+    np.testing.assert_array_equal(second[1].signals, first[1].signals)
+
+
+def test_resolve_dataset_prefers_path_then_environment(tmp_path, monkeypatch):
+    from collar_gym.sources import resolve_dataset
+
+    root = write_dataset(simulate_dataset(1, 2, workers=1, progress=False, params=FAST), tmp_path / "d")
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "cache"))
+    assert resolve_dataset(root).ids == ["sim2-0000"]
+    monkeypatch.setenv("COLLAR_GYM_DATA", str(root))
+    assert resolve_dataset().ids == ["sim2-0000"]
+    monkeypatch.setenv("COLLAR_GYM_DATA", str(tmp_path / "missing"))
+    with pytest.raises(FileNotFoundError, match="COLLAR_GYM_DATA"):
+        resolve_dataset()
+
+
+@pytest.mark.render
+def test_render_gives_rgb_frames_or_skips(simulator):
+    live = simulator.start(Conditions(), "render")
+    for _ in range(10):
+        live.step()
+    try:
+        frame = live.render(160, 120)
+    except RenderUnavailable as error:
+        pytest.skip(f"no OpenGL backend: {error}")
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+    assert frame.std() > 0  # not a blank image
+
+
+def test_simulate_command_writes_a_valid_dataset(tmp_path):
+    from typer.testing import CliRunner
+
+    from collar_gym.cli import app
+
+    out = tmp_path / "cli"
+    result = CliRunner().invoke(
+        app, ["simulate", "--episodes", "2", "--seed", "3", "--out", str(out), "--workers", "1",
+              "--alignment", "1"],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert len(load_dataset(out, cache=False)) == 2
+    plot = CliRunner().invoke(app, ["data", "plot", str(out), "--out", str(tmp_path / "p.png")])
+    assert plot.exit_code == 0, plot.output
+    assert (tmp_path / "p.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_default_seed_class_frequencies_match_the_real_data():
+    from collar_gym.simulation import default_dataset
+
+    shares = class_frequencies(default_dataset(progress=False).labels)
+    for name, target in {"mounted": 0.639, "not_mounted": 0.234, "jammed": 0.127}.items():
+        assert abs(shares[name] - target) <= 0.03, shares

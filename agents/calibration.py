@@ -76,10 +76,21 @@ def expected_calibration_error(
 
 
 def trace_points(traces: Sequence[BeliefTrace]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Every step of every trace as (proba, labels, weights), each episode weighing 1 in all."""
-    proba = np.concatenate([t.proba for t in traces])
-    labels = np.concatenate([np.full(len(t.proba), t.label) for t in traces])
-    weights = np.concatenate([np.full(len(t.proba), 1.0 / len(t.proba)) for t in traces])
+    """The steps of the traces where the belief rests on evidence, as (proba, labels, weights).
+
+    Each episode weighs 1 in all, however many steps it has; steps before the scorer is
+    ready (the training priors, the same for every episode) carry no information to calibrate.
+    """
+    parts = []
+    for t in traces:
+        keep = np.ones(len(t.proba), bool) if t.ready is None else np.asarray(t.ready, bool)
+        if keep.any():
+            parts.append(
+                (t.proba[keep], np.full(keep.sum(), t.label), np.full(keep.sum(), 1.0 / keep.sum()))
+            )
+    if not parts:
+        raise ValueError("no validation step where the classifier's belief rests on evidence")
+    proba, labels, weights = (np.concatenate(p) for p in zip(*parts, strict=True))
     return proba, labels, weights
 
 

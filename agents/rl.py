@@ -9,7 +9,10 @@ the environment. Two observations, chosen by ``RLConfig.observation``:
 - ``"belief"`` (default): :class:`BeliefObservation`, a ``gymnasium.ObservationWrapper``
   that replaces it by the classifier's calibrated class probabilities plus the elapsed
   time in minutes, ``Box(0, inf, (4,))`` (``MlpPolicy``); the classifier does the seeing,
-  the agent learns when its belief is worth acting on, like EARLIEST's halting policy.
+  the agent learns when its belief is worth acting on. With ``actions="halt"`` (the
+  default for it) :class:`HaltingActions` reduces the actions to ``Discrete(2)``: wait, or
+  commit the verdict of least expected cost under the belief, as EARLIEST's halting
+  policy leaves the class to the classifier; ``actions="verdict"`` keeps the four.
 
 Train the belief agent on validation episodes (not the classifier's training episodes:
 there its belief is over-confident). PPO starts with its "wait" logit raised
@@ -37,10 +40,12 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
-from agents.common.belief import Belief
-from agents.common.policies import BasePolicy
+from agents.common.belief import Belief, bayes_verdict
+from agents.common.env_access import base_env
+from agents.common.policies import WAIT, BasePolicy, verdict_action
 from agents.common.stream import StreamSpec, StreamState
 from agents.common.wrappers import ReplaySubset
+from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import Dataset
 
 ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN}
@@ -65,6 +70,8 @@ class RLConfig:
     :param gamma: discount; close to 1, since the verdict's cost comes at the end.
     :param net_arch: hidden layers of the policy and value networks.
     :param wait_bias: added to PPO's initial "wait" logit.
+    :param actions: ``"halt"`` (wait / commit the belief's verdict; belief observation only)
+        or ``"verdict"`` (the environment's four actions).
     """
 
     algo: str = "ppo"
@@ -79,8 +86,13 @@ class RLConfig:
     gamma: float = 0.999
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     wait_bias: float = 4.0
+    actions: str = "halt"
 
     def __post_init__(self) -> None:
+        if self.observation == "window":
+            self.actions = "verdict"  # no belief to take a verdict from
+        if self.actions not in ("halt", "verdict"):
+            raise ValueError(f"unknown actions {self.actions!r}: expected 'halt' or 'verdict'")
         if self.algo not in ALGORITHMS:
             raise ValueError(
                 f"unknown algorithm {self.algo!r}: expected one of {sorted(ALGORITHMS)}"
@@ -121,7 +133,31 @@ class BeliefObservation(gym.ObservationWrapper):
     def observation(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         elapsed = float(observation["elapsed"][0])
         self._state.update(self.stream_spec, observation["signals"], elapsed)
-        return belief_features(self.belief(self._state), elapsed)
+        self.proba = self.belief(self._state)
+        return belief_features(self.proba, elapsed)
+
+
+class HaltingActions(gym.ActionWrapper):
+    """``Discrete(2)`` over a :class:`BeliefObservation`: 0 waits, 1 commits the belief's verdict.
+
+    The verdict is the class of least expected cost under the current calibrated belief.
+
+    :param env: a :class:`BeliefObservation` (possibly wrapped further).
+    :param costs: the cost matrix the verdict minimises (default: the environment's).
+    """
+
+    def __init__(self, env: gym.Env, costs: TaskCosts | None = None) -> None:
+        super().__init__(env)
+        self.costs = costs if costs is not None else env.unwrapped.costs
+        self.action_space = spaces.Discrete(2)
+
+    def action(self, action) -> int:
+        return halt_action(int(action), self.env.get_wrapper_attr("proba"), self.costs)
+
+
+def halt_action(halt: int, proba: np.ndarray, costs: TaskCosts = DEFAULT_COSTS) -> int:
+    """The environment's action for a halting decision on belief ``proba``."""
+    return verdict_action(int(bayes_verdict(proba, costs)[0])) if halt else WAIT
 
 
 def make_env(
@@ -145,7 +181,9 @@ def make_env(
     def wrap(env: gym.Env) -> gym.Env:
         if episodes is not None:
             env = ReplaySubset(env, episodes)
-        return BeliefObservation(env, belief) if config.observation == "belief" else env
+        if config.observation == "belief":
+            env = BeliefObservation(env, belief)
+        return HaltingActions(env) if config.actions == "halt" else env
 
     return make_vec_env(
         "CollarScrew-v0",
@@ -276,6 +314,8 @@ class RLPolicy(BasePolicy):
         return super().predict(observation, state, episode_start, deterministic)
 
     def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
-        features = belief_features(self.belief(state), elapsed)
-        action, _ = self.model.predict(features, deterministic=True)
-        return int(action)
+        proba = self.belief(state)
+        action, _ = self.model.predict(belief_features(proba, elapsed), deterministic=True)
+        if self.config.actions == "verdict":
+            return int(action)
+        return halt_action(int(action), proba, base_env(self.env, index).costs)

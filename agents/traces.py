@@ -28,6 +28,7 @@ class BeliefTrace:
     :param proba: (K, 3) the scorer's probabilities at each step.
     :param duration: seconds of the recording.
     :param onset: the jam's onset (s), when known.
+    :param ready: (K,) whether the belief rested on evidence at each step (None: always).
     """
 
     episode_id: str
@@ -36,6 +37,7 @@ class BeliefTrace:
     proba: np.ndarray
     duration: float
     onset: float | None = None
+    ready: np.ndarray | None = None
 
 
 class _Recorder(BasePolicy):
@@ -48,7 +50,8 @@ class _Recorder(BasePolicy):
         super().__init__(env)
 
     def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
-        state.memory.setdefault("trace", []).append((elapsed, self.belief.raw(state)))
+        trace = state.memory.setdefault("trace", [])
+        trace.append((elapsed, self.belief.raw(state), self.belief.ready(state)))
         return WAIT
 
 
@@ -69,7 +72,7 @@ def record_traces(env, belief: Belief, episodes: Sequence[str] | None = None) ->
             obs, _, terminated, truncated, _ = env.step(WAIT)
             done = terminated or truncated
         episode = current_episode(env)
-        times, proba = zip(*state[0].memory["trace"], strict=True)
+        times, proba, ready = zip(*state[0].memory["trace"], strict=True)
         traces.append(
             BeliefTrace(
                 episode_id=episode.id,
@@ -78,6 +81,7 @@ def record_traces(env, belief: Belief, episodes: Sequence[str] | None = None) ->
                 proba=np.asarray(proba),
                 duration=episode.duration,
                 onset=episode.events.get("jam_onset"),
+                ready=np.asarray(ready),
             )
         )
     return traces

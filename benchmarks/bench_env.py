@@ -72,16 +72,6 @@ class DropInfo(gym.Wrapper):
         return obs, reward, terminated, truncated, {}
 
 
-def best_of(
-    rounds: int, ours: Callable[[], float], theirs: Callable[[], float]
-) -> tuple[float, float]:
-    """The best rate of each over interleaved rounds, so load from other processes hits both."""
-    best = [0.0, 0.0]
-    for _ in range(rounds):
-        best = [max(best[0], ours()), max(best[1], theirs())]
-    return best[0], best[1]
-
-
 def memory_kb(pid: int) -> dict[str, int]:
     """PSS and RSS of a process in kB."""
     fields = {}
@@ -137,6 +127,46 @@ def memory_of_workers(dataset: str | None, n_envs: int, n_bare: int) -> dict[str
             process.join(timeout=30)
 
 
+def compare(
+    label: str, rounds: int, ours: Callable[[], float], theirs: Callable[[], float]
+) -> None:
+    """Print the best rate of each over interleaved rounds (load from others hits both)."""
+    best = [0.0, 0.0]
+    for _ in range(rounds):
+        best = [max(best[0], ours()), max(best[1], theirs())]
+    print(f"{label:48s}: CollarScrew {best[0]:9.0f} steps/s, CartPole {best[1]:9.0f} steps/s, "
+          f"ratio {best[0] / best[1]:.2f}")  # fmt: skip
+
+
+def single_rates(dataset: str | None, steps: int, rounds: int) -> None:
+    env = gym.make(ENV_ID, dataset=dataset)
+    base = env.unwrapped
+    print(f"CollarScrew-v0: {len(base.dataset)} training episodes, {len(base._table.data)} table "
+          f"rows, window {base.window}; best of {rounds} interleaved rounds")  # fmt: skip
+    cartpole = gym.make("CartPole-v1")
+    for name, draw in policies(steps).items():
+        compare(f"single env, {name}", rounds,
+                lambda d=draw: step_rate(env, d(4)), lambda d=draw: step_rate(cartpole, d(2)))  # fmt: skip
+    env.close()
+
+
+def vector_rates(dataset: str | None, mode: str, steps: int, rounds: int) -> None:
+    ours = gym.make_vec(ENV_ID, WORKERS, mode, dataset=dataset)
+    theirs = gym.make_vec("CartPole-v1", WORKERS, mode)
+    for name, draw in policies(steps).items():
+        compare(f"make_vec({WORKERS}) {mode}, {name}", rounds,
+                lambda d=draw: vec_step_rate(ours, d(4)), lambda d=draw: vec_step_rate(theirs, d(2)))  # fmt: skip
+    ours.close()
+    if mode == "sync":
+        # where the vector time goes: gymnasium batches every info key of every env per step
+        lean = gym.make_vec(ENV_ID, WORKERS, mode, wrappers=[DropInfo], dataset=dataset)
+        draw = policies(steps)["wait"]
+        compare(f"make_vec({WORKERS}) {mode}, wait, info dropped (diagnostic)", rounds,
+                lambda: vec_step_rate(lean, draw(4)), lambda: vec_step_rate(theirs, draw(2)))  # fmt: skip
+        lean.close()
+    theirs.close()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -154,50 +184,9 @@ def main() -> None:
     parser.add_argument("--skip-memory", action="store_true")
     args = parser.parse_args()
 
-    import collar_gym  # noqa: F401  (so the dataset is resolved once, before timing)
-
-    kwargs = {"dataset": args.dataset}
-    env = gym.make(ENV_ID, **kwargs)
-    print(f"CollarScrew-v0: {len(env.unwrapped.dataset)} training episodes, "
-          f"{len(env.unwrapped._table.data)} table rows, window {env.unwrapped.window}; "
-          f"best of {args.rounds} interleaved rounds")  # fmt: skip
-    cartpole = gym.make("CartPole-v1")
-    for name, draw in policies(args.steps).items():
-        ours, theirs = best_of(
-            args.rounds,
-            lambda draw=draw: step_rate(env, draw(4)),
-            lambda draw=draw: step_rate(cartpole, draw(2)),
-        )
-        print(f"single env, {name:11s}: CollarScrew {ours:9.0f} steps/s, CartPole {theirs:9.0f} steps/s,"
-              f" ratio {ours / theirs:.2f}")  # fmt: skip
-    env.close()
-
+    single_rates(args.dataset, args.steps, args.rounds)  # also stores the dataset's shared table
     for mode in ("sync", "async"):
-        ours_envs = gym.make_vec(ENV_ID, num_envs=WORKERS, vectorization_mode=mode, **kwargs)
-        their_envs = gym.make_vec("CartPole-v1", num_envs=WORKERS, vectorization_mode=mode)
-        for name, draw in policies(args.vec_steps).items():
-            ours, theirs = best_of(
-                args.rounds,
-                lambda envs=ours_envs, draw=draw: vec_step_rate(envs, draw(4)),
-                lambda envs=their_envs, draw=draw: vec_step_rate(envs, draw(2)),
-            )
-            print(f"make_vec({WORKERS}) {mode:5s}, {name:11s}: CollarScrew {ours:9.0f} steps/s, "
-                  f"CartPole {theirs:9.0f} steps/s, ratio {ours / theirs:.2f}")  # fmt: skip
-        ours_envs.close()
-        if mode == "sync":
-            # where the vector time goes: gymnasium batches every info key of every env per step
-            lean = gym.make_vec(ENV_ID, WORKERS, "sync", wrappers=[DropInfo], **kwargs)
-            draw = policies(args.vec_steps)["wait"]
-            ours, theirs = best_of(
-                args.rounds,
-                lambda: vec_step_rate(lean, draw(4)),
-                lambda: vec_step_rate(their_envs, draw(2)),
-            )
-            lean.close()
-            print(f"make_vec({WORKERS}) sync , wait, info dropped (diagnostic): CollarScrew "
-                  f"{ours:9.0f} steps/s, CartPole {theirs:9.0f} steps/s, ratio {ours / theirs:.2f}")  # fmt: skip
-        their_envs.close()
-
+        vector_rates(args.dataset, mode, args.vec_steps, args.rounds)
     if not args.skip_memory:
         eight = memory_of_workers(args.dataset, WORKERS, 0)
         one = memory_of_workers(args.dataset, 1, WORKERS - 1)

@@ -1,14 +1,16 @@
 """Per-step decision latency of each model, batch 1, on the CPU with one torch thread.
 
 For each model at a representative configuration (below; ``--params FILE`` replaces them
-with a study's chosen configurations), on the default pre-processing (sync, 4500 samples,
-PAA to 200 segments, 7 channels F/T + rotation):
+with a study's chosen configurations), on the default pre-processing (sync, 5000 samples,
+PAA to 200 segments of 25 samples, 7 channels F/T + rotation):
 
-- ``forward``: one model evaluation on a full (1, 200, 7) input, what a decision costs when
-  a new segment completes (for the LSTM: one recurrent step of one new row);
-- ``update``: :meth:`OnlineScorer.update` per 12 ms sample while a 60 s episode streams in,
-  everything included (contact detection, PAA of the prefix, the model); most samples only
-  append, so its p99 is the cost of the steps where a segment completes.
+- ``forward``: one evaluation of the module itself on a full (1, 200, 7) held input (for the
+  LSTM: one recurrent step of one new row), the eager PyTorch reference;
+- ``update``: :meth:`OnlineScorer.update` per 12 ms sample while 60 s episodes stream in,
+  everything included (incremental contact detection and PAA of the new samples, the model
+  when a segment completes, through its trace unless ``--no-trace``); 4 % of the samples
+  complete a segment, so the p99 is the cost of those steps; ``seg p99`` is the CPU-time p99
+  of the segment-completing steps alone (stricter: the model runs on every one of them).
 
 Each is timed two ways: wall time, and the thread's CPU time (``time.thread_time_ns``; torch
 runs on the calling thread with one thread). On a shared machine the wall-time p99 counts
@@ -18,7 +20,8 @@ both are printed. Times are in ms and as a fraction of the 12 ms control cycle (
 <= 0.1 cycle for all but the largest ViT), with ``update`` also against a reference
 measured in the same run: the pipeline's own ``transform_prefix`` on a full-length stream.
 
-Run: ``/work/venv/bin/python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]``
+Run: ``/work/venv/bin/python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
+[--no-trace] [--only vit,cnn] [--episodes 3]``
 """
 
 from __future__ import annotations
@@ -102,13 +105,19 @@ def main() -> None:
     parser.add_argument(
         "--seconds", type=float, default=60.0, help="length of the streamed episode"
     )
+    parser.add_argument(
+        "--no-trace", action="store_true", help="score with the module, not its trace"
+    )
+    parser.add_argument("--only", default=None, help="comma-separated configurations to run")
+    parser.add_argument("--episodes", type=int, default=3, help="episodes streamed per model")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
     train = Dataset([stream_episode(i, CLASSES[i % 3]) for i in range(6)])
     pipe = Pipeline(channels="ft+rot", clean=False)
     X, y = pipe.fit_transform(train)
-    stream = stream_episode(99, "mounted", args.seconds)
+    streams = [stream_episode(99 + i, "mounted", args.seconds) for i in range(args.episodes)]
+    stream = streams[0]
     ref = [
         timed(pipe.transform_prefix, stream.signals[:4600], stream.channels, False)[1]
         for _ in range(50)
@@ -118,14 +127,18 @@ def main() -> None:
           f"reference transform_prefix(4600 samples) {ref_ms:.3f} ms cpu; load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} CPUs")  # fmt: skip
     print(
-        "times in ms; wall = elapsed, cpu = this thread's CPU time; goal judged on cpu p99 of update"
+        "times in ms; wall = elapsed, cpu = this thread's CPU time; goal judged on cpu p99 of update; "
+        f"update {'through the module' if args.no_trace else 'through the trace'}"
     )
     header = (
         f"{'config':<20} {'params':>10} {'fwd p50':>8} {'fwd p99':>8} {'fwd wall99':>10} "
-        f"{'upd p50':>8} {'upd p99':>8} {'upd wall99':>10} {'p99/cycle':>9} {'upd/ref':>7}  goal"
+        f"{'upd p50':>8} {'upd p99':>8} {'upd wall99':>10} {'p99/cycle':>9} {'upd/ref':>7} {'seg p99':>8}  goal"
     )
     print(header)
-    for name, (model, params) in load_configs(args.params).items():
+    configs = load_configs(args.params)
+    if args.only:
+        configs = {k: configs[k] for k in args.only.split(",")}
+    for name, (model, params) in configs.items():
         clf = TimeSeriesClassifier(model, params, epochs=1, val_fraction=0.0, device="cpu").fit(
             X, y
         )
@@ -144,19 +157,24 @@ def main() -> None:
                 if r >= 10:  # warm-up
                     fwd_wall.append(w)
                     fwd_cpu.append(c)
-        scorer = OnlineScorer(art, stream.channels)
-        upd_wall, upd_cpu = [], []
-        for s in stream.signals:
-            w, c = timed(scorer.update, s)
-            upd_wall.append(w)
-            upd_cpu.append(c)
+        scorer = OnlineScorer(art, stream.channels, trace=not args.no_trace)
+        upd_wall, upd_cpu, seg_cpu = [], [], []
+        for episode in streams:
+            scorer.reset()
+            for s in episode.signals:
+                k = scorer.k
+                w, c = timed(scorer.update, s)
+                upd_wall.append(w)
+                upd_cpu.append(c)
+                if scorer.k > k:  # this sample completed a segment: the model ran
+                    seg_cpu.append(c)
         f50, f99 = percentiles(fwd_cpu)
         u50, u99 = percentiles(upd_cpu)
-        fw99, uw99 = percentiles(fwd_wall)[1], percentiles(upd_wall)[1]
+        fw99, uw99, s99 = (percentiles(t)[1] for t in (fwd_wall, upd_wall, seg_cpu))
         ok = "met" if u99 <= 0.1 * CYCLE_MS else "MISSED"
         print(
             f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {fw99:>10.3f} {u50:>8.3f} "
-            f"{u99:>8.3f} {uw99:>10.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f}  {ok}",
+            f"{u99:>8.3f} {uw99:>10.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f} {s99:>8.3f}  {ok}",
             flush=True,
         )
 

@@ -28,7 +28,11 @@ inputs of step 3, so the model is trained on what it is queried with.
 
 The non-recurrent models recompute on the held prefix when a segment completes (causal
 convolution caches are not implemented: the CNN's convolutions are centred and its dense
-layers read the whole flattened input, so a cache would not save the dense part).
+layers read the whole flattened input, so a cache would not save the dense part; the
+attention of the Transformer and ViT reads every token, and the held tail changes with
+each new row). They run through a trace of their forward at the one online input shape
+(:func:`fixed_input_forward`), which removes Python's per-layer overhead, most of the
+cost of a small Transformer or ViT at batch 1, and computes the same operations.
 """
 
 from __future__ import annotations

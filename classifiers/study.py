@@ -20,8 +20,10 @@ the estimator's default training (up to 100 epochs, early stopping) and the pipe
 default pre-processing (4500 samples, PAA to 200 segments).
 
 ``quick``: a look at the whole pipeline on 2 CPU cores in well under an hour: the 5 models
-x {original, balanced} x F/T, 3 trials of 3 folds each, at most 15 epochs (patience 10),
-PAA to 50 segments. 3 trials are random draws from Table 1 (TPE starts after 10), so
+x {original, balanced} x F/T, 3 trials of 3 folds each, at most 10 epochs, PAA to 50
+segments, and a budget of 100 k parameters per configuration (Table 1 reaches tens of
+millions: a 10 x 2048 MLP alone trains for minutes per fold on a shared CPU; larger draws
+are redrawn untrained). 3 trials are random draws from Table 1 (TPE starts after 10), so
 ``quick`` shows the pipeline and the data's difficulty, not tuned models.
 """
 
@@ -123,8 +125,9 @@ PROFILES: dict[str, StudyConfig] = {
         inputs=("ft",),
         trials=3,
         folds=3,
-        epochs=15,
+        epochs=10,
         preprocessing={"segments": 50},
+        max_params=100_000,
     ),
 }
 

@@ -50,6 +50,11 @@ class LevelScorer:
     def reset(self) -> None:
         self.last = 0.0
 
+    @property
+    def ready(self) -> bool:
+        """Evidence only once the level has been revealed (like OnlineScorer's contact)."""
+        return abs(self.last) > 5.0
+
     def update(self, rows: np.ndarray) -> np.ndarray:
         self.calls += 1
         if len(rows):

@@ -47,3 +47,11 @@ def test_a_broken_table_is_rebuilt_with_a_warning(folder):
     with pytest.warns(UserWarning, match="ignoring a broken table cache"):
         env = CollarScrewEnv(dataset=folder, window=16)
     assert np.isfinite(env.reset(seed=0)[0]["signals"]).all()
+
+
+def test_envs_given_one_dataset_object_share_its_table(small_dataset):
+    first = CollarScrewEnv(dataset=small_dataset, window=16)
+    second = CollarScrewEnv(dataset=small_dataset, window=16, split="test")
+    other = CollarScrewEnv(dataset=small_dataset, window=8)
+    assert second._table is first._table and other._table is not first._table
+    assert not first._table.data.flags.writeable

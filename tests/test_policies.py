@@ -48,6 +48,13 @@ def test_threshold_commits_after_k_confident_steps(env):
             )
 
 
+def test_no_verdict_before_the_belief_rests_on_evidence(env):
+    # the vague belief (0.6 mounted) passes a 0.5 threshold, but it rests on nothing yet
+    results = run_policy(env, ThresholdPolicy(Belief(LevelScorer), threshold=0.5, k=1))
+    assert all(r.decision_time == pytest.approx(reveal_step_time(1)) for r in results)
+    assert all(r.verdict == r.label for r in results)
+
+
 def test_threshold_never_confident_decides_at_end_or_accepts(env):
     # a threshold no belief reaches: the verdict comes at the last step from the top class
     results = run_policy(env, ThresholdPolicy(Belief(LevelScorer), threshold=1.0, k=1))

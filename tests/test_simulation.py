@@ -162,7 +162,7 @@ def test_sampled_conditions_follow_their_distributions():
 def test_cached_dataset_generates_once_then_loads(tmp_path, monkeypatch):
     monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path))
     first = cached_dataset(2, seed=9, params=FAST, workers=1, progress=False)
-    folders = list((tmp_path / "simulated").iterdir())
+    folders = [p for p in (tmp_path / "simulated").iterdir() if p.is_dir()]
     assert len(folders) == 1 and (folders[0] / "meta.csv").exists()
     stamp = (folders[0] / "meta.csv").stat().st_mtime_ns
     second = cached_dataset(2, seed=9, params=FAST, workers=1, progress=False)

@@ -58,7 +58,7 @@ class Belief:
     def __init__(self, scorer_factory: Callable[[], Scorer], temperature: float = 1.0) -> None:
         self.scorer_factory = scorer_factory
         self.temperature = float(temperature)
-        self._cache: dict[bytes, np.ndarray] = {}
+        self._cache: dict[bytes, tuple[np.ndarray, bool]] = {}
 
     def raw(self, state: StreamState) -> np.ndarray:
         """The scorer's probabilities (uncalibrated) of the stream in ``state``.
@@ -68,6 +68,17 @@ class Belief:
 
         :param state: the environment's stream state, updated with this step's rows.
         """
+        return self._score(state)[0]
+
+    def ready(self, state: StreamState) -> bool:
+        """Whether the belief rests on evidence: the scorer's ``ready`` (True if it has none).
+
+        :class:`classifiers.online.OnlineScorer` returns the training priors until the first
+        contact and a complete segment; a verdict on those would rest on nothing seen.
+        """
+        return self._score(state)[1]
+
+    def _score(self, state: StreamState) -> tuple[np.ndarray, bool]:
         hit = self._cache.get(state.digest)
         if hit is not None:
             return hit
@@ -80,8 +91,8 @@ class Belief:
         stream = state.stream()
         proba = np.asarray(scorer.update(stream[memory["fed"] :]), dtype=np.float64).reshape(-1)
         memory["fed"] = len(stream)
-        self._cache[state.digest] = proba
-        return proba
+        self._cache[state.digest] = hit = (proba, bool(getattr(scorer, "ready", True)))
+        return hit
 
     def __call__(self, state: StreamState) -> np.ndarray:
         """Calibrated probabilities (3,) of the stream so far."""

@@ -15,7 +15,8 @@ At each step, with calibrated probabilities ``p`` and the cost matrix ``M``:
   when a group holds few episodes.
 
 The policy commits when ``C_now <= min_h C_wait(h)`` over horizons up to 30 s ahead
-(Dachraoui et al.'s Economy-γ, with an empirical estimate of the future cost).
+(Dachraoui et al.'s Economy-γ, with an empirical estimate of the future cost), and only
+on a belief that rests on evidence (:meth:`~agents.common.belief.Belief.ready`).
 """
 
 from __future__ import annotations
@@ -149,7 +150,7 @@ class CostAwarePolicy(BasePolicy):
     def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
         proba = self.belief(state)
         verdict, now = bayes_verdict(proba, self.waiting.costs)
-        if now <= self.waiting.expected(elapsed, proba):
+        if self.belief.ready(state) and now <= self.waiting.expected(elapsed, proba):
             return verdict_action(int(verdict))
         if self.decide_at_end and self.env is not None and is_last_step(self.env, index):
             return verdict_action(int(verdict))

@@ -3,7 +3,9 @@
 Probability-threshold early classification (aeon's ``ProbabilityThresholdEarlyClassifier``):
 after every step the classifier scores the stream seen so far; when the same class
 keeps a (calibrated) probability of at least ``threshold`` for ``k`` consecutive steps,
-the policy commits that class. Bound to an environment it can also see the end of the
+the policy commits that class; never on a belief that rests on no evidence yet
+(:meth:`~agents.common.belief.Belief.ready`: before the first contact the online scorer
+returns the training priors). Bound to an environment it can also see the end of the
 recording (:mod:`agents.common.env_access`); then it commits the classifier's verdict
 on the whole recording instead of letting the end count as "mounted".
 """
@@ -59,7 +61,7 @@ class ThresholdPolicy(BasePolicy):
             memory["run"] += 1
         else:
             memory["top"], memory["run"] = top, int(proba[top] >= self.threshold)
-        if memory["run"] >= self.k and elapsed >= self.min_elapsed:
+        if memory["run"] >= self.k and elapsed >= self.min_elapsed and self.belief.ready(state):
             return verdict_action(top)
         if self.decide_at_end and self.env is not None and is_last_step(self.env, index):
             return verdict_action(top)

@@ -14,13 +14,14 @@ from gymnasium import spaces
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import CLASSES, PHASES, Dataset, resolve_channels
 from collar_gym.envs.live import LiveWindow
-from collar_gym.envs.replay import ReplayTable, fit_normaliser, shared_table
+from collar_gym.envs.replay import fit_normaliser, memory_table, shared_table
 
 if TYPE_CHECKING:
     from collar_gym.simulation import SimParams
 
 #: Action meanings, in action order.
 ACTIONS: tuple[str, ...] = ("wait",) + CLASSES
+N_ACTIONS = len(ACTIONS)
 WAIT = 0
 #: The observation's bounds: any finite float32 (finite bounds keep the checkers quiet).
 FLOAT_MAX = float(np.finfo(np.float32).max)
@@ -191,8 +192,7 @@ class CollarScrewEnv(gym.Env):
             positions = _split_positions(data, split)
             self.dataset = data.subset(positions)
             if cache_entry is None:
-                self.normaliser = fit_normaliser(train, self.channels)
-                table = ReplayTable.build(data, self.channels, self.normaliser, self.window)
+                table, self.normaliser = memory_table(data, train, self.channels, self.window)
             else:
                 table, self.normaliser = shared_table(
                     data, train, self.channels, self.window, cache_entry
@@ -221,7 +221,7 @@ class CollarScrewEnv(gym.Env):
         self._period = period
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / (period * self.stride)))}
 
-        self.action_space = spaces.Discrete(len(ACTIONS))
+        self.action_space = spaces.Discrete(N_ACTIONS)
         self.observation_space = spaces.Dict(
             {
                 "signals": spaces.Box(
@@ -268,7 +268,7 @@ class CollarScrewEnv(gym.Env):
                 "no episode is running (it ended with a verdict or the end of the recording, "
                 "or reset() was never called): call reset() first"
             )
-        if action.__class__ is not int or not 0 <= action < 4:  # the fast path: a plain int
+        if action.__class__ is not int or not 0 <= action < N_ACTIONS:  # fast path: a plain int
             action = _action_index(action)
         if action == WAIT and not self._at_end():
             before = self._elapsed
@@ -468,9 +468,9 @@ def _action_index(action: Any) -> int:
         isinstance(action, np.ndarray) and action.shape == () and action.dtype.kind in "iu"
     ):
         index = int(action)
-        if 0 <= index < len(ACTIONS):
+        if 0 <= index < N_ACTIONS:
             return index
     raise ValueError(
-        f"invalid action {action!r}: expected an integer in [0, {len(ACTIONS)}): "
+        f"invalid action {action!r}: expected an integer in [0, {N_ACTIONS}): "
         + ", ".join(f"{i} {name}" for i, name in enumerate(ACTIONS))
     )

@@ -4,7 +4,9 @@ Stepping through a recording is then a slice of this table, with no arithmetic p
 For a dataset folder the table and its statistics are stored once inside the folder's
 dataset cache entry (:mod:`collar_gym.data.cache`; so they go when the entry goes) and
 memory-mapped, so every process replaying that folder (the workers of an async vector
-environment, say) shares one copy in the page cache.
+environment, say) shares one copy in the page cache. For a ``Dataset`` object the table is
+built in memory once per process and shared by the environments given that same object
+(the copies of a ``DummyVecEnv``, say): treat the object as read-only once given.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import hashlib
 import json
 import os
 import warnings
+import weakref
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -119,6 +122,28 @@ class ReplayTable:
             )
         data.flags.writeable = False
         return table
+
+
+#: In-memory tables by dataset object, then by (channels, window); gone with the object.
+_built: weakref.WeakKeyDictionary[Dataset, dict[tuple, tuple[ReplayTable, Normaliser]]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def memory_table(
+    dataset: Dataset, train: Dataset, channels: Sequence[str], window: int
+) -> tuple[ReplayTable, Normaliser]:
+    """The table of all of ``dataset``'s episodes and the statistics of ``train``, in memory.
+
+    Built on the first call for this dataset object, channels and window; later calls in
+    the same process return the same (read-only) table.
+    """
+    tables = _built.setdefault(dataset, {})
+    key = (tuple(channels), window)
+    if key not in tables:
+        normaliser = fit_normaliser(train, channels)
+        tables[key] = ReplayTable.build(dataset, channels, normaliser, window), normaliser
+    return tables[key]
 
 
 def shared_table(

@@ -68,12 +68,11 @@ class StreamingTransform:
         self._select = [self.channels.index(c) for c in pipeline.channels_]
         self._force = [self.channels.index(c) for c in FORCE_CHANNELS] if pipeline.sync else []
         width = len(pipeline.channels_)
-        self._n_rows = complete_rows(pipeline, pipeline.length)
         # What the batch path computes on: the first `length` samples past contact, their running
         # sums, and the normalised rows (float32, as transform_prefix returns them).
         self._x = np.empty((pipeline.length, width))
         self._cum = np.zeros((pipeline.length + 1, width))
-        self._rows = np.empty((self._n_rows, width), dtype=np.float32)
+        self._rows = np.empty((complete_rows(pipeline, pipeline.length), width), dtype=np.float32)
         self.reset()
 
     def reset(self) -> None:

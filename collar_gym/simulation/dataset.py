@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import multiprocessing
 import os
 import shutil
@@ -106,24 +107,26 @@ def cached_dataset(
 ) -> Dataset:
     """A simulated dataset from the cache, generated and written there on first use.
 
-    The folder ``cache_dir()/simulated/<key>`` holds it in the public layout; it is written to a
-    temporary folder and renamed into place, so concurrent first uses never see half of it.
+    The folder ``cache_dir()/simulated/<key>`` holds it in the public layout. One process
+    generates it under a file lock while concurrent first uses wait; it is written to a
+    temporary folder and renamed into place, so no reader ever sees half of it.
     """
     from collar_gym.data.io import load_dataset, write_dataset
 
     params = params or SimParams()
     root = cache_dir() / "simulated"
+    root.mkdir(parents=True, exist_ok=True)
     folder = root / default_key(params, n, seed)
     if not (folder / "meta.csv").exists():
-        dataset = simulate_dataset(n, seed, workers=workers, progress=progress, params=params)
-        root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
-        write_dataset(dataset, tmp / "data", overwrite=True)
-        try:
-            os.replace(tmp / "data", folder)
-        except OSError:  # another process got there first: keep its copy
-            pass
-        shutil.rmtree(tmp, ignore_errors=True)
+        # one process generates, the others wait for it (the lock is released at exit too)
+        with open(folder.with_suffix(".lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not (folder / "meta.csv").exists():
+                dataset = simulate_dataset(n, seed, workers=workers, progress=progress, params=params)
+                tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
+                write_dataset(dataset, tmp / "data", overwrite=True)
+                os.replace(tmp / "data", folder)
+                shutil.rmtree(tmp, ignore_errors=True)
     return load_dataset(folder)
 
 

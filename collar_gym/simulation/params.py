@@ -117,7 +117,7 @@ class SimParams:
     running_torque_spread: float = 0.3
     overlap_mean: float = 1.0
     overlap_std: float = 0.11
-    start_ramp_scale: float = 14.0
+    start_ramp_scale: float = 15.0
     p_debris: float = 0.12
     p_damaged: float = 0.13
     severity_median: float = 0.8
@@ -233,7 +233,7 @@ class Conditions:
         friction            N(0.2, 0.04), clipped to [0.05, 0.5]
         running_torque      log-normal, median 0.15 N·m, sigma 0.3
         overlap             N(1.0, 0.11) (thread tolerances of collar and pin)
-        start_ramp          exponential, mean 14 deg (worn thread starts)
+        start_ramp          exponential, mean 15 deg (worn thread starts)
         damage_kind         debris 12 %, damaged 13 %, none otherwise
         damage_angle        U(0, screw_angle) deg of engaged rotation
         damage_severity     log-normal, median 0.8, sigma 0.6 (x torque limit)

@@ -1,11 +1,16 @@
-"""Calibrated probabilities for cost-based decisions: temperature scaling and its check.
+"""Calibrated probabilities for cost-based decisions: temperature scaling and better.
 
 A classifier's probabilities are usually over-confident; decisions that weigh them
 against a cost matrix need them calibrated. :func:`fit_temperature` finds the single
 temperature ``T`` that minimises the negative log-likelihood of validation labels under
 ``softmax(log p / T)`` (Guo et al., 2017: it keeps the top class, so accuracy does not
-move). :func:`expected_calibration_error` measures reliability: the weighted mean gap
-between the top-class confidence and the accuracy in equal-width confidence bins.
+move). A classifier trained with class weights or resampling is also biased towards the
+rare classes (its probabilities follow balanced priors, not the line's), which a
+temperature cannot undo: :func:`fit_bias_corrected` adds one logit offset per class,
+``softmax(log p / T + b)`` (bias-corrected temperature scaling, Alexandari et al., 2020),
+and is what :func:`calibrate` applies. :func:`expected_calibration_error` measures
+reliability: the weighted mean gap between the top-class confidence and the accuracy in
+equal-width confidence bins.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import minimize_scalar
+from scipy.optimize import minimize, minimize_scalar
 
 from agents.common.belief import apply_temperature
 from agents.traces import BeliefTrace
@@ -47,6 +52,32 @@ def fit_temperature(
         method="bounded",
     )
     return float(np.exp(result.x))
+
+
+def fit_bias_corrected(
+    proba: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None
+) -> tuple[float, np.ndarray]:
+    """Temperature and per-class logit offsets minimising the validation NLL.
+
+    :param proba: (N, K) uncalibrated probabilities.
+    :param labels: (N,) true class indices.
+    :param weights: optional (N,) sample weights.
+    :return: (T, b) with ``b[0] = 0`` (offsets are relative to the first class).
+    """
+    proba, labels = np.asarray(proba, dtype=np.float64), np.asarray(labels, dtype=np.int64)
+    k = proba.shape[1]
+    start = np.concatenate([[np.log(fit_temperature(proba, labels, weights))], np.zeros(k - 1)])
+
+    def nll(x: np.ndarray) -> float:
+        bias = np.concatenate([[0.0], x[1:]])
+        return negative_log_likelihood(
+            apply_temperature(proba, np.exp(x[0]), bias), labels, weights
+        )
+
+    bounds = [(np.log(0.05), np.log(20.0))] + [(-10.0, 10.0)] * (k - 1)
+    result = minimize(nll, start, method="L-BFGS-B", bounds=bounds)
+    x = result.x if result.fun <= nll(start) else start
+    return float(np.exp(x[0])), np.concatenate([[0.0], x[1:]])
 
 
 def expected_calibration_error(
@@ -94,18 +125,27 @@ def trace_points(traces: Sequence[BeliefTrace]) -> tuple[np.ndarray, np.ndarray,
     return proba, labels, weights
 
 
-def calibrate(traces: Sequence[BeliefTrace]) -> dict[str, float]:
-    """Fit a temperature on validation traces (every decision point) and report ECE.
+def calibrate(traces: Sequence[BeliefTrace]) -> dict:
+    """Fit bias-corrected temperature scaling on validation traces and report reliability.
 
-    :return: ``temperature``, ``ece_before``, ``ece_after``, ``nll_before``, ``nll_after``.
+    :return: ``method``, ``temperature``, ``bias`` (list), ``ece_before``,
+        ``ece_temperature_only`` (plain temperature scaling, for comparison), ``ece_after``,
+        ``nll_before``, ``nll_after``, ``n_points``.
     """
     proba, labels, weights = trace_points(traces)
-    temperature = fit_temperature(proba, labels, weights)
-    scaled = apply_temperature(proba, temperature)
+    temperature_only = apply_temperature(proba, fit_temperature(proba, labels, weights))
+    temperature, bias = fit_bias_corrected(proba, labels, weights)
+    scaled = apply_temperature(proba, temperature, bias)
     return {
+        "method": "bias-corrected temperature scaling",
         "temperature": temperature,
+        "bias": bias.tolist(),
         "ece_before": expected_calibration_error(proba, labels, weights=weights),
+        "ece_temperature_only": expected_calibration_error(
+            temperature_only, labels, weights=weights
+        ),
         "ece_after": expected_calibration_error(scaled, labels, weights=weights),
         "nll_before": negative_log_likelihood(proba, labels, weights),
         "nll_after": negative_log_likelihood(scaled, labels, weights),
+        "n_points": int(len(labels)),
     }

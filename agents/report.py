@@ -125,8 +125,10 @@ def write_report(results: dict, path: str | Path) -> Path:
     lines += [
         "## Fitted on validation (a part of the training split)",
         "",
-        f"- calibration: temperature {cal['temperature']:.3f}; expected calibration error "
-        f"{cal['ece_before']:.3f} before, {cal['ece_after']:.3f} after; NLL {cal['nll_before']:.3f} -> {cal['nll_after']:.3f}",
+        f"- calibration ({cal['method']}): temperature {cal['temperature']:.3f}, class logit offsets "
+        f"{[round(b, 3) for b in cal['bias']]}; expected calibration error {cal['ece_before']:.3f} "
+        f"before, {cal['ece_after']:.3f} after ({cal['ece_temperature_only']:.3f} with the temperature "
+        f"alone); NLL {cal['nll_before']:.3f} -> {cal['nll_after']:.3f} ({cal['n_points']} validation steps)",
         f"- threshold policy: threshold {ch['threshold']}, k = {ch['k']} consecutive steps "
         f"(of {len(ch['search'])} pairs tried, least validation mean cost)",
         f"- every policy decides every {ch['stride']} samples ({ch['stride'] * 0.012:.2f} s)",

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
+import numpy as np
 
 from agents.calibration import calibrate
 from agents.common.belief import Belief
@@ -105,7 +106,7 @@ def calibrated_belief(
     costs: TaskCosts = DEFAULT_COSTS,
     progress: Callable[[str], None] = print,
 ) -> tuple[Belief, list[BeliefTrace], dict]:
-    """The classifier's belief, its temperature fitted on validation episodes.
+    """The classifier's belief, its calibration fitted on validation episodes.
 
     :param scorer_factory: makes the classifier's online scorer (one per environment).
     :param dataset: the whole dataset (the environment replays its training split).
@@ -120,10 +121,12 @@ def calibrated_belief(
     traces = record_traces(env, belief, validation.ids)
     env.close()
     calibration = calibrate(traces)
-    belief.temperature = calibration["temperature"]
+    belief.temperature, belief.bias = calibration["temperature"], np.asarray(calibration["bias"])
     progress(
-        f"calibration: temperature {calibration['temperature']:.3f}, ECE "
-        f"{calibration['ece_before']:.3f} -> {calibration['ece_after']:.3f} on validation"
+        f"calibration: temperature {calibration['temperature']:.3f}, class bias "
+        f"{np.round(calibration['bias'], 3).tolist()}; ECE {calibration['ece_before']:.3f} -> "
+        f"{calibration['ece_after']:.3f} on validation (temperature alone: "
+        f"{calibration['ece_temperature_only']:.3f})"
     )
     return belief, traces, calibration
 
@@ -146,7 +149,7 @@ def fit_policies(
     belief, traces, calibration = calibrated_belief(
         scorer_factory, dataset, validation, costs, progress
     )
-    waiting = WaitingCost.fit(traces, belief.temperature, costs)
+    waiting = WaitingCost.fit(traces, belief.calibrate, costs)
     env = make_eval_env(dataset, "train", costs)
     search = []
     for threshold in THRESHOLDS:

@@ -21,12 +21,14 @@ from collar_gym.sources import resolve_dataset
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default=None, help="dataset folder (default: the embedded default dataset)")
+    parser.add_argument(
+        "--data", default=None, help="dataset folder (default: the embedded default dataset)"
+    )
     parser.add_argument("--model", default="cnn")
     parser.add_argument("--treatment", default="balanced")
     parser.add_argument("--inputs", default="ft")
     parser.add_argument("--folds", type=int, default=10)
-    parser.add_argument("--epochs", type=int, default=15)
+    parser.add_argument("--epochs", type=int, default=10)
     parser.add_argument("--segments", type=int, default=50)
     parser.add_argument("--threads", type=int, default=torch.get_num_threads())
     args = parser.parse_args()
@@ -35,13 +37,19 @@ def main() -> None:
     start = time.perf_counter()
     dataset = resolve_dataset(args.data)
     train, _ = dataset.train_test_split()
-    print(f"data: {len(dataset)} episodes ({time.perf_counter() - start:.1f}s to load); training part {len(train)}")
-    spec = RunSpec(args.model, args.treatment, args.inputs, {}, args.epochs, {"segments": args.segments})
+    print(
+        f"data: {len(dataset)} episodes ({time.perf_counter() - start:.1f}s to load); training part {len(train)}"
+    )
+    spec = RunSpec(
+        args.model, args.treatment, args.inputs, {}, args.epochs, {"segments": args.segments}
+    )
     result = cross_validate(
         train,
         spec,
         args.folds,
-        on_fold=lambda i, m: print(f"fold {i}: mounted precision {m['mounted_precision']:.3f}", flush=True),
+        on_fold=lambda i, m: print(
+            f"fold {i}: mounted precision {m['mounted_precision']:.3f}", flush=True
+        ),
     )
     trained = sum(result.train_seconds)
     print(
@@ -50,8 +58,12 @@ def main() -> None:
     )
     print(f"  wall time            {result.wall_seconds:8.2f} s")
     print(f"  pure training time   {trained:8.2f} s  (sum over folds of estimator.fit)")
-    print(f"  overhead ratio       {result.wall_seconds / trained:8.3f}  (wall / training; 1.0 = no overhead)")
-    print(f"  time outside fit     {result.wall_seconds - trained:8.2f} s per CV, {(result.wall_seconds - trained) / args.folds:.2f} s per fold")
+    print(
+        f"  overhead ratio       {result.wall_seconds / trained:8.3f}  (wall / training; 1.0 = no overhead)"
+    )
+    print(
+        f"  time outside fit     {result.wall_seconds - trained:8.2f} s per CV, {(result.wall_seconds - trained) / args.folds:.2f} s per fold"
+    )
 
 
 if __name__ == "__main__":

@@ -39,9 +39,15 @@ def main() -> None:
         cpu_s += time.process_time() - cpu0
         sim_s += episode.duration
         steps += len(episode)
-    print(f"episodes: {args.episodes}, {sim_s:.1f} simulated s, mean length {sim_s / args.episodes:.1f} s")
-    print(f"  real-time factor: {sim_s / cpu_s:.0f}x per CPU second ({sim_s / wall_s:.0f}x per wall second)")
-    print(f"  one 60 s episode: {60 * cpu_s / sim_s:.3f} CPU s ({60 * wall_s / sim_s:.3f} wall s); goal 0.300")
+    print(
+        f"episodes: {args.episodes}, {sim_s:.1f} simulated s, mean length {sim_s / args.episodes:.1f} s"
+    )
+    print(
+        f"  real-time factor: {sim_s / cpu_s:.0f}x per CPU second ({sim_s / wall_s:.0f}x per wall second)"
+    )
+    print(
+        f"  one 60 s episode: {60 * cpu_s / sim_s:.3f} CPU s ({60 * wall_s / sim_s:.3f} wall s); goal 0.300"
+    )
 
     # bare mj_step on the same model from a mid-episode state (collar on the pin, in contact)
     live = sim.start(conditions[0], "bare")
@@ -54,10 +60,14 @@ def main() -> None:
     bare_cpu = time.process_time() - cpu0
     bare_rate = n_bare / bare_cpu
     sim_rate = steps * p.substeps / cpu_s
-    print(f"physics steps/CPU s: simulator {sim_rate:,.0f}, bare mj_step {bare_rate:,.0f} "
-          f"(simulator at {sim_rate / bare_rate:.2f}x of bare; control cycles/s {steps / cpu_s:,.0f})")
-    print(f"  contacts in the bare run's state: {data.ncon}, timestep {p.timestep * 1e3:g} ms, "
-          f"{p.substeps} steps per 12 ms cycle")
+    print(
+        f"physics steps/CPU s: simulator {sim_rate:,.0f}, bare mj_step {bare_rate:,.0f} "
+        f"(simulator at {sim_rate / bare_rate:.2f}x of bare; control cycles/s {steps / cpu_s:,.0f})"
+    )
+    print(
+        f"  contacts in the bare run's state: {data.ncon}, timestep {p.timestep * 1e3:g} ms, "
+        f"{p.substeps} steps per 12 ms cycle"
+    )
     np.testing.assert_equal(episode.signals.shape[1], 18)
 
 

@@ -108,7 +108,7 @@ class StudyConfig:
             self.seed,
             self.objective,
             self.max_params,
-        )  # type: ignore[arg-type]
+        )
 
     @property
     def grid(self) -> list[tuple[str, str, str]]:

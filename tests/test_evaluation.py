@@ -81,3 +81,16 @@ def test_temperature_recovers_overconfidence():
     assert report["temperature"] == pytest.approx(2.0, rel=0.1)
     assert report["ece_after"] < report["ece_before"]
     assert report["nll_after"] < report["nll_before"]
+
+
+def test_bias_corrected_scaling_undoes_a_prior_shift():
+    from agents.calibration import fit_bias_corrected
+
+    rng = np.random.default_rng(1)
+    true_logits = rng.normal(size=(4000, 3)) * 2.0
+    p_true = apply_temperature(np.exp(true_logits), 1.0)
+    labels = np.array([rng.choice(3, p=p) for p in p_true])
+    shifted = apply_temperature(p_true, 1.0, bias=np.array([0.0, 1.0, 2.0]))  # rare classes boosted
+    temperature, bias = fit_bias_corrected(shifted, labels)
+    assert temperature == pytest.approx(1.0, abs=0.1)
+    assert bias == pytest.approx([0.0, -1.0, -2.0], abs=0.15)

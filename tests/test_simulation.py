@@ -174,7 +174,9 @@ def test_cached_dataset_generates_once_then_loads(tmp_path, monkeypatch):
 def test_resolve_dataset_prefers_path_then_environment(tmp_path, monkeypatch):
     from collar_gym.sources import resolve_dataset
 
-    root = write_dataset(simulate_dataset(1, 2, workers=1, progress=False, params=FAST), tmp_path / "d")
+    root = write_dataset(
+        simulate_dataset(1, 2, workers=1, progress=False, params=FAST), tmp_path / "d"
+    )
     monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "cache"))
     assert resolve_dataset(root).ids == ["sim2-0000"]
     monkeypatch.setenv("COLLAR_GYM_DATA", str(root))

@@ -8,7 +8,7 @@ is one; anything with these two methods is another.
 :class:`Belief` feeds one scorer per environment and caches what it returns by the
 stream's running hash: the same prefix of the same episode is scored once, however
 many policies, threshold sweeps or RL epochs look at it. It also applies the
-temperature fitted by :mod:`agents.calibration`.
+calibration fitted by :mod:`agents.calibration`.
 """
 
 from __future__ import annotations
@@ -30,13 +30,18 @@ class Scorer(Protocol):
     def update(self, rows: np.ndarray) -> np.ndarray: ...
 
 
-def apply_temperature(proba: np.ndarray, temperature: float) -> np.ndarray:
-    """Temperature-scaled probabilities: softmax(log p / T), along the last axis.
+def apply_temperature(
+    proba: np.ndarray, temperature: float, bias: np.ndarray | None = None
+) -> np.ndarray:
+    """Temperature-scaled probabilities: softmax(log p / T + b), along the last axis.
 
     :param proba: (..., K) probabilities.
     :param temperature: T > 0; T > 1 softens, T < 1 sharpens, T = 1 is the identity.
+    :param bias: optional (K,) per-class logit offsets (bias-corrected temperature scaling).
     """
     logits = np.log(np.clip(np.asarray(proba, dtype=np.float64), 1e-12, 1.0)) / temperature
+    if bias is not None:
+        logits = logits + np.asarray(bias, dtype=np.float64)
     logits -= logits.max(axis=-1, keepdims=True)
     e = np.exp(logits)
     return e / e.sum(axis=-1, keepdims=True)
@@ -53,11 +58,18 @@ class Belief:
 
     :param scorer_factory: makes a fresh :class:`Scorer` (one per environment).
     :param temperature: the calibration temperature applied to the scorer's output.
+    :param bias: the calibration's per-class logit offsets (None: none).
     """
 
-    def __init__(self, scorer_factory: Callable[[], Scorer], temperature: float = 1.0) -> None:
+    def __init__(
+        self,
+        scorer_factory: Callable[[], Scorer],
+        temperature: float = 1.0,
+        bias: np.ndarray | None = None,
+    ) -> None:
         self.scorer_factory = scorer_factory
         self.temperature = float(temperature)
+        self.bias = None if bias is None else np.asarray(bias, dtype=np.float64)
         self._cache: dict[bytes, tuple[np.ndarray, bool]] = {}
 
     def raw(self, state: StreamState) -> np.ndarray:
@@ -96,4 +108,8 @@ class Belief:
 
     def __call__(self, state: StreamState) -> np.ndarray:
         """Calibrated probabilities (3,) of the stream so far."""
-        return apply_temperature(self.raw(state), self.temperature)
+        return self.calibrate(self.raw(state))
+
+    def calibrate(self, proba: np.ndarray) -> np.ndarray:
+        """The calibration applied to (..., 3) scorer probabilities."""
+        return apply_temperature(proba, self.temperature, self.bias)

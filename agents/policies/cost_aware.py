@@ -21,12 +21,12 @@ on a belief that rests on evidence (:meth:`~agents.common.belief.Belief.ready`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from agents.common.belief import Belief, apply_temperature, bayes_verdict
+from agents.common.belief import Belief, bayes_verdict
 from agents.common.env_access import is_last_step
 from agents.common.policies import WAIT, BasePolicy, verdict_action
 from agents.common.stream import StreamState
@@ -69,7 +69,7 @@ class WaitingCost:
     def fit(
         cls,
         traces: Sequence[BeliefTrace],
-        temperature: float = 1.0,
+        calibrate: Callable[[np.ndarray], np.ndarray] | None = None,
         costs: TaskCosts = DEFAULT_COSTS,
         time_bin: float = 2.0,
         shrinkage: float = 5.0,
@@ -77,7 +77,8 @@ class WaitingCost:
         """Measure the table on validation traces.
 
         :param traces: belief traces of validation episodes.
-        :param temperature: the calibration temperature applied to the traces.
+        :param calibrate: the calibration applied to the traces' probabilities
+            (:meth:`Belief.calibrate <agents.common.belief.Belief.calibrate>`; None: none).
         :param costs: the task's costs.
         :param time_bin: seconds per elapsed-time bin.
         :param shrinkage: pseudo-count of the all-groups mean mixed into each cell.
@@ -94,7 +95,7 @@ class WaitingCost:
         sums = np.zeros((n_bins, n_groups, len(horizons)))
         counts = np.zeros((n_bins, n_groups, 1))
         for trace in traces:
-            proba = apply_temperature(trace.proba, temperature)
+            proba = trace.proba if calibrate is None else calibrate(trace.proba)
             verdicts, _ = bayes_verdict(proba, costs)
             realised = costs.matrix[trace.label, verdicts]  # cost of deciding at each step
             k = np.arange(len(realised))

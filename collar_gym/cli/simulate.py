@@ -23,7 +23,9 @@ def simulate(
         float | None,
         typer.Option("--alignment", min=0.0, help="Alignment phase duration in s (default 20)."),
     ] = None,
-    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace an existing dataset.")] = False,
+    overwrite: Annotated[
+        bool, typer.Option("--overwrite", help="Replace an existing dataset.")
+    ] = False,
 ) -> None:
     """Simulate screwing attempts with MuJoCo; the result is the same for a seed on any core count."""
     from collar_gym.data.io import write_dataset

@@ -92,7 +92,9 @@ def simulate_dataset(
     return Dataset(episodes)
 
 
-def default_key(params: SimParams | None = None, n: int = DEFAULT_EPISODES, seed: int = DEFAULT_SEED) -> str:
+def default_key(
+    params: SimParams | None = None, n: int = DEFAULT_EPISODES, seed: int = DEFAULT_SEED
+) -> str:
     """The cache key of a simulated dataset: simulator version, parameters, size and seed."""
     params = params or SimParams()
     return f"sim-v{SIM_VERSION}-{params.digest()}-n{n}-s{seed}"
@@ -122,7 +124,9 @@ def cached_dataset(
         with open(folder.with_suffix(".lock"), "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             if not (folder / "meta.csv").exists():
-                dataset = simulate_dataset(n, seed, workers=workers, progress=progress, params=params)
+                dataset = simulate_dataset(
+                    n, seed, workers=workers, progress=progress, params=params
+                )
                 tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
                 write_dataset(dataset, tmp / "data", overwrite=True)
                 os.replace(tmp / "data", folder)

@@ -113,21 +113,22 @@ class SimParams:
     fixture_std: float = 0.2e-3
     friction_mean: float = 0.2
     friction_std: float = 0.04
-    running_torque: float = 0.15
-    running_torque_spread: float = 0.3
+    running_torque: float = 0.1
+    running_torque_spread: float = 0.4
     overlap_mean: float = 1.0
     overlap_std: float = 0.11
-    start_ramp_scale: float = 15.0
+    start_ramp_scale: float = 17.0
     p_debris: float = 0.12
     p_damaged: float = 0.13
-    severity_median: float = 0.8
-    severity_spread: float = 0.6
+    severity_median: float = 0.9
+    severity_spread: float = 0.45
     gain_std: float = 0.05
-    torque_limit_std: float = 0.08
+    torque_limit_std: float = 0.12
     bias_force: float = 0.5
     bias_moment: float = 0.02
     drift_force: float = 0.01
     drift_moment: float = 0.0003
+    noise_scale_spread: float = 0.35
 
     @property
     def period(self) -> float:
@@ -165,6 +166,8 @@ class Conditions:
     :param torque_limit: the drive's torque limit of this episode (N·m).
     :param ft_bias: F/T bias (fx, fy, fz N; mx, my, mz N·m).
     :param ft_drift: F/T drift per second, same units per s.
+    :param noise_scale: this episode's sensor noise relative to ``SimParams.noise_force`` /
+        ``noise_moment`` (cabling, electrical environment).
     :param seed: seed of the episode's sensor-noise stream.
     """
 
@@ -174,7 +177,7 @@ class Conditions:
     fixture_z: float = 0.0
     thread_phase: float = 180.0
     friction: float = 0.2
-    running_torque: float = 0.15
+    running_torque: float = 0.1
     overlap: float = 1.0
     start_ramp: float = 0.0
     damage_kind: str = "none"
@@ -185,6 +188,7 @@ class Conditions:
     torque_limit: float = 1.5
     ft_bias: tuple[float, ...] = (0.0,) * 6
     ft_drift: tuple[float, ...] = (0.0,) * 6
+    noise_scale: float = 1.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -231,17 +235,18 @@ class Conditions:
         fixture_z           N(0, 0.2) mm
         thread_phase        U(0, 360) deg
         friction            N(0.2, 0.04), clipped to [0.05, 0.5]
-        running_torque      log-normal, median 0.15 N·m, sigma 0.3
+        running_torque      log-normal, median 0.1 N·m, sigma 0.4
         overlap             N(1.0, 0.11) (thread tolerances of collar and pin)
-        start_ramp          exponential, mean 15 deg (worn thread starts)
+        start_ramp          exponential, mean 17 deg (worn thread starts)
         damage_kind         debris 12 %, damaged 13 %, none otherwise
         damage_angle        U(0, screw_angle) deg of engaged rotation
-        damage_severity     log-normal, median 0.8, sigma 0.6 (x torque limit)
-        cross_delay         U(0, 0.8 screw_angle) deg
+        damage_severity     log-normal, median 0.9, sigma 0.45 (x torque limit)
+        cross_delay         U(0, screw_angle) deg
         gain                N(1, 0.05)
-        torque_limit        1.5 N·m x N(1, 0.08)
+        torque_limit        1.5 N·m x N(1, 0.12)
         ft_bias             N(0, 0.5 N) forces, N(0, 0.02 N·m) moments
         ft_drift            N(0, 0.01 N/s) forces, N(0, 0.0003 N·m/s) moments
+        noise_scale         log-normal, median 1, sigma 0.35
         ==================  ==========================================================
         """
         p = params or SimParams()
@@ -251,12 +256,8 @@ class Conditions:
         a_tilt = rng.uniform(0.0, 2 * math.pi)
         u = rng.uniform()
         kind = "debris" if u < p.p_debris else "damaged" if u < p.p_debris + p.p_damaged else "none"
-        bias = np.concatenate(
-            [rng.normal(0, p.bias_force, 3), rng.normal(0, p.bias_moment, 3)]
-        )
-        drift = np.concatenate(
-            [rng.normal(0, p.drift_force, 3), rng.normal(0, p.drift_moment, 3)]
-        )
+        bias = np.concatenate([rng.normal(0, p.bias_force, 3), rng.normal(0, p.bias_moment, 3)])
+        drift = np.concatenate([rng.normal(0, p.drift_force, 3), rng.normal(0, p.drift_moment, 3)])
         return cls(
             offset=(radius * math.cos(a_off), radius * math.sin(a_off)),
             tilt=(tilt * math.cos(a_tilt), tilt * math.sin(a_tilt)),
@@ -264,16 +265,19 @@ class Conditions:
             fixture_z=float(rng.normal(0.0, p.fixture_std)),
             thread_phase=float(rng.uniform(0.0, 360.0)),
             friction=float(np.clip(rng.normal(p.friction_mean, p.friction_std), 0.05, 0.5)),
-            running_torque=float(p.running_torque * math.exp(rng.normal(0, p.running_torque_spread))),
+            running_torque=float(
+                p.running_torque * math.exp(rng.normal(0, p.running_torque_spread))
+            ),
             overlap=float(rng.normal(p.overlap_mean, p.overlap_std)),
             start_ramp=float(rng.exponential(p.start_ramp_scale)),
             damage_kind=kind,
             damage_angle=float(rng.uniform(0.0, p.screw_angle)),
             damage_severity=float(p.severity_median * math.exp(rng.normal(0, p.severity_spread))),
-            cross_delay=float(rng.uniform(0.0, 0.8 * p.screw_angle)),
+            cross_delay=float(rng.uniform(0.0, p.screw_angle)),
             gain=float(rng.normal(1.0, p.gain_std)),
             torque_limit=float(p.torque_limit * rng.normal(1.0, p.torque_limit_std)),
             ft_bias=tuple(float(v) for v in bias),
             ft_drift=tuple(float(v) for v in drift),
+            noise_scale=float(math.exp(rng.normal(0.0, p.noise_scale_spread))),
             seed=int(rng.integers(2**31)),
         )

@@ -118,7 +118,7 @@ class LiveEpisode:
 
         # sensor errors: one noise stream per episode, drawn up front
         rng = np.random.default_rng(c.seed)
-        scale = np.array([p.noise_force] * 3 + [p.noise_moment] * 3)
+        scale = c.noise_scale * np.array([p.noise_force] * 3 + [p.noise_moment] * 3)
         noise = rng.standard_normal((self._n_max, 6)) * scale
         self._jitter = rng.normal(0.0, p.time_jitter, self._n_max) if p.time_jitter > 0 else None
         times = np.arange(self._n_max)[:, None] * p.period
@@ -281,7 +281,10 @@ class LiveEpisode:
         d.mocap_pos[0, 2] = out.flank_height
         # about +z: against screwing (screwing turns about -z)
         d.xfrc_applied[self._collar, 2:] = (
-            out.lift, out.bend * self._bend_axis[0], out.bend * self._bend_axis[1], out.torque,
+            out.lift,
+            out.bend * self._bend_axis[0],
+            out.bend * self._bend_axis[1],
+            out.torque,
         )
 
     # --- the end ----------------------------------------------------------------------
@@ -311,7 +314,11 @@ class LiveEpisode:
         self.done = True
         n, p = self._k_step, self.params
         outcome, final = self.outcome_rule()
-        events = {k: float(v) for k, v in self.events.items() if k in ("first_contact", "thread_engagement")}
+        events = {
+            k: float(v)
+            for k, v in self.events.items()
+            if k in ("first_contact", "thread_engagement")
+        }
         if outcome is Outcome.JAMMED and "jam_onset" in self.events:
             events["jam_onset"] = self.events["jam_onset"]
         time = np.arange(n) * p.period

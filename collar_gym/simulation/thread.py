@@ -22,7 +22,8 @@ and pin and handed back to MuJoCo, which integrates it:
   ``s = s_e - pitch * (theta - theta_e) / 360 deg``: the collar advances one pitch per turn.
   A collar engaged with a tilt above ``cross_tilt`` is cross-threaded. With a flank overlap
   below ``strip_overlap`` the thread strips after an engaged rotation that shrinks with the
-  overlap: the flank then stays at its height and the collar turns without advancing.
+  overlap: the flank then stays at its height and the collar turns without advancing, against
+  0.6 times the prevailing torque (the stripped flanks still rub).
 * **Thread torque** about the pin axis (applied to the collar through ``xfrc_applied``), as a
   function of the engaged rotation ``phi = theta - theta_e``: the collar's prevailing torque
   (reached over the first 60 deg), a cross-threading bind growing linearly with ``phi`` after
@@ -83,7 +84,9 @@ class Thread:
         )
         self.meshable = tilt < params.engage_tilt and conditions.overlap >= params.min_overlap
         self.ramp = math.radians(conditions.start_ramp)
-        band = (conditions.overlap - params.min_overlap) / (params.strip_overlap - params.min_overlap)
+        band = (conditions.overlap - params.min_overlap) / (
+            params.strip_overlap - params.min_overlap
+        )
         self.strip_at = math.radians(params.screw_angle) * band if band < 1.0 else math.inf
         self.stripped = False
         self.height_s = math.nan
@@ -130,7 +133,7 @@ class Thread:
                 self.stripped = True
                 self.height_s = self.height_e - self.pitch * self.strip_at / TWO_PI
             self.height = self.height_s
-            return ThreadOutput(self.height_s, 0.3 * self.c.running_torque, 0.0, 0.0)
+            return ThreadOutput(self.height_s, 0.6 * self.c.running_torque, 0.0, 0.0)
         height = self.height = self.height_e - self.pitch * phi / TWO_PI
         running = self.c.running_torque * min(1.0, max(0.0, phi) / math.radians(60.0))
         bind = self.binding(phi)

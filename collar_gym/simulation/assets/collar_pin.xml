@@ -63,7 +63,7 @@
       <joint name="x" type="slide" axis="1 0 0" damping="2"/>
       <joint name="y" type="slide" axis="0 1 0" damping="2"/>
       <joint name="z" type="slide" axis="0 0 1" damping="2"/>
-      <joint name="wrist" type="hinge" axis="0 0 -1" damping="0.02"/>
+      <joint name="wrist" type="hinge" axis="0 0 -1" damping="0.3"/>
       <geom class="visual" type="cylinder" size="0.02 0.004" pos="0 0 0.004" rgba="0.9 0.45 0.1 1"/>
       <!-- force/torque sensor and pneumatic gripper -->
       <body name="ft" pos="0 0 -0.010" gravcomp="1">

@@ -52,7 +52,7 @@ def train_rl_command(
     observation: Annotated[
         str, typer.Option(help="belief (classifier probabilities + time) or window (raw).")
     ] = "belief",
-    timesteps: Annotated[int, typer.Option(min=1, help="Environment steps in all.")] = 30_000,
+    timesteps: Annotated[int, typer.Option(min=1, help="Environment steps in all.")] = 40_000,
     n_envs: Annotated[int, typer.Option(min=1, help="Vectorised environments.")] = 4,
     seed: Annotated[int, typer.Option(help="Seed of SB3, the environments and the weights.")] = 0,
     checkpoint_freq: Annotated[
@@ -133,7 +133,7 @@ def demo_command(
         Path | None,
         typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
     ] = None,
-    rl_timesteps: Annotated[int, typer.Option(min=1, help="PPO's environment steps.")] = 30_000,
+    rl_timesteps: Annotated[int, typer.Option(min=1, help="PPO's environment steps.")] = 40_000,
     sim_episodes: Annotated[
         int, typer.Option(min=0, help="Fresh simulated episodes to evaluate on (0: none).")
     ] = 60,

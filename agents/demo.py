@@ -78,7 +78,7 @@ def fresh_simulated_set(n: int, seed: int = FRESH_SEED) -> Dataset:
 def run_demo(
     out: str | Path,
     data: str | Path | None = None,
-    rl_timesteps: int = 30_000,
+    rl_timesteps: int = 40_000,
     sim_episodes: int = 60,
     epochs: int | None = None,
     seed: int = 0,

@@ -76,7 +76,7 @@ class RLConfig:
 
     algo: str = "ppo"
     observation: str = "belief"
-    total_timesteps: int = 30_000
+    total_timesteps: int = 40_000
     n_envs: int = 4
     seed: int = 0
     stride: int = 25
@@ -85,7 +85,7 @@ class RLConfig:
     learning_rate: float = 3e-4
     gamma: float = 0.999
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
-    wait_bias: float = 4.0
+    wait_bias: float = 2.0
     actions: str = "halt"
 
     def __post_init__(self) -> None:
@@ -125,6 +125,7 @@ class BeliefObservation(gym.ObservationWrapper):
         self.stream_spec = StreamSpec.from_env(env)
         self.observation_space = spaces.Box(0.0, np.inf, (4,), np.float32)
         self._state = StreamState()
+        self.proba, self.ready = np.full(3, 1.0 / 3), False
 
     def reset(self, **kwargs):
         self._state = StreamState()
@@ -134,6 +135,7 @@ class BeliefObservation(gym.ObservationWrapper):
         elapsed = float(observation["elapsed"][0])
         self._state.update(self.stream_spec, observation["signals"], elapsed)
         self.proba = self.belief(self._state)
+        self.ready = self.belief.ready(self._state)
         return belief_features(self.proba, elapsed)
 
 
@@ -152,12 +154,19 @@ class HaltingActions(gym.ActionWrapper):
         self.action_space = spaces.Discrete(2)
 
     def action(self, action) -> int:
-        return halt_action(int(action), self.env.get_wrapper_attr("proba"), self.costs)
+        ready = self.env.get_wrapper_attr("ready")
+        return halt_action(int(action), self.env.get_wrapper_attr("proba"), ready, self.costs)
 
 
-def halt_action(halt: int, proba: np.ndarray, costs: TaskCosts = DEFAULT_COSTS) -> int:
-    """The environment's action for a halting decision on belief ``proba``."""
-    return verdict_action(int(bayes_verdict(proba, costs)[0])) if halt else WAIT
+def halt_action(
+    halt: int, proba: np.ndarray, ready: bool = True, costs: TaskCosts = DEFAULT_COSTS
+) -> int:
+    """The environment's action for a halting decision on belief ``proba``.
+
+    Like the other classifier policies, a commit on a belief that rests on no evidence yet
+    (``ready`` False) counts as waiting.
+    """
+    return verdict_action(int(bayes_verdict(proba, costs)[0])) if halt and ready else WAIT
 
 
 def make_env(
@@ -318,4 +327,5 @@ class RLPolicy(BasePolicy):
         action, _ = self.model.predict(belief_features(proba, elapsed), deterministic=True)
         if self.config.actions == "verdict":
             return int(action)
-        return halt_action(int(action), proba, base_env(self.env, index).costs)
+        ready = self.belief.ready(state)
+        return halt_action(int(action), proba, ready, base_env(self.env, index).costs)

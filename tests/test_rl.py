@@ -86,3 +86,11 @@ def test_replay_subset_draws_only_its_episodes_in_a_seeded_order():
     assert wrapped.reset(options={"episode": "e000"})[1]["episode_id"] == "e000"
     with pytest.raises(ValueError, match="not in the environment"):
         ReplaySubset(env, ["nope"])
+
+
+def test_halting_commits_the_bayes_verdict_only_on_evidence():
+    jam_leaning = np.array([0.55, 0.05, 0.40])  # top class mounted, least expected cost "jammed"
+    assert rl.halt_action(0, jam_leaning, ready=True) == 0
+    assert rl.halt_action(1, jam_leaning, ready=False) == 0
+    assert rl.halt_action(1, jam_leaning, ready=True) == 3
+    assert rl.halt_action(1, np.array([0.99, 0.005, 0.005]), ready=True) == 1

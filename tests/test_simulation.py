@@ -223,3 +223,17 @@ def test_default_seed_class_frequencies_match_the_real_data():
     shares = class_frequencies(default_dataset(progress=False).labels)
     for name, target in {"mounted": 0.639, "not_mounted": 0.234, "jammed": 0.127}.items():
         assert abs(shares[name] - target) <= 0.03, shares
+
+
+def test_backspin_finds_the_thread_start_from_the_force_signal(simulator):
+    # the start face is met after (360 - thread_phase) deg of backspin
+    sharp = simulator.run(Conditions(thread_phase=270.0, start_ramp=0.0), "sharp")
+    protocol = sharp.meta["protocol"]
+    assert protocol["thread_start_detected"] == 1.0
+    t_face = sharp.time[sharp.phases == 1][0] + 90.0 / FAST.backspin_speed
+    assert t_face < protocol["backspin_end"] < t_face + 0.5
+    # a worn start lets the collar slide down slowly: no click, backspin runs to its limit
+    worn = simulator.run(Conditions(thread_phase=270.0, start_ramp=150.0), "worn")
+    assert worn.meta["protocol"]["thread_start_detected"] == 0.0
+    rotz = worn.channel("rotz")
+    assert rotz.min() == pytest.approx(-FAST.backspin_max_angle, abs=2.0)

@@ -38,7 +38,7 @@ def plot_examples(dataset: Dataset, out: Path, per_class: int = 2, seed: int = 0
     rng = np.random.default_rng(seed)
     labels = dataset.labels
     fig, axes = plt.subplots(
-        len(CLASSES), per_class, figsize=(5.5 * per_class, 3.2 * len(CLASSES)), squeeze=False
+        len(CLASSES), per_class, figsize=(6.5 * per_class, 3.2 * len(CLASSES)), squeeze=False
     )
     for row in range(len(CLASSES)):
         members = np.flatnonzero(labels == row)

@@ -129,8 +129,13 @@ def cached_dataset(
                 )
                 tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
                 write_dataset(dataset, tmp / "data", overwrite=True)
-                os.replace(tmp / "data", folder)
-                shutil.rmtree(tmp, ignore_errors=True)
+                try:
+                    os.replace(tmp / "data", folder)
+                except OSError:  # the folder appeared meanwhile (copied in by hand): keep it
+                    if not (folder / "meta.csv").exists():
+                        raise
+                finally:
+                    shutil.rmtree(tmp, ignore_errors=True)
     return load_dataset(folder)
 
 

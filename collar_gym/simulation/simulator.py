@@ -109,6 +109,7 @@ class LiveEpisode:
         )  # fmt: skip
         self._n_max = int(math.ceil(longest / p.period)) + 2
 
+        self._dt = p.period
         # controller gains and state (x, y, z)
         g = c.gain
         self._k = (g * p.adm_stiffness_lateral,) * 2 + (g * p.adm_stiffness_axial,)
@@ -160,7 +161,7 @@ class LiveEpisode:
     @property
     def t(self) -> float:
         """Time of the next sample (s); the number of samples taken times the period."""
-        return self._k_step * self.params.period
+        return self._k_step * self._dt
 
     time = t
 
@@ -179,24 +180,26 @@ class LiveEpisode:
         if self.done:
             raise RuntimeError(f"episode {self.id} is over: call finish() for the episode")
         p, d, k = self.params, self.data, self._k_step
-        t = k * p.period
+        t = k * self._dt
         ft = d.sensordata[:6] + self._error[k]
         x, y, z, theta = d.qpos.tolist()
         vx, vy, vz, omega = d.qvel.tolist()
         ox, oy, oz = p.work_origin
+        f = ft.tolist()
         row = self._signals[k]
-        row[0:3] = (ox + 1000.0 * x, oy + 1000.0 * y, oz + 1000.0 * (z + _COLLAR_Z0))
-        row[5] = math.degrees(theta)
-        row[6:12] = ft
-        row[12:15] = (1000.0 * vx, 1000.0 * vy, 1000.0 * vz)
-        row[17] = math.degrees(omega)
+        row[:] = (
+            ox + 1000.0 * x, oy + 1000.0 * y, oz + 1000.0 * (z + _COLLAR_Z0),
+            0.0, 0.0, math.degrees(theta),
+            f[0], f[1], f[2], f[3], f[4], f[5],
+            1000.0 * vx, 1000.0 * vy, 1000.0 * vz,
+            0.0, 0.0, math.degrees(omega),
+        )  # fmt: skip
         self._phases[k] = self._stage
         if d.ncon > 0 and "first_contact" not in self.events:
             self.events["first_contact"] = t
 
-        ft = ft.tolist()
-        self._protocol(t, ft[2])
-        self._admittance(ft)
+        self._protocol(t, f[2])
+        self._admittance(f)
         self._thread_forces(t, theta)
         mujoco.mj_step(self.model, d, p.substeps)
         self._k_step = k + 1
@@ -254,17 +257,18 @@ class LiveEpisode:
             -(r[3] * f0 + r[4] * f1 + r[5] * f2),
             -(r[6] * f0 + r[7] * f1 + r[8] * f2),
         )
-        dt, mass = p.period, p.adm_mass
-        for i in range(3):
-            a = (env[i] - self._b[i] * self._va[i] - self._k[i] * self._xa[i]) / mass
-            self._va[i] += a * dt
-            self._xa[i] += self._va[i] * dt
+        dt, mass = self._dt, p.adm_mass
+        k, b, xa, va = self._k, self._b, self._xa, self._va
+        for i in (0, 1, 2):
+            a = (env[i] - b[i] * va[i] - k[i] * xa[i]) / mass
+            va[i] += a * dt
+            xa[i] += va[i] * dt
         c = self.conditions
-        z_ref = max(self._z_final, self._z_start - p.approach_speed * self._k_step * p.period)
+        z_ref = max(self._z_final, self._z_start - p.approach_speed * self._k_step * dt)
         ctrl = d.ctrl
-        ctrl[0] = c.offset[0] + self._xa[0]
-        ctrl[1] = c.offset[1] + self._xa[1]
-        ctrl[2] = z_ref + self._xa[2]
+        ctrl[0] = c.offset[0] + xa[0]
+        ctrl[1] = c.offset[1] + xa[1]
+        ctrl[2] = z_ref + xa[2]
 
     def _thread_forces(self, t: float, theta: float) -> None:
         d, th = self.data, self.thread

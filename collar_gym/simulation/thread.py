@@ -6,10 +6,11 @@ and pin and handed back to MuJoCo, which integrates it:
 * **Axial load.** The collar's thread start (the ``crest`` geom on the collar axis) rests on
   the pin's thread flank, a mocap plate (``thread_flank``) whose height ``s`` is set each
   control cycle from the collar's rotation ``theta``. The load between them is an ordinary
-  MuJoCo contact, so the axial force, its friction and the collar's motion are simulated and
-  read by the wrist sensor. Before engagement the collar's start slides on the pin's first
-  crest, a saw tooth of one pitch per turn: ``psi = theta - theta_face (mod 360 deg)`` is the
-  angle past the pin's thread-start face and the flank falls one pitch per turn of ``psi``.
+  MuJoCo contact (frictionless: thread friction is in the torque below), so the axial force
+  and the collar's motion are simulated and read by the wrist sensor. Before engagement the
+  collar's start slides on the pin's first crest, a saw tooth of one pitch per turn:
+  ``psi = theta - theta_face (mod 360 deg)`` is the angle past the pin's thread-start face
+  and the flank falls one pitch per turn of ``psi``.
   Turning backwards across the face the collar's start drops off it, one pitch at once (the
   "click" backspin looks for: the collar falls under the preload, the axial load dips), or
   over ``start_ramp`` degrees on a worn start (a slow slide the detector may miss);
@@ -32,8 +33,8 @@ and pin and handed back to MuJoCo, which integrates it:
   and staying). Binding also wedges the collar: an axial lift of ``3 N/(N·m)`` and a bending
   moment of ``0.4`` times the bind about the tilt axis. These torques depend on position, not on
   velocity, so the wrist drive stalls at a definite angle when they exceed its torque limit,
-  and holding them over one 12 ms cycle is stable (the control cycle sets them; MuJoCo
-  integrates the 2 ms steps in between).
+  and holding them over one 12 ms cycle is stable with the wrist's joint damping (the control
+  cycle sets them; MuJoCo integrates the physics steps in between, implicitly damped).
 """
 
 from __future__ import annotations

@@ -106,7 +106,9 @@ def table2(runs: list[Run], part: str = "cv") -> str:
     index = _index(runs)
     head = (
         "| Model | "
-        + " | ".join(f"{TREATMENT_LABELS.get(t, t)} Pr | Re" for t in treatments)
+        + " | ".join(
+            f"{TREATMENT_LABELS.get(t, t)} Pr | {TREATMENT_LABELS.get(t, t)} Re" for t in treatments
+        )
         + " |"
     )
     rule = "|---|" + "---|---|" * len(treatments)

@@ -38,8 +38,8 @@ DEMO_CLASSIFIER: dict = {
         "n_units": 64,
         "dropout": 0.2,
     },
-    "epochs": 40,
-    "patience": 8,
+    "epochs": 60,
+    "patience": 15,
     "class_weight": "balanced",
     "prefix_augmentation": 0.5,
 }

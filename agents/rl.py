@@ -15,9 +15,11 @@ the environment. Two observations, chosen by ``RLConfig.observation``:
   policy leaves the class to the classifier; ``actions="verdict"`` keeps the four.
 
 Train the belief agent on validation episodes (not the classifier's training episodes:
-there its belief is over-confident). PPO starts with its "wait" logit raised
-(``wait_bias``) so that early episodes reach the informative end of the recording
-instead of ending at a random verdict in the first steps; DQN explores with epsilon-greedy.
+there its belief is over-confident). ``wait_bias`` raises PPO's initial "wait" logit so
+that early episodes reach the informative end of the recording; it is 0 by default: on the
+default data, 40k steps with a bias of 2 or 4 learned to wait to the end, with none to
+commit as soon as the belief rests on evidence (both measured, neither good: see the
+report). DQN explores with epsilon-greedy.
 
 Saved next to the SB3 model (``model.zip``): ``rl.json`` with the configuration, which
 :func:`load` reads back. Training is deterministic for a seed (same machine, same threads).
@@ -85,7 +87,7 @@ class RLConfig:
     learning_rate: float = 3e-4
     gamma: float = 0.999
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
-    wait_bias: float = 2.0
+    wait_bias: float = 0.0
     actions: str = "halt"
 
     def __post_init__(self) -> None:

@@ -30,7 +30,7 @@ def detection_histograms(
     longest = max((r.duration for rs in episodes.values() for r in rs), default=1.0)
     bins = np.linspace(0, longest, 31)
     for c, ax in enumerate(axes):
-        for name in TIMED:
+        for i, name in enumerate(TIMED):  # one colour per policy in every panel
             times = [r.decision_time for r in episodes.get(name, []) if r.label == c == r.verdict]
             if times:
                 ax.hist(
@@ -38,6 +38,7 @@ def detection_histograms(
                     bins=bins,
                     histtype="step",
                     linewidth=1.6,
+                    color=f"C{i}",
                     label=f"{name} (n={len(times)})",
                 )
         ax.set_title(f"true {CLASSES[c]}, called right")

@@ -18,8 +18,9 @@ def _default_matrix() -> np.ndarray:
     # rows: true outcome; columns: verdict; both in CLASSES order (mounted, not_mounted, jammed)
     return np.array(
         [
-            # a false alarm on a good assembly: the collar is removed and replaced (cheapest error)
-            [0.0, 1.0, 1.0],
+            # a false alarm on a good assembly: the collar is scrapped and the whole cycle
+            # repeated (the cheapest error, but dear enough that aborting everything never pays)
+            [0.0, 2.0, 2.0],
             # a failed mount passed as "mounted": found only at inspection, rework off the line
             [5.0, 0.0, 0.5],
             # a jam passed as "mounted": damaged pin in the structure (worst); called
@@ -36,13 +37,16 @@ class TaskCosts:
     :param matrix: (3, 3) cost of a verdict (column) for a true outcome (row), classes in
         :data:`~collar_gym.data.CLASSES` order. The defaults keep the paper's priorities:
         jam called mounted (10) > failed mount called mounted (5) > jam called not mounted
-        (3, the wrong recovery) > false alarm on a good assembly (1). A jam called "not
-        mounted" or a failed mount called "jammed" still aborts, so they cost little.
+        (3, the wrong recovery) > false alarm on a good assembly (2). A jam called "not
+        mounted" or a failed mount called "jammed" still aborts, so they cost little. A false
+        alarm costs 2, not less: it scraps a collar and repeats a cycle of about a minute, and
+        at 1 a line that aborts every attempt at first contact would cost less than one that
+        trusts a good classifier (the base rates make "always abort" cost about 0.75).
     :param time_cost: cost per second of waiting: the line's cycle time. 0.005 per second
-        makes a whole 60 s recording cost 0.3, under a third of a false alarm, so waiting is
+        makes a whole 60 s recording cost 0.3, under a sixth of a false alarm, so waiting is
         cheap against a wrong verdict but never free.
     :param damage_cost: cost per second of screwing on after a jam's onset: torque on a
-        cross-threaded pin galls the thread. 0.1 per second makes 10 s of screwing on a
+        cross-threaded pin galls the thread. 0.1 per second makes 20 s of screwing on a
         jam cost as much as a false alarm.
     """
 

@@ -27,9 +27,9 @@ def test_task_metrics_by_hand():
     assert m["recall_not_mounted"] == pytest.approx(1 / 2)
     assert m["accuracy"] == pytest.approx(6 / 10)
     assert m["balanced_accuracy"] == pytest.approx((3 / 5 + 1 / 2 + 2 / 3) / 3)
-    # default costs: one false alarm 1, one "jammed" on mounted 1, a failed mount passed 5,
-    # a jam passed 10 -> 17 over 10 verdicts
-    assert m["expected_cost"] == pytest.approx(1.7)
+    # default costs: one false alarm 2, one "jammed" on mounted 2, a failed mount passed 5,
+    # a jam passed 10 -> 19 over 10 verdicts
+    assert m["expected_cost"] == pytest.approx(1.9)
     assert m["confusion"] == [[3, 1, 1], [1, 1, 0], [1, 0, 2]]
     assert set(SCALAR_METRICS) <= set(m)
 

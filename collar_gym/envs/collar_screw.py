@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
-from collar_gym.data import CLASSES, PHASES, Dataset, resolve_channels
+from collar_gym.data import CLASSES, PHASES, Dataset, Episode, resolve_channels
 from collar_gym.envs.live import LiveWindow
 from collar_gym.envs.replay import fit_normaliser, memory_table, shared_table
 
@@ -369,6 +369,23 @@ class CollarScrewEnv(gym.Env):
         self._live_window.push(self._live.step())
         self._t0 = 0.0
         self._elapsed = 0.0
+
+    # ---- what baselines may read besides the observation (the oracle, full-length) ------
+
+    @property
+    def episode(self) -> Episode | None:
+        """The recorded episode being replayed (None for the live source)."""
+        return self._episode if self._replay and self._episode_id is not None else None
+
+    @property
+    def at_end(self) -> bool:
+        """Whether the latest observation shows the recording's last sample."""
+        return self._at_end()
+
+    @property
+    def period(self) -> float:
+        """Seconds between two samples of the streamed episodes."""
+        return self._period
 
     # ---- source-independent helpers (kept cheap: they run every step) -------------------
 

@@ -15,7 +15,9 @@ def make_episode(
     rng = np.random.default_rng(seed)
     signals = np.cumsum(rng.normal(size=(length, len(CHANNELS))), axis=0).astype(np.float32)
     time = np.arange(length) * SAMPLE_PERIOD
-    phases = np.repeat(np.arange(3, dtype=np.int8), [length // 3, length // 3, length - 2 * (length // 3)])
+    phases = np.repeat(
+        np.arange(3, dtype=np.int8), [length // 3, length // 3, length - 2 * (length // 3)]
+    )
     return Episode(
         id=episode_id, outcome=outcome, signals=signals, time=time, phases=phases,
         events={"first_contact": float(time[10])}, source=source,
@@ -27,5 +29,8 @@ def small_dataset() -> Dataset:
     """30 episodes: 18 mounted, 8 not mounted, 4 jammed, of lengths 150 to 250."""
     outcomes = ["mounted"] * 18 + ["not_mounted"] * 8 + ["jammed"] * 4
     return Dataset(
-        [make_episode(f"x{i:04d}", o, length=150 + 100 * (i % 3) // 2, seed=i) for i, o in enumerate(outcomes)]
+        [
+            make_episode(f"x{i:04d}", o, length=150 + 100 * (i % 3) // 2, seed=i)
+            for i, o in enumerate(outcomes)
+        ]
     )

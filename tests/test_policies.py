@@ -107,15 +107,27 @@ def test_waiting_cost_table_by_hand():
     proba = np.array([[0.6, 0.25, 0.15], [0.6, 0.25, 0.15], [0.995, 0.003, 0.002]])
     trace = BeliefTrace("a", 0, np.array([0.0, 1.0, 2.0]), proba, duration=2.0)
     w = WaitingCost.fit([trace], time_bin=10.0, shrinkage=0.0)
-    # the vague Bayes verdict is "jammed" (0.6·1 + 0.25·0.5 = 0.725 < 1.05 < 2.75): cost 1 on a
+    # the vague Bayes verdict is "jammed" (0.6·2 + 0.25·0.5 = 1.325 < 1.65 < 2.75): cost 2 on a
     # mounted episode; the confident one is "mounted": cost 0. The 0.3 s horizon rounds up to 1 step.
     assert w.step_seconds == 1.0 and w.horizons[0] == 1
     vague_group = int(WaitingCost.group(proba[0]))
-    # one step on: vague -> vague (cost 1), vague -> confident (0); two steps: both reach 0
-    assert w.table[0, vague_group, :2] == pytest.approx([0.5, 0.0])
-    # waiting from the vague belief costs (0.005 + 0.1 × 0.15) = 0.02 per second on top:
-    # min(0.5 + 1 × 0.02, 0 + 2 × 0.02, longer horizons cost more time) = 0.04
-    assert w.expected(0.0, proba[0]) == pytest.approx(0.04)
+    # one step on: vague -> vague (2) and vague -> confident (0), each after 1 s of waiting
+    # (0.005); two steps: both reach the confident step, after 2 s and (clamped at the end) 1 s
+    assert w.table[0, vague_group, :2] == pytest.approx([1.005, 0.0075])
+    # longer horizons clamp at the end like the second: the least is 0.0075
+    assert w.expected(0.0, proba[0]) == pytest.approx(0.0075)
+
+
+def test_waiting_cost_counts_damage_after_onset():
+    from agents.traces import BeliefTrace
+
+    # a jam whose onset is at 1 s, confidently called from the start: waiting only adds damage
+    proba = np.tile([0.001, 0.001, 0.998], (4, 1))
+    trace = BeliefTrace("j", 2, np.array([0.0, 1.0, 2.0, 3.0]), proba, duration=3.0, onset=1.0)
+    w = WaitingCost.fit([trace], time_bin=10.0, shrinkage=0.0)
+    group = int(WaitingCost.group(proba[0]))
+    # horizon 1 from t = 0, 1, 2 (t = 3 is clamped: no wait): damage 0, 0.1, 0.1, 0; time 0.005 x 1, 1, 1, 0
+    assert w.table[0, group, 0] == pytest.approx((0.005 + 0.105 + 0.105 + 0.0) / 4)
 
 
 def test_predict_handles_a_batch_like_single_observations(env):

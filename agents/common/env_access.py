@@ -10,8 +10,6 @@ environment's current episode and its position in it.
 
 from __future__ import annotations
 
-import numpy as np
-
 from collar_gym.data import Episode
 
 
@@ -24,12 +22,12 @@ def base_env(env, index: int = 0):
 
 def current_episode(env, index: int = 0) -> Episode:
     """The episode the environment replays now (replay source)."""
-    return base_env(env, index)._episode
+    return base_env(env, index).episode
 
 
 def is_last_step(env, index: int = 0) -> bool:
     """Whether the current observation shows the recording's last sample."""
-    return bool(base_env(env, index)._at_end())
+    return base_env(env, index).at_end
 
 
 def episode_ids(env, index: int = 0) -> list[str]:
@@ -39,7 +37,4 @@ def episode_ids(env, index: int = 0) -> list[str]:
 
 def sample_period(env, index: int = 0) -> float:
     """Seconds between two samples of the environment's episodes."""
-    base = base_env(env, index)
-    if base.dataset is not None:
-        return float(np.median([e.period for e in base.dataset]))
-    return float(base._simulator.params.period)
+    return base_env(env, index).period

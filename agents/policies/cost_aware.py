@@ -4,19 +4,19 @@ At each step, with calibrated probabilities ``p`` and the cost matrix ``M``:
 
 - **deciding now** costs ``C_now = min_v sum_y p_y M[y, v]``, committing the Bayes
   verdict ``v``;
-- **waiting** ``h`` more steps costs ``C_wait(h) = F(t + h | g) + h·dt·(time_cost +
-  damage_cost·p_jammed)``: the verdict cost expected at that later decision point plus
-  the time spent and, if this is a jam, the damage of screwing on (as if its onset had
-  passed already: a cautious estimate). ``F(t + h | g)`` is measured on validation traces
-  (:class:`WaitingCost`): over the validation episodes that, at the same elapsed time
-  (2 s bins), were in the same belief group ``g`` (top class × top-probability bin),
-  the mean cost of the Bayes verdict actually given ``h`` steps later (the last step's for
-  episodes that ended first), shrunk towards the mean over all groups of that time bin
-  when a group holds few episodes.
+- **waiting** ``h`` more steps costs ``C_wait(h) = F(t, h | g)``, measured on validation
+  traces (:class:`WaitingCost`): over the validation episodes that, at the same elapsed
+  time (2 s bins), were in the same belief group ``g`` (top class × top-probability bin),
+  the mean of what deciding ``h`` steps later actually cost them: the cost of the Bayes
+  verdict given then (the last step's for episodes that ended first), the time cost of the
+  seconds waited and, for jams, the damage cost of the seconds screwed past the jam's onset
+  in that interval. Cells with few episodes are shrunk towards the mean over all groups of
+  their time bin.
 
-The policy commits when ``C_now <= min_h C_wait(h)`` over horizons up to 30 s ahead
-(Dachraoui et al.'s Economy-γ, with an empirical estimate of the future cost), and only
-on a belief that rests on evidence (:meth:`~agents.common.belief.Belief.ready`).
+The policy commits when ``C_now <= min_h C_wait(h)`` over horizons from 0.3 s to beyond the
+end of a recording, so "wait for the end" is always one of the options weighed
+(Dachraoui et al.'s Economy-γ, with an empirical estimate of the future cost), and only on
+a belief that rests on evidence (:meth:`~agents.common.belief.Belief.ready`).
 """
 
 from __future__ import annotations
@@ -32,19 +32,19 @@ from agents.common.policies import WAIT, BasePolicy, verdict_action
 from agents.common.stream import StreamState
 from agents.traces import BeliefTrace
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
-from collar_gym.data import Outcome
 
 #: Look-ahead horizons in seconds.
-HORIZONS_S: tuple[float, ...] = (0.3, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0)
+HORIZONS_S: tuple[float, ...] = (0.3, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 45.0, 60.0, 90.0)
 #: Upper edges of the top-probability bins that, with the top class, form belief groups.
 CONFIDENCE_EDGES: tuple[float, ...] = (0.6, 0.8, 0.95)
 
 
 @dataclass
 class WaitingCost:
-    """The expected verdict cost of deciding later, measured on validation traces.
+    """The expected cost of deciding later, measured on validation traces.
 
-    :param table: (time bins, groups, horizons) expected verdict cost.
+    :param table: (time bins, groups, horizons) expected cost of deciding that many steps
+        later: verdict cost then, plus the time and damage costs of the wait.
     :param horizons: look-ahead horizons in steps.
     :param step_seconds: seconds per environment step.
     :param time_bin: seconds per time bin.
@@ -99,7 +99,12 @@ class WaitingCost:
             verdicts, _ = bayes_verdict(proba, costs)
             realised = costs.matrix[trace.label, verdicts]  # cost of deciding at each step
             k = np.arange(len(realised))
-            later = realised[np.minimum(k[:, None] + horizons[None, :], len(realised) - 1)]
+            then = np.minimum(k[:, None] + horizons[None, :], len(realised) - 1)
+            waited = trace.times[then] - trace.times[:, None]
+            later = realised[then] + costs.time_cost * waited
+            if trace.onset is not None:  # seconds screwed past the onset while waiting
+                past = np.maximum(trace.times - trace.onset, 0.0)
+                later += costs.damage_cost * (past[then] - past[:, None])
             bins = (trace.times // time_bin).astype(int)
             groups = cls.group(proba)
             np.add.at(sums, (bins, groups), later)
@@ -124,9 +129,7 @@ class WaitingCost:
         :param proba: (3,) calibrated probabilities now.
         """
         b = min(int(elapsed // self.time_bin), len(self.table) - 1)
-        future = self.table[b, int(self.group(proba))]
-        rate = self.costs.time_cost + self.costs.damage_cost * float(proba[Outcome.JAMMED.code])
-        return float(np.min(future + self.horizons * self.step_seconds * rate))
+        return float(self.table[b, int(self.group(proba))].min())
 
 
 class CostAwarePolicy(BasePolicy):

@@ -22,7 +22,9 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     add_completion=False,
 )
-data_app = typer.Typer(help="Inspect, validate and plot datasets in the public layout.", no_args_is_help=True)
+data_app = typer.Typer(
+    help="Inspect, validate and plot datasets in the public layout.", no_args_is_help=True
+)
 app.add_typer(data_app, name="data")
 
 console = Console()

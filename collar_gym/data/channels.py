@@ -41,7 +41,9 @@ UNITS: dict[str, str] = {
 }
 
 
-def resolve_channels(spec: str | Sequence[str], available: Sequence[str] = CHANNELS) -> tuple[str, ...]:
+def resolve_channels(
+    spec: str | Sequence[str], available: Sequence[str] = CHANNELS
+) -> tuple[str, ...]:
     """Turn a channel group name or a list of channel names into channel names.
 
     :param spec: ``"ft"``, ``"ft+rot"``, ``"all"``, or a sequence of channel names.

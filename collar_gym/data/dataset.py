@@ -73,7 +73,7 @@ class Dataset(Sequence[Episode]):
     def class_counts(self) -> dict[str, int]:
         """Episodes per class, every class listed."""
         counts = np.bincount(self.labels, minlength=len(CLASSES)) if len(self) else [0] * 3
-        return {c: int(n) for c, n in zip(CLASSES, counts)}
+        return {c: int(n) for c, n in zip(CLASSES, counts, strict=True)}
 
     def subset(self, indices: Sequence[int] | np.ndarray) -> Dataset:
         """The episodes at the given positions, in that order."""

@@ -100,7 +100,9 @@ class Episode:
     def channel(self, name: str) -> np.ndarray:
         """The samples of one channel, shape (T,)."""
         if name not in self.channels:
-            raise KeyError(f"episode {self.id} has no channel {name!r}; it has {list(self.channels)}")
+            raise KeyError(
+                f"episode {self.id} has no channel {name!r}; it has {list(self.channels)}"
+            )
         return self.signals[:, self.channels.index(name)]
 
     def select(self, channels: str | Sequence[str]) -> Episode:

@@ -1,10 +1,10 @@
 """``collar-screw demo``: the whole task on the embedded default data, in minutes.
 
 1. the default dataset (simulated once, then read from the cache: :func:`collar_gym.sources.resolve_dataset`);
-2. a classifier (:data:`DEMO_CLASSIFIER`: the paper's CNN, a small configuration, trained
-   with prefix augmentation so it can score streams) on the classifier part of the
-   training split;
-3. every policy fitted on the validation part (:mod:`agents.validation`);
+2. each classifier of :data:`DEMO_CANDIDATES` (trained with prefix augmentation so it can
+   score streams) on the classifier part of the training split;
+3. every policy fitted on the validation part (:mod:`agents.validation`) for each candidate;
+   the candidate whose cost-aware policy has the least validation mean cost is kept;
 4. a PPO agent on the classifier's belief, trained briefly on the validation episodes;
 5. every policy evaluated on the test split and on a freshly simulated set (a seed the
    default dataset does not use), with ``report.md``, ``results.json`` and figures.
@@ -26,23 +26,57 @@ from classifiers.estimator import TimeSeriesClassifier
 from collar_gym.data import Dataset
 from collar_gym.preprocessing import Pipeline
 
-#: The demo's classifier: a small CNN that trains in about a minute on 2 CPU cores.
-DEMO_CLASSIFIER: dict = {
-    "model": "cnn",
-    "params": {
-        "n_conv": 3,
-        "kernel": 5,
-        "pool": 2,
-        "filters": 32,
-        "n_layers": 1,
-        "n_units": 64,
-        "dropout": 0.2,
+#: The demo's classifier candidates, each trained on the classifier part and scored on
+#: validation; the one whose cost-aware policy has the least validation mean cost is kept.
+#: ``cnn``: the small CNN trained with class weights; ``cnn-balanced`` and
+#: ``transformer-balanced``: the configurations the quick study chose with the balanced
+#: SMOTE treatment (the two of least cross-validated cost among the CNN-type models and
+#: transformers: 0.76 and 0.68 versus 1.02 for the LSTM), given more patience.
+#: All train with prefix augmentation so they can score streams.
+DEMO_CANDIDATES: dict[str, dict] = {
+    "cnn": {
+        "model": "cnn",
+        "params": {
+            "n_conv": 3,
+            "kernel": 5,
+            "pool": 2,
+            "filters": 32,
+            "n_layers": 1,
+            "n_units": 64,
+            "dropout": 0.2,
+        },
+        "epochs": 60,
+        "patience": 15,
+        "class_weight": "balanced",
+        "prefix_augmentation": 0.5,
     },
-    "epochs": 60,
-    "patience": 15,
-    "class_weight": "balanced",
-    "prefix_augmentation": 0.5,
+    "cnn-balanced": {
+        "model": "cnn",
+        "params": {
+            "n_conv": 7,
+            "kernel": 5,
+            "pool": 2,
+            "n_layers": 1,
+            "n_units": 509,
+            "dropout": 0.389,
+            "weight_decay": 0.055,
+        },
+        "epochs": 80,
+        "patience": 25,
+        "treatment": "balanced",
+        "prefix_augmentation": 0.5,
+    },
+    "transformer-balanced": {
+        "model": "transformer",
+        "params": {"n_encoder": 4, "kernel": 8, "d_model": 32, "dropout": 0.416},
+        "epochs": 80,
+        "patience": 25,
+        "treatment": "balanced",
+        "prefix_augmentation": 0.5,
+    },
 }
+#: The first candidate (kept for callers that train one classifier).
+DEMO_CLASSIFIER: dict = DEMO_CANDIDATES["cnn"]
 #: PAA segments of the demo's pre-processing (4500 samples -> 100 rows of 0.54 s).
 DEMO_SEGMENTS = 100
 #: Seed of the fresh simulated evaluation set (the default dataset uses others).
@@ -50,14 +84,22 @@ FRESH_SEED = 20_250_505
 
 
 def train_classifier(
-    fit: Dataset, seed: int = 0, epochs: int | None = None, progress: Callable[[str], None] = print
+    fit: Dataset,
+    seed: int = 0,
+    epochs: int | None = None,
+    progress: Callable[[str], None] = print,
+    settings: dict | None = None,
 ) -> Artifact:
-    """The demo's classifier, fitted on ``fit`` (the classifier part of the training split)."""
-    settings = dict(DEMO_CLASSIFIER)
+    """A classifier fitted on ``fit`` (the classifier part of the training split).
+
+    :param settings: :class:`TimeSeriesClassifier` keyword arguments (default :data:`DEMO_CLASSIFIER`).
+    """
+    settings = dict(DEMO_CLASSIFIER if settings is None else settings)
     if epochs is not None:
         settings["epochs"] = epochs
     progress(
-        f"classifier: {settings['model']} {settings['params']} for at most {settings['epochs']} epochs on {len(fit)} episodes"
+        f"classifier: {settings['model']} ({settings.get('treatment', 'original')}) {settings['params']} "
+        f"for at most {settings['epochs']} epochs on {len(fit)} episodes"
     )
     clf = TimeSeriesClassifier(**settings, seed=seed, device="cpu")
     return train_artifact(
@@ -119,14 +161,28 @@ def run_demo(
     )
     stage("data", t0)
 
-    t0 = time.perf_counter()
-    artifact = train_classifier(fit, seed, epochs, progress)
+    candidates = {}
+    for name, settings in DEMO_CANDIDATES.items():
+        t0 = time.perf_counter()
+        artifact = train_classifier(fit, seed, epochs, progress, settings)
+        stage(f"classifier {name}", t0)
+        t0 = time.perf_counter()
+        fitted = fit_policies(scorer_factory(artifact), dataset, validation, progress=progress)
+        stage(f"validation {name}", t0)
+        candidates[name] = (artifact, fitted)
+    chosen = min(candidates, key=lambda n: candidates[n][1].scores["cost_aware"]["mean_cost"])
+    artifact, fitted = candidates[chosen]
     artifact.save(out / "classifier")
-    stage("classifier", t0)
-
-    t0 = time.perf_counter()
-    fitted = fit_policies(scorer_factory(artifact), dataset, validation, progress=progress)
-    stage("validation", t0)
+    progress(f"classifier: chose {chosen} (least validation mean cost of the cost-aware policy)")
+    candidate_scores = {
+        name: {policy: round(s["mean_cost"], 3) for policy, s in f.scores.items()}
+        | {
+            "cost_aware mounted precision": round(f.scores["cost_aware"]["mounted_precision"], 3),
+            "cost_aware jammed recall": round(f.scores["cost_aware"]["jammed_recall"], 3),
+            "parameters": a.n_params,
+        }
+        for name, (a, f) in candidates.items()
+    }
 
     t0 = time.perf_counter()
     config = rl.RLConfig(total_timesteps=rl_timesteps, seed=seed, stride=STRIDE, window=WINDOW)
@@ -147,7 +203,8 @@ def run_demo(
     meta = {
         "data": str(data) if data is not None else "embedded default (simulated)",
         "episodes": f"{len(dataset)} ({len(fit)} classifier / {len(validation)} validation / {len(test)} test)",
-        "classifier": f"{artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments",
+        "classifier": f"{chosen} ({artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments)",
+        "classifier candidates (validation mean cost, in-sample for the fitted policies)": candidate_scores,
         "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",
         "fresh simulated episodes": sim_episodes,
     }

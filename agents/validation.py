@@ -38,6 +38,13 @@ VALIDATION_SIZE = 0.25
 #: The (threshold, k) grid searched on validation (and swept on test for the figure).
 THRESHOLDS: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995)
 KS: tuple[int, ...] = (1, 3)
+#: The figures kept of each policy's validation run (:attr:`FittedPolicies.scores`).
+VALIDATION_FIGURES: tuple[str, ...] = (
+    "mean_cost",
+    "mounted_precision",
+    "jammed_recall",
+    "earliness",
+)
 #: Environment steps of 25 samples (0.3 s) for every policy: the same decision points for all.
 STRIDE = 25
 WINDOW = 64
@@ -77,6 +84,8 @@ class FittedPolicies:
     :param threshold: the chosen probability threshold.
     :param k: the chosen number of consecutive steps.
     :param search: validation mean cost of every (threshold, k) tried.
+    :param scores: validation figures of the cost-aware and full-length policies (in-sample:
+        the calibration and the waiting cost were fitted on these episodes).
     """
 
     belief: Belief
@@ -85,6 +94,7 @@ class FittedPolicies:
     threshold: float
     k: int
     search: list[dict] = field(default_factory=list)
+    scores: dict[str, dict] = field(default_factory=dict)
 
     def policies(self, extra: list[BasePolicy] | None = None) -> list[BasePolicy]:
         """The policies to compare: classifier-based, baselines, then ``extra`` (the RL agent)."""
@@ -165,10 +175,17 @@ def fit_policies(
                     "earliness": s["earliness"],
                 }
             )
+    scores = {}
+    for policy in (CostAwarePolicy(belief, waiting), FullLengthPolicy(belief)):
+        s = summarise(run_policy(env, policy, validation.ids), costs)
+        scores[policy.name] = {k: s[k] for k in VALIDATION_FIGURES}
     env.close()
     best = min(search, key=lambda r: (r["mean_cost"], -r["threshold"]))
     progress(
         f"threshold policy: chose threshold {best['threshold']} and k={best['k']} "
-        f"(validation mean cost {best['mean_cost']:.3f})"
+        f"(validation mean cost {best['mean_cost']:.3f}); validation mean cost: "
+        + ", ".join(f"{name} {s['mean_cost']:.3f}" for name, s in scores.items())
     )
-    return FittedPolicies(belief, calibration, waiting, best["threshold"], best["k"], search)
+    return FittedPolicies(
+        belief, calibration, waiting, best["threshold"], best["k"], search, scores
+    )

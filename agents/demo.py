@@ -20,7 +20,7 @@ from pathlib import Path
 from agents import rl
 from agents.experiment import evaluate, scorer_factory
 from agents.report import write_report
-from agents.validation import STRIDE, WINDOW, fit_policies, split_validation
+from agents.validation import STRIDE, WINDOW, FittedPolicies, fit_policies, split_validation
 from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
 from collar_gym.data import Dataset
@@ -28,10 +28,10 @@ from collar_gym.preprocessing import Pipeline
 
 #: The demo's classifier candidates, each trained on the classifier part and scored on
 #: validation; the one whose cost-aware policy has the least validation mean cost is kept.
-#: ``cnn``: the small CNN trained with class weights; ``cnn-balanced`` and
-#: ``transformer-balanced``: the configurations the quick study chose with the balanced
-#: SMOTE treatment (the two of least cross-validated cost among the CNN-type models and
-#: transformers: 0.76 and 0.68 versus 1.02 for the LSTM), given more patience.
+#: ``cnn``: the small CNN trained with class weights; ``cnn-balanced``: the configuration
+#: the quick study chose for the CNN with the balanced SMOTE treatment (cross-validated
+#: cost 0.76), given more patience. The study's balanced transformer (0.68) was tried too
+#: but trains for about 9 minutes on 2 busy cores, beyond the demo's budget.
 #: All train with prefix augmentation so they can score streams.
 DEMO_CANDIDATES: dict[str, dict] = {
     "cnn": {
@@ -61,14 +61,6 @@ DEMO_CANDIDATES: dict[str, dict] = {
             "dropout": 0.389,
             "weight_decay": 0.055,
         },
-        "epochs": 80,
-        "patience": 25,
-        "treatment": "balanced",
-        "prefix_augmentation": 0.5,
-    },
-    "transformer-balanced": {
-        "model": "transformer",
-        "params": {"n_encoder": 4, "kernel": 8, "d_model": 32, "dropout": 0.416},
         "epochs": 80,
         "patience": 25,
         "treatment": "balanced",
@@ -108,6 +100,35 @@ def train_classifier(
         Pipeline(channels="ft", segments=DEMO_SEGMENTS),
         meta={"trained_by": "collar-screw demo"},
     )
+
+
+def choose_candidate(fitted: dict[str, FittedPolicies]) -> str:
+    """The candidate whose cost-aware policy has the least validation mean cost (ties: the first)."""
+    return min(fitted, key=lambda name: fitted[name].scores["cost_aware"]["mean_cost"])
+
+
+def candidates_section(chosen: str, scores: dict[str, dict]) -> str:
+    """The report's table of the classifier candidates' validation figures."""
+    lines = [
+        "",
+        "## Classifier candidates (validation)",
+        "",
+        f"Each candidate trained on the classifier part; its policies fitted and scored on the "
+        f"validation episodes (in-sample for the calibration and the waiting cost). Kept: **{chosen}**, "
+        f"the least validation mean cost of the cost-aware policy. The test set played no part.",
+        "",
+        "| candidate | parameters | temperature | cost_aware cost | mounted precision | jammed recall "
+        "| earliness | full_length cost | mounted precision | jammed recall |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, s in scores.items():
+        ca, fl = s["cost_aware"], s["full_length"]
+        lines.append(
+            f"| {name} | {s['parameters']} | {s['calibration temperature']:.2f} | {ca['mean_cost']:.3f} "
+            f"| {ca['mounted_precision']:.3f} | {ca['jammed_recall']:.3f} | {ca['earliness']:.2f} "
+            f"| {fl['mean_cost']:.3f} | {fl['mounted_precision']:.3f} | {fl['jammed_recall']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def fresh_simulated_set(n: int, seed: int = FRESH_SEED) -> Dataset:
@@ -170,17 +191,13 @@ def run_demo(
         fitted = fit_policies(scorer_factory(artifact), dataset, validation, progress=progress)
         stage(f"validation {name}", t0)
         candidates[name] = (artifact, fitted)
-    chosen = min(candidates, key=lambda n: candidates[n][1].scores["cost_aware"]["mean_cost"])
+    chosen = choose_candidate({name: f for name, (_, f) in candidates.items()})
     artifact, fitted = candidates[chosen]
     artifact.save(out / "classifier")
     progress(f"classifier: chose {chosen} (least validation mean cost of the cost-aware policy)")
     candidate_scores = {
-        name: {policy: round(s["mean_cost"], 3) for policy, s in f.scores.items()}
-        | {
-            "cost_aware mounted precision": round(f.scores["cost_aware"]["mounted_precision"], 3),
-            "cost_aware jammed recall": round(f.scores["cost_aware"]["jammed_recall"], 3),
-            "parameters": a.n_params,
-        }
+        name: {"parameters": a.n_params, "calibration temperature": f.calibration["temperature"]}
+        | f.scores
         for name, (a, f) in candidates.items()
     }
 
@@ -204,7 +221,6 @@ def run_demo(
         "data": str(data) if data is not None else "embedded default (simulated)",
         "episodes": f"{len(dataset)} ({len(fit)} classifier / {len(validation)} validation / {len(test)} test)",
         "classifier": f"{chosen} ({artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments)",
-        "classifier candidates (validation mean cost, in-sample for the fitted policies)": candidate_scores,
         "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",
         "fresh simulated episodes": sim_episodes,
     }
@@ -214,7 +230,10 @@ def run_demo(
     stage("evaluation", t0)
     timings["total"] = round(time.perf_counter() - started, 1)
     results["meta"]["timings_s"] = timings
+    results["candidates"] = {"chosen": chosen, "validation": candidate_scores}
     write_report(results, out / "report.md")
+    with open(out / "report.md", "a") as report:
+        report.write(candidates_section(chosen, candidate_scores))
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     progress(f"demo finished in {timings['total']:.0f} s: {out / 'report.md'}")
     return results

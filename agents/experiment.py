@@ -101,6 +101,7 @@ def evaluate(
             "threshold": fitted.threshold,
             "k": fitted.k,
             "search": fitted.search,
+            "validation_scores": fitted.scores,
             "stride": STRIDE,
         },
         "episodes": {},

@@ -73,7 +73,11 @@ def test_evaluate_writes_results_figures_and_report(trained, tmp_path):
     ids = [[r["episode_id"] for r in rs] for rs in episodes.values()]
     assert all(i == ids[0] for i in ids) and set(ids[0]) == set(dataset.split("test").ids)
     # no peeking: the threshold was chosen among the grid on validation; test only evaluated
-    assert {"threshold", "k", "search"} <= set(saved["choices"])
+    assert {"threshold", "k", "search", "validation_scores"} <= set(saved["choices"])
+    scores = saved["choices"]["validation_scores"]
+    assert set(scores) == {"cost_aware", "full_length"}
+    for s in scores.values():
+        assert s["mean_cost"] >= 0 and 0 <= s["mounted_precision"] <= 1
     assert saved["policies"]["oracle"]["mean_cost"] <= min(
         s["mean_cost"] for s in saved["policies"].values()
     )
@@ -81,3 +85,14 @@ def test_evaluate_writes_results_figures_and_report(trained, tmp_path):
         assert (tmp_path / name).stat().st_size > 0
     assert "Conclusion" in (tmp_path / "report.md").read_text()
     assert isinstance(results["conclusion"]["test"]["achieved"], bool)
+
+
+def test_demo_keeps_the_candidate_of_least_validation_cost():
+    from agents.demo import choose_candidate
+    from agents.validation import FittedPolicies
+
+    def fitted(cost: float) -> FittedPolicies:
+        return FittedPolicies(None, {}, None, 0.9, 1, scores={"cost_aware": {"mean_cost": cost}})
+
+    assert choose_candidate({"a": fitted(1.2), "b": fitted(0.8), "c": fitted(0.9)}) == "b"
+    assert choose_candidate({"a": fitted(0.8), "b": fitted(0.8)}) == "a"

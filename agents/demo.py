@@ -69,7 +69,7 @@ DEMO_CANDIDATES: dict[str, dict] = {
 }
 #: The first candidate (kept for callers that train one classifier).
 DEMO_CLASSIFIER: dict = DEMO_CANDIDATES["cnn"]
-#: PAA segments of the demo's pre-processing (4500 samples -> 100 rows of 0.54 s).
+#: PAA segments of the demo's pre-processing (5000 samples -> 100 rows of 0.6 s).
 DEMO_SEGMENTS = 100
 #: Seed of the fresh simulated evaluation set (the default dataset uses others).
 FRESH_SEED = 20_250_505

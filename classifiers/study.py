@@ -17,7 +17,7 @@ Profiles
 --------
 ``paper``: the full grid, 5 models x 4 treatments x 2 input sets, 100 trials of 10 folds,
 the estimator's default training (up to 100 epochs, early stopping) and the pipeline's
-default pre-processing (4500 samples, PAA to 200 segments).
+default pre-processing (5000 samples, PAA to 200 segments).
 
 ``quick``: a look at the whole pipeline on 2 CPU cores in well under an hour: the 5 models
 x {original, balanced} x F/T, 3 trials of 3 folds each, at most 10 epochs, PAA to 50

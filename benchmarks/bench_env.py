@@ -6,7 +6,9 @@ Measures, all environments made through ``gymnasium.make`` / ``gymnasium.make_ve
    action streams drawn in advance: uniform random actions (CartPole's usual benchmark; most
    CollarScrew episodes then end on their first step, so it times ``reset`` too), a policy
    that waits with probability 0.99, and waiting only (streaming whole recordings);
-2. the same for ``make_vec`` with 8 environments, sync and async;
+2. the same for ``make_vec`` with 8 environments: its default (CollarScrew-v0's native vector
+   entry point, :class:`~collar_gym.envs.vector.CollarScrewVectorEnv`) against CartPole-v1's
+   ``SyncVectorEnv`` and its own native vector env, then both in sync and async mode;
 3. memory: the PSS and RSS (``/proc/<pid>/smaps_rollup``) of 8 async (spawned subprocess)
    environments, which share the dataset's memory-mapped cache, against one such
    environment plus 7 bare interpreters (spawned processes that import the same modules,
@@ -150,6 +152,19 @@ def single_rates(dataset: str | None, steps: int, rounds: int) -> None:
     env.close()
 
 
+def native_rates(dataset: str | None, steps: int, rounds: int) -> None:
+    """``make_vec``'s default for both: CollarScrew-v0's and CartPole-v1's native vector envs."""
+    ours = gym.make_vec(ENV_ID, WORKERS, dataset=dataset)
+    for label, mode in (("sync", "sync"), ("native", None)):
+        theirs = gym.make_vec("CartPole-v1", WORKERS, mode)
+        for name, draw in policies(steps).items():
+            compare(f"make_vec({WORKERS}) native vs CartPole {label}, {name}", rounds,
+                    lambda d=draw: vec_step_rate(ours, d(4)),
+                    lambda d=draw, t=theirs: vec_step_rate(t, d(2)))  # fmt: skip
+        theirs.close()
+    ours.close()
+
+
 def vector_rates(dataset: str | None, mode: str, steps: int, rounds: int) -> None:
     ours = gym.make_vec(ENV_ID, WORKERS, mode, dataset=dataset)
     theirs = gym.make_vec("CartPole-v1", WORKERS, mode)
@@ -185,6 +200,7 @@ def main() -> None:
     args = parser.parse_args()
 
     single_rates(args.dataset, args.steps, args.rounds)  # also stores the dataset's shared table
+    native_rates(args.dataset, args.vec_steps, args.rounds)
     for mode in ("sync", "async"):
         vector_rates(args.dataset, mode, args.vec_steps, args.rounds)
     if not args.skip_memory:

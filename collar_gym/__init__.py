@@ -11,6 +11,10 @@ from collar_gym.data import CLASSES, Dataset, Episode, Outcome
 __version__ = "0.1.0"
 
 if "CollarScrew-v0" not in registry:
-    register(id="CollarScrew-v0", entry_point="collar_gym.envs.collar_screw:CollarScrewEnv")
+    register(
+        id="CollarScrew-v0",
+        entry_point="collar_gym.envs.collar_screw:CollarScrewEnv",
+        vector_entry_point="collar_gym.envs.vector:CollarScrewVectorEnv",
+    )
 
 __all__ = ["CLASSES", "DEFAULT_COSTS", "Dataset", "Episode", "Outcome", "TaskCosts", "__version__"]

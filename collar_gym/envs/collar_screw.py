@@ -143,6 +143,9 @@ class CollarScrewEnv(gym.Env):
     `split` is replayed; for `"sim"` with `dataset=None` that is the default (simulated)
     dataset's, so a policy sees the same scale live and in replay.
 
+    `gym.make_vec("CollarScrew-v0", n)` builds :class:`~collar_gym.envs.vector.CollarScrewVectorEnv`,
+    which batches n of these environments faster than Gymnasium's `SyncVectorEnv`.
+
     ## Version History
     * v0: Initial version.
     """

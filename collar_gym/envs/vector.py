@@ -1,0 +1,150 @@
+"""A native vector of ``CollarScrew-v0`` environments, what ``gym.make_vec`` builds by default.
+
+Each sub-environment is a :class:`~collar_gym.envs.collar_screw.CollarScrewEnv` stepping as
+on its own (one implementation of the task); this class only batches. Gymnasium's
+``SyncVectorEnv`` batches a Dict observation and every info key of every sub-environment
+through generic, type-dispatched helpers on each step, which costs more than a replay step
+itself; here the observation is written into preallocated arrays and the info keys every
+step carries are gathered one key at a time. The results match ``SyncVectorEnv``'s
+(``NEXT_STEP`` autoreset, the same info layout with ``_key`` masks), which a test checks.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from collar_gym.envs.collar_screw import CollarScrewEnv
+
+#: The info keys of every step, gathered column-wise; others (the end's) key by key.
+STEP_KEYS: tuple[str, ...] = (
+    "cost_verdict",
+    "cost_time",
+    "cost_damage",
+    "phase",
+    "episode_id",
+    "elapsed",
+)
+
+
+class CollarScrewVectorEnv(VectorEnv):
+    """``num_envs`` copies of ``CollarScrew-v0`` stepped in this process.
+
+    :param num_envs: how many environments.
+    :param copy: return a copy of the batched observation (as ``SyncVectorEnv`` does).
+    :param kwargs: the :class:`CollarScrewEnv` arguments, the same for every copy. A
+        ``Dataset`` object is shared; a folder's table is memory-mapped once.
+    """
+
+    metadata = {**CollarScrewEnv.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, copy: bool = True, **kwargs: Any) -> None:
+        kwargs.pop("max_episode_steps", None)  # the env never truncates by itself
+        self.envs = [CollarScrewEnv(**kwargs) for _ in range(num_envs)]
+        self.num_envs = num_envs
+        self.copy = copy
+        first = self.envs[0]
+        self.render_mode = first.render_mode
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._signals = np.zeros((num_envs, *first.observation_space["signals"].shape), np.float32)
+        self._elapsed = np.zeros((num_envs, 1), np.float32)
+        self._rewards = np.zeros(num_envs, np.float64)
+        self._terminations = np.zeros(num_envs, np.bool_)
+        self._truncations = np.zeros(num_envs, np.bool_)
+        self._autoreset = np.zeros(num_envs, np.bool_)
+        self._all = np.ones(num_envs, np.bool_)
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Reset every environment; an int ``seed`` seeds environment ``i`` with ``seed + i``."""
+        if seed is None or isinstance(seed, int):
+            seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+        infos = []
+        for i, (env, s) in enumerate(zip(self.envs, seeds, strict=True)):
+            obs, info = env.reset(seed=s, options=options)
+            self._put(i, obs)
+            infos.append(info)
+        self._autoreset[:] = False
+        return self._observation(), self._batch(infos)
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every environment; one that ended on the last call is reset instead."""
+        infos = []
+        actions = np.asarray(actions).tolist()  # plain ints: the env's fast path
+        autoreset = self._autoreset.tolist()
+        for i, env in enumerate(self.envs):
+            if autoreset[i]:
+                obs, info = env.reset()
+                reward, terminated, truncated = 0.0, False, False
+            else:
+                obs, reward, terminated, truncated, info = env.step(actions[i])
+            self._put(i, obs)
+            self._rewards[i] = reward
+            self._terminations[i] = terminated
+            self._truncations[i] = truncated
+            infos.append(info)
+        np.logical_or(self._terminations, self._truncations, out=self._autoreset)
+        return (
+            self._observation(),
+            self._rewards.copy(),
+            self._terminations.copy(),
+            self._truncations.copy(),
+            self._batch(infos),
+        )
+
+    def render(self) -> tuple[np.ndarray | None, ...]:
+        return tuple(env.render() for env in self.envs)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for env in self.envs:
+            env.close()
+
+    def _put(self, i: int, obs: dict[str, np.ndarray]) -> None:
+        self._signals[i] = obs["signals"]
+        self._elapsed[i] = obs["elapsed"]
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        if self.copy:
+            return {"signals": self._signals.copy(), "elapsed": self._elapsed.copy()}
+        return {"signals": self._signals, "elapsed": self._elapsed}
+
+    def _batch(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
+        """Sub-environment infos in ``SyncVectorEnv``'s layout: arrays and ``_key`` masks."""
+        batched: dict[str, Any] = {}
+        first = infos[0]
+        for key in STEP_KEYS:
+            if key in first and all(key in info for info in infos):
+                value = first[key]
+                dtype = type(value) if type(value) in (int, float, bool) else object
+                batched[key] = np.array([info[key] for info in infos], dtype=dtype)
+                batched[f"_{key}"] = self._all.copy()
+        done = batched.keys() & set(STEP_KEYS)
+        for i, info in enumerate(infos):
+            if len(info) == len(done):  # nothing but the keys gathered above
+                continue
+            for key in info.keys() - done:
+                value = info[key]
+                if key not in batched:
+                    kind = type(value)
+                    batched[key] = (
+                        np.zeros(self.num_envs, kind)
+                        if kind in (int, float, bool) or issubclass(kind, np.number)
+                        else np.full(self.num_envs, None, object)
+                    )
+                    batched[f"_{key}"] = np.zeros(self.num_envs, np.bool_)
+                batched[key][i] = value
+                batched[f"_{key}"][i] = True
+        return batched

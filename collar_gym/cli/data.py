@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Annotated
 
@@ -23,7 +24,9 @@ def describe(
     ] = False,
 ) -> None:
     """Class counts, episode lengths, channels and sample period of a dataset."""
-    dataset = load_dataset(path, on_error="skip", cache=not no_cache)
+    with warnings.catch_warnings():  # this command prints the load report itself, below
+        warnings.simplefilter("ignore", UserWarning)
+        dataset = load_dataset(path, on_error="skip", cache=not no_cache)
     counts = dataset.class_counts()
     total = len(dataset)
     classes = Table(title=f"{path}: {total} episodes")
@@ -61,6 +64,8 @@ def describe(
             f"[yellow]not listed in meta.csv, not loaded:[/] {', '.join(report.unlisted)}",
             soft_wrap=True,
         )
+    for warning in report.warnings if report is not None else ():
+        console.print(f"[yellow]warning:[/] {warning}", soft_wrap=True, highlight=False)
 
 
 def _min_median_max(values: np.ndarray, fmt: str) -> str:

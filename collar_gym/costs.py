@@ -64,10 +64,6 @@ class TaskCosts:
             raise ValueError("time_cost and damage_cost must be non-negative")
         object.__setattr__(self, "matrix", m)
 
-    def verdict_cost(self, true_label: int, verdict: int) -> float:
-        """Cost of calling an attempt of class ``true_label`` as class ``verdict``."""
-        return float(self.matrix[true_label, verdict])
-
     def expected_cost(self, y_true: np.ndarray, y_pred: np.ndarray) -> float:
         """Mean verdict cost over labelled predictions (no time terms)."""
         y_true = np.asarray(y_true, dtype=np.int64)

@@ -23,10 +23,6 @@ class Outcome(str, Enum):
     def code(self) -> int:
         return CLASSES.index(self.value)
 
-    @classmethod
-    def from_code(cls, code: int) -> Outcome:
-        return cls(CLASSES[int(code)])
-
 
 #: Class names in class-index order (0 mounted, 1 not mounted, 2 jammed).
 CLASSES: tuple[str, ...] = ("mounted", "not_mounted", "jammed")

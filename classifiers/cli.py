@@ -69,15 +69,65 @@ def study_command(
             help="Parameter budget: larger sampled configurations are redrawn untrained; 0: none.",
         ),
     ] = None,
+    workers: Annotated[
+        int,
+        typer.Option(
+            min=1,
+            help="Search worker processes on this machine (each gets cores/N torch threads); "
+            "N > 1 needs --storage journal:PATH or postgresql://...",
+        ),
+    ] = 1,
+    device: Annotated[
+        str,
+        typer.Option(help="auto, cpu, cuda (one visible GPU per worker, round-robin) or cuda:N."),
+    ] = "auto",
+    search_only: Annotated[
+        bool,
+        typer.Option(
+            "--search-only", help="Run the searches only; another run collects the report."
+        ),
+    ] = False,
+    report_only: Annotated[
+        bool,
+        typer.Option(
+            "--report-only",
+            help="No search: retrain and report once every study in the storage holds its trials.",
+        ),
+    ] = False,
+    heartbeat: Annotated[
+        int,
+        typer.Option(
+            min=1,
+            help="Seconds between heartbeats on RDB storages; a trial silent for 3x as long is "
+            "failed and retried.",
+        ),
+    ] = 60,
+    estimate: Annotated[
+        bool,
+        typer.Option(
+            "--estimate",
+            help="Time one fold of each model on this data, print the expected wall time of "
+            "the run for 1..N workers and machines, and stop.",
+        ),
+    ] = False,
+    machines: Annotated[
+        int, typer.Option(min=1, help="With --estimate: machines to show (1..M).")
+    ] = 4,
 ) -> None:
     """Search, cross-validate, retrain and report the paper's models on one dataset.
 
     Explicit options override the profile. Rerunning the same command on the same
-    storage resumes the studies: finished trials are kept and only missing ones run.
+    storage resumes the studies: finished trials are kept and only missing ones run. The
+    same command on several machines against one PostgreSQL database shares the work
+    (README: "Many workers, many machines").
     """
     import optuna
 
-    from classifiers.study import parse_list, profile_config, run_study
+    import torch
+
+    from classifiers.search import Heartbeat
+    from classifiers.workers import check_parallel_storage, worker_device
+    from classifiers.study import parse_list, profile_config, report_study, run_study
     from collar_gym.sources import resolve_dataset
 
     preprocessing = None
@@ -99,6 +149,8 @@ def study_command(
     )
     if max_params == 0:  # an explicit 0 lifts the profile's budget
         config = replace(config, max_params=None)
+    if search_only and report_only:
+        raise typer.BadParameter("--search-only and --report-only exclude each other")
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # our own line per trial instead
     dataset = resolve_dataset(data)
     source = str(data) if data is not None else "the embedded default (simulated) dataset"
@@ -108,11 +160,25 @@ def study_command(
         f"episodes from {source}; objective {config.objective}; output {out}",
         highlight=False,
     )
+    say = lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True)  # noqa: E731
+    meta = {"profile": profile, "data": source}
+    if estimate:
+        from classifiers.estimate import estimate_run
+
+        estimate_run(dataset, config, max_workers=workers, machines=machines, device=device, say=say)
+        return
+    try:  # refuse a storage or a device that cannot work before anything starts
+        check_parallel_storage(storage, workers)
+        for i in range(workers):
+            worker_device(device, i, torch.cuda.device_count())
+        if report_only:
+            report_study(dataset, config, out, storage, say, meta, device)
+            return
+    except ValueError as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False)
+        raise typer.Exit(2) from None
     run_study(
-        dataset,
-        config,
-        out,
-        storage,
-        progress=lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True),
-        meta={"profile": profile, "data": source},
-    )
+        dataset, config, out, storage, progress=say, meta=meta, workers=workers,
+        device=device, heartbeat=Heartbeat(heartbeat, 3 * heartbeat),
+        source="default" if data is None else str(data), report=not search_only,
+    )  # fmt: skip

@@ -37,6 +37,8 @@ class RunSpec:
         besides ``channels`` (e.g. ``{"segments": 50}`` for the PAA length); the rest keep
         the pipeline's defaults.
     :param seed: seed of the estimator (weights, early-stopping split, SMOTE, shuffling).
+    :param device: where the estimator trains (``auto``, ``cpu``, ``cuda``, ``cuda:1``...);
+        not part of the configuration: the same one trains on any device.
     """
 
     model: str
@@ -46,6 +48,7 @@ class RunSpec:
     epochs: int | None = None
     preprocessing: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
+    device: str = "auto"
 
     def pipeline(self) -> Pipeline:
         """A fresh, unfitted pre-processing pipeline for this configuration."""
@@ -57,6 +60,7 @@ class RunSpec:
         """A fresh, unfitted estimator for this configuration (it applies the treatment)."""
         kwargs: dict[str, Any] = {
             "model": self.model, "params": dict(self.params), "treatment": self.treatment, "seed": self.seed,
+            "device": self.device,
         }  # fmt: skip
         if self.epochs is not None:
             kwargs["epochs"] = self.epochs

@@ -21,10 +21,24 @@ PREDICT_BATCH = 256
 
 
 def resolve_device(device: str) -> torch.device:
-    """``"auto"``: CUDA when present, else the CPU; otherwise the named torch device."""
+    """``"auto"``: CUDA when present, else the CPU; otherwise the named torch device.
+
+    :raises ValueError: for a name torch does not know, or a CUDA device that is not visible.
+    """
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(device)
+    try:
+        dev = torch.device(device)
+    except RuntimeError as err:
+        raise ValueError(f"device {device!r}: {err}; expected auto, cpu, cuda or cuda:N") from None
+    if dev.type == "cuda":
+        visible = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if (dev.index or 0) >= visible:
+            raise ValueError(
+                f"device {device!r}: {visible} CUDA device(s) visible to this process"
+                + ("" if visible else " (this torch build or machine has none)")
+            )
+    return dev
 
 
 def check_series(X: Any, name: str = "X") -> np.ndarray:

@@ -19,15 +19,17 @@ Storage
 ``storage=None`` keeps the studies in ``<out>/optuna.db`` (SQLite). Any Optuna storage URL
 works as well: ``sqlite:///path.db``, ``postgresql://user:pw@host/db``,
 ``mysql+pymysql://user:pw@host/db`` (with the database's driver installed) for RDB storage
-with heartbeats, so a trial of a killed worker is retried; or ``journal:PATH`` for an
-append-only journal file (:class:`optuna.storages.JournalStorage`), which several processes
-on one file system can share without a database server. Several processes or machines
-running the same command on one storage work on the same studies.
+with heartbeats (:class:`Heartbeat`), so a trial of a killed worker is failed and retried;
+or ``journal:PATH`` for an append-only journal file (:class:`optuna.storages.JournalStorage`),
+which several processes on one file system can share without a database server (no
+heartbeats there). Several processes or machines running the same command on one storage
+work on the same studies (:mod:`classifiers.slots`, :mod:`classifiers.workers`).
 
 Resuming
 --------
-``n_trials`` is the number of finished (complete or pruned) trials a study should hold:
-a search on a study that already holds some runs only the missing ones, so rerunning an
+``n_trials`` is the number of finished (complete or pruned) trials a study should hold,
+exactly, however many workers search it (:mod:`classifiers.slots`): a search on a study
+that already holds some runs only the missing ones, so rerunning an
 interrupted command resumes it without losing finished trials, and rerunning a finished
 one trains nothing. With a parameter budget (``max_params``), configurations over it are
 drawn, recorded as pruned with ``over_budget`` and not counted. A study records the
@@ -38,6 +40,8 @@ refuses to continue under others.
 from __future__ import annotations
 
 import hashlib
+import os
+import socket
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -60,6 +64,16 @@ from optuna.trial import TrialState
 from classifiers.cv import RunSpec, cross_validate
 from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import build_model, search_space
+from classifiers.slots import (
+    SLOT,
+    UNCOUNTED,
+    Surplus,
+    attempt,
+    claim_slot,
+    counted,
+    slot_sampler,
+    slot_state,
+)
 from collar_gym.data import Dataset, resolve_channels
 from collar_gym.preprocessing import Pipeline
 
@@ -85,12 +99,34 @@ def study_name(model: str, treatment: str, inputs: str, objective: str) -> str:
     return f"{model}-{treatment}-{inputs}-{objective}"
 
 
-def open_storage(storage: str | None, out: str | Path) -> BaseStorage:
+@dataclass(frozen=True)
+class Heartbeat:
+    """Heartbeats of RDB storages: how a dead worker's trial is found and retried.
+
+    A running trial's worker records a beat every ``interval`` seconds; a trial without one
+    for ``grace`` seconds is failed by the next worker that looks
+    (:func:`optuna.storages.fail_stale_trials`) and queued once more, same configuration, by
+    :class:`optuna.storages.RetryHeartbeatStaleTrialCallback` (at most ``max_retry`` times).
+
+    :param interval: seconds between beats.
+    :param grace: seconds without a beat after which a trial is stale.
+    :param max_retry: retries of one configuration.
+    """
+
+    interval: int = 60
+    grace: int = 180
+    max_retry: int = 3
+
+
+def open_storage(
+    storage: str | None, out: str | Path, heartbeat: Heartbeat = Heartbeat()
+) -> BaseStorage:
     """The Optuna storage a study run uses.
 
     :param storage: None (a SQLite file ``optuna.db`` in ``out``), an RDB URL
         (``sqlite:///``, ``postgresql://``, ``mysql://``...) or ``journal:PATH``.
     :param out: the output folder, for the default SQLite file.
+    :param heartbeat: heartbeat settings of RDB storages.
     :raises ValueError: for a string that is neither.
     """
     if storage is None:
@@ -113,9 +149,11 @@ def open_storage(storage: str | None, out: str | Path) -> BaseStorage:
         warnings.simplefilter("ignore", ExperimentalWarning)
         return RDBStorage(
             storage,
-            heartbeat_interval=60,
-            grace_period=180,
-            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
+            heartbeat_interval=heartbeat.interval,
+            grace_period=heartbeat.grace,
+            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
+                max_retry=heartbeat.max_retry
+            ),
         )
 
 
@@ -172,9 +210,13 @@ def _check_settings(study: optuna.Study, recorded: dict[str, Any]) -> None:
 
 
 def n_finished(study: optuna.Study) -> int:
-    """Complete and pruned trials of a study, those set aside over the parameter budget left out."""
-    trials = study.get_trials(deepcopy=False, states=FINISHED)
-    return sum(not t.user_attrs.get("over_budget") for t in trials)
+    """Complete and pruned trials of a study, those set aside (over budget, surplus) left out."""
+    return sum(counted(t) for t in study.get_trials(deepcopy=False, states=FINISHED))
+
+
+def worker_id(pid: int | None = None) -> str:
+    """``host:pid`` of a process of this machine (default: this one), recorded on its trials."""
+    return f"{socket.gethostname()}:{pid or os.getpid()}"
 
 
 def model_input_shape(
@@ -209,6 +251,7 @@ def search(
     settings: SearchSettings = SearchSettings(),
     progress: Callable[[str], None] | None = print,
     estimator_cls: type[TimeSeriesClassifier] = TimeSeriesClassifier,
+    device: str = "auto",
 ) -> optuna.Study:
     """Run (or resume) the study of one (model, treatment, inputs) until it holds ``n_trials``.
 
@@ -228,7 +271,8 @@ def search(
     :param settings: folds, epochs, pre-processing, seed and objective.
     :param progress: called with one line per finished trial (None: silent).
     :param estimator_cls: the estimator class.
-    :return: the study.
+    :param device: where the estimators train (``auto``, ``cpu``, ``cuda``, ``cuda:1``...).
+    :return: the study (it may still lack trials that other workers are running).
     """
     metric, direction = OBJECTIVES[settings.objective]
     name = study_name(model, treatment, inputs, settings.objective)
@@ -247,12 +291,19 @@ def search(
             "max_params": settings.max_params, "data": data_fingerprint(train),
         },
     )  # fmt: skip
-    # seeded from the trials already there, so a resumed study draws new configurations
-    # instead of replaying the first run's, and a rerun from scratch draws the same ones
-    study.sampler = optuna.samplers.TPESampler(seed=settings.seed + len(study.trials))
     shape = model_input_shape(inputs, settings.preprocessing, train.channels)
 
     def objective(trial: optuna.Trial) -> float:
+        trials = study.get_trials(deepcopy=False)
+        try:
+            slot = claim_slot(trials, trial.number, n_trials, trial.user_attrs.get(SLOT))
+        except Surplus as why:  # another worker took the last slot first
+            trial.set_user_attr("surplus", True)
+            raise optuna.TrialPruned(str(why)) from None
+        trial.set_user_attr(SLOT, slot)
+        trial.set_user_attr("worker", worker_id())
+        # the draw depends on the slot only (:mod:`classifiers.slots`)
+        study.sampler = slot_sampler(settings.seed, slot, attempt(trials, trial.number, slot))
         params = search_space(model, trial)
         # as the model takes them (they may differ from trial.params)
         trial.set_user_attr("params", params)
@@ -271,6 +322,7 @@ def search(
             settings.epochs,
             settings.preprocessing,
             settings.seed,
+            device,
         )
         scores: list[float] = []
 
@@ -292,18 +344,18 @@ def search(
         return float(np.mean(scores))
 
     def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        if progress is not None and not trial.user_attrs.get("over_budget"):
+        if progress is not None and not any(trial.user_attrs.get(k) for k in UNCOUNTED):
             progress(_progress_line(study, trial))
-        if n_finished(study) >= n_trials:  # also stops the other workers' loops on this study
-            study.stop()
+        if not slot_state(study.get_trials(deepcopy=False), n_trials).startable:
+            study.stop()  # full, or the last slots are held by trials running elsewhere
 
-    remaining = n_trials - n_finished(study)
-    if remaining > 0:
+    state = slot_state(study.get_trials(deepcopy=False), n_trials)
+    if state.startable:
         started = time.perf_counter()
         study.optimize(
             objective,
             # over-budget draws cost no training; the bound only ends a budget nothing fits
-            n_trials=remaining if settings.max_params is None else 50 * remaining,
+            n_trials=None if settings.max_params is None else 50 * n_trials,
             callbacks=[report],
             gc_after_trial=True,
         )
@@ -312,7 +364,13 @@ def search(
                 f"[{name}] {n_finished(study)} finished trials, {time.perf_counter() - started:.1f}s"
             )
     elif progress is not None:
-        progress(f"[{name}] already holds {n_finished(study)} finished trials; nothing to run")
+        if state.complete:
+            progress(f"[{name}] already holds {state.finished} finished trials; nothing to run")
+        else:
+            progress(
+                f"[{name}] {state.finished} finished, {state.running} running elsewhere: "
+                "no free slot here"
+            )
     return study
 
 

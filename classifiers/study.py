@@ -13,6 +13,10 @@ part. It writes to the output folder:
 - ``models/<run>/``: each retrained classifier as an :class:`~classifiers.artifacts.Artifact`;
 - ``optuna.db``: the studies, unless another ``storage`` is given.
 
+With ``workers > 1`` the searches run in that many worker processes
+(:mod:`classifiers.workers`); the retraining and the report run once, in the calling
+process, after every study holds its target (:func:`report_study`, which also runs alone).
+
 Profiles
 --------
 ``paper``: the full grid, 5 models x 4 treatments x 2 input sets, 100 trials of 10 folds,
@@ -44,8 +48,17 @@ from classifiers.cv import RunSpec, train_and_score
 from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
 from classifiers.models import MODELS
 from classifiers.report import run_key, too_easy, write_report
-from classifiers.search import OBJECTIVES, SearchSettings, best_trial, open_storage, search
+from classifiers.search import (
+    OBJECTIVES,
+    Heartbeat,
+    SearchSettings,
+    best_trial,
+    n_finished,
+    open_storage,
+    study_name,
+)
 from classifiers.treatments import TREATMENTS
+from classifiers.workers import Source, WorkerJob, run_workers
 from collar_gym.data import CHANNEL_GROUPS, Dataset
 
 INPUT_SETS: tuple[str, ...] = ("ft", "ft+rot")
@@ -159,28 +172,91 @@ def run_study(
     storage: str | None = None,
     progress: Callable[[str], None] | None = print,
     meta: dict[str, Any] | None = None,
-) -> dict[str, list[dict[str, Any]]]:
+    workers: int = 1,
+    device: str = "auto",
+    heartbeat: Heartbeat = Heartbeat(),
+    source: Source | None = None,
+    report: bool = True,
+) -> dict[str, list[dict[str, Any]]] | None:
     """Run the grid, retrain the chosen configurations, write results, report and figures.
 
     :param dataset: all episodes (the study splits them 80/20 itself).
     :param config: what to run (see :data:`PROFILES`).
     :param out: the output folder (created).
-    :param storage: an Optuna storage URL or ``journal:PATH``; None: ``out/optuna.db``.
+    :param storage: an Optuna storage URL or ``journal:PATH``; None: ``out/optuna.db``
+        (one worker only).
     :param progress: called with one line per trial and per retrained run (None: silent).
     :param meta: extra lines for the report's header (profile, data source...).
-    :return: the content of ``results.json``.
+    :param workers: search worker processes on this machine (:mod:`classifiers.workers`).
+    :param device: ``auto``, ``cpu``, ``cuda`` (one device per worker) or ``cuda:N``.
+    :param heartbeat: heartbeat settings of RDB storages.
+    :param source: where worker processes load the episodes from (a folder or
+        ``default``: it must give ``dataset``); None sends them ``dataset`` itself.
+    :param report: False: search only (another process collects the report later).
+    :return: the content of ``results.json`` (None when ``report`` is False).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    say = progress or (lambda _line: None)
     started = time.perf_counter()
+    job = WorkerJob(
+        dataset if source is None or workers == 1 else source, tuple(config.grid), config.trials,
+        config.settings, storage, str(out), heartbeat, device,
+    )  # fmt: skip
+    run_workers(job, workers, progress)
+    if not report:
+        return None
+    return report_study(dataset, config, out, storage, progress, meta, device, started)
+
+
+def report_study(
+    dataset: Dataset,
+    config: StudyConfig,
+    out: str | Path,
+    storage: str | None = None,
+    progress: Callable[[str], None] | None = print,
+    meta: dict[str, Any] | None = None,
+    device: str = "auto",
+    started: float | None = None,
+) -> dict[str, list[dict[str, Any]]]:
+    """Retrain each study's best configuration, score it on the test part, write the report.
+
+    :param dataset: all episodes (the study splits them 80/20 itself).
+    :param config: the run's configuration; each of its studies must hold its target.
+    :param out: the output folder (created).
+    :param storage: the studies' storage URL or ``journal:PATH``; None: ``out/optuna.db``.
+    :param progress: called with one line per retrained run (None: silent).
+    :param meta: extra lines for the report's header (profile, data source...).
+    :param device: where the retraining runs.
+    :param started: ``time.perf_counter()`` at the start of the run, for the wall time.
+    :return: the content of ``results.json``.
+    :raises ValueError: naming the studies that lack trials (or do not exist).
+    """
+    import optuna
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda _line: None)
+    started = time.perf_counter() if started is None else started
     train, test = dataset.train_test_split()
     store = open_storage(storage, out)
-    runs: list[dict[str, Any]] = []
+    studies, missing = [], []
     for model, treatment, inputs in config.grid:
-        study = search(
-            train, model, treatment, inputs, config.trials, store, config.settings, progress
+        name = study_name(model, treatment, inputs, config.objective)
+        try:
+            study = optuna.load_study(study_name=name, storage=store)
+        except KeyError:
+            missing.append(f"{name} (not in the storage)")
+            continue
+        if n_finished(study) < config.trials:
+            missing.append(f"{name} ({n_finished(study)} of {config.trials} finished trials)")
+        studies.append(study)
+    if missing:
+        raise ValueError(
+            "cannot report before every study holds its trials: " + "; ".join(missing)
+            + ". Run (or wait for) the search on this storage first"
         )
+    runs: list[dict[str, Any]] = []
+    for (model, treatment, inputs), study in zip(config.grid, studies, strict=True):
         best = best_trial(study)
         spec = RunSpec(
             model,
@@ -190,6 +266,7 @@ def run_study(
             config.epochs,
             config.preprocessing,
             config.seed,
+            device,
         )
         scored = train_and_score(train, test, spec)
         run = {

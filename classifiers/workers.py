@@ -1,0 +1,385 @@
+"""Worker processes that search a study grid together on one storage, here and on other machines.
+
+:func:`work` is one worker: it goes through the grid, fills each study's free slots
+(:mod:`classifiers.slots`), and, on a storage with heartbeats, waits for the trials other
+workers are running until every study holds its target, failing and retrying those of
+dead workers (:class:`~classifiers.search.Heartbeat`). :func:`run_workers` starts N of
+them as processes on this machine, each on its own device and share of the CPU cores,
+prints the progress of the whole grid as it goes, and, once they are gone, fails and
+queues again the trials a crashed worker left running. Several machines running
+:func:`run_workers` on one PostgreSQL database work on the same studies.
+
+SQLite is refused for more than one worker (its writes lock the whole file and it has no
+heartbeats); use ``journal:PATH`` on one machine or a PostgreSQL URL anywhere.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import optuna
+import torch
+from optuna.exceptions import ExperimentalWarning
+from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback, fail_stale_trials
+from optuna.storages._heartbeat import is_heartbeat_enabled
+from optuna.trial import TrialState
+
+from classifiers.search import (
+    Heartbeat,
+    SearchSettings,
+    open_storage,
+    search,
+    study_name,
+    worker_id,
+)
+from classifiers.slots import slot_state
+from collar_gym.data import Dataset
+
+#: Where a worker process takes its episodes: a dataset, a folder, or ``default``
+#: (:func:`collar_gym.sources.resolve_dataset` with no path).
+Source = Dataset | str | Path | Literal["default"]
+
+Say = Callable[[str], None]
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def threads_per_worker(workers: int, cores: int | None = None) -> int:
+    """Torch threads of each of ``workers`` processes so that together they use each core once."""
+    if workers < 1:
+        raise ValueError(f"need at least one worker, got {workers}")
+    return max(1, (cores or available_cores()) // workers)
+
+
+def worker_device(requested: str, index: int, n_cuda: int) -> str:
+    """The device of worker ``index``: with several CUDA devices, one each, round-robin.
+
+    :param requested: ``auto`` (CUDA when any is visible, else the CPU), ``cpu``, ``cuda``
+        (every visible CUDA device, round-robin) or one device such as ``cuda:1``.
+    :param index: the worker's index on this machine.
+    :param n_cuda: CUDA devices visible (``torch.cuda.device_count()``).
+    :raises ValueError: for ``cuda`` without a visible CUDA device, or an unknown name.
+    """
+    if requested == "cpu":
+        return "cpu"
+    if requested == "auto":
+        return f"cuda:{index % n_cuda}" if n_cuda else "cpu"
+    if requested == "cuda":
+        if not n_cuda:
+            raise ValueError("--device cuda: no CUDA device is visible to this process")
+        return f"cuda:{index % n_cuda}"
+    if requested.startswith("cuda:") and requested[5:].isdigit():
+        if int(requested[5:]) >= n_cuda:
+            raise ValueError(f"--device {requested}: {n_cuda} CUDA device(s) visible")
+        return requested
+    raise ValueError(f"unknown device {requested!r}: expected auto, cpu, cuda or cuda:N")
+
+
+def check_parallel_storage(storage: str | None, workers: int) -> None:
+    """Refuse SQLite (the default storage included) for more than one worker process.
+
+    :raises ValueError: saying what to use instead.
+    """
+    if workers > 1 and (storage is None or storage.startswith("sqlite")):
+        raise ValueError(
+            f"{workers} workers cannot share SQLite ({storage or 'the default OUT/optuna.db'}): "
+            "its writers lock the whole file and it has no heartbeats to retry a dead worker's "
+            "trial. Use --storage journal:OUT/optuna.journal on one machine, or "
+            "--storage postgresql://USER@HOST/DB for one or many machines"
+        )
+
+
+@dataclass(frozen=True)
+class WorkerJob:
+    """What every worker of one study run is given (picklable: it travels to the processes).
+
+    :param source: where the episodes come from (:data:`Source`); the search uses the
+        training part of the fixed 80/20 split.
+    :param grid: (model, treatment, inputs) of every study.
+    :param trials: finished trials each study should hold.
+    :param settings: the studies' settings.
+    :param storage: the storage URL or ``journal:PATH`` (None: ``out/optuna.db``).
+    :param out: the output folder (for the default storage).
+    :param heartbeat: heartbeat settings of RDB storages.
+    :param device: ``auto``, ``cpu``, ``cuda`` or ``cuda:N``, as asked for the run.
+    :param poll: seconds between looks at the storage while waiting for other workers.
+    """
+
+    source: Source
+    grid: tuple[tuple[str, str, str], ...]
+    trials: int
+    settings: SearchSettings
+    storage: str | None
+    out: str
+    heartbeat: Heartbeat = Heartbeat()
+    device: str = "auto"
+    poll: float = 5.0
+
+
+@dataclass
+class WorkerStats:
+    """What one worker did.
+
+    :param index: its index on this machine.
+    :param device: the device it trained on.
+    :param threads: its torch threads.
+    :param trials: trials it ran to the end (complete or pruned by the median rule).
+    :param cpu_seconds: its CPU time (all threads).
+    :param wall_seconds: its wall time.
+    """
+
+    index: int
+    device: str
+    threads: int
+    trials: int = 0
+    cpu_seconds: float = 0.0
+    wall_seconds: float = 0.0
+    exitcode: int | None = field(default=0)
+
+
+def _load_train(source: Source) -> Dataset:
+    if isinstance(source, Dataset):
+        dataset = source
+    else:
+        from collar_gym.sources import resolve_dataset
+
+        dataset = resolve_dataset(None if source == "default" else source)
+    return dataset.train_test_split()[0]
+
+
+def _study(name: str, storage: BaseStorage) -> optuna.Study:
+    return optuna.load_study(study_name=name, storage=storage)
+
+
+def _fail_stale(study: optuna.Study) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExperimentalWarning)
+        fail_stale_trials(study)
+
+
+def work(job: WorkerJob, index: int = 0, device: str | None = None, say: Say | None = print) -> WorkerStats:
+    """One worker: search every study of the grid until it holds its target (see the module).
+
+    Without heartbeats (journal storage) a worker stops once nothing is left to start: it
+    cannot tell a slow worker from a dead one.
+
+    :param job: the run's settings.
+    :param index: the worker's index on this machine.
+    :param device: the device it trains on (default: ``worker_device(job.device, index, ...)``).
+    :param say: called with each progress line (None: silent).
+    :return: what it did.
+    """
+    started, cpu = time.perf_counter(), time.process_time()
+    device = device or worker_device(job.device, index, torch.cuda.device_count())
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    stats = WorkerStats(index, device, torch.get_num_threads())
+    line = say
+    train = _load_train(job.source)
+    store = open_storage(job.storage, job.out, job.heartbeat)
+    names = {c: study_name(*c, job.settings.objective) for c in job.grid}
+    mine = 0
+
+    def counted(text: str) -> None:  # the search's lines: one per trial this worker ran
+        nonlocal mine
+        if "] trial " in text:
+            mine += 1
+        if line:
+            line(text)
+
+    left = list(job.grid)
+    first, waited_on = True, None
+    while left:
+        for combo in list(left):
+            if not first:
+                study = _study(names[combo], store)
+                _fail_stale(study)
+                state = slot_state(study.get_trials(deepcopy=False), job.trials)
+                if not state.startable:
+                    if state.complete:
+                        left.remove(combo)
+                    continue
+            study = search(train, *combo, job.trials, store, job.settings, counted, device=device)
+            if slot_state(study.get_trials(deepcopy=False), job.trials).complete:
+                left.remove(combo)
+        first = False
+        if not left or not is_heartbeat_enabled(store):
+            break
+        if line and waited_on != left:
+            line(f"waiting for trials running on other workers in {len(left)} studies: " + ", ".join(names[c] for c in left))
+            waited_on = list(left)
+        time.sleep(job.poll)
+    stats.trials = mine
+    stats.cpu_seconds = time.process_time() - cpu
+    stats.wall_seconds = time.perf_counter() - started
+    return stats
+
+
+def _child(job: WorkerJob, index: int, device: str, threads: int, results: Any) -> None:
+    torch.set_num_threads(threads)
+    stats = work(job, index, device, lambda text: print(f"[w{index}] {text}", flush=True))
+    results.put(asdict(stats))
+
+
+def progress_counts(job: WorkerJob, storage: BaseStorage) -> tuple[int, int]:
+    """(counted finished trials over the grid, trials the grid should hold)."""
+    done = 0
+    for combo in job.grid:
+        try:
+            study = _study(study_name(*combo, job.settings.objective), storage)
+        except KeyError:  # not created yet
+            continue
+        done += min(job.trials, slot_state(study.get_trials(deepcopy=False), job.trials).finished)
+    return done, job.trials * len(job.grid)
+
+
+def format_seconds(seconds: float) -> str:
+    """``3725`` -> ``1 h 02 min``; ``95`` -> ``1 min 35 s``."""
+    s = int(round(seconds))
+    if s >= 3600:
+        return f"{s // 3600} h {s % 3600 // 60:02d} min"
+    return f"{s // 60} min {s % 60:02d} s" if s >= 60 else f"{s} s"
+
+
+def progress_line(done: int, total: int, at_start: int, elapsed: float) -> str:
+    """``12/30 trials (40 %), elapsed 3 min 10 s, remaining about 4 min 45 s``.
+
+    The remaining time extrapolates the rate of the trials finished during this run
+    (trials already in the storage when it started are not counted in the rate).
+    """
+    text = f"progress: {done}/{total} trials ({100 * done / max(total, 1):.0f} %), elapsed {format_seconds(elapsed)}"
+    new = done - at_start
+    if done >= total:
+        return text + ", searches done"
+    if new <= 0:
+        return text + ", remaining: known after the first trial"
+    return text + f", remaining about {format_seconds(elapsed / new * (total - done))}"
+
+
+def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[str]) -> int:
+    """Fail the running trials of dead workers (``host:pid``) and queue them again.
+
+    The heartbeat does this on RDB storages after its grace period; for the workers of this
+    machine the parent knows at once, and the journal storage has no heartbeat at all.
+
+    :return: the number of trials failed.
+    """
+    retry = RetryHeartbeatStaleTrialCallback(max_retry=job.heartbeat.max_retry)
+    n = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExperimentalWarning)
+        for combo in job.grid:
+            try:
+                study = _study(study_name(*combo, job.settings.objective), storage)
+            except KeyError:
+                continue
+            for t in study.get_trials(states=(TrialState.RUNNING,)):
+                if t.user_attrs.get("worker") in dead:
+                    try:
+                        if storage.set_trial_state_values(t._trial_id, TrialState.FAIL):
+                            retry(study, storage.get_trial(t._trial_id))
+                            n += 1
+                    except optuna.exceptions.UpdateFinishedTrialError:
+                        pass  # the heartbeat failed it first
+    return n
+
+
+def run_workers(
+    job: WorkerJob,
+    workers: int,
+    say: Say | None = print,
+    processes: bool | None = None,
+    monitor: float = 30.0,
+) -> list[WorkerStats]:
+    """Search the grid with ``workers`` workers on this machine (see the module).
+
+    :param job: the run's settings.
+    :param workers: worker processes.
+    :param say: called with progress lines (the parent's; workers print their own).
+    :param processes: run the workers as processes (default: only when ``workers > 1``;
+        one worker then runs in this process).
+    :param monitor: seconds between progress lines of the whole grid.
+    :return: each worker's :class:`WorkerStats`.
+    :raises ValueError: for SQLite with several workers, or a device that is not there.
+    :raises RuntimeError: when workers failed and left the grid incomplete.
+    """
+    check_parallel_storage(job.storage, workers)
+    n_cuda = torch.cuda.device_count()
+    devices = [worker_device(job.device, i, n_cuda) for i in range(workers)]
+    store = open_storage(job.storage, job.out, job.heartbeat)
+    started = time.perf_counter()
+    at_start, total = progress_counts(job, store)
+    if say:
+        say(progress_line(at_start, total, at_start, 0.0) + f"; {workers} worker(s) on {', '.join(sorted(set(devices)))}")
+    if not (workers > 1 if processes is None else processes):
+        stats = [work(job, 0, devices[0], say)]
+        if say:
+            say(progress_line(*progress_counts(job, store), at_start, time.perf_counter() - started))
+        return stats
+
+    threads = threads_per_worker(workers)
+    ctx = mp.get_context("spawn")  # a fresh interpreter: no forked torch or database state
+    results = ctx.Queue()
+    procs = [
+        ctx.Process(target=_child, args=(job, i, devices[i], threads, results), name=f"collar-worker-{i}")
+        for i in range(workers)
+    ]
+    env = {"OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)  # read by the children's OpenMP at start-up
+    try:
+        for p in procs:
+            p.start()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    collected: dict[int, dict[str, Any]] = {}
+    last, shown = time.perf_counter(), -1
+    while any(p.is_alive() for p in procs) or not results.empty():
+        try:
+            row = results.get(timeout=1.0)
+            collected[row["index"]] = row
+        except Exception:  # queue.Empty
+            pass
+        if say and time.perf_counter() - last >= monitor:
+            last = time.perf_counter()
+            done, _ = progress_counts(job, store)
+            if done != shown:
+                shown = done
+                say(progress_line(done, total, at_start, last - started))
+    for p in procs:
+        p.join()
+    stats = []
+    for i, p in enumerate(procs):
+        row = collected.get(i) or asdict(WorkerStats(i, devices[i], threads))
+        row["exitcode"] = p.exitcode
+        stats.append(WorkerStats(**row))
+    dead = [worker_id(p.pid) for p in procs if p.exitcode != 0]
+    if dead:
+        failed = fail_dead_trials(job, store, dead)
+        codes = ", ".join(f"w{i}: {p.exitcode}" for i, p in enumerate(procs) if p.exitcode != 0)
+        if say:
+            say(f"workers ended abnormally ({codes}); {failed} of their running trials failed and queued again")
+        if progress_counts(job, store)[0] < total:
+            raise RuntimeError(
+                f"workers ended abnormally ({codes}) and the studies are incomplete; rerun the "
+                "same command to resume (finished trials are kept, their trials run again)"
+            )
+    if say:
+        say(progress_line(*progress_counts(job, store), at_start, time.perf_counter() - started))
+    return stats

@@ -324,10 +324,14 @@ def run_workers(
     if say:
         say(progress_line(at_start, total, at_start, 0.0) + f"; {workers} worker(s) on {', '.join(sorted(set(devices)))}")
     if not (workers > 1 if processes is None else processes):
-        stats = [work(job, 0, devices[0], say)]
-        if say:
-            say(progress_line(*progress_counts(job, store), at_start, time.perf_counter() - started))
-        return stats
+
+        def with_progress(text: str) -> None:  # the grid's progress after each trial
+            if say:
+                say(text)
+                if "] trial " in text:
+                    say(progress_line(*progress_counts(job, store), at_start, time.perf_counter() - started))
+
+        return [work(job, 0, devices[0], with_progress if say else None)]
 
     threads = threads_per_worker(workers)
     ctx = mp.get_context("spawn")  # a fresh interpreter: no forked torch or database state

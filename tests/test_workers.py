@@ -16,7 +16,18 @@ from optuna.trial import TrialState
 from classifiers.search import Heartbeat, SearchSettings, n_finished, open_storage, search, worker_id
 from classifiers.slots import counted
 from classifiers.study import StudyConfig, run_study
-from classifiers.workers import WorkerJob, run_workers, work
+from classifiers.estimator import TimeSeriesClassifier
+from classifiers.models import MODELS
+from classifiers.workers import (
+    WorkerJob,
+    check_parallel_storage,
+    format_seconds,
+    progress_line,
+    run_workers,
+    threads_per_worker,
+    work,
+    worker_device,
+)
 from tests.postgres import postgres  # noqa: F401  (the fixture)
 from tests.test_cv_data import learnable_dataset
 from tests.test_search import Interrupted
@@ -134,3 +145,63 @@ def test_a_study_resumed_from_postgres_reports_as_an_uninterrupted_one(postgres,
     assert again == first
     assert json.loads((tmp_path / "resumed" / "results.json").read_text()) == first
     assert _report_body(tmp_path / "resumed") == _report_body(tmp_path / "whole")
+
+
+def test_two_workers_share_a_journal_file_without_a_server(dataset, tmp_path):
+    settings = SearchSettings(folds=2, epochs=2, preprocessing=PRE, seed=5)
+    grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
+    job = WorkerJob(dataset, grid, 3, settings, f"journal:{tmp_path / 'j.log'}", str(tmp_path), poll=0.5)
+    stats = run_workers(job, 2, None)
+    assert [s.exitcode for s in stats] == [0, 0]
+    storage = open_storage(job.storage, tmp_path)
+    for model in ("mlp", "cnn"):
+        study = optuna.load_study(study_name=f"{model}-original-ft-mounted_precision", storage=storage)
+        assert n_finished(study) == 3 and len(set(_numbers(study))) == len(study.trials)
+
+
+def test_sqlite_is_refused_for_several_workers(dataset, tmp_path):
+    job = WorkerJob(dataset, (("mlp", "original", "ft"),), 1, SearchSettings(), None, str(tmp_path))
+    with pytest.raises(ValueError, match="cannot share SQLite.*journal:.*postgresql://"):
+        run_workers(job, 2, None)
+    with pytest.raises(ValueError, match="cannot share SQLite"):
+        check_parallel_storage(f"sqlite:///{tmp_path / 'x.db'}", 3)
+    check_parallel_storage(None, 1)
+    check_parallel_storage("journal:x.log", 2)
+
+
+def test_each_worker_gets_a_device_and_a_share_of_the_cores():
+    assert [worker_device("auto", i, 0) for i in range(3)] == ["cpu"] * 3
+    assert [worker_device("auto", i, 2) for i in range(3)] == ["cuda:0", "cuda:1", "cuda:0"]
+    assert [worker_device("cuda", i, 4) for i in range(2)] == ["cuda:0", "cuda:1"]
+    assert worker_device("cuda:1", 0, 2) == "cuda:1" and worker_device("cpu", 5, 8) == "cpu"
+    with pytest.raises(ValueError, match="no CUDA device is visible"):
+        worker_device("cuda", 0, 0)
+    with pytest.raises(ValueError, match="1 CUDA device"):
+        worker_device("cuda:1", 0, 1)
+    with pytest.raises(ValueError, match="unknown device 'tpu'"):
+        worker_device("tpu", 0, 1)
+    assert threads_per_worker(1, 2) == 2 and threads_per_worker(2, 2) == 1
+    assert threads_per_worker(3, 2) == 1 and threads_per_worker(4, 16) == 4
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_every_model_trains_on_the_device_it_is_given(model):
+    x = torch.randn(24, 8, 3).numpy()
+    y = [0, 1, 2] * 8
+    clf = TimeSeriesClassifier(model, epochs=1, device="cpu").fit(x, y)
+    assert {p.device.type for p in clf.model_.parameters()} == {"cpu"}
+    if torch.cuda.is_available():
+        clf = TimeSeriesClassifier(model, epochs=1, device="cuda").fit(x, y)
+        assert {p.device.type for p in clf.model_.parameters()} == {"cuda"}
+    else:
+        with pytest.raises(ValueError, match="CUDA device"):
+            TimeSeriesClassifier(model, epochs=1, device="cuda").fit(x, y)
+
+
+def test_progress_lines():
+    assert format_seconds(95) == "1 min 35 s" and format_seconds(3725) == "1 h 02 min"
+    assert progress_line(12, 30, 2, 100.0) == (
+        "progress: 12/30 trials (40 %), elapsed 1 min 40 s, remaining about 3 min 00 s"
+    )
+    assert progress_line(2, 30, 2, 5.0).endswith("known after the first trial")
+    assert progress_line(30, 30, 0, 5.0).endswith("searches done")

@@ -36,7 +36,9 @@ def main() -> None:
     walls = {}
     for n in (1, args.workers):
         with tempfile.TemporaryDirectory() as tmp:
-            job = WorkerJob("default", grid, args.trials, settings, f"journal:{Path(tmp) / 'j.log'}", tmp)
+            job = WorkerJob(
+                "default", grid, args.trials, settings, f"journal:{Path(tmp) / 'j.log'}", tmp
+            )
             start = time.perf_counter()
             stats = run_workers(job, n, None, processes=True)
             walls[n] = time.perf_counter() - start
@@ -47,7 +49,9 @@ def main() -> None:
                 f"{s.wall_seconds:.1f} s = {s.cpu_seconds / max(s.wall_seconds, 1e-9):.2f} cores"
             )
     print(f"load average after: {_load()}")
-    print(f"speed-up {args.workers} workers / 1: {walls[1] / walls[args.workers]:.2f}x (goal >= 1.7x)")
+    print(
+        f"speed-up {args.workers} workers / 1: {walls[1] / walls[args.workers]:.2f}x (goal >= 1.7x)"
+    )
 
 
 if __name__ == "__main__":

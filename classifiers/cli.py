@@ -122,12 +122,11 @@ def study_command(
     (README: "Many workers, many machines").
     """
     import optuna
-
     import torch
 
     from classifiers.search import Heartbeat
-    from classifiers.workers import check_parallel_storage, worker_device
     from classifiers.study import parse_list, profile_config, report_study, run_study
+    from classifiers.workers import check_parallel_storage, worker_device
     from collar_gym.sources import resolve_dataset
 
     preprocessing = None
@@ -165,7 +164,9 @@ def study_command(
     if estimate:
         from classifiers.estimate import estimate_run
 
-        estimate_run(dataset, config, max_workers=workers, machines=machines, device=device, say=say)
+        estimate_run(
+            dataset, config, max_workers=workers, machines=machines, device=device, say=say
+        )
         return
     try:  # refuse a storage or a device that cannot work before anything starts
         check_parallel_storage(storage, workers)

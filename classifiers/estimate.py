@@ -86,9 +86,11 @@ class Estimate:
 
     def table(self, max_workers: int, machines: int) -> str:
         """Wall times, one row per worker count 1..``max_workers``, a column per machine count."""
-        head = "| workers per machine | " + " | ".join(
-            f"{m} machine{'s' if m > 1 else ''}" for m in range(1, machines + 1)
-        ) + " |"
+        head = (
+            "| workers per machine | "
+            + " | ".join(f"{m} machine{'s' if m > 1 else ''}" for m in range(1, machines + 1))
+            + " |"
+        )
         rows = [head, "|---|" + "---|" * machines]
         for w in range(1, max_workers + 1):
             cells = [format_seconds(self.wall(w, m)) for m in range(1, machines + 1)]
@@ -106,7 +108,9 @@ def _first_draw(model: str, config: StudyConfig, channels: tuple[str, ...]) -> d
             return params
         if build_model(model, params, shape[1], shape[0]).n_params <= config.max_params:
             return params
-    raise ValueError(f"no {model} configuration within {config.max_params} parameters in {MAX_DRAWS} draws")
+    raise ValueError(
+        f"no {model} configuration within {config.max_params} parameters in {MAX_DRAWS} draws"
+    )
 
 
 def time_folds(
@@ -124,7 +128,15 @@ def time_folds(
     fit_idx, val_idx = next(train.kfold(config.folds))
     fit, val = train.subset(fit_idx), train.subset(val_idx)
     timed = config.treatments[0]
-    spec0 = RunSpec(config.models[0], timed, config.inputs[0], {}, config.epochs, config.preprocessing, config.seed)
+    spec0 = RunSpec(
+        config.models[0],
+        timed,
+        config.inputs[0],
+        {},
+        config.epochs,
+        config.preprocessing,
+        config.seed,
+    )
     start = time.perf_counter()
     pipeline = spec0.pipeline()
     x, y = pipeline.fit_transform(fit)
@@ -136,10 +148,23 @@ def time_folds(
     torch.set_num_threads(threads)
     timings = []
     try:  # torch's first training in a process pays for its set-up: not part of a fold
-        train_and_score(fit, val, RunSpec("cnn", timed, config.inputs[0], {}, 1, config.preprocessing, device=device))
+        train_and_score(
+            fit,
+            val,
+            RunSpec("cnn", timed, config.inputs[0], {}, 1, config.preprocessing, device=device),
+        )
         for model in config.models:
             params = _first_draw(model, config, fit.channels)
-            spec = RunSpec(model, timed, config.inputs[0], params, config.epochs, config.preprocessing, config.seed, device)
+            spec = RunSpec(
+                model,
+                timed,
+                config.inputs[0],
+                params,
+                config.epochs,
+                config.preprocessing,
+                config.seed,
+                device,
+            )
             start = time.perf_counter()
             scored = train_and_score(fit, val, spec)
             t = FoldTiming(

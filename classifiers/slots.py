@@ -95,7 +95,9 @@ class Surplus(Exception):
     """The study's slots were all held when the trial started."""
 
 
-def claim_slot(trials: Sequence[FrozenTrial], number: int, target: int, inherited: int | None) -> int:
+def claim_slot(
+    trials: Sequence[FrozenTrial], number: int, target: int, inherited: int | None
+) -> int:
     """The slot of trial ``number``, given the study's trials (see the module's docstring).
 
     :param trials: the study's trials (the claiming one may be among them).
@@ -104,7 +106,9 @@ def claim_slot(trials: Sequence[FrozenTrial], number: int, target: int, inherite
     :param inherited: the slot recorded on the trial already (a retry's), or None.
     :raises Surplus: when ``target`` lower-numbered trials hold slots.
     """
-    lower = sorted((t for t in trials if t.number < number and holds_slot(t)), key=lambda t: t.number)
+    lower = sorted(
+        (t for t in trials if t.number < number and holds_slot(t)), key=lambda t: t.number
+    )
     if len(lower) >= target:
         raise Surplus(f"all {target} slots held by trials below {number}")
     taken: set[int] = set()
@@ -123,7 +127,9 @@ def _first_free(taken: set[int]) -> int:
 def attempt(trials: Sequence[FrozenTrial], number: int, slot: int) -> int:
     """Configurations of ``slot`` set aside over the parameter budget before trial ``number``."""
     return sum(
-        t.number < number and t.user_attrs.get(SLOT) == slot and bool(t.user_attrs.get("over_budget"))
+        t.number < number
+        and t.user_attrs.get(SLOT) == slot
+        and bool(t.user_attrs.get("over_budget"))
         for t in trials
     )
 

@@ -174,7 +174,7 @@ def run_study(
     meta: dict[str, Any] | None = None,
     workers: int = 1,
     device: str = "auto",
-    heartbeat: Heartbeat = Heartbeat(),
+    heartbeat: Heartbeat | None = None,
     source: Source | None = None,
     report: bool = True,
 ) -> dict[str, list[dict[str, Any]]] | None:
@@ -189,7 +189,7 @@ def run_study(
     :param meta: extra lines for the report's header (profile, data source...).
     :param workers: search worker processes on this machine (:mod:`classifiers.workers`).
     :param device: ``auto``, ``cpu``, ``cuda`` (one device per worker) or ``cuda:N``.
-    :param heartbeat: heartbeat settings of RDB storages.
+    :param heartbeat: heartbeat settings of RDB storages (None: :class:`Heartbeat`'s defaults).
     :param source: where worker processes load the episodes from (a folder or
         ``default``: it must give ``dataset``); None sends them ``dataset`` itself.
     :param report: False: search only (another process collects the report later).
@@ -200,7 +200,7 @@ def run_study(
     started = time.perf_counter()
     job = WorkerJob(
         dataset if source is None or workers == 1 else source, tuple(config.grid), config.trials,
-        config.settings, storage, str(out), heartbeat, device,
+        config.settings, storage, str(out), heartbeat or Heartbeat(), device,
     )  # fmt: skip
     run_workers(job, workers, progress)
     if not report:
@@ -252,7 +252,8 @@ def report_study(
         studies.append(study)
     if missing:
         raise ValueError(
-            "cannot report before every study holds its trials: " + "; ".join(missing)
+            "cannot report before every study holds its trials: "
+            + "; ".join(missing)
             + ". Run (or wait for) the search on this storage first"
         )
     runs: list[dict[str, Any]] = []

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import queue
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -170,7 +171,9 @@ def _fail_stale(study: optuna.Study) -> None:
         fail_stale_trials(study)
 
 
-def work(job: WorkerJob, index: int = 0, device: str | None = None, say: Say | None = print) -> WorkerStats:
+def work(
+    job: WorkerJob, index: int = 0, device: str | None = None, say: Say | None = print
+) -> WorkerStats:
     """One worker: search every study of the grid until it holds its target (see the module).
 
     Without heartbeats (journal storage) a worker stops once nothing is left to start: it
@@ -218,7 +221,10 @@ def work(job: WorkerJob, index: int = 0, device: str | None = None, say: Say | N
         if not left or not is_heartbeat_enabled(store):
             break
         if line and waited_on != left:
-            line(f"waiting for trials running on other workers in {len(left)} studies: " + ", ".join(names[c] for c in left))
+            line(
+                f"waiting for trials running on other workers in {len(left)} studies: "
+                + ", ".join(names[c] for c in left)
+            )
             waited_on = list(left)
         time.sleep(job.poll)
     stats.trials = mine
@@ -322,14 +328,21 @@ def run_workers(
     started = time.perf_counter()
     at_start, total = progress_counts(job, store)
     if say:
-        say(progress_line(at_start, total, at_start, 0.0) + f"; {workers} worker(s) on {', '.join(sorted(set(devices)))}")
+        say(
+            progress_line(at_start, total, at_start, 0.0)
+            + f"; {workers} worker(s) on {', '.join(sorted(set(devices)))}"
+        )
     if not (workers > 1 if processes is None else processes):
 
         def with_progress(text: str) -> None:  # the grid's progress after each trial
             if say:
                 say(text)
                 if "] trial " in text:
-                    say(progress_line(*progress_counts(job, store), at_start, time.perf_counter() - started))
+                    say(
+                        progress_line(
+                            *progress_counts(job, store), at_start, time.perf_counter() - started
+                        )
+                    )
 
         return [work(job, 0, devices[0], with_progress if say else None)]
 
@@ -337,7 +350,9 @@ def run_workers(
     ctx = mp.get_context("spawn")  # a fresh interpreter: no forked torch or database state
     results = ctx.Queue()
     procs = [
-        ctx.Process(target=_child, args=(job, i, devices[i], threads, results), name=f"collar-worker-{i}")
+        ctx.Process(
+            target=_child, args=(job, i, devices[i], threads, results), name=f"collar-worker-{i}"
+        )
         for i in range(workers)
     ]
     env = {"OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
@@ -358,7 +373,7 @@ def run_workers(
         try:
             row = results.get(timeout=1.0)
             collected[row["index"]] = row
-        except Exception:  # queue.Empty
+        except queue.Empty:
             pass
         if say and time.perf_counter() - last >= monitor:
             last = time.perf_counter()
@@ -378,7 +393,9 @@ def run_workers(
         failed = fail_dead_trials(job, store, dead)
         codes = ", ".join(f"w{i}: {p.exitcode}" for i, p in enumerate(procs) if p.exitcode != 0)
         if say:
-            say(f"workers ended abnormally ({codes}); {failed} of their running trials failed and queued again")
+            say(
+                f"workers ended abnormally ({codes}); {failed} of their running trials failed and queued again"
+            )
         if progress_counts(job, store)[0] < total:
             raise RuntimeError(
                 f"workers ended abnormally ({codes}) and the studies are incomplete; rerun the "

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from collar_gym.data import CHANNELS, SAMPLE_PERIOD, Dataset, Episode
+from tests.postgres import postgres  # noqa: F401  (a throwaway PostgreSQL server)
 
 
 def make_episode(

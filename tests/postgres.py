@@ -49,7 +49,9 @@ class Cluster:
     def database(self) -> str:
         self.n += 1
         name = f"test{self.n}"
-        self.run(find_bin("createdb"), "-h", "127.0.0.1", "-p", str(self.port), "-U", "postgres", name)
+        self.run(
+            find_bin("createdb"), "-h", "127.0.0.1", "-p", str(self.port), "-U", "postgres", name
+        )
         return f"postgresql://postgres@127.0.0.1:{self.port}/{name}"
 
 
@@ -59,7 +61,9 @@ def postgres() -> Iterator[Cluster]:
     initdb, pg_ctl = find_bin("initdb"), find_bin("pg_ctl")
     if initdb is None or pg_ctl is None:
         pytest.skip("no PostgreSQL binaries (initdb, pg_ctl): install the postgresql package")
-    pytest.importorskip("psycopg", reason="no PostgreSQL driver: pip install 'collar-gym[postgres]'")
+    pytest.importorskip(
+        "psycopg", reason="no PostgreSQL driver: pip install 'collar-gym[postgres]'"
+    )
     root = Path(tempfile.mkdtemp(prefix="collar-pg-"))
     as_user: list[str] = []
     if os.geteuid() == 0:

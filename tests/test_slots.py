@@ -39,7 +39,9 @@ def test_when_lower_trials_hold_every_slot_the_trial_is_surplus():
     with pytest.raises(Surplus):
         claim_slot(trials, 2, 2, None)
     # trials set aside do not hold slots
-    trials = _trials((C, {"slot": 0}), (P, {"slot": 1, "over_budget": True}), (P, {"slot": 1, "surplus": True}))
+    trials = _trials(
+        (C, {"slot": 0}), (P, {"slot": 1, "over_budget": True}), (P, {"slot": 1, "surplus": True})
+    )
     assert claim_slot(trials, 3, 2, None) == 1
 
 
@@ -56,7 +58,11 @@ def test_a_retry_keeps_its_slot_and_higher_trials_are_ignored():
 
 
 def test_over_budget_draws_of_a_slot_count_as_attempts():
-    trials = _trials((P, {"slot": 0, "over_budget": True}), (P, {"slot": 0, "over_budget": True}), (C, {"slot": 1}))
+    trials = _trials(
+        (P, {"slot": 0, "over_budget": True}),
+        (P, {"slot": 0, "over_budget": True}),
+        (C, {"slot": 1}),
+    )
     assert attempt(trials, 3, 0) == 2 and attempt(trials, 1, 0) == 1 and attempt(trials, 3, 1) == 0
 
 

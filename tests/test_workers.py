@@ -13,11 +13,18 @@ import pytest
 import torch
 from optuna.trial import TrialState
 
-from classifiers.search import Heartbeat, SearchSettings, n_finished, open_storage, search, worker_id
-from classifiers.slots import counted
-from classifiers.study import StudyConfig, run_study
 from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import MODELS
+from classifiers.search import (
+    Heartbeat,
+    SearchSettings,
+    n_finished,
+    open_storage,
+    search,
+    worker_id,
+)
+from classifiers.slots import counted
+from classifiers.study import StudyConfig, run_study
 from classifiers.workers import (
     WorkerJob,
     check_parallel_storage,
@@ -28,7 +35,6 @@ from classifiers.workers import (
     work,
     worker_device,
 )
-from tests.postgres import postgres  # noqa: F401  (the fixture)
 from tests.test_cv_data import learnable_dataset
 from tests.test_search import Interrupted
 
@@ -48,10 +54,12 @@ def _numbers(study: optuna.Study) -> list[int]:
     return [t.number for t in study.get_trials(deepcopy=False)]
 
 
-def test_two_workers_fill_one_study_to_exactly_its_target(postgres, dataset, tmp_path):  # noqa: F811
+def test_two_workers_fill_one_study_to_exactly_its_target(postgres, dataset, tmp_path):
     url = postgres.database()
     settings = SearchSettings(folds=2, epochs=4, preprocessing=PRE, seed=1)
-    job = WorkerJob(dataset, (("mlp", "original", "ft"),), 8, settings, url, str(tmp_path), poll=0.5)
+    job = WorkerJob(
+        dataset, (("mlp", "original", "ft"),), 8, settings, url, str(tmp_path), poll=0.5
+    )
     lines: list[str] = []
     stats = run_workers(job, 2, lines.append, monitor=1.0)
     assert [s.exitcode for s in stats] == [0, 0] and [s.threads for s in stats] == [1, 1]
@@ -68,7 +76,16 @@ def test_two_workers_fill_one_study_to_exactly_its_target(postgres, dataset, tmp
     # a worker joining with other settings is refused, naming the difference
     other = SearchSettings(folds=3, epochs=4, preprocessing=PRE, seed=1)
     with pytest.raises(ValueError, match="folds: stored 2, asked 3"):
-        search(dataset.train_test_split()[0], "mlp", "original", "ft", 8, open_storage(url, tmp_path), other, None)
+        search(
+            dataset.train_test_split()[0],
+            "mlp",
+            "original",
+            "ft",
+            8,
+            open_storage(url, tmp_path),
+            other,
+            None,
+        )
 
 
 def _running_trial_of(url: str, pid: int, timeout: float = 120.0) -> optuna.trial.FrozenTrial:
@@ -86,7 +103,9 @@ def _running_trial_of(url: str, pid: int, timeout: float = 120.0) -> optuna.tria
     raise AssertionError("the worker started no trial")
 
 
-def test_a_killed_workers_trial_is_failed_by_the_heartbeat_and_run_again(postgres, dataset, tmp_path):  # noqa: F811
+def test_a_killed_workers_trial_is_failed_by_the_heartbeat_and_run_again(
+    postgres, dataset, tmp_path
+):
     url = postgres.database()
     settings = SearchSettings(folds=2, epochs=30, preprocessing=PRE, seed=2)
     job = WorkerJob(
@@ -107,7 +126,10 @@ def test_a_killed_workers_trial_is_failed_by_the_heartbeat_and_run_again(postgre
     assert killed.state == TrialState.FAIL
     retries = [t for t in study.trials if t.system_attrs.get("failed_trial") == victim.number]
     assert len(retries) == 1 and retries[0].state in (TrialState.COMPLETE, TrialState.PRUNED)
-    assert retries[0].params == killed.params and retries[0].user_attrs["slot"] == killed.user_attrs["slot"]
+    assert (
+        retries[0].params == killed.params
+        and retries[0].user_attrs["slot"] == killed.user_attrs["slot"]
+    )
     assert retries[0].user_attrs["worker"] == worker_id()
     assert n_finished(study) == 2 and stats.trials == 2
     numbers = _numbers(study)
@@ -120,7 +142,7 @@ def _report_body(out) -> str:
     return text.split("## Mounted precision", 1)[1]  # the header names the storage and wall time
 
 
-def test_a_study_resumed_from_postgres_reports_as_an_uninterrupted_one(postgres, dataset, tmp_path):  # noqa: F811
+def test_a_study_resumed_from_postgres_reports_as_an_uninterrupted_one(postgres, dataset, tmp_path):
     config = StudyConfig(
         models=("mlp",), treatments=("original",), inputs=("ft",), trials=3, folds=2, epochs=2,
         preprocessing=PRE, seed=4,
@@ -150,12 +172,16 @@ def test_a_study_resumed_from_postgres_reports_as_an_uninterrupted_one(postgres,
 def test_two_workers_share_a_journal_file_without_a_server(dataset, tmp_path):
     settings = SearchSettings(folds=2, epochs=2, preprocessing=PRE, seed=5)
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
-    job = WorkerJob(dataset, grid, 3, settings, f"journal:{tmp_path / 'j.log'}", str(tmp_path), poll=0.5)
+    job = WorkerJob(
+        dataset, grid, 3, settings, f"journal:{tmp_path / 'j.log'}", str(tmp_path), poll=0.5
+    )
     stats = run_workers(job, 2, None)
     assert [s.exitcode for s in stats] == [0, 0]
     storage = open_storage(job.storage, tmp_path)
     for model in ("mlp", "cnn"):
-        study = optuna.load_study(study_name=f"{model}-original-ft-mounted_precision", storage=storage)
+        study = optuna.load_study(
+            study_name=f"{model}-original-ft-mounted_precision", storage=storage
+        )
         assert n_finished(study) == 3 and len(set(_numbers(study))) == len(study.trials)
 
 
@@ -205,3 +231,41 @@ def test_progress_lines():
     )
     assert progress_line(2, 30, 2, 5.0).endswith("known after the first trial")
     assert progress_line(30, 30, 0, 5.0).endswith("searches done")
+
+
+def test_study_command_estimates_searches_and_reports_in_separate_steps(tmp_path):
+    from typer.testing import CliRunner
+
+    import classifiers.cli  # noqa: F401  (registers the command)
+    from collar_gym.cli.app import app
+    from collar_gym.data.io import write_dataset
+
+    data = write_dataset(learnable_dataset((36, 14, 10), seed=2), tmp_path / "data")
+    out = tmp_path / "out"
+    base = ["study", "--models", "mlp,cnn", "--treatments", "original", "--trials", "2", "--folds", "2",
+            "--epochs", "1", "--segments", "8", "--data", str(data), "--out", str(out)]  # fmt: skip
+    run = CliRunner()
+
+    refused = run.invoke(app, [*base, "--workers", "2"])
+    assert refused.exit_code == 2 and "cannot share SQLite" in refused.output
+
+    estimate = run.invoke(app, [*base, "--estimate", "--workers", "2", "--machines", "2"])
+    assert estimate.exit_code == 0, estimate.output
+    assert (
+        "[estimate] mlp: one fold" in estimate.output
+        and "[estimate] cnn: one fold" in estimate.output
+    )
+    assert "| workers per machine | 1 machine | 2 machines |" in estimate.output
+    assert "| 2 |" in estimate.output and not out.exists()  # nothing ran
+
+    storage = ["--storage", f"journal:{tmp_path / 'studies.log'}"]
+    early = run.invoke(app, [*base, *storage, "--report-only"])
+    assert (
+        early.exit_code == 2 and "cannot report before every study holds its trials" in early.output
+    )
+    searched = run.invoke(app, [*base, *storage, "--search-only"], catch_exceptions=False)
+    assert searched.exit_code == 0 and "progress: 4/4 trials" in searched.output
+    assert not (out / "report.md").exists()
+    reported = run.invoke(app, [*base, *storage, "--report-only"], catch_exceptions=False)
+    assert reported.exit_code == 0 and "] trial " not in reported.output
+    assert len(json.loads((out / "results.json").read_text())["runs"]) == 2

@@ -282,10 +282,10 @@ def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[str]) 
 
     :return: the number of trials failed.
     """
-    retry = RetryHeartbeatStaleTrialCallback(max_retry=job.heartbeat.max_retry)
     n = 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExperimentalWarning)
+        retry = RetryHeartbeatStaleTrialCallback(max_retry=job.heartbeat.max_retry)
         for combo in job.grid:
             try:
                 study = _study(study_name(*combo, job.settings.objective), storage)

@@ -28,6 +28,7 @@ from classifiers.study import StudyConfig, run_study
 from classifiers.workers import (
     WorkerJob,
     check_parallel_storage,
+    fail_dead_trials,
     format_seconds,
     progress_line,
     run_workers,
@@ -269,3 +270,19 @@ def test_study_command_estimates_searches_and_reports_in_separate_steps(tmp_path
     reported = run.invoke(app, [*base, *storage, "--report-only"], catch_exceptions=False)
     assert reported.exit_code == 0 and "] trial " not in reported.output
     assert len(json.loads((out / "results.json").read_text())["runs"]) == 2
+
+
+def test_the_running_trials_of_a_crashed_local_worker_are_failed_and_queued_again(tmp_path):
+    # the journal storage has no heartbeat: the parent fails what its dead children ran
+    job = WorkerJob(None, (("mlp", "original", "ft"),), 2, SearchSettings(), f"journal:{tmp_path / 'j.log'}", str(tmp_path))  # fmt: skip
+    storage = open_storage(job.storage, tmp_path)
+    study = optuna.create_study(study_name=NAME, storage=storage)
+    for who in ("host:1", "host:2"):
+        trial = study.ask({"x": optuna.distributions.FloatDistribution(0, 1)})
+        trial.set_user_attr("worker", who)
+        trial.set_user_attr("slot", len(study.trials) - 1)
+    assert fail_dead_trials(job, storage, ["host:1"]) == 1
+    states = [t.state for t in study.get_trials()]
+    assert states == [TrialState.FAIL, TrialState.RUNNING, TrialState.WAITING]
+    retry = study.trials[2]
+    assert retry.params == study.trials[0].params and retry.user_attrs["slot"] == 0

@@ -40,7 +40,7 @@ from classifiers.search import (
     study_name,
     worker_id,
 )
-from classifiers.slots import slot_state
+from classifiers.slots import counted, slot_state
 from collar_gym.data import Dataset
 
 #: Where a worker process takes its episodes: a dataset, a folder, or ``default``
@@ -137,7 +137,7 @@ class WorkerStats:
     :param index: its index on this machine.
     :param device: the device it trained on.
     :param threads: its torch threads.
-    :param trials: trials it ran to the end (complete or pruned by the median rule).
+    :param trials: counted trials it ran (complete, or pruned by the median rule).
     :param cpu_seconds: its CPU time (all threads).
     :param wall_seconds: its wall time.
     """
@@ -189,19 +189,9 @@ def work(
     device = device or worker_device(job.device, index, torch.cuda.device_count())
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     stats = WorkerStats(index, device, torch.get_num_threads())
-    line = say
     train = _load_train(job.source)
     store = open_storage(job.storage, job.out, job.heartbeat)
     names = {c: study_name(*c, job.settings.objective) for c in job.grid}
-    mine = 0
-
-    def counted(text: str) -> None:  # the search's lines: one per trial this worker ran
-        nonlocal mine
-        if "] trial " in text:
-            mine += 1
-        if line:
-            line(text)
-
     left = list(job.grid)
     first, waited_on = True, None
     while left:
@@ -214,20 +204,25 @@ def work(
                     if state.complete:
                         left.remove(combo)
                     continue
-            study = search(train, *combo, job.trials, store, job.settings, counted, device=device)
+            study = search(train, *combo, job.trials, store, job.settings, say, device=device)
             if slot_state(study.get_trials(deepcopy=False), job.trials).complete:
                 left.remove(combo)
         first = False
         if not left or not is_heartbeat_enabled(store):
             break
-        if line and waited_on != left:
-            line(
+        if say and waited_on != left:
+            say(
                 f"waiting for trials running on other workers in {len(left)} studies: "
                 + ", ".join(names[c] for c in left)
             )
             waited_on = list(left)
         time.sleep(job.poll)
-    stats.trials = mine
+    me = worker_id()
+    stats.trials = sum(
+        counted(t) and t.user_attrs.get("worker") == me
+        for combo in job.grid
+        for t in _study(names[combo], store).get_trials(deepcopy=False)
+    )
     stats.cpu_seconds = time.process_time() - cpu
     stats.wall_seconds = time.perf_counter() - started
     return stats

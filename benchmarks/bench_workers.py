@@ -1,10 +1,11 @@
 """Speed-up of the study's search with 2 worker processes over 1, and the CPU use of each.
 
 A fixed small study (MLP and CNN, original, F/T, 4 trials of 3 folds, 5 epochs, PAA to 50
-segments, 100 k parameter budget) on the default simulated data, searched twice on fresh
-journal files: by 1 worker process with all the cores' torch threads, then by 2 with half
-each. Both start their processes and load the data the same way; the figure is the ratio
-of the two wall times. The load average before and after says what else ran.
+segments, 100 k parameter budget) on the default simulated data, searched on fresh journal
+files: by 1 worker process with all the cores' torch threads, by 2 with half each, and by
+1 with one thread (the per-process reference: what 2 one-thread workers should double).
+All start their processes and load the data the same way; the figures are ratios of the
+wall times. The load average before and after says what else ran.
 
     python benchmarks/bench_workers.py [--workers 2] [--trials 4]
 """
@@ -34,24 +35,24 @@ def main() -> None:
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
     print(f"{available_cores()} cores; load average (1, 5, 15 min) before: {_load()}")
     walls = {}
-    for n in (1, args.workers):
+    for key, n, threads in (("1", 1, None), (str(args.workers), args.workers, None), ("1x1", 1, 1)):
         with tempfile.TemporaryDirectory() as tmp:
             job = WorkerJob(
                 "default", grid, args.trials, settings, f"journal:{Path(tmp) / 'j.log'}", tmp
             )
             start = time.perf_counter()
-            stats = run_workers(job, n, None, processes=True)
-            walls[n] = time.perf_counter() - start
-        print(f"{n} worker(s): {walls[n]:.1f} s wall")
+            stats = run_workers(job, n, None, processes=True, threads=threads)
+            walls[key] = time.perf_counter() - start
+        print(f"{n} worker(s), {stats[0].threads} thread(s) each: {walls[key]:.1f} s wall")
         for s in stats:
             print(
                 f"  w{s.index}: {s.threads} threads, {s.trials} trials, {s.cpu_seconds:.1f} CPU s in "
                 f"{s.wall_seconds:.1f} s = {s.cpu_seconds / max(s.wall_seconds, 1e-9):.2f} cores"
             )
     print(f"load average after: {_load()}")
-    print(
-        f"speed-up {args.workers} workers / 1: {walls[1] / walls[args.workers]:.2f}x (goal >= 1.7x)"
-    )
+    n = str(args.workers)
+    print(f"speed-up {n} workers / 1 worker: {walls['1'] / walls[n]:.2f}x (goal >= 1.7x)")
+    print(f"speed-up {n} workers / 1 one-thread worker: {walls['1x1'] / walls[n]:.2f}x")
 
 
 if __name__ == "__main__":

@@ -303,6 +303,7 @@ def run_workers(
     say: Say | None = print,
     processes: bool | None = None,
     monitor: float = 30.0,
+    threads: int | None = None,
 ) -> list[WorkerStats]:
     """Search the grid with ``workers`` workers on this machine (see the module).
 
@@ -312,6 +313,7 @@ def run_workers(
     :param processes: run the workers as processes (default: only when ``workers > 1``;
         one worker then runs in this process).
     :param monitor: seconds between progress lines of the whole grid.
+    :param threads: torch threads of each worker process (default: :func:`threads_per_worker`).
     :return: each worker's :class:`WorkerStats`.
     :raises ValueError: for SQLite with several workers, or a device that is not there.
     :raises RuntimeError: when workers failed and left the grid incomplete.
@@ -341,7 +343,7 @@ def run_workers(
 
         return [work(job, 0, devices[0], with_progress if say else None)]
 
-    threads = threads_per_worker(workers)
+    threads = threads or threads_per_worker(workers)
     ctx = mp.get_context("spawn")  # a fresh interpreter: no forked torch or database state
     results = ctx.Queue()
     procs = [

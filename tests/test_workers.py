@@ -57,32 +57,36 @@ def _numbers(study: optuna.Study) -> list[int]:
 
 def test_two_workers_fill_one_study_to_exactly_its_target(postgres, dataset, tmp_path):
     url = postgres.database()
-    settings = SearchSettings(folds=2, epochs=4, preprocessing=PRE, seed=1)
+    settings = SearchSettings(folds=2, epochs=3, preprocessing=PRE, seed=1)
     job = WorkerJob(
-        dataset, (("mlp", "original", "ft"),), 8, settings, url, str(tmp_path), poll=0.5
+        dataset, (("mlp", "original", "ft"),), 6, settings, url, str(tmp_path), poll=0.5
     )
+    # a worker process, and a second worker (as on another machine) joining while its
+    # first trial runs: both fill the study at once
+    proc = mp.get_context("spawn").Process(target=work, args=(job, 0, "cpu", None))
+    proc.start()
+    _running_trial_of(url, proc.pid)
     lines: list[str] = []
-    stats = run_workers(job, 2, lines.append, monitor=1.0)
-    assert [s.exitcode for s in stats] == [0, 0] and [s.threads for s in stats] == [1, 1]
+    here = work(job, 1, "cpu", lines.append)
+    proc.join()
+    assert proc.exitcode == 0
     study = optuna.load_study(study_name=NAME, storage=url)
-    assert n_finished(study) == 8
+    assert n_finished(study) == 6
     numbers = _numbers(study)
     assert len(numbers) == len(set(numbers))
     kept = [t for t in study.trials if counted(t)]
-    assert sorted(t.user_attrs["slot"] for t in kept) == list(range(8))
-    # both processes trained: the trials name two workers, and each counted its own
-    assert len({t.user_attrs["worker"] for t in kept}) == 2
-    assert all(s.trials > 0 for s in stats) and sum(s.trials for s in stats) == 8
-    assert "searches done" in lines[-1] and "8/8 trials" in lines[-1]
+    assert sorted(t.user_attrs["slot"] for t in kept) == list(range(6))
+    workers = [t.user_attrs["worker"] for t in kept]
+    assert len(set(workers)) == 2 and here.trials == workers.count(worker_id()) > 0
     # a worker joining with other settings is refused, naming the difference
-    other = SearchSettings(folds=3, epochs=4, preprocessing=PRE, seed=1)
+    other = SearchSettings(folds=3, epochs=3, preprocessing=PRE, seed=1)
     with pytest.raises(ValueError, match="folds: stored 2, asked 3"):
         search(
             dataset.train_test_split()[0],
             "mlp",
             "original",
             "ft",
-            8,
+            6,
             open_storage(url, tmp_path),
             other,
             None,
@@ -171,13 +175,16 @@ def test_a_study_resumed_from_postgres_reports_as_an_uninterrupted_one(postgres,
 
 
 def test_two_workers_share_a_journal_file_without_a_server(dataset, tmp_path):
-    settings = SearchSettings(folds=2, epochs=2, preprocessing=PRE, seed=5)
+    settings = SearchSettings(folds=2, epochs=1, preprocessing=PRE, seed=5)
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
     job = WorkerJob(
         dataset, grid, 3, settings, f"journal:{tmp_path / 'j.log'}", str(tmp_path), poll=0.5
     )
-    stats = run_workers(job, 2, None)
-    assert [s.exitcode for s in stats] == [0, 0]
+    lines: list[str] = []
+    stats = run_workers(job, 2, lines.append, monitor=1.0)
+    assert [s.exitcode for s in stats] == [0, 0] and [s.threads for s in stats] == [1, 1]
+    assert sum(s.trials for s in stats) == 6
+    assert "searches done" in lines[-1] and "6/6 trials" in lines[-1]
     storage = open_storage(job.storage, tmp_path)
     for model in ("mlp", "cnn"):
         study = optuna.load_study(

@@ -90,6 +90,79 @@ def test_hand_set_conditions_lead_to_their_outcome(simulator, conditions, expect
         assert episode.events["thread_engagement"] <= episode.events["jam_onset"]
 
 
+def _peak_torque(episode) -> float:
+    return float(np.abs(episode.channel("mz")).max())
+
+
+def test_a_good_collar_that_seats_can_stall_the_drive_and_is_mounted(simulator):
+    # the face meets the structure after 150 deg of thread; tightening then stalls the drive
+    episode = simulator.run(Conditions(seat_angle=150.0, clamp_rate=0.05), "seat-stall")
+    final = episode.meta["final"]
+    assert episode.outcome.value == "mounted", final
+    assert final["seated"] == 1.0 and "seated" in episode.meta["protocol"]
+    assert final["wrist_lag_deg"] > FAST.stall_lag  # the drive stalled ...
+    limit = Conditions().torque_limit
+    assert _peak_torque(episode) == pytest.approx(limit, rel=0.1)  # ... at its torque limit
+    # the same collar on a longer pin never seats and ends at its running torque
+    free = simulator.run(Conditions(seat_angle=1000.0, clamp_rate=0.05), "free")
+    assert free.outcome.value == "mounted" and free.meta["final"]["seated"] == 0.0
+    assert _peak_torque(free) < 0.2 * limit
+
+
+def test_a_seated_collar_slipping_in_a_weak_grip_is_mounted(simulator):
+    episode = simulator.run(
+        Conditions(seat_angle=150.0, clamp_rate=0.05, grip_torque=0.6), "seat-slip"
+    )
+    final = episode.meta["final"]
+    assert episode.outcome.value == "mounted", final
+    assert final["grip_slip_deg"] > FAST.stall_lag and final["wrist_lag_deg"] < FAST.stall_lag
+    assert _peak_torque(episode) == pytest.approx(0.6, rel=0.15)  # the slip torque
+
+
+def test_a_collar_stuck_on_the_pin_while_slipping_in_the_gripper_is_jammed(simulator):
+    stuck = Conditions(damage_kind="damaged", damage_severity=2.0, damage_angle=60.0)
+    slipping = simulator.run(Conditions(**{**stuck.to_dict(), "grip_torque": 0.5}), "slip")
+    final = slipping.meta["final"]
+    assert slipping.outcome.value == "jammed", final
+    # the wrist kept turning with its command: the collar stayed behind in the gripper
+    assert final["wrist_lag_deg"] < FAST.stall_lag < final["grip_slip_deg"]
+    assert slipping.channel("rotz")[-1] == pytest.approx(
+        simulator.run(Conditions(), "free").channel("rotz")[-1], abs=5.0
+    )
+    # and the wrist reads the slip torque, a third of the stalled drive's
+    stalled = simulator.run(stuck, "stall")
+    assert stalled.outcome.value == "jammed"
+    assert _peak_torque(slipping) == pytest.approx(0.5, rel=0.2)
+    assert _peak_torque(slipping) < 0.5 * _peak_torque(stalled)
+    assert slipping.events["thread_engagement"] < slipping.events["jam_onset"]
+
+
+def test_a_stiff_collar_slipping_without_a_bind_is_not_mounted(simulator):
+    episode = simulator.run(Conditions(running_torque=0.8, grip_torque=0.5), "stiff")
+    assert episode.outcome.value == "not_mounted", episode.meta["final"]
+    assert episode.meta["final"]["bind_nm"] == 0.0
+    assert "jam_onset" not in episode.events
+
+
+def test_debris_that_passes_leaves_a_jam_like_transient_on_a_good_mount(simulator):
+    conditions = Conditions(
+        damage_kind="debris", damage_severity=0.5, damage_angle=60.0, damage_width=40.0
+    )
+    episode = simulator.run(conditions, "debris")
+    assert episode.outcome.value == "mounted", episode.meta["final"]
+    mz = episode.channel("mz")
+    assert mz.max() > 4 * conditions.running_torque  # the bind rose ...
+    assert mz[-50:].mean() == pytest.approx(conditions.running_torque, abs=0.05)  # ... and passed
+
+
+def test_a_crossed_thread_advances_less_per_degree(simulator):
+    crossed = simulator.run(Conditions(tilt=(2.5, 0.0), cross_delay=400.0), "crossed")
+    straight = simulator.run(Conditions(), "straight")
+    assert crossed.meta["cross_threaded"] and not straight.meta["cross_threaded"]
+    a, b = crossed.meta["final"]["advance_mm"], straight.meta["final"]["advance_mm"]
+    assert a == pytest.approx(b * (1 - FAST.cross_advance_loss * 1.0), rel=0.1)
+
+
 def test_episode_layout_phases_and_events(simulator):
     episode = simulator.run(Conditions(offset=(0.003, 0.0), thread_phase=250.0), "layout")
     assert episode.signals.dtype == np.float32 and episode.signals.shape[1] == len(CHANNELS)
@@ -220,9 +293,20 @@ def test_simulate_command_writes_a_valid_dataset(tmp_path):
 def test_default_seed_class_frequencies_match_the_real_data():
     from collar_gym.simulation import default_dataset
 
-    shares = class_frequencies(default_dataset(progress=False).labels)
+    dataset = default_dataset(progress=False)
+    shares = class_frequencies(dataset.labels)
     for name, target in {"mounted": 0.639, "not_mounted": 0.234, "jammed": 0.127}.items():
         assert abs(shares[name] - target) <= 0.03, shares
+    # jam onsets spread over the screwing phase: the interquartile range spans 0.4 of it
+    screwing = PHASES.index("screwing")
+    fractions = []
+    for e in dataset:
+        if e.outcome.value == "jammed":
+            start = e.time[e.phases == screwing][0]
+            end = e.meta["protocol"]["screwing_end"]
+            fractions.append((e.events["jam_onset"] - start) / (end - start))
+    q1, q3 = np.quantile(fractions, [0.25, 0.75])
+    assert q3 - q1 >= 0.4, (q1, q3)
 
 
 def test_backspin_finds_the_thread_start_from_the_force_signal(simulator):

@@ -86,12 +86,18 @@ class SimParams:
     #: Below this overlap the meshed thread strips after an engaged rotation proportional to
     #: ``(overlap - min_overlap) / (strip_overlap - min_overlap)`` times ``screw_angle``.
     strip_overlap: float = 0.93
-    #: Nominal torque limit of the wrist drive / gripper (N·m).
+    #: Nominal torque limit of the wrist drive (N·m); also the scale of thread damage.
     torque_limit: float = 1.5
+    #: A crossed thread advances this much less per degree for each degree of excess tilt
+    #: (the flanks climb instead of meshing), down to half the pitch.
+    cross_advance_loss: float = 0.12
 
     # --- outcome rule -------------------------------------------------------------------
-    #: Jammed when the final rotation lags the command by more than this (deg).
+    #: The collar stopped when its final rotation lags the command by more than this (deg).
     stall_lag: float = 20.0
+    #: A stopped collar is stuck (jammed) when the thread's bind at its final position is at
+    #: least this fraction of the torque that reaches it; the same level dates ``jam_onset``.
+    stuck_bind: float = 0.25
     #: Mounted when the collar advanced at least this far along the pin after engagement (m).
     min_advance: float = 0.35e-3
 
@@ -113,15 +119,34 @@ class SimParams:
     fixture_std: float = 0.2e-3
     friction_mean: float = 0.2
     friction_std: float = 0.04
-    running_torque: float = 0.1
-    running_torque_spread: float = 0.4
+    running_torque: float = 0.12
+    running_torque_spread: float = 0.6
     overlap_mean: float = 1.0
-    overlap_std: float = 0.11
+    overlap_std: float = 0.13
     start_ramp_scale: float = 17.0
     p_debris: float = 0.12
-    p_damaged: float = 0.13
+    p_damaged: float = 0.14
+    #: Damage lies anywhere in this much engaged rotation (deg), beyond the protocol's
+    #: ``screw_angle``: some would only be met after the recording.
+    damage_range: float = 360.0
+    #: Share of thread damage on the pin's first threads (dinged in handling), met within
+    #: ``start_damage_angle`` of engagement.
+    p_start_damage: float = 0.3
+    start_damage_angle: float = 30.0
+    #: Mean engaged rotation before a crossed thread binds (deg): crossed flanks bind soon.
+    cross_delay_mean: float = 90.0
     severity_median: float = 0.9
     severity_spread: float = 0.45
+    damage_width_min: float = 8.0
+    damage_width_max: float = 90.0
+    wedge_lift_std: float = 2.0
+    wedge_bend_max: float = 0.35
+    seat_min: float = 60.0
+    seat_max: float = 420.0
+    clamp_rate: float = 0.03
+    clamp_rate_spread: float = 0.4
+    grip_torque: float = 1.0
+    grip_torque_spread: float = 0.45
     gain_std: float = 0.05
     torque_limit_std: float = 0.12
     bias_force: float = 0.5
@@ -158,10 +183,21 @@ class Conditions:
     :param overlap: flank overlap of collar and pin threads, a fraction of nominal (tolerances).
     :param start_ramp: wear of the pin's thread start: the rotation over which the collar's
         start drops off it when turning backwards (deg); 0 is a sharp start (a clear click).
-    :param damage_kind: ``none``, ``debris`` (a local bump) or ``damaged`` (a lasting bind).
+    :param damage_kind: ``none``, ``debris`` (a chip dragged along the thread: the bind rises,
+        partly releases, comes back and passes) or ``damaged`` (a bind that rises and stays).
     :param damage_angle: engaged rotation at which the damage is met (deg).
-    :param damage_severity: its peak torque as a fraction of the drive's torque limit.
+    :param damage_severity: its peak torque as a fraction of the nominal torque limit
+        ``SimParams.torque_limit``.
+    :param damage_width: rotation over which the damage's bind rises (deg): slow or sudden.
     :param cross_delay: engaged rotation before a crossed thread starts to bind (deg).
+    :param wedge_lift: axial force on the collar per N·m of bind (N/(N·m)); its sign says which
+        flank the wedge loads (up or down the pin).
+    :param wedge_bend: bending moment about the tilt axis per N·m of bind.
+    :param seat_angle: engaged rotation after which the collar's face meets the structure
+        (deg): the pin's protrusion (stack thickness), in degrees of thread.
+    :param clamp_rate: rise of the tightening torque per degree turned after seating (N·m/deg).
+    :param grip_torque: the gripper's friction torque on the collar (N·m): above it the
+        collar stays while the gripper turns, and the wrist reads only the slip torque.
     :param gain: scale of the admittance stiffness and damping (controller variation).
     :param torque_limit: the drive's torque limit of this episode (N·m).
     :param ft_bias: F/T bias (fx, fy, fz N; mx, my, mz N·m).
@@ -183,7 +219,13 @@ class Conditions:
     damage_kind: str = "none"
     damage_angle: float = 0.0
     damage_severity: float = 0.0
+    damage_width: float = 25.0
     cross_delay: float = 60.0
+    wedge_lift: float = 3.0
+    wedge_bend: float = 0.4
+    seat_angle: float = 1000.0
+    clamp_rate: float = 0.03
+    grip_torque: float = 3.0
     gain: float = 1.0
     torque_limit: float = 1.5
     ft_bias: tuple[float, ...] = (0.0,) * 6
@@ -235,13 +277,19 @@ class Conditions:
         fixture_z           N(0, 0.2) mm
         thread_phase        U(0, 360) deg
         friction            N(0.2, 0.04), clipped to [0.05, 0.5]
-        running_torque      log-normal, median 0.1 N·m, sigma 0.4
-        overlap             N(1.0, 0.11) (thread tolerances of collar and pin)
+        running_torque      log-normal, median 0.12 N·m, sigma 0.6 (collar lots)
+        overlap             N(1.0, 0.13) (thread tolerances of collar and pin)
         start_ramp          exponential, mean 17 deg (worn thread starts)
-        damage_kind         debris 12 %, damaged 13 %, none otherwise
-        damage_angle        U(0, screw_angle) deg of engaged rotation
+        damage_kind         debris 12 %, damaged 14 %, none otherwise
+        damage_angle        30 %: U(0, 30) deg (first threads), else U(0, 360) deg engaged
         damage_severity     log-normal, median 0.9, sigma 0.45 (x torque limit)
-        cross_delay         U(0, screw_angle) deg
+        damage_width        U(8, 90) deg
+        cross_delay         exponential, mean 90 deg
+        wedge_lift          N(0, 2) N per N·m of bind
+        wedge_bend          U(0, 0.35)
+        seat_angle          U(60, 420) deg of engaged rotation
+        clamp_rate          log-normal, median 0.03 N·m/deg, sigma 0.4
+        grip_torque         log-normal, median 1.0 N·m, sigma 0.45
         gain                N(1, 0.05)
         torque_limit        1.5 N·m x N(1, 0.12)
         ft_bias             N(0, 0.5 N) forces, N(0, 0.02 N·m) moments
@@ -271,9 +319,19 @@ class Conditions:
             overlap=float(rng.normal(p.overlap_mean, p.overlap_std)),
             start_ramp=float(rng.exponential(p.start_ramp_scale)),
             damage_kind=kind,
-            damage_angle=float(rng.uniform(0.0, p.screw_angle)),
+            damage_angle=float(
+                rng.uniform(0.0, p.start_damage_angle)
+                if rng.uniform() < p.p_start_damage
+                else rng.uniform(0.0, p.damage_range)
+            ),
             damage_severity=float(p.severity_median * math.exp(rng.normal(0, p.severity_spread))),
-            cross_delay=float(rng.uniform(0.0, p.screw_angle)),
+            damage_width=float(rng.uniform(p.damage_width_min, p.damage_width_max)),
+            cross_delay=float(rng.exponential(p.cross_delay_mean)),
+            wedge_lift=float(rng.normal(0.0, p.wedge_lift_std)),
+            wedge_bend=float(rng.uniform(0.0, p.wedge_bend_max)),
+            seat_angle=float(rng.uniform(p.seat_min, p.seat_max)),
+            clamp_rate=float(p.clamp_rate * math.exp(rng.normal(0, p.clamp_rate_spread))),
+            grip_torque=float(p.grip_torque * math.exp(rng.normal(0, p.grip_torque_spread))),
             gain=float(rng.normal(1.0, p.gain_std)),
             torque_limit=float(p.torque_limit * rng.normal(1.0, p.torque_limit_std)),
             ft_bias=tuple(float(v) for v in bias),

@@ -28,7 +28,7 @@ from collar_gym.simulation.params import Conditions, SimParams
 from collar_gym.simulation.thread import CREST_RADIUS, Thread
 
 #: Bumped whenever a change alters simulated episodes (part of the default data's cache key).
-SIM_VERSION = "1"
+SIM_VERSION = "2"
 #: The MJCF model shipped with the package.
 MODEL_PATH = Path(__file__).with_name("assets") / "collar_pin.xml"
 
@@ -93,6 +93,8 @@ class LiveEpisode:
         mujoco.mju_euler2Quat(quat, np.radians([c.tilt[0], c.tilt[1], 0.0]), "xyz")
         m.body_quat[self._collar] = quat
         m.actuator_forcerange[self._wrist_act] = (-c.torque_limit, c.torque_limit)
+        m.dof_frictionloss[self._grip_dof] = c.grip_torque
+        self.capacity = min(c.grip_torque, c.torque_limit)  # the most that reaches the collar
         for g in self._contact_geoms:
             m.geom_friction[g, 0] = c.friction
         tilt = c.tilt_angle
@@ -126,9 +128,12 @@ class LiveEpisode:
         self._error = noise + np.asarray(c.ft_bias) + np.asarray(c.ft_drift) * times
 
         # initial state: hovering over the pin with the approach offset
-        d.qpos[:] = (c.offset[0], c.offset[1], self._z_start, 0.0)
-        d.ctrl[:] = d.qpos
-        d.mocap_pos[0] = (0.0, 0.0, self.thread.free_height(0.0))
+        d.qpos[:4] = (c.offset[0], c.offset[1], self._z_start, 0.0)
+        d.ctrl[:] = d.qpos[:4]
+        d.mocap_pos[self._flank] = (0.0, 0.0, self.thread.free_height(0.0))
+        # the structure lies below the pin's thread, out of an unengaged collar's reach; its
+        # surface is placed at engagement (see _thread_forces)
+        d.mocap_pos[self._structure] = (0.0, 0.0, p.thread_start - 2.0 * p.pitch - _COLLAR_Z0)
         mujoco.mj_forward(m, d)
         self._error -= d.sensordata[:6]  # the robot tares the sensor before the approach
 
@@ -152,7 +157,12 @@ class LiveEpisode:
         self._collar = name2id(m, mujoco.mjtObj.mjOBJ_BODY, "collar")
         self._site = name2id(m, mujoco.mjtObj.mjOBJ_SITE, "ft_site")
         self._crest = name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "crest")
+        self._structure_geom = name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "structure")
         self._wrist_act = name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "wrist")
+        self._grip_dof = m.jnt_dofadr[name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "grip")]
+        self._grip_qpos = m.jnt_qposadr[name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "grip")]
+        self._flank = m.body_mocapid[name2id(m, mujoco.mjtObj.mjOBJ_BODY, "thread_flank")]
+        self._structure = m.body_mocapid[name2id(m, mujoco.mjtObj.mjOBJ_BODY, "structure")]
         self._contact_geoms = [
             g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
         ]
@@ -182,8 +192,8 @@ class LiveEpisode:
         p, d, k = self.params, self.data, self._k_step
         t = k * self._dt
         ft = d.sensordata[:6] + self._error[k]
-        x, y, z, theta = d.qpos.tolist()
-        vx, vy, vz, omega = d.qvel.tolist()
+        x, y, z, theta, slip = d.qpos.tolist()
+        vx, vy, vz, omega, _ = d.qvel.tolist()
         ox, oy, oz = p.work_origin
         f = ft.tolist()
         row = self._signals[k]
@@ -200,7 +210,7 @@ class LiveEpisode:
 
         self._protocol(t, f[2])
         self._admittance(f)
-        self._thread_forces(t, theta)
+        self._thread_forces(t, theta + slip)
         mujoco.mj_step(self.model, d, p.substeps)
         self._k_step = k + 1
         if t >= self._screw_end + p.settle - 1e-9 or self._k_step >= self._n_max:
@@ -227,6 +237,7 @@ class LiveEpisode:
                 self._theta_stage = self._theta_cmd
                 self._screw_end = t + p.screw_angle / p.screw_speed
                 self.events["screwing_start"] = t
+                self.events["screwing_end"] = self._screw_end
         else:
             turned = min(p.screw_angle, p.screw_speed * (t - self._t_stage))
             self._theta_cmd = self._theta_stage + math.radians(turned)
@@ -271,18 +282,27 @@ class LiveEpisode:
         ctrl[2] = z_ref + xa[2]
 
     def _thread_forces(self, t: float, theta: float) -> None:
+        """Thread state and torques from the collar's rotation ``theta`` (wrist + grip slip)."""
         d, th = self.data, self.thread
         cx, cy, cz = d.geom_xpos[self._crest].tolist()
         gap = cz - CREST_RADIUS - th.height
         was_engaged = th.engaged
+        if th.engaged and not th.seated and self._touches_structure():
+            th.seat(theta)
+            self.events["seated"] = t
         out = th.update(theta, math.hypot(cx, cy), gap)
         if th.engaged and not was_engaged:
             self.events["thread_engagement"] = t
             self._crest_e = cz
+            # the structure's surface: seat_angle of thread below the face at engagement
+            # (the pin's protrusion through the stack, counted in degrees of thread)
+            face = cz - _CREST_Z
+            seat = self.conditions.seat_angle / 360.0 * self.params.pitch * th.advance
+            d.mocap_pos[self._structure, 2] = face - seat
         if th.engaged and "jam_onset" not in self.events:
-            if th.binding(theta - th.theta_e) > 0.25 * self.conditions.torque_limit:
+            if th.binding(theta - th.theta_e) > self.params.stuck_bind * self.capacity:
                 self.events["jam_onset"] = t
-        d.mocap_pos[0, 2] = out.flank_height
+        d.mocap_pos[self._flank, 2] = out.flank_height
         # about +z: against screwing (screwing turns about -z)
         d.xfrc_applied[self._collar, 2:] = (
             out.lift,
@@ -291,28 +311,51 @@ class LiveEpisode:
             out.torque,
         )
 
+    def _touches_structure(self) -> bool:
+        con = self.data.contact
+        n = self.data.ncon
+        return bool(n) and bool(
+            np.any(con.geom1[:n] == self._structure_geom) or np.any(con.geom2[:n] == self._structure_geom)
+        )
+
     # --- the end ----------------------------------------------------------------------
     def outcome_rule(self) -> tuple[Outcome, dict[str, float]]:
-        """Read the outcome off the current (final) state.
+        """Read the outcome off the current (final) state of the collar on the pin.
 
-        * **jammed**: the wrist lags its command by more than ``stall_lag`` (rotation stalled
-          against the drive's torque limit);
-        * **mounted**: otherwise, if the thread engaged and the collar advanced along the pin by
-          at least ``min_advance`` since engagement;
+        * **jammed**: the collar is stuck on the pin short of its seat: the thread engaged,
+          the face never reached the structure, the collar stopped (its rotation, wrist plus
+          slip in the gripper, lags the command by more than ``stall_lag``) and the thread
+          binds where it stopped (bind at least ``stuck_bind`` of the torque that reaches the
+          collar): it can neither be screwed on nor backed off;
+        * **mounted**: otherwise, if the thread engaged and the collar seated on the structure
+          or advanced along the pin by at least ``min_advance`` since engagement (a seated
+          collar may end with the drive stalled or slipping in the gripper: it is tight);
         * **not mounted**: otherwise (never engaged, rode over the thread start, engaged too
-          late to advance, or never centred on the pin).
+          late to advance, stripped, slipped in the gripper on a stiff collar, or never centred
+          on the pin).
         """
-        d, p = self.data, self.params
-        lag = math.degrees(self._theta_cmd - float(d.qpos[3]))
+        d, p, th = self.data, self.params, self.thread
+        wrist = float(d.qpos[3])
+        collar = wrist + float(d.qpos[self._grip_qpos])
+        lag = math.degrees(self._theta_cmd - collar)
         crest_z = float(d.geom_xpos[self._crest][2])
-        advance = self._crest_e - crest_z if self.thread.engaged else 0.0
-        if lag > p.stall_lag:
+        advance = self._crest_e - crest_z if th.engaged else 0.0
+        bind = th.binding(collar - th.theta_e) if th.engaged else 0.0
+        stuck = th.engaged and not th.seated and lag > p.stall_lag
+        if stuck and bind >= p.stuck_bind * self.capacity:
             outcome = Outcome.JAMMED
-        elif self.thread.engaged and advance >= p.min_advance:
+        elif th.engaged and (th.seated or advance >= p.min_advance):
             outcome = Outcome.MOUNTED
         else:
             outcome = Outcome.NOT_MOUNTED
-        return outcome, {"rotation_lag_deg": lag, "advance_mm": 1000.0 * advance}
+        return outcome, {
+            "rotation_lag_deg": lag,
+            "wrist_lag_deg": math.degrees(self._theta_cmd - wrist),
+            "grip_slip_deg": math.degrees(-float(d.qpos[self._grip_qpos])),
+            "advance_mm": 1000.0 * advance,
+            "bind_nm": bind,
+            "seated": float(th.seated),
+        }
 
     def _close(self) -> None:
         self.done = True

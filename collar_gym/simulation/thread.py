@@ -21,7 +21,9 @@ and pin and handed back to MuJoCo, which integrates it:
   ``engage_tilt``, the thread tolerances leave at least ``min_overlap`` of flank overlap, and
   the collar is down on the flank. From then on the flank follows the helix
   ``s = s_e - pitch * (theta - theta_e) / 360 deg``: the collar advances one pitch per turn.
-  A collar engaged with a tilt above ``cross_tilt`` is cross-threaded. With a flank overlap
+  A collar engaged with a tilt above ``cross_tilt`` is cross-threaded: its flanks climb
+  rather than mesh, so it advances ``cross_advance_loss`` less per degree and per degree of
+  excess tilt (at least half the pitch per turn). With a flank overlap
   below ``strip_overlap`` the thread strips after an engaged rotation that shrinks with the
   overlap: the flank then stays at its height and the collar turns without advancing, against
   0.6 times the prevailing torque (the stripped flanks still rub).
@@ -29,12 +31,22 @@ and pin and handed back to MuJoCo, which integrates it:
   function of the engaged rotation ``phi = theta - theta_e``: the collar's prevailing torque
   (reached over the first 60 deg), a cross-threading bind growing linearly with ``phi`` after
   ``cross_delay`` at a slope proportional to the excess tilt, and thread damage met at
-  ``damage_angle`` (debris: a bump of width 12 deg; damaged thread: a bind rising over 25 deg
-  and staying). Binding also wedges the collar: an axial lift of ``3 N/(N·m)`` and a bending
-  moment of ``0.4`` times the bind about the tilt axis. These torques depend on position, not on
-  velocity, so the wrist drive stalls at a definite angle when they exceed its torque limit,
-  and holding them over one 12 ms cycle is stable with the wrist's joint damping (the control
-  cycle sets them; MuJoCo integrates the physics steps in between, implicitly damped).
+  ``damage_angle``, rising over ``damage_width`` (debris: a chip dragged along the thread, the
+  bind rises, releases to about a quarter, comes back to its peak and passes; damaged
+  thread: a bind that rises and stays). Binding also wedges the collar: an axial force of
+  ``wedge_lift`` N per N·m of bind (up or down the pin: which flank the wedge loads) and a
+  bending moment of ``wedge_bend`` times the bind about the tilt axis (the seating clamp below
+  bends a tilted collar the same way: it seats on one edge first).
+* **Seating**: once the collar's face rests on the structure (a MuJoCo contact; the simulator
+  reports it with :meth:`Thread.seat`), each further degree tightens the joint: the torque
+  rises by ``clamp_rate`` N·m per degree, steeply, so a good mount can end with the drive
+  stalled or the collar slipping in the gripper. The clamp load itself is internal to pin,
+  structure and collar, so the wrist sees its torque, not its force.
+
+These torques depend on position, not on velocity, so the drive stalls (or the grip slips) at
+a definite angle when they exceed what reaches the collar, and holding them over one 12 ms
+cycle is stable with the joints' damping (the control cycle sets them; MuJoCo integrates the
+physics steps in between, implicitly damped).
 """
 
 from __future__ import annotations
@@ -80,9 +92,9 @@ class Thread:
         self.crossings = self._crossings(0.0)
         self.last_forward = False
         tilt = conditions.tilt_angle
-        self.bind_slope = (
-            params.cross_binding * (tilt - params.cross_tilt) if tilt > params.cross_tilt else 0.0
-        )
+        excess = max(0.0, tilt - params.cross_tilt)
+        self.bind_slope = params.cross_binding * excess
+        self.advance = max(0.5, 1.0 - params.cross_advance_loss * excess)
         self.meshable = tilt < params.engage_tilt and conditions.overlap >= params.min_overlap
         self.ramp = math.radians(conditions.start_ramp)
         band = (conditions.overlap - params.min_overlap) / (
@@ -91,6 +103,8 @@ class Thread:
         self.strip_at = math.radians(params.screw_angle) * band if band < 1.0 else math.inf
         self.stripped = False
         self.height_s = math.nan
+        self.seated = False
+        self.phi_seat = math.nan
         self.height = self.free_height(0.0)
 
     def _crossings(self, theta: float) -> int:
@@ -135,10 +149,26 @@ class Thread:
                 self.height_s = self.height_e - self.pitch * self.strip_at / TWO_PI
             self.height = self.height_s
             return ThreadOutput(self.height_s, 0.6 * self.c.running_torque, 0.0, 0.0)
-        height = self.height = self.height_e - self.pitch * phi / TWO_PI
+        height = self.height = self.height_e - self.pitch * self.advance * phi / TWO_PI
         running = self.c.running_torque * min(1.0, max(0.0, phi) / math.radians(60.0))
         bind = self.binding(phi)
-        return ThreadOutput(height, running + bind, 3.0 * bind, 0.4 * bind)
+        clamp = self.clamp(phi)
+        # a loaded thread bends a tilted or crossed collar about its tilt axis: the wedge, and
+        # a crooked collar seating on one edge first
+        bend = self.c.wedge_bend * (bind + clamp)
+        return ThreadOutput(height, running + bind + clamp, self.c.wedge_lift * bind, bend)
+
+    def seat(self, theta: float) -> None:
+        """The collar's face has met the structure at rotation ``theta`` (rad)."""
+        if self.engaged and not self.seated:
+            self.seated = True
+            self.phi_seat = theta - self.theta_e
+
+    def clamp(self, phi: float) -> float:
+        """Tightening torque at engaged rotation ``phi`` (rad) of a seated collar, in N·m."""
+        if not self.seated:
+            return 0.0
+        return self.c.clamp_rate * math.degrees(max(0.0, phi - self.phi_seat))
 
     def binding(self, phi: float) -> float:
         """Torque beyond the prevailing torque at engaged rotation ``phi`` (rad), in N·m."""
@@ -147,11 +177,12 @@ class Thread:
             bind += self.bind_slope * max(0.0, phi - math.radians(self.c.cross_delay))
         kind = self.c.damage_kind
         if kind != "none":
-            peak = self.c.damage_severity * self.c.torque_limit
+            peak = self.c.damage_severity * self.p.torque_limit
             x = math.degrees(phi) - self.c.damage_angle
-            if kind == "debris":
-                bind += peak * math.exp(-0.5 * (x / 12.0) ** 2)
+            if kind == "debris":  # two humps two widths apart: rise, release, return, pass
+                u = x / (0.5 * self.c.damage_width)
+                bind += peak * (0.75 * math.exp(-0.5 * u * u) + math.exp(-0.5 * (u - 4.0) ** 2))
             elif x > 0.0:
-                u = min(1.0, x / 25.0)
+                u = min(1.0, x / self.c.damage_width)
                 bind += peak * u * u * (3.0 - 2.0 * u)
         return bind

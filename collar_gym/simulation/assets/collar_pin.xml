@@ -29,7 +29,7 @@
       <geom type="capsule" size="0.0003" contype="1" conaffinity="0" mass="0.0002" rgba="0.75 0.75 0.8 1"/>
     </default>
     <default class="face">
-      <geom type="box" size="0.00085 0.0029 0.0003" contype="1" conaffinity="0" mass="0.0002" rgba="0.7 0.7 0.75 1"/>
+      <geom type="box" size="0.00085 0.0029 0.0003" contype="5" conaffinity="0" mass="0.0002" rgba="0.7 0.7 0.75 1"/>
     </default>
     <default class="visual">
       <geom contype="0" conaffinity="0" group="1" mass="0"/>
@@ -49,7 +49,10 @@
   <worldbody>
     <light pos="0.05 -0.05 0.15" dir="-0.3 0.3 -1" directional="false"/>
     <!-- the structure (aircraft skin) and the threaded pin (#10-32 UNF: 4.8 mm major diameter) -->
-    <geom name="structure" type="box" pos="0 0 -0.013" size="0.03 0.03 0.005" material="grid" contype="0" conaffinity="0"/>
+    <!-- the structure's surface: a real contact for the collar's face (placed per episode) -->
+    <body name="structure" mocap="true" pos="0 0 -0.013">
+      <geom name="structure" type="box" pos="0 0 -0.005" size="0.03 0.03 0.005" material="grid" contype="0" conaffinity="4" condim="3" friction="0.15 0.005 0.0001"/>
+    </body>
     <geom name="pin" type="capsule" fromto="0 0 -0.0080 0 0 -0.0024" size="0.0024" contype="0" conaffinity="1" rgba="0.55 0.55 0.6 1"/>
 
     <!-- the pin's thread flank under the collar's thread start: height set by thread.py -->
@@ -75,6 +78,9 @@
         <!-- the collar; its tilt in the gripper is set per episode (Conditions.tilt) -->
         <body name="collar" pos="0 0 -0.015" gravcomp="1">
           <inertial pos="0 0 0.0025" mass="0.005" diaginertia="1e-7 1e-7 1e-7"/>
+          <!-- the grip: the collar turns in the gripper once the torque exceeds the grip's
+               friction (frictionloss = the episode's grip torque, set per episode) -->
+          <joint name="grip" type="hinge" axis="0 0 -1" frictionloss="3" armature="0.001" damping="0.002" solreffriction="0.008 1" solimpfriction="0.9999 0.9999 0.001"/>
           <geom class="visual" type="cylinder" size="0.0058 0.0025" pos="0 0 0.0025" rgba="0.8 0.7 0.3 0.5"/>
           <geom name="lead_in0" class="bore" fromto="0.0042 0 0.0003 0.0028 0 0.00175"/>
           <geom name="lead_in1" class="bore" fromto="0.0021 0.00363731 0.0003 0.0014 0.00242487 0.00175"/>

@@ -2,7 +2,8 @@
 
 Writes 479 synthetic episodes of about 5000 rows (19 columns) with the project's writer to a
 temporary folder, then measures the first load (CSV parsing, building the cache) and the
-cached load (memory-mapped), in the same run. Goal: cached load under 1 s.
+cached load (memory-mapped; the first in a process checks every episode's checksum, later
+ones only the cheap checks), in the same run. Goal: cached load under 1 s, checksums included.
 
     /work/venv/bin/python benchmarks/bench_load.py [--episodes 479] [--rows 5000]
 """
@@ -19,6 +20,7 @@ import numpy as np
 from rich.progress import track
 
 from collar_gym.data import CHANNELS, CLASSES, Episode, load_dataset, write_dataset
+from collar_gym.data.cache import forget_checks
 
 
 def synthetic(n: int, rows: int, seed: int = 0) -> list[Episode]:
@@ -37,7 +39,7 @@ def timed(label: str, fn):
     start = time.perf_counter()
     result = fn()
     seconds = time.perf_counter() - start
-    print(f"{label:<42} {seconds:8.3f} s")
+    print(f"{label:<48} {seconds:8.3f} s")
     return result, seconds
 
 
@@ -56,7 +58,11 @@ def main() -> None:
         print(f"{len(episodes)} episodes, {rows} rows, {size:.0f} MB of CSV")
         _, parse = timed("load, no cache (CSV parse)", lambda: load_dataset(root, cache=False))
         _, first = timed("first load (CSV parse + cache build)", lambda: load_dataset(root))
-        ds, cached = timed("cached load (memory map)", lambda: load_dataset(root))
+        forget_checks()  # as in a new process
+        ds, cached = timed(
+            "cached load, checksums checked (1st in process)", lambda: load_dataset(root)
+        )
+        _, unchecked = timed("cached load, checked already", lambda: load_dataset(root))
         _, touched = timed(
             "cached load + reading every sample",
             lambda: float(sum(e.signals.sum() for e in load_dataset(root))),
@@ -64,6 +70,10 @@ def main() -> None:
         assert len(ds) == len(episodes) and np.array_equal(ds[-1].signals, episodes[-1].signals)
         print(
             f"first / cached load: {first / cached:.0f}x faster cached; parse-only / cached: {parse / cached:.0f}x"
+        )
+        print(
+            f"checksum cost: first cached load / later cached load = {cached / unchecked:.1f}x "
+            f"(+{cached - unchecked:.3f} s for {rows * 81 / 1e6:.0f} MB of rows)"
         )
         print(f"cached load {'meets' if cached < 1.0 else 'MISSES'} the goal of < 1 s")
 

@@ -76,7 +76,16 @@ def _min_median_max(values: np.ndarray, fmt: str) -> str:
 
 
 @data_app.command("validate")
-def validate(path: DatasetPath) -> None:
+def validate(
+    path: DatasetPath,
+    cache: Annotated[
+        bool,
+        typer.Option(
+            "--cache",
+            help="Also check the folder's binary cache entry, every episode's checksum included.",
+        ),
+    ] = False,
+) -> None:
     """Check every episode and list every problem; exit code 0 when there are no errors."""
     problems = validate_dataset(path)
     errors = [p for p in problems if p.severity == "error"]
@@ -84,6 +93,8 @@ def validate(path: DatasetPath) -> None:
         style = "red" if p.severity == "error" else "yellow"
         console.print(f"[{style}]{p.severity}[/] {p}", soft_wrap=True, highlight=False, markup=True)
     n_warn = len(problems) - len(errors)
+    if cache:
+        errors += _check_cache(path)
     if errors:
         console.print(
             f"[bold red]{path}: {len(errors)} error(s), {n_warn} warning(s)[/]",
@@ -94,3 +105,28 @@ def validate(path: DatasetPath) -> None:
     console.print(
         f"[bold green]{path}: valid[/] ({n_warn} warning(s))", highlight=False, soft_wrap=True
     )
+
+
+def _check_cache(path: Path) -> list[str]:
+    """Print the state of the folder's cache entry (strict load options); the errors found."""
+    from collar_gym.data.cache import DatasetCache
+
+    store = DatasetCache(path, {"on_error": "raise", "extra_columns": "ignore"})
+    if store.folder is None or not store.folder.is_dir():
+        console.print(
+            f"cache entry: none for the current content of {path} (nothing to check)",
+            highlight=False, soft_wrap=True,
+        )  # fmt: skip
+        return []
+    reason = store.verify()
+    if reason is None:
+        console.print(
+            f"cache entry: valid, every checksum matches ({store.folder})",
+            highlight=False, soft_wrap=True,
+        )  # fmt: skip
+        return []
+    console.print(
+        f"[red]error[/] cache entry: {reason}; the next load rebuilds it from the CSV files",
+        highlight=False, soft_wrap=True,
+    )  # fmt: skip
+    return [reason]

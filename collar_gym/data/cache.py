@@ -5,15 +5,29 @@ An entry lives in ``cache_dir()/datasets/<folder key>-<content key>/``:
 - ``signals.npy``: every episode's float32 signals, concatenated (sum of T, 18);
 - ``time.npy`` (float64) and ``phases.npy`` (int8, -1 where an episode has none), aligned with it;
 - ``extra.npz``: the extra columns kept with ``extra_columns="keep"``, if any;
-- ``index.json``: per episode its offset, length, outcome, period, events, source and meta,
-  and the load report.
+- ``index.json``: per episode its offset, length, outcome, period, events, source, meta and
+  the CRC-32 of its rows, the load report, and a CRC-32 of all of that.
 
 The ``.npy`` files are memory-mapped read-only: episodes are views into them, so processes
-loading the same folder share one copy in the page cache. The content key hashes the
-folder's resolved path, the load options, meta.csv's bytes, and the name, size and
-modification time of every entry of ``data/``: changing, adding or removing a data file
-makes a new entry (and the folder's older entries are removed). An entry is written to a
+loading the same folder share one copy in the page cache. An entry is written to a
 temporary folder and renamed into place, so concurrent loads never see half an entry.
+
+**Integrity.** Every load checks an entry cheaply: the index's own checksum, the ``.npy``
+headers (dtype, shape) against the index, each file's size against its header, and that
+the episodes' offsets tile the arrays. The first load of an entry in a process also checks
+every episode's CRC-32 (about 0.1 s for the 479 episodes of the public dataset's size,
+measured by ``benchmarks/bench_load.py``); ``collar-screw data validate --cache`` checks
+them on demand. A broken entry (truncated or garbled file, a file deleted, bytes changed)
+is rebuilt from the CSV files with one warning line.
+
+**The key.** The content key hashes the folder's resolved path, the load options,
+meta.csv's bytes, and, by default (``cache_key="stat"``), the name, size and modification
+time of every entry of ``data/``: changing, adding or removing a data file makes a new
+entry (and the folder's older entries are removed). A data file edited in place that keeps
+its size and modification time (a tool that restores the mtime, a byte changed and
+``touch -r``) is **not** seen, and the old entry is served. ``cache_key="content"`` (or
+``COLLAR_GYM_CACHE_KEY=content``) hashes every data file's bytes instead: such edits are
+seen, at the cost of reading every file on each load.
 """
 
 from __future__ import annotations
@@ -23,8 +37,9 @@ import json
 import os
 import shutil
 import warnings
+import zlib
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -35,7 +50,38 @@ from collar_gym.data.io import DATA_DIR, META_FILE, LoadReport, read_only
 from collar_gym.paths import cache_dir
 
 #: Bump when the entry format or the loader's output changes: older entries are then ignored.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
+#: Environment variable choosing the default cache key: ``stat`` or ``content``.
+CACHE_KEY_ENV = "COLLAR_GYM_CACHE_KEY"
+CacheKey = Literal["stat", "content"]
+CACHE_KEYS: tuple[str, ...] = ("stat", "content")
+
+#: The ``.npy`` files of an entry with their dtype and number of columns (None: 1-D).
+_ARRAYS: dict[str, tuple[type, int | None]] = {
+    "signals": (np.float32, len(CHANNELS)),
+    "time": (np.float64, None),
+    "phases": (np.int8, None),
+}
+#: Entries whose checksums this process has verified, with the stat of their files then.
+_verified: dict[Path, tuple] = {}
+
+
+def forget_checks() -> None:
+    """Forget which entries this process verified: the next load checks every checksum again."""
+    _verified.clear()
+
+
+class BrokenEntry(ValueError):
+    """A cache entry that fails its checks; the reason names the file."""
+
+
+def resolve_cache_key(cache_key: str | None) -> CacheKey:
+    """``cache_key``, or ``$COLLAR_GYM_CACHE_KEY`` when None, else ``"stat"``; checked."""
+    key = cache_key if cache_key is not None else os.environ.get(CACHE_KEY_ENV) or "stat"
+    if key not in CACHE_KEYS:
+        origin = "cache_key" if cache_key is not None else f"${CACHE_KEY_ENV}"
+        raise ValueError(f"{origin}={key!r}: expected 'stat' or 'content'")
+    return key  # type: ignore[return-value]
 
 
 class DatasetCache:
@@ -43,35 +89,44 @@ class DatasetCache:
 
     :param root: the dataset folder.
     :param options: the load options that change the result (they are part of the key).
+    :param cache_key: ``"stat"`` (names, sizes and mtimes of the data files) or
+        ``"content"`` (their bytes); None: :func:`resolve_cache_key`.
     """
 
-    def __init__(self, root: Path, options: dict[str, Any]) -> None:
+    def __init__(
+        self, root: Path, options: dict[str, Any], cache_key: CacheKey | None = None
+    ) -> None:
         self.root = root
+        self.cache_key = resolve_cache_key(cache_key)
         ident = json.dumps(
             {"version": CACHE_VERSION, "root": str(root.resolve()), "options": options},
             sort_keys=True,
         )
         self.prefix = hashlib.sha256(ident.encode()).hexdigest()[:16]
-        content = _content_key(root)
+        content = _content_key(root, self.cache_key)
         self.folder = (
             None if content is None else cache_dir() / "datasets" / f"{self.prefix}-{content}"
         )
 
     def load(self) -> Dataset | None:
-        """The cached dataset, or None when there is no valid entry."""
-        if self.folder is None or not (self.folder / "index.json").is_file():
+        """The cached dataset, or None when there is no valid entry (a broken one is warned about)."""
+        if self.folder is None or not self.folder.exists():
             return None
         try:
             return _read_entry(self.folder, self.root)
-        except (OSError, ValueError, KeyError) as error:
-            warnings.warn(f"ignoring a broken cache entry {self.folder}: {error}", stacklevel=3)
+        except BrokenEntry as error:
+            warnings.warn(
+                f"broken dataset cache entry, rebuilding it from the CSV files: {error}",
+                stacklevel=3,
+            )
             return None
 
     def store(self, dataset: Dataset) -> Dataset:
         """Write the entry and return the dataset read back from it (memory-mapped).
 
-        When the cache cannot be written (disk full, read-only), warns and returns the
-        dataset as it is, read-only.
+        A broken entry in its place is replaced; a valid one (another process stored it
+        first) is used as it is. When the cache cannot be written (disk full, read-only),
+        warns and returns the dataset as it is, read-only.
         """
         if self.folder is None:
             return read_only(dataset)
@@ -79,18 +134,30 @@ class DatasetCache:
         try:
             shutil.rmtree(tmp, ignore_errors=True)
             _write_entry(tmp, dataset)
-            try:
-                tmp.rename(self.folder)
-            except OSError:  # another process stored the same entry first
+            if not _place(tmp, self.folder, self.root):
                 shutil.rmtree(tmp, ignore_errors=True)
             self._remove_stale()
             return _read_entry(self.folder, self.root)
-        except OSError as error:
+        except (OSError, BrokenEntry) as error:
             shutil.rmtree(tmp, ignore_errors=True)
             warnings.warn(
                 f"could not write the dataset cache in {self.folder.parent}: {error}", stacklevel=3
             )
             return read_only(dataset)
+
+    def verify(self) -> str | None:
+        """Check the entry completely, every checksum included.
+
+        :return: None when it is valid, else the reason (naming the file); also when
+            there is no entry for the folder's current content.
+        """
+        if self.folder is None or not self.folder.is_dir():
+            return f"no cache entry for the current content of {self.root}"
+        try:
+            _read_entry(self.folder, self.root, deep=True)
+        except BrokenEntry as error:
+            return str(error)
+        return None
 
     def _remove_stale(self) -> None:
         """Drop this folder's entries for older contents (a mapped file stays readable on POSIX)."""
@@ -99,18 +166,63 @@ class DatasetCache:
                 shutil.rmtree(entry, ignore_errors=True)
 
 
-def _content_key(root: Path) -> str | None:
-    """A hash of meta.csv's bytes and of data/'s names, sizes and mtimes; None if unreadable."""
-    digest = hashlib.sha256()
+def _place(tmp: Path, folder: Path, root: Path) -> bool:
+    """Rename ``tmp`` to ``folder``, replacing a broken entry there; False: a valid one stays."""
+    try:
+        tmp.rename(folder)
+        return True
+    except OSError:
+        pass
+    try:  # another process stored the same entry first, or a broken one is in the way
+        _read_entry(folder, root, deep=True)
+        return False
+    except BrokenEntry:
+        pass
+    aside = folder.with_name(f"{folder.name}.tmp-broken-{os.getpid()}")
+    try:
+        folder.rename(aside)  # atomically out of the way: readers never see a mix
+    except OSError:
+        pass  # another process moved it first
+    shutil.rmtree(aside, ignore_errors=True)
+    try:
+        tmp.rename(folder)
+        return True
+    except OSError:  # another process placed its own (valid) entry meanwhile
+        return False
+
+
+def _content_key(root: Path, cache_key: CacheKey) -> str | None:
+    """A hash of meta.csv's bytes and of data/'s names with sizes and mtimes, or bytes; None if unreadable."""
+    digest = hashlib.sha256(cache_key.encode())
     try:
         digest.update((root / META_FILE).read_bytes())
         with os.scandir(root / DATA_DIR) as entries:
             for entry in sorted(entries, key=lambda e: e.name):
-                stat = entry.stat()
-                digest.update(f"{entry.name}\0{stat.st_size}\0{stat.st_mtime_ns}\n".encode())
+                if cache_key == "content":
+                    content = hashlib.blake2b()
+                    if entry.is_file():
+                        with open(entry.path, "rb") as f:
+                            while chunk := f.read(1 << 20):
+                                content.update(chunk)
+                    digest.update(f"{entry.name}\0{content.hexdigest()}\n".encode())
+                else:
+                    stat = entry.stat()
+                    digest.update(f"{entry.name}\0{stat.st_size}\0{stat.st_mtime_ns}\n".encode())
     except OSError:
         return None  # the loader reports the missing file or folder
     return digest.hexdigest()[:32]
+
+
+def _crc(*arrays: np.ndarray) -> int:
+    crc = 0
+    for array in arrays:
+        crc = zlib.crc32(np.ascontiguousarray(array).data, crc)
+    return crc
+
+
+def _index_crc(entry: dict[str, Any]) -> int:
+    body = {k: v for k, v in entry.items() if k != "crc32"}
+    return zlib.crc32(json.dumps(body, sort_keys=True).encode())
 
 
 def _write_entry(folder: Path, dataset: Dataset) -> None:
@@ -124,9 +236,10 @@ def _write_entry(folder: Path, dataset: Dataset) -> None:
     index, extra, offset = [], {}, 0
     for i, e in enumerate(dataset):
         n = len(e)
-        signals[offset : offset + n] = e.signals
-        time[offset : offset + n] = e.time
-        phases[offset : offset + n] = -1 if e.phases is None else e.phases
+        part = slice(offset, offset + n)
+        signals[part] = e.signals
+        time[part] = e.time
+        phases[part] = -1 if e.phases is None else e.phases
         meta = {k: v for k, v in e.meta.items() if k != "extra"}
         for j, values in enumerate(e.meta.get("extra", {}).values()):
             extra[f"{i}_{j}"] = values
@@ -134,6 +247,7 @@ def _write_entry(folder: Path, dataset: Dataset) -> None:
             "id": e.id, "outcome": e.outcome.value, "offset": offset, "length": n, "period": e.period,
             "phases": e.phases is not None, "events": e.events, "source": e.source, "meta": meta,
             "extra": list(e.meta.get("extra", {})),
+            "crc32": _crc(signals[part], time[part], phases[part]),
         })  # fmt: skip
         offset += n
     for array in (signals, time, phases):
@@ -143,24 +257,66 @@ def _write_entry(folder: Path, dataset: Dataset) -> None:
         np.savez(folder / "extra.npz", **extra)
     report = dataset.report or LoadReport()
     entry = {
-        "version": CACHE_VERSION, "episodes": index,
+        "version": CACHE_VERSION, "episodes": index, "rows": total, "extra": bool(extra),
         "report": {"skipped": report.skipped, "unlisted": report.unlisted, "warnings": report.warnings},
     }  # fmt: skip
+    # tuples of the report become lists in JSON: checksum what is read back
+    entry = json.loads(json.dumps(entry))
+    entry["crc32"] = _index_crc(entry)
     (folder / "index.json").write_text(json.dumps(entry))
 
 
-def _read_entry(folder: Path, root: Path) -> Dataset:
-    entry = json.loads((folder / "index.json").read_text())
-    if entry["version"] != CACHE_VERSION:
-        raise ValueError(f"cache version {entry['version']}, expected {CACHE_VERSION}")
-    signals, time, phases = (_map(folder / f"{n}.npy") for n in ("signals", "time", "phases"))
+def _read_entry(folder: Path, root: Path, deep: bool = False) -> Dataset:
+    """The dataset of an entry, checked; the checksums on first use in this process or when ``deep``.
+
+    :raises BrokenEntry: naming the file that fails a check.
+    """
+    try:
+        return _checked_entry(folder, root, deep)
+    except BrokenEntry:
+        raise
+    except Exception as error:  # noqa: BLE001 - any failure to read a cache entry means rebuild it
+        raise BrokenEntry(f"{folder}: unreadable ({type(error).__name__}: {error})") from None
+
+
+def _checked_entry(folder: Path, root: Path, deep: bool) -> Dataset:
+    index_path = folder / "index.json"
+    try:
+        entry = json.loads(index_path.read_text())
+    except (OSError, ValueError) as error:
+        raise BrokenEntry(f"{index_path}: {error}") from None
+    if not isinstance(entry, dict) or entry.get("version") != CACHE_VERSION:
+        version = entry.get("version") if isinstance(entry, dict) else None
+        raise BrokenEntry(f"{index_path}: cache version {version!r}, expected {CACHE_VERSION}")
+    if entry.get("crc32") != _index_crc(entry):
+        raise BrokenEntry(f"{index_path}: its checksum does not match its content")
+    total = entry["rows"]
+    arrays = {name: _map(folder / f"{name}.npy", total, *spec) for name, spec in _ARRAYS.items()}
+    items = entry["episodes"]
+    offset = 0
+    for item in items:
+        if item["offset"] != offset or item["length"] < 0:
+            raise BrokenEntry(
+                f"{index_path}: episode {item['id']} has offset {item['offset']}, expected {offset}"
+            )
+        offset += item["length"]
+    if offset != total:
+        raise BrokenEntry(f"{index_path}: the episodes hold {offset} rows, the arrays {total}")
+    signals, time, phases = arrays["signals"], arrays["time"], arrays["phases"]
+    stamp = tuple(_stamp(folder / f"{n}.npy") for n in _ARRAYS)
+    check = deep or _verified.get(folder) != stamp
     extra = {}
-    if (folder / "extra.npz").is_file():
+    if entry["extra"]:
         with np.load(folder / "extra.npz") as saved:
             extra = {k: saved[k] for k in saved.files}
     episodes = []
-    for i, item in enumerate(entry["episodes"]):
+    for i, item in enumerate(items):
         part = slice(item["offset"], item["offset"] + item["length"])
+        if check and _crc(signals[part], time[part], phases[part]) != item["crc32"]:
+            raise BrokenEntry(
+                f"{folder}: the rows of episode {item['id']} do not match their checksum "
+                "(signals.npy, time.npy or phases.npy changed)"
+            )
         meta = dict(item["meta"])
         if item["extra"]:
             meta["extra"] = {name: extra[f"{i}_{j}"] for j, name in enumerate(item["extra"])}
@@ -169,6 +325,8 @@ def _read_entry(folder: Path, root: Path) -> Dataset:
             channels=CHANNELS, period=item["period"], phases=phases[part] if item["phases"] else None,
             events=item["events"], source=item["source"], meta=meta,
         ))  # fmt: skip
+    if check:
+        _verified[folder] = stamp
     report = entry["report"]
     return Dataset(
         episodes, root=str(root),
@@ -176,11 +334,43 @@ def _read_entry(folder: Path, root: Path) -> Dataset:
     )  # fmt: skip
 
 
-def _map(path: Path) -> np.ndarray:
-    """A read-only view of a .npy file: memory-mapped, as a plain ndarray (not np.memmap)."""
+def _stamp(path: Path) -> tuple[int, int, int]:
+    stat = path.stat()
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
+
+
+def _map(path: Path, rows: int, dtype: type, columns: int | None) -> np.ndarray:
+    """A read-only view of a .npy file, checked against the shape and dtype expected.
+
+    Memory-mapped, as a plain ndarray (not np.memmap); an empty array is read (it cannot be mapped).
+
+    :raises BrokenEntry: naming the file when it is missing, truncated, longer, or of another shape.
+    """
+    shape = (rows,) if columns is None else (rows, columns)
     try:
-        array = np.asarray(np.load(path, mmap_mode="r"))
-    except ValueError:  # an empty array cannot be mapped
-        array = np.load(path)
+        with open(path, "rb") as f:
+            version = np.lib.format.read_magic(f)
+            read = {(1, 0): np.lib.format.read_array_header_1_0}.get(
+                version, np.lib.format.read_array_header_2_0
+            )
+            header = read(f)  # (shape, fortran order, dtype)
+            data_offset = f.tell()
+    except FileNotFoundError:
+        raise BrokenEntry(f"{path}: missing") from None
+    except Exception as error:  # noqa: BLE001 - a garbled header fails in many ways
+        raise BrokenEntry(f"{path}: unreadable header ({type(error).__name__}: {error})") from None
+    found_shape, fortran, found_dtype = header
+    if found_shape != shape or fortran or found_dtype != np.dtype(dtype):
+        raise BrokenEntry(
+            f"{path}: holds {found_dtype} {found_shape}, expected {np.dtype(dtype)} {shape}"
+        )
+    size = path.stat().st_size
+    expected = data_offset + int(np.prod(shape)) * np.dtype(dtype).itemsize
+    if size != expected:
+        raise BrokenEntry(f"{path}: {size} bytes, expected {expected}")
+    if rows == 0:
+        array = np.zeros(shape, dtype)
+    else:
+        array = np.asarray(np.memmap(path, dtype, "r", data_offset, shape))
     array.flags.writeable = False
     return array

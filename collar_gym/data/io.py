@@ -47,6 +47,7 @@ import csv
 import io
 import json
 import math
+import os
 import re
 import shutil
 import warnings
@@ -618,6 +619,12 @@ def match_files(rows: list[MetaRow], files: dict[str, Path], root: Path) -> list
         if name in files and files[name].is_file():
             row.file = files[name]
             used.add(name)
+        elif name in files:  # there, but no readable file: say what is in its place, once
+            used.add(name)
+            row.errors.append(DataError(
+                f"episode {row.id!r} (line {row.line} of meta.csv): {_not_a_file(files[name])}",
+                files[name],
+            ))  # fmt: skip
         else:
             row.errors.append(DataError(
                 f"episode {row.id!r} is listed on line {row.line} of meta.csv but its data file "
@@ -625,6 +632,18 @@ def match_files(rows: list[MetaRow], files: dict[str, Path], root: Path) -> list
                 root / DATA_DIR / f"{row.id}.csv",
             ))  # fmt: skip
     return [n + ("/" if files[n].is_dir() else "") for n in files if n not in used]
+
+
+def _not_a_file(path: Path) -> str:
+    """What stands where a data file should be, when it is not a regular file."""
+    if path.is_symlink():
+        target = os.readlink(path)
+        if not path.exists():
+            return f"its data file is a symbolic link to {target}, which does not exist: expected a CSV file"
+        what = "a folder" if path.is_dir() else "not a regular file"
+        return f"its data file is a symbolic link to {target}, {what}: expected a CSV file"
+    what = "a folder" if path.is_dir() else "not a regular file (a device, socket or pipe)"
+    return f"its data file is {what}: expected a CSV file"
 
 
 def unlisted_message(names: list[str]) -> str:
@@ -641,6 +660,7 @@ def load_dataset(
     on_error: OnError = "raise",
     cache: bool = True,
     extra_columns: ExtraColumns = "ignore",
+    cache_key: Literal["stat", "content"] | None = None,
 ) -> Dataset:
     """Load a dataset folder in the public layout.
 
@@ -651,6 +671,11 @@ def load_dataset(
     :param on_error: ``"raise"`` stops at the first bad episode with its :class:`DataError`;
         ``"skip"`` loads the others and lists each skipped one with its reason in ``report``.
     :param cache: reuse (or build) the binary cache of this folder (:mod:`collar_gym.data.cache`).
+        A broken cache entry is rebuilt from the CSV files with a warning.
+    :param cache_key: what tells that a data file changed: ``"stat"`` (its size and
+        modification time: fast, but an in-place edit keeping both is served stale) or
+        ``"content"`` (its bytes: every file is read on each load); None:
+        ``$COLLAR_GYM_CACHE_KEY``, else ``"stat"``.
     :param extra_columns: ``"ignore"`` columns beyond the 19, or ``"keep"`` them in
         ``episode.meta["extra"]``.
     :return: the episodes in meta.csv's order, with a :class:`LoadReport` as ``report``.
@@ -665,7 +690,7 @@ def load_dataset(
 
     root = Path(path).expanduser()
     store = (
-        DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns})
+        DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns}, cache_key)
         if cache
         else None
     )

@@ -156,6 +156,8 @@ class HaltingActions(gym.ActionWrapper):
         self.action_space = spaces.Discrete(2)
 
     def action(self, action) -> int:
+        if not self.action_space.contains(action):
+            raise ValueError(f"invalid action {action!r}: expected 0 (wait) or 1 (commit)")
         ready = self.env.get_wrapper_attr("ready")
         return halt_action(int(action), self.env.get_wrapper_attr("proba"), ready, self.costs)
 

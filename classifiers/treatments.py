@@ -25,6 +25,8 @@ from typing import Literal
 import numpy as np
 from imblearn.over_sampling import SMOTE
 
+from collar_gym.data import CLASSES
+
 Treatment = Literal["original", "cw", "balanced", "synthetic"]
 #: The treatments, in the paper's order.
 TREATMENTS: tuple[str, ...] = ("original", "cw", "balanced", "synthetic")
@@ -55,8 +57,9 @@ def smote(
         return X, y
     tiny = {c: n for c, n in grown.items() if n < 2}
     if tiny:
+        names = ", ".join(repr(CLASSES[c]) if 0 <= c < len(CLASSES) else repr(c) for c in sorted(tiny))
         raise ValueError(
-            f"SMOTE cannot grow classes {sorted(tiny)}: they have a single training sample "
+            f"SMOTE cannot grow class {names}: a single training sample "
             "(it needs at least 2 to interpolate between)"
         )
     k = min(K_NEIGHBORS, min(grown.values()) - 1)

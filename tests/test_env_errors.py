@@ -11,7 +11,10 @@ from collar_gym.envs.collar_screw import CollarScrewEnv
 from tests.conftest import make_episode
 
 
-@pytest.mark.parametrize("action", [4, -1, 1.5, "wait", np.array([1]), np.float32(0.0), None])
+@pytest.mark.parametrize(
+    "action",
+    [4, -1, 1.5, "wait", np.array([1]), np.float32(0.0), None, float("nan"), np.float64("nan")],
+)
 def test_invalid_action(small_dataset, action):
     env = CollarScrewEnv(dataset=small_dataset)
     env.reset(seed=0)
@@ -80,8 +83,23 @@ def test_unknown_episode_option(small_dataset):
     env = CollarScrewEnv(dataset=small_dataset, split="test")
     with pytest.raises(ValueError, match=r"options\['episode'\]='nope'"):
         env.reset(options={"episode": "nope"})
-    with pytest.raises(ValueError, match=r"expected a position in \[0, 6\)"):
+    with pytest.raises(ValueError, match=r"expected an integer position in \[0, 6\)"):
         env.reset(options={"episode": 6})
+
+
+@pytest.mark.parametrize("choice", [1.7, 1.0, np.float64(2.0), True, np.array([1]), [1]])
+def test_a_non_integer_episode_option_is_refused(small_dataset, choice):
+    env = CollarScrewEnv(dataset=small_dataset, split="test")
+    with pytest.raises(ValueError, match=r"options\['episode'\]=.*expected an integer position"):
+        env.reset(options={"episode": choice})
+
+
+def test_episode_option_none_takes_the_next_episode(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset, split="test")
+    _, info = env.reset(seed=3, options={"episode": None})
+    again = CollarScrewEnv(dataset=small_dataset, split="test")
+    assert again.reset(seed=3)[1]["episode_id"] == info["episode_id"]
+    assert env.reset(options={"episode": np.int64(2)})[1]["episode_id"] == env.dataset[2].id
 
 
 def test_non_finite_samples_name_the_episode(small_dataset):

@@ -94,3 +94,12 @@ def test_halting_commits_the_bayes_verdict_only_on_evidence():
     assert rl.halt_action(1, jam_leaning, ready=False) == 0
     assert rl.halt_action(1, jam_leaning, ready=True) == 3
     assert rl.halt_action(1, np.array([0.99, 0.005, 0.005]), ready=True) == 1
+
+
+@pytest.mark.parametrize("action", [float("nan"), 2, 0.5, np.array([1])])
+def test_halting_refuses_an_action_outside_its_two(small_dataset, action):
+    from collar_gym.envs.collar_screw import CollarScrewEnv
+
+    halting = rl.HaltingActions(CollarScrewEnv(dataset=small_dataset))
+    with pytest.raises(ValueError, match=r"invalid action .*expected 0 \(wait\) or 1 \(commit\)"):
+        halting.action(action)

@@ -94,7 +94,7 @@ def test_tiny_classes_reduce_k_or_are_refused() -> None:
     Xb, yb, _ = apply_treatment("balanced", X, y, seed=0)  # k reduced to 1 for the class of 2
     assert np.bincount(yb).tolist() == [10, 10, 10]
     X, y = imbalanced(counts=(10, 4, 1))
-    with pytest.raises(ValueError, match=r"classes \[2\].*single training sample"):
+    with pytest.raises(ValueError, match=r"class 'jammed': a single training sample"):
         apply_treatment("synthetic", X, y)
 
 

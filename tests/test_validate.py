@@ -95,3 +95,31 @@ def test_structural_problems(tmp_path, missing):
         target.unlink()
     (problem,) = validate_dataset(tmp_path / "ds")
     assert problem.file == str(tmp_path / "ds") and f"no {missing}" in problem.reason
+
+
+@pytest.mark.parametrize("kind", ["folder", "dangling symlink", "symlink to a folder"])
+def test_something_else_in_place_of_a_data_file_is_one_clear_error(tmp_path, kind):
+    episodes = [make_episode(f"e{i}", o, 60, seed=i) for i, o in enumerate(["mounted", "jammed"])]
+    root = write_dataset(episodes, tmp_path / "ds")
+    path = root / "data" / "e1.csv"
+    path.unlink()
+    if kind == "folder":
+        path.mkdir()
+    elif kind == "dangling symlink":
+        path.symlink_to(tmp_path / "gone.csv")
+    else:
+        (tmp_path / "dir").mkdir()
+        path.symlink_to(tmp_path / "dir")
+    problems = validate_dataset(root)
+    assert len(problems) == 1, [str(p) for p in problems]
+    (problem,) = problems
+    assert problem.file == "data/e1.csv" and problem.severity == "error"
+    expected = {
+        "folder": "its data file is a folder",
+        "dangling symlink": f"symbolic link to {tmp_path / 'gone.csv'}, which does not exist",
+        "symlink to a folder": "symbolic link to",
+    }[kind]
+    assert expected in problem.reason and "expected a CSV file" in problem.reason
+    assert "not listed" not in str(problem) and "does not exist" not in problem.reason.replace(
+        "which does not exist", ""
+    )

@@ -87,7 +87,18 @@ class Dataset(Sequence[Episode]):
     def split_indices(
         self, seed: int = SPLIT_SEED, test_size: float = TEST_SIZE
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Positions of the stratified train and test parts, fixed by ``seed``."""
+        """Positions of the stratified train and test parts, fixed by ``seed``.
+
+        :raises ValueError: naming the classes with a single episode (stratifying needs two).
+        """
+        single = [c for c, n in self.class_counts().items() if n == 1]
+        if single:
+            where = f" at {self.root}" if self.root else ""
+            raise ValueError(
+                f"the dataset{where} has a single episode of class {' and '.join(map(repr, single))}: "
+                "the stratified train/test split needs at least 2 episodes of every class present "
+                f"(counts {self.class_counts()})"
+            )
         idx = np.arange(len(self))
         train, test = train_test_split(
             idx, test_size=test_size, stratify=self.labels, random_state=seed, shuffle=True

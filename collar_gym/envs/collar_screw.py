@@ -101,8 +101,8 @@ class CollarScrewEnv(gym.Env):
     ``reset`` starts an episode with its first sample seen: ``signals`` is zeros but for
     its last row, ``elapsed`` is 0. Replay draws the
     episodes of the split in a random order, a new permutation of the split each pass, from
-    the environment's RNG; ``reset(options={"episode": i_or_id})`` picks one by position in
-    :attr:`dataset` or by id instead. The simulator draws each attempt's conditions
+    the environment's RNG; ``reset(options={"episode": i_or_id})`` picks one by integer
+    position in :attr:`dataset` or by id instead (``None``: the next one of the order). The simulator draws each attempt's conditions
     (misalignment, friction, thread...) from the environment's RNG. ``reset(seed=s)``
     reproduces the sequence of episodes and observations exactly, for both sources.
 
@@ -330,14 +330,17 @@ class CollarScrewEnv(gym.Env):
 
     def _pick(self, options: dict[str, Any] | None) -> int:
         """The position of the next episode: chosen in ``options`` or next in the order."""
-        if options and "episode" in options:
-            choice = options["episode"]
+        choice = (options or {}).get("episode")
+        if choice is not None:  # None: no choice, the next episode of the order
             if isinstance(choice, str):
                 return (
                     self.dataset.ids.index(choice)
                     if choice in self.dataset.ids
                     else _no_episode(choice, self.dataset)
                 )
+            # an integer, never a float, a bool or an array cut down to one
+            if isinstance(choice, bool) or not isinstance(choice, (int, np.integer)):
+                _no_episode(choice, self.dataset)
             if not 0 <= int(choice) < len(self.dataset):
                 _no_episode(choice, self.dataset)
             return int(choice)
@@ -363,7 +366,7 @@ class CollarScrewEnv(gym.Env):
     def _start_sim(self, options: dict[str, Any] | None) -> None:
         from collar_gym.simulation import Conditions
 
-        if options and "episode" in options:
+        if (options or {}).get("episode") is not None:
             raise ValueError("options['episode'] picks a recorded episode: use source='replay'")
         conditions = Conditions.sample(self.np_random, self._simulator.params)
         self._episode_id = f"sim-{conditions.seed:010d}"
@@ -477,8 +480,8 @@ def _split_positions(dataset: Dataset, name: str) -> np.ndarray:
 
 def _no_episode(choice: Any, dataset: Dataset) -> int:
     raise ValueError(
-        f"options['episode']={choice!r}: expected a position in [0, {len(dataset)}) "
-        "or an episode id of the split"
+        f"options['episode']={choice!r}: expected an integer position in [0, {len(dataset)}), "
+        "an episode id of the split, or None for the next episode"
     )
 
 

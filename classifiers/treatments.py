@@ -57,7 +57,9 @@ def smote(
         return X, y
     tiny = {c: n for c, n in grown.items() if n < 2}
     if tiny:
-        names = ", ".join(repr(CLASSES[c]) if 0 <= c < len(CLASSES) else repr(c) for c in sorted(tiny))
+        names = ", ".join(
+            repr(CLASSES[c]) if 0 <= c < len(CLASSES) else repr(c) for c in sorted(tiny)
+        )
         raise ValueError(
             f"SMOTE cannot grow class {names}: a single training sample "
             "(it needs at least 2 to interpolate between)"

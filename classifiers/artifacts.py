@@ -8,12 +8,18 @@ An artifact is one folder:
 - ``model.pt``: the PyTorch ``state_dict`` of the fitted model;
 - ``pipeline.json``: the fitted pre-processing (:class:`collar_gym.preprocessing.Pipeline`).
 
+``artifact.json`` records the SHA-256 of ``model.pt`` and ``pipeline.json``; loading
+checks them before reading either, and checks that every weight is finite, so a
+truncated, emptied, overwritten or corrupted file is an :class:`ArtifactError` naming it,
+never a model that loads and predicts wrong numbers.
+
 Applying an artifact to episodes checks that they carry the channels it needs and were
 sampled at its period; a mismatch is an error that names it.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -28,8 +34,12 @@ from collar_gym.data import CLASSES, DataError, Dataset, Episode
 from collar_gym.preprocessing.pipeline import Pipeline
 from collar_gym.preprocessing.sync import FORCE_CHANNELS
 
-#: Version of the saved layout; bumped when it changes.
-FORMAT_VERSION = 1
+#: Version of the saved layout; bumped when it changes (2: the files' SHA-256 recorded).
+FORMAT_VERSION = 2
+#: Older layouts that still load (1: without checksums).
+READABLE_VERSIONS = (1, 2)
+#: The files whose SHA-256 ``artifact.json`` records.
+CHECKED_FILES = ("model.pt", "pipeline.json")
 #: Relative tolerance on the sample period (1 %): a 12 ms recording is not a 10 ms one.
 PERIOD_RTOL = 0.01
 _SETTINGS = (
@@ -42,6 +52,33 @@ _SETTINGS = (
     "prefix_augmentation",
     "seed",
 )
+
+
+class ArtifactError(DataError):
+    """A saved artifact that cannot be used as it is: the message names the file and why."""
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        while chunk := f.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _check_file(path: Path, expected: str | None) -> None:
+    """Refuse a missing, empty or changed file (``expected``: its recorded SHA-256, if any)."""
+    if not path.is_file():
+        raise ArtifactError("missing: the artifact is incomplete", path=path)
+    if path.stat().st_size == 0:
+        raise ArtifactError("the file is empty: the artifact was not written completely", path=path)
+    if expected is not None and file_sha256(path) != expected:
+        raise ArtifactError(
+            "its SHA-256 differs from the one recorded in artifact.json: the file was truncated, "
+            "overwritten or corrupted after it was saved (save or copy the artifact again)",
+            path=path,
+        )
 
 
 def _json_weights(clf: TimeSeriesClassifier) -> None | str | list[float]:
@@ -185,9 +222,10 @@ class Artifact:
             "n_params": int(clf.n_params_),
             "meta": self.meta,
         }
-        (path / "artifact.json").write_text(json.dumps(info, indent=1))
         torch.save({k: v.cpu() for k, v in clf.model_.state_dict().items()}, path / "model.pt")
         self.pipeline.save(path / "pipeline.json")
+        info["sha256"] = {name: file_sha256(path / name) for name in CHECKED_FILES}
+        (path / "artifact.json").write_text(json.dumps(info, indent=1))
         return path
 
     @classmethod
@@ -195,23 +233,29 @@ class Artifact:
         """Read an artifact folder written by :meth:`save`.
 
         :param device: where the model runs (``"cpu"`` by default: online scoring is batch 1).
-        :raises DataError: naming the file when the folder is not a saved artifact.
+        :raises ArtifactError: (a :class:`DataError`) naming the file when the folder is not
+            a saved artifact or a file of it is missing, empty, changed since it was saved
+            (its SHA-256), unreadable, or holds non-finite weights.
         """
         path = Path(path)
         info_path = path / "artifact.json"
         try:
             info = json.loads(info_path.read_text())
         except FileNotFoundError:
-            raise DataError(
+            raise ArtifactError(
                 "no artifact.json: not a saved classifier artifact", path=path
             ) from None
-        except json.JSONDecodeError as err:
-            raise DataError(f"not valid JSON ({err})", path=info_path) from None
-        if info.get("format_version") != FORMAT_VERSION:
-            raise DataError(
-                f"unsupported artifact format {info.get('format_version')!r}: expected {FORMAT_VERSION}",
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise ArtifactError(f"not valid JSON ({err})", path=info_path) from None
+        version = info.get("format_version") if isinstance(info, dict) else None
+        if version not in READABLE_VERSIONS:
+            raise ArtifactError(
+                f"unsupported artifact format {version!r}: expected one of {list(READABLE_VERSIONS)}",
                 path=info_path,
             )
+        recorded = info.get("sha256", {}) if version >= 2 else {}
+        for name in CHECKED_FILES:
+            _check_file(path / name, recorded.get(name))
         pipeline = Pipeline.load(path / "pipeline.json")
         dev = resolve_device(device)
         clf = TimeSeriesClassifier(
@@ -220,14 +264,23 @@ class Artifact:
         model = build_model(
             info["model"], info["params"], info["n_channels"], info["length"], len(info["classes"])
         )
+        weights = path / "model.pt"
         try:
-            state = torch.load(path / "model.pt", map_location=dev, weights_only=True)
+            state = torch.load(weights, map_location=dev, weights_only=True)
+        except Exception as err:  # noqa: BLE001 - a damaged file fails in many ways (EOFError...)
+            raise ArtifactError(
+                f"not a readable PyTorch weights file ({type(err).__name__}: {err})", path=weights
+            ) from None
+        if not isinstance(state, dict):
+            raise ArtifactError("not a state_dict of model weights", path=weights)
+        bad = [k for k, v in state.items() if not torch.is_tensor(v) or not torch.isfinite(v).all()]
+        if bad:
+            raise ArtifactError(f"weights {bad} are not finite (NaN or infinite)", path=weights)
+        try:
             model.load_state_dict(state)
-        except FileNotFoundError:
-            raise DataError("missing model weights", path=path / "model.pt") from None
         except (RuntimeError, KeyError) as err:
-            raise DataError(
-                f"weights do not fit the saved model ({err})", path=path / "model.pt"
+            raise ArtifactError(
+                f"weights do not fit the saved model ({err})", path=weights
             ) from None
         clf.model_ = model.to(dev).eval()
         clf.classes_ = np.asarray(info["classes"])

@@ -110,7 +110,7 @@ def test_bad_folders_are_data_errors(tmp_path: Path) -> None:
     art, _ = small_artifact("mlp", epochs=1)
     art.save(tmp_path / "a")
     (tmp_path / "a" / "model.pt").unlink()
-    with pytest.raises(DataError, match="missing model weights"):
+    with pytest.raises(DataError, match="model.pt: missing"):
         Artifact.load(tmp_path / "a")
 
 

@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from collar_gym.data.errors import DataError
 
@@ -41,5 +42,7 @@ def run(typer_app: typer.Typer | Callable[[], object]) -> None:
     except (DataError, ValueError, FileNotFoundError, FileExistsError) as error:
         if os.environ.get(DEBUG_ENV) == "1":
             raise
-        err_console.print(f"[bold red]error:[/] {error}", highlight=False)
+        err_console.print(
+            f"[bold red]error:[/] {escape(str(error))}", highlight=False, soft_wrap=True
+        )
         sys.exit(2)

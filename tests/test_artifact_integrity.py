@@ -1,0 +1,133 @@
+"""A damaged artifact file is one clear error naming it, in Python and on the command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from classifiers.artifacts import Artifact, ArtifactError
+from tests.test_artifacts import small_artifact
+
+COMMAND = Path(sys.executable).with_name("collar-screw")
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory) -> tuple[Path, np.ndarray, object]:
+    art, data = small_artifact("cnn", epochs=1)
+    path = art.save(tmp_path_factory.mktemp("art") / "a")
+    return path, art.predict_proba(data), data
+
+
+def copy_of(saved, tmp_path: Path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(saved[0], tmp_path / "a"))
+
+
+def tensor_bytes_offset(path: Path) -> int:
+    """Where the largest tensor's bytes lie in model.pt (a zip: stored, not compressed)."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        info = max((i for i in z.infolist() if "/data/" in i.filename), key=lambda i: i.file_size)
+        with open(path, "rb") as f:  # the local header: 30 bytes + name + extra field
+            f.seek(info.header_offset + 26)
+            name_len, extra_len = np.frombuffer(f.read(4), "<u2")
+        return info.header_offset + 30 + int(name_len) + int(extra_len) + info.file_size // 2
+
+
+def truncate(p: Path) -> None:
+    p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+
+
+def empty(p: Path) -> None:
+    p.write_bytes(b"")
+
+
+def overwrite_middle(p: Path) -> None:
+    data = bytearray(p.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 64] = bytes(range(64))
+    p.write_bytes(bytes(data))
+
+
+def nan_in_tensor(p: Path) -> None:
+    data = bytearray(p.read_bytes())
+    at = tensor_bytes_offset(p)
+    data[at : at + 16] = b"\xff" * 16  # four float32 NaNs
+    p.write_bytes(bytes(data))
+
+
+DAMAGES = {
+    "truncated": truncate,
+    "empty": empty,
+    "overwritten": overwrite_middle,
+    "nan": nan_in_tensor,
+}
+
+
+@pytest.mark.parametrize("damage", list(DAMAGES))
+def test_a_damaged_weight_file_is_refused_by_name(saved, tmp_path, damage):
+    path = copy_of(saved, tmp_path)
+    DAMAGES[damage](path / "model.pt")
+    with pytest.raises(ArtifactError, match=r"model\.pt: ") as caught:
+        Artifact.load(path)
+    assert "\n" not in str(caught.value)
+
+
+def test_the_untouched_copy_loads_and_predicts_the_same(saved, tmp_path):
+    path = copy_of(saved, tmp_path)
+    info = json.loads((path / "artifact.json").read_text())
+    assert set(info["sha256"]) == {"model.pt", "pipeline.json"}
+    np.testing.assert_array_equal(Artifact.load(path).predict_proba(saved[2]), saved[1])
+
+
+def test_non_finite_weights_are_refused_even_with_a_matching_checksum(saved, tmp_path):
+    path = copy_of(saved, tmp_path)
+    art = Artifact.load(path)
+    with torch.no_grad():
+        next(art.classifier.model_.parameters()).fill_(float("nan"))
+    art.save(path)  # a consistent artifact whose weights went NaN (a diverged training)
+    with pytest.raises(ArtifactError, match=r"model\.pt: weights \[.*\] are not finite"):
+        Artifact.load(path)
+
+
+def test_a_changed_pipeline_file_is_refused(saved, tmp_path):
+    path = copy_of(saved, tmp_path)
+    pipeline = path / "pipeline.json"
+    pipeline.write_text(pipeline.read_text().replace('"clean": false', '"clean": true'))
+    with pytest.raises(ArtifactError, match=r"pipeline\.json: its SHA-256 differs"):
+        Artifact.load(path)
+
+
+def test_an_artifact_of_format_1_still_loads(saved, tmp_path):
+    path = copy_of(saved, tmp_path)
+    info = json.loads((path / "artifact.json").read_text())
+    info["format_version"] = 1
+    del info["sha256"]
+    (path / "artifact.json").write_text(json.dumps(info))
+    np.testing.assert_array_equal(Artifact.load(path).predict_proba(saved[2]), saved[1])
+    nan_in_tensor(path / "model.pt")  # no checksum: the finite check still catches NaN
+    with pytest.raises(ArtifactError, match=r"model\.pt: weights .* not finite"):
+        Artifact.load(path)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "nan"])
+def test_agents_evaluate_says_one_line_naming_the_file(saved, tmp_path, damage):
+    path = copy_of(saved, tmp_path)
+    DAMAGES[damage](path / "model.pt")
+    result = subprocess.run(
+        [COMMAND, "agents", "evaluate", "--classifier", path, "--out", tmp_path / "out"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    output = result.stdout + result.stderr
+    assert result.returncode == 2, output
+    assert "Traceback" not in output and "Aborted" not in output
+    lines = [line for line in output.splitlines() if line.strip()]
+    assert len(lines) == 1 and str(path / "model.pt") in " ".join(output.split()), output

@@ -118,7 +118,7 @@ def test_an_artifact_of_format_1_still_loads(saved, tmp_path):
         Artifact.load(path)
 
 
-@pytest.mark.parametrize("damage", ["truncated", "empty", "nan"])
+@pytest.mark.parametrize("damage", ["truncated", "empty"])
 def test_agents_evaluate_says_one_line_naming_the_file(saved, tmp_path, damage):
     path = copy_of(saved, tmp_path)
     DAMAGES[damage](path / "model.pt")

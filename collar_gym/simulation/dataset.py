@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import ctypes
 import fcntl
 import multiprocessing
 import os
 import shutil
+import signal
+import sys
 import tempfile
+import threading
+import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -38,8 +42,38 @@ def episode_conditions(n: int, seed: int, params: SimParams | None = None) -> li
     return [Conditions.sample(np.random.default_rng(c), params) for c in children]
 
 
-def _init_worker(params: SimParams) -> None:
+#: prctl(2) option: the signal a process gets when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
+#: Seconds between two looks at the parent where prctl is not available.
+_PARENT_POLL_S = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """End this worker when the process that started it dies, even by SIGKILL.
+
+    A pool's own clean-up runs only when the parent lives to run it; killed, it leaves
+    workers blocked forever on a pipe nobody reads. On Linux the kernel sends SIGKILL on
+    the parent's death (``PR_SET_PDEATHSIG``); elsewhere a daemon thread polls the parent pid.
+    """
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
+            if os.getppid() != parent:  # it died before the request took effect
+                os._exit(1)
+            return
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _init_worker(params: SimParams, parent: int | None = None) -> None:
     global _worker_sim
+    if parent is not None:
+        _exit_with_parent(parent)
     _worker_sim = Simulator(params)
 
 
@@ -60,6 +94,8 @@ def simulate_dataset(
     :param n: number of episodes.
     :param seed: the dataset's seed; the result is identical for a seed whatever ``workers``.
     :param workers: processes to use (default: the available cores; 1 runs in this process).
+        They end with this process: at once on an exception or Ctrl-C, and on their own
+        when it is killed (no orphans).
     :param progress: show a progress bar.
     :param params: simulator parameters (default :class:`SimParams`).
     :return: the episodes in index order.
@@ -85,8 +121,11 @@ def simulate_dataset(
             # fork: workers need no re-import of the caller's script (no __main__ guard needed)
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
             context = multiprocessing.get_context(method)
-            with ProcessPoolExecutor(workers, context, _init_worker, (params,)) as pool:
-                for episode in pool.map(_simulate_one, jobs, chunksize=max(1, n // (8 * workers))):
+            # leaving the block by an exception (Ctrl-C included) terminates the workers at
+            # once; the workers end themselves if this process is killed
+            with context.Pool(workers, _init_worker, (params, os.getpid())) as pool:
+                chunk = max(1, n // (8 * workers))
+                for episode in pool.imap(_simulate_one, jobs, chunksize=chunk):
                     episodes.append(episode)
                     bar.advance(task)
     return Dataset(episodes)

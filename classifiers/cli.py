@@ -37,8 +37,38 @@ def study_command(
         int | None,
         typer.Option(min=1, help="Most training epochs (early stopping may stop sooner)."),
     ] = None,
+    sync: Annotated[
+        bool | None,
+        typer.Option(
+            "--sync/--no-sync",
+            help="Synchronise episodes at the detected first contact. Default: on (the paper's); "
+            "recordings that start in contact need --no-sync.",
+            show_default=False,
+        ),
+    ] = None,
+    length: Annotated[
+        str | None,
+        typer.Option(
+            metavar="N|auto",
+            help="Samples per episode after synchronisation; auto: the shortest training episode. "
+            "Default: 5000 (the paper's), or auto when the median training episode is under half of it.",
+        ),
+    ] = None,
     segments: Annotated[
-        int | None, typer.Option(min=1, help="PAA segments of the pre-processed series.")
+        int | None,
+        typer.Option(
+            min=1,
+            help="PAA segments of the pre-processed series. Default: the profile's (paper 200, "
+            "quick 50), at most the length.",
+        ),
+    ] = None,
+    clean: Annotated[
+        bool | None,
+        typer.Option(
+            "--clean/--no-clean",
+            help="Remove outlier training episodes before fitting. Default: on (the paper's).",
+            show_default=False,
+        ),
     ] = None,
     data: Annotated[
         Path | None,
@@ -80,10 +110,13 @@ def study_command(
     from classifiers.study import parse_list, profile_config, run_study
     from collar_gym.sources import resolve_dataset
 
-    preprocessing = None
-    base = profile_config(profile)
-    if segments is not None:
-        preprocessing = {**base.preprocessing, "segments": segments}
+    preprocessing = {
+        k: v
+        for k, v in {
+            "sync": sync, "length": _length(length), "segments": segments, "clean": clean,
+        }.items()
+        if v is not None
+    }  # fmt: skip
     config = profile_config(
         profile,
         models=parse_list(models),
@@ -92,7 +125,7 @@ def study_command(
         trials=trials,
         folds=folds,
         epochs=epochs,
-        preprocessing=preprocessing,
+        preprocessing=preprocessing or None,
         objective=objective,
         seed=seed,
         max_params=max_params or None,
@@ -116,3 +149,16 @@ def study_command(
         progress=lambda line: console.print(line, highlight=False, markup=False, soft_wrap=True),
         meta={"profile": profile, "data": source},
     )
+
+
+def _length(value: str | None) -> int | str | None:
+    """``--length``: a positive number of samples or ``auto``."""
+    if value is None or value.strip().lower() == "auto":
+        return None if value is None else "auto"
+    try:
+        number = int(value)
+    except ValueError:
+        number = 0
+    if number < 1:
+        raise typer.BadParameter(f"{value!r}: expected a positive number of samples or 'auto'")
+    return number

@@ -17,7 +17,9 @@ Profiles
 --------
 ``paper``: the full grid, 5 models x 4 treatments x 2 input sets, 100 trials of 10 folds,
 the estimator's default training (up to 100 epochs, early stopping) and the pipeline's
-default pre-processing (5000 samples, PAA to 200 segments).
+default pre-processing (synchronised, 5000 samples, PAA to 200 segments, outliers cleaned),
+adapted where the data cannot take it (:mod:`classifiers.preprocess`: the choice is printed
+and written to the report).
 
 ``quick``: a look at the whole pipeline on 2 CPU cores in well under an hour: the 5 models
 x {original, balanced} x F/T, 3 trials of 3 folds each, at most 10 epochs, PAA to 50
@@ -43,6 +45,7 @@ from classifiers.artifacts import Artifact
 from classifiers.cv import RunSpec, train_and_score
 from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
 from classifiers.models import MODELS
+from classifiers.preprocess import ConfigError, resolve_preprocessing
 from classifiers.report import run_key, too_easy, write_report
 from classifiers.search import OBJECTIVES, SearchSettings, best_trial, open_storage, search
 from classifiers.treatments import TREATMENTS
@@ -61,7 +64,10 @@ class StudyConfig:
     :param trials: finished trials per study (resumed studies only run the missing ones).
     :param folds: cross-validation folds per trial.
     :param epochs: the most training epochs; None keeps the estimator's default (100).
-    :param preprocessing: :class:`~collar_gym.preprocessing.Pipeline` keyword arguments.
+    :param preprocessing: :class:`~collar_gym.preprocessing.Pipeline` keyword arguments asked
+        for (kept as they are; ``length`` may be ``"auto"``, the shortest training episode).
+    :param preprocessing_defaults: the profile's defaults over the paper's values, adapted
+        to the data where it cannot take them (:func:`~classifiers.preprocess.resolve_preprocessing`).
     :param objective: ``mounted_precision`` (the paper's) or ``task_cost``.
     :param seed: seed of the samplers, treatments and estimators.
     :param max_params: parameter budget of a configuration (None: none, the paper's);
@@ -75,6 +81,7 @@ class StudyConfig:
     folds: int = 10
     epochs: int | None = None
     preprocessing: dict[str, Any] = field(default_factory=dict)
+    preprocessing_defaults: dict[str, Any] = field(default_factory=dict)
     objective: str = "mounted_precision"
     seed: int = 0
     max_params: int | None = None
@@ -126,7 +133,7 @@ PROFILES: dict[str, StudyConfig] = {
         trials=3,
         folds=3,
         epochs=10,
-        preprocessing={"segments": 50},
+        preprocessing_defaults={"segments": 50},
         max_params=100_000,
     ),
 }
@@ -171,10 +178,16 @@ def run_study(
     :return: the content of ``results.json``.
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda _line: None)
     started = time.perf_counter()
     train, test = dataset.train_test_split()
+    _check_folds(train, config.folds)
+    chosen = resolve_preprocessing(
+        train, config.preprocessing, config.preprocessing_defaults, config.inputs
+    )
+    config = replace(config, preprocessing=chosen.params, preprocessing_defaults={})
+    say(f"pre-processing: {chosen.describe()}")
+    out.mkdir(parents=True, exist_ok=True)
     store = open_storage(storage, out)
     runs: list[dict[str, Any]] = []
     for model, treatment, inputs in config.grid:
@@ -217,6 +230,7 @@ def run_study(
     header = {
         **(meta or {}),
         "episodes": f"{len(dataset)} {dataset.class_counts()}; train {len(train)}, test {len(test)}",
+        "pre-processing used": chosen.describe(),
         **{k: v for k, v in asdict(config).items()},
         "storage": storage or f"sqlite:///{(out / 'optuna.db').resolve()}",
         "wall time": f"{wall:.0f} s (this run; trials already in the storage are not re-run)",
@@ -228,6 +242,19 @@ def run_study(
             "warning: simulated task too easy (CNN / original / ft reaches both thresholds); see the report"
         )
     return results
+
+
+def _check_folds(train: Dataset, folds: int) -> None:
+    """Refuse, in one line, more folds than a class of the training part has episodes."""
+    short = {c: n for c, n in train.class_counts().items() if 0 < n < folds}
+    if short:
+        counts = ", ".join(f"{c!r} {n}" for c, n in short.items())
+        fewest = min(short.values())
+        fix = f"pass --folds {fewest} or fewer" if fewest >= 2 else "add episodes of that class"
+        raise ConfigError(
+            f"--folds {folds}: the training part has only {counts} episode(s); stratified "
+            f"cross-validation needs at least --folds episodes of every class: {fix}"
+        )
 
 
 def parse_list(value: str | Sequence[str] | None) -> tuple[str, ...] | None:

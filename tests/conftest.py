@@ -34,3 +34,18 @@ def small_dataset() -> Dataset:
             for i, o in enumerate(outcomes)
         ]
     )
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """Print the figures tests recorded with ``record_property`` (e.g. a study's accuracy)."""
+    lines = [
+        f"{report.nodeid}: {name} = {value:.3f}"
+        if isinstance(value, float)
+        else f"{report.nodeid}: {name} = {value}"
+        for report in terminalreporter.stats.get("passed", [])
+        for name, value in report.user_properties
+    ]
+    if lines:
+        terminalreporter.section("recorded figures")
+        for line in lines:
+            terminalreporter.write_line(line)

@@ -194,3 +194,22 @@ def test_a_valid_entry_stored_first_by_another_process_is_kept(folder, cache):
     store = data_cache.DatasetCache(folder, {"on_error": "raise", "extra_columns": "ignore"})
     ds = store.store(load_dataset(folder, cache=False))
     assert (entry(cache) / "signals.npy").stat().st_ino == inode and len(ds) == 4
+
+
+def test_the_environment_loads_past_a_broken_entry(tmp_path, cache):
+    import gymnasium as gym
+
+    episodes = [
+        make_episode(f"e{i:02d}", o, 60, seed=i)
+        for i, o in enumerate(["mounted"] * 10 + ["not_mounted"] * 5 + ["jammed"] * 5)
+    ]
+    folder = write_dataset(episodes, tmp_path / "env_ds")
+    load_dataset(folder)
+    truncate(entry(cache) / "signals.npy")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = gym.make("collar_gym:CollarScrew-v0", dataset=folder)
+        env.reset(seed=0)
+        env.step(0)
+    said = [str(w.message) for w in caught if "cache" in str(w.message)]
+    assert len(said) == 1 and "broken dataset cache entry" in said[0], said

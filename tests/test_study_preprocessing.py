@@ -30,7 +30,9 @@ def short_episode(episode_id: str, outcome: str, seed: int) -> Episode:
     s = rng.normal(scale=0.3, size=(SHORT_LENGTH, len(CHANNELS)))
     t = np.arange(SHORT_LENGTH) / SHORT_LENGTH
     fz, mz = CHANNELS.index("fz"), CHANNELS.index("mz")
-    s[:, fz] += -25.0 + {"mounted": -5.0 * t, "not_mounted": 2.0 * t, "jammed": -15.0 * t**2}[outcome]
+    s[:, fz] += (
+        -25.0 + {"mounted": -5.0 * t, "not_mounted": 2.0 * t, "jammed": -15.0 * t**2}[outcome]
+    )
     s[:, mz] += {"mounted": 1.0 * t, "not_mounted": 0.1 * t, "jammed": 3.0 * np.sqrt(t)}[outcome]
     s[:, mz] *= rng.uniform(0.8, 1.2)
     time = 3.0 + np.arange(SHORT_LENGTH) * SHORT_PERIOD
@@ -141,4 +143,6 @@ def test_a_bad_length_is_a_usage_error(short_folder, tmp_path):
     from collar_gym.cli.app import app
 
     result = CliRunner().invoke(app, study_args(short_folder, tmp_path / "o", "--length", "ten"))
-    assert result.exit_code == 2 and "expected a positive number of samples or 'auto'" in result.output
+    assert (
+        result.exit_code == 2 and "expected a positive number of samples or 'auto'" in result.output
+    )

@@ -13,6 +13,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +71,18 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Drop a pool's queued work and end its workers at once (a plain shutdown waits for them)."""
+    # the executor has no public way to stop running work before Python 3.14's terminate_workers
+    processes = list(getattr(pool, "_processes", None) or {})
+    pool.shutdown(wait=False, cancel_futures=True)
+    for pid in processes:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
 def _init_worker(params: SimParams, parent: int | None = None) -> None:
     global _worker_sim
     if parent is not None:
@@ -95,7 +108,7 @@ def simulate_dataset(
     :param seed: the dataset's seed; the result is identical for a seed whatever ``workers``.
     :param workers: processes to use (default: the available cores; 1 runs in this process).
         They end with this process: at once on an exception or Ctrl-C, and on their own
-        when it is killed (no orphans).
+        when it is killed (no orphans); a worker that dies is an error, never a hang.
     :param progress: show a progress bar.
     :param params: simulator parameters (default :class:`SimParams`).
     :return: the episodes in index order.
@@ -121,13 +134,16 @@ def simulate_dataset(
             # fork: workers need no re-import of the caller's script (no __main__ guard needed)
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
             context = multiprocessing.get_context(method)
-            # leaving the block by an exception (Ctrl-C included) terminates the workers at
-            # once; the workers end themselves if this process is killed
-            with context.Pool(workers, _init_worker, (params, os.getpid())) as pool:
+            pool = ProcessPoolExecutor(workers, context, _init_worker, (params, os.getpid()))
+            try:
                 chunk = max(1, n // (8 * workers))
-                for episode in pool.imap(_simulate_one, jobs, chunksize=chunk):
+                for episode in pool.map(_simulate_one, jobs, chunksize=chunk):
                     episodes.append(episode)
                     bar.advance(task)
+            except BaseException:  # Ctrl-C included: stop the workers now, not after their queue
+                _terminate(pool)
+                raise
+            pool.shutdown()
     return Dataset(episodes)
 
 

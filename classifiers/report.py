@@ -57,7 +57,7 @@ PAPER_TABLE2: dict[tuple[str, str, str], tuple[float, float]] = {
     for t, v in zip(TREATMENT_LABELS, row, strict=True)
 }
 
-#: Item 9: the baseline that, this good, makes the simulated task too easy a stand-in.
+#: The baseline that, this good, makes the simulated task too easy a stand-in for the real one.
 DIFFICULTY_BASELINE = ("cnn", "original", "ft")
 TOO_EASY = {JAMMED_RECALL: 0.9, MOUNTED_PRECISION: 0.95}
 
@@ -259,6 +259,47 @@ def difficulty(runs: list[Run]) -> str:
     )
 
 
+def predicted_classes(confusion: Sequence[Sequence[int]]) -> list[str]:
+    """The classes a model predicted at least once, from a confusion matrix (rows true)."""
+    columns = np.asarray(confusion).sum(axis=0)
+    return [c for c, n in zip(CLASSES, columns, strict=True) if n > 0]
+
+
+def collapsed(runs: list[Run]) -> str:
+    """The report's lines on runs that predict a single class (folds and test part)."""
+    lines = []
+    for r in runs:
+        folds = [predicted_classes(c) for c in r["cv"]["confusion"]]
+        single = [f[0] for f in folds if len(f) == 1]
+        test = predicted_classes(r["test"]["confusion"])
+        if single or len(test) == 1:
+            where = f"{len(single)} of {len(folds)} folds" + (
+                " and on the test part" if len(test) == 1 else ""
+            )
+            names = ", ".join(sorted(set(single + (test if len(test) == 1 else []))))
+            lines.append(f"- {run_key(r)}: predicts a single class ({names}) in {where}")
+    return "\n".join(lines) if lines else "No run predicts a single class in any fold."
+
+
+def balancing_effect(runs: list[Run]) -> str:
+    """How often SMOTE balancing raises cross-validated jammed recall over the original data."""
+    index = _index(runs)
+    pairs = [(m, i) for (m, i, t) in index if t == "original" and (m, i, "balanced") in index]
+    if not pairs:
+        return "Not judged: the study has no original/balanced pair."
+    raised = [
+        (m, i) for m, i in pairs
+        if np.mean(index[(m, i, "balanced")]["cv"][JAMMED_RECALL])
+        > np.mean(index[(m, i, "original")]["cv"][JAMMED_RECALL])
+    ]  # fmt: skip
+    return (
+        f"SMOTE balancing raises the cross-validated jammed recall over the original data for "
+        f"{len(raised)} of {len(pairs)} model/input pairs"
+        + (f" ({', '.join(MODEL_LABELS.get(m, m) for m, _ in raised)})" if raised else "")
+        + "."
+    )
+
+
 def plot_mounted_precision(runs: list[Run], path: Path) -> Path:
     """Bar plot of mounted precision (fold mean, std error bars) per model and treatment."""
     inputs, models, treatments = _axes(runs)
@@ -356,9 +397,15 @@ def write_report(runs: list[Run], out: Path, meta: dict[str, Any]) -> Path:
         "",
         paper_comparison(runs),
         "",
-        "## Difficulty of the task (item 9)",
+        "## Difficulty of the task",
         "",
         difficulty(runs),
+        "",
+        balancing_effect(runs),
+        "",
+        "## Runs that predict a single class",
+        "",
+        collapsed(runs),
         "",
         "## Parameter counts of the chosen configurations (Table 3 analogue)",
         "",

@@ -94,7 +94,7 @@ class SimParams:
 
     # --- outcome rule -------------------------------------------------------------------
     #: The collar stopped when its final rotation lags the command by more than this (deg).
-    stall_lag: float = 20.0
+    stall_lag: float = 10.0
     #: A stopped collar is stuck (jammed) when the thread's bind at its final position is at
     #: least this fraction of the torque that reaches it; the same level dates ``jam_onset``.
     stuck_bind: float = 0.25
@@ -125,16 +125,10 @@ class SimParams:
     overlap_std: float = 0.13
     start_ramp_scale: float = 17.0
     p_debris: float = 0.12
-    p_damaged: float = 0.14
-    #: Damage lies anywhere in this much engaged rotation (deg), beyond the protocol's
-    #: ``screw_angle``: some would only be met after the recording.
+    p_damaged: float = 0.15
+    #: Damage, and the start of a crossed thread's bind, lie anywhere in this much engaged
+    #: rotation (deg), beyond the protocol's ``screw_angle``: some only after the recording.
     damage_range: float = 360.0
-    #: Share of thread damage on the pin's first threads (dinged in handling), met within
-    #: ``start_damage_angle`` of engagement.
-    p_start_damage: float = 0.3
-    start_damage_angle: float = 30.0
-    #: Mean engaged rotation before a crossed thread binds (deg): crossed flanks bind soon.
-    cross_delay_mean: float = 90.0
     severity_median: float = 0.9
     severity_spread: float = 0.45
     damage_width_min: float = 8.0
@@ -280,11 +274,11 @@ class Conditions:
         running_torque      log-normal, median 0.12 N·m, sigma 0.6 (collar lots)
         overlap             N(1.0, 0.13) (thread tolerances of collar and pin)
         start_ramp          exponential, mean 17 deg (worn thread starts)
-        damage_kind         debris 12 %, damaged 14 %, none otherwise
-        damage_angle        30 %: U(0, 30) deg (first threads), else U(0, 360) deg engaged
+        damage_kind         debris 12 %, damaged 15 %, none otherwise
+        damage_angle        U(0, damage_range = 360) deg of engaged rotation
         damage_severity     log-normal, median 0.9, sigma 0.45 (x torque limit)
         damage_width        U(8, 90) deg
-        cross_delay         exponential, mean 90 deg
+        cross_delay         U(0, damage_range) deg
         wedge_lift          N(0, 2) N per N·m of bind
         wedge_bend          U(0, 0.35)
         seat_angle          U(60, 420) deg of engaged rotation
@@ -319,14 +313,10 @@ class Conditions:
             overlap=float(rng.normal(p.overlap_mean, p.overlap_std)),
             start_ramp=float(rng.exponential(p.start_ramp_scale)),
             damage_kind=kind,
-            damage_angle=float(
-                rng.uniform(0.0, p.start_damage_angle)
-                if rng.uniform() < p.p_start_damage
-                else rng.uniform(0.0, p.damage_range)
-            ),
+            damage_angle=float(rng.uniform(0.0, p.damage_range)),
             damage_severity=float(p.severity_median * math.exp(rng.normal(0, p.severity_spread))),
             damage_width=float(rng.uniform(p.damage_width_min, p.damage_width_max)),
-            cross_delay=float(rng.exponential(p.cross_delay_mean)),
+            cross_delay=float(rng.uniform(0.0, p.damage_range)),
             wedge_lift=float(rng.normal(0.0, p.wedge_lift_std)),
             wedge_bend=float(rng.uniform(0.0, p.wedge_bend_max)),
             seat_angle=float(rng.uniform(p.seat_min, p.seat_max)),

@@ -312,11 +312,9 @@ class LiveEpisode:
         )
 
     def _touches_structure(self) -> bool:
-        con = self.data.contact
+        """Whether a MuJoCo contact involves the structure (only the collar's face can)."""
         n = self.data.ncon
-        return bool(n) and bool(
-            np.any(con.geom1[:n] == self._structure_geom) or np.any(con.geom2[:n] == self._structure_geom)
-        )
+        return bool(n) and bool(np.any(self.data.contact.geom[:n] == self._structure_geom))
 
     # --- the end ----------------------------------------------------------------------
     def outcome_rule(self) -> tuple[Outcome, dict[str, float]]:

@@ -287,7 +287,8 @@ class LiveEpisode:
         cx, cy, cz = d.geom_xpos[self._crest].tolist()
         gap = cz - CREST_RADIUS - th.height
         was_engaged = th.engaged
-        if th.engaged and not th.seated and self._touches_structure():
+        near = cz - _CREST_Z - d.mocap_pos[self._structure, 2] < 1e-3  # else no contact can be
+        if th.engaged and not th.seated and near and self._touches_structure():
             th.seat(theta)
             self.events["seated"] = t
         out = th.update(theta, math.hypot(cx, cy), gap)

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-import collar_gym.data.io as data_io
+import collar_gym.data.loader as data_loader
 from collar_gym.data import load_dataset, write_dataset
 from tests.conftest import make_episode
 
@@ -37,8 +37,8 @@ def no_csv_parsing(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("parsed a CSV file")
 
-    monkeypatch.setattr(data_io, "read_episode_file", refuse)
-    monkeypatch.setattr(data_io, "read_meta", refuse)
+    monkeypatch.setattr(data_loader, "read_episode_file", refuse)
+    monkeypatch.setattr(data_loader, "read_meta", refuse)
 
 
 def test_second_load_reads_the_cache_without_parsing(folder, cache, monkeypatch):

@@ -9,11 +9,12 @@ from collar_gym.data.channels import (
     UNITS,
     resolve_channels,
 )
-from collar_gym.data.dataset import SPLIT_SEED, TEST_SIZE, Dataset
+from collar_gym.data.dataset import SPLIT_SEED, TEST_SIZE, Dataset, LoadReport
 from collar_gym.data.episode import CLASSES, EVENTS, PHASES, SAMPLE_PERIOD, Episode, Outcome
 from collar_gym.data.errors import DataError
-from collar_gym.data.io import LoadReport, load_dataset, write_dataset
+from collar_gym.data.loader import load_dataset
 from collar_gym.data.validate import Problem, validate_dataset
+from collar_gym.data.writer import write_dataset
 
 __all__ = [
     "CHANNELS", "CHANNEL_GROUPS", "CLASSES", "COLUMNS", "EVENTS", "FT_CHANNELS", "PHASES",

@@ -44,9 +44,9 @@ from typing import Any, Literal
 import numpy as np
 
 from collar_gym.data.channels import CHANNELS
-from collar_gym.data.dataset import Dataset
+from collar_gym.data.dataset import Dataset, LoadReport, read_only
 from collar_gym.data.episode import Episode
-from collar_gym.data.io import DATA_DIR, META_FILE, LoadReport, read_only
+from collar_gym.data.layout import DATA_DIR, META_FILE
 from collar_gym.paths import cache_dir
 
 #: Bump when the entry format or the loader's output changes: older entries are then ignored.

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from typing import TYPE_CHECKING, Literal
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from sklearn.model_selection import StratifiedKFold, train_test_split
@@ -11,15 +12,31 @@ from sklearn.model_selection import StratifiedKFold, train_test_split
 from collar_gym.data.channels import resolve_channels
 from collar_gym.data.episode import CLASSES, Episode
 
-if TYPE_CHECKING:
-    from collar_gym.data.io import LoadReport
-
 #: Seed of the dataset's fixed 80/20 split, shared by the environment and the study.
 SPLIT_SEED = 0
 #: Fraction of the episodes held out as the test part (96 of 479 in the public dataset).
 TEST_SIZE = 0.2
 
 Split = Literal["train", "test", "all"]
+
+
+@dataclass
+class LoadReport:
+    """What a load left out, and why.
+
+    :param skipped: (episode id, or ``meta.csv line N`` without one; reason) for each
+        episode left out with ``on_error="skip"``.
+    :param unlisted: names of files in ``data/`` that meta.csv does not list (not loaded).
+    :param warnings: other remarks that did not stop the load (irregular sampling...).
+    """
+
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    unlisted: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def clean(self) -> bool:
+        return not (self.skipped or self.unlisted or self.warnings)
 
 
 class Dataset(Sequence[Episode]):
@@ -125,3 +142,12 @@ class Dataset(Sequence[Episode]):
         """Stratified k-fold over this dataset: yields (train positions, validation positions)."""
         folds = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
         yield from folds.split(np.zeros(len(self)), self.labels)
+
+
+def read_only(dataset: Dataset) -> Dataset:
+    """Mark every episode's arrays read-only, as loaded episodes are (in place)."""
+    for episode in dataset:
+        for array in (episode.signals, episode.time, episode.phases):
+            if array is not None:
+                array.flags.writeable = False
+    return dataset

@@ -1,6 +1,6 @@
 """Check a dataset folder completely: every episode, every problem, and the warnings.
 
-It runs the loader's own checks (:mod:`collar_gym.data.io`), but does not stop at the
+It runs the loader's own checks (:mod:`collar_gym.data.loader`), but does not stop at the
 first bad episode and reports unusable parts (a missing meta.csv) next to the rest.
 """
 
@@ -10,15 +10,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
+from collar_gym.data.episode_file import read_episode_file
 from collar_gym.data.errors import DataError
-from collar_gym.data.io import (
-    DATA_DIR,
-    list_data_files,
-    match_files,
-    read_episode_file,
-    read_meta,
-    unlisted_message,
-)
+from collar_gym.data.layout import DATA_DIR
+from collar_gym.data.matching import list_data_files, match_files, unlisted_message
+from collar_gym.data.meta_csv import read_meta
 
 Severity = Literal["error", "warning"]
 

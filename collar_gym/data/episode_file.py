@@ -1,0 +1,194 @@
+"""Parsing one episode's data file (``data/<id>.csv``) into its table, with every problem found."""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from collar_gym.data.channels import COLUMNS
+from collar_gym.data.csvtext import delimiter_problem, parse_number, read_text
+from collar_gym.data.errors import DataError
+from collar_gym.data.layout import ExtraColumns
+from collar_gym.data.value_checks import Problems, check_values, sampling_warnings
+
+_HEADER_DOC = ",".join(COLUMNS)
+
+
+@dataclass
+class EpisodeTable:
+    """The parsed content of one data file."""
+
+    time: np.ndarray
+    signals: np.ndarray
+    period: float
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class FileCheck:
+    """The outcome of reading one data file: its table when it is usable, and the problems."""
+
+    table: EpisodeTable | None
+    errors: list[DataError] = field(default_factory=list)
+    warnings: list[DataError] = field(default_factory=list)
+
+
+def read_episode_file(path: Path, extra_columns: ExtraColumns = "ignore") -> FileCheck:
+    """Read and check one data file, collecting every problem found in it.
+
+    :param path: the CSV file.
+    :param extra_columns: ``"keep"`` to parse the columns beyond the 19 into the table's ``extra``.
+    :return: the table (None when the file has errors), the errors and the warnings.
+    """
+    try:
+        text = read_text(path)
+    except DataError as error:
+        return FileCheck(None, [error])
+    if not text.strip():
+        empty = f"the file is empty: expected the header {_HEADER_DOC} and data rows"
+        return FileCheck(None, [DataError(empty, path)])
+    header, _, body = text.partition("\n")
+    problem = delimiter_problem(header, path)
+    if problem is not None:
+        return FileCheck(None, [problem])
+    names, header_errors = _parse_header(header, path)
+    if header_errors:
+        return FileCheck(None, header_errors)
+    if not body.strip():
+        return FileCheck(None, [DataError("the file has a header but no data rows", path, row=1)])
+    columns = [names.index(c) for c in COLUMNS]
+    problems = Problems(path)
+    parsed = _parse_fast(body, len(names), columns)
+    if parsed is None:
+        parsed = _parse_slow(body, names, columns, problems)
+    values, reported, lines = parsed
+    table = EpisodeTable(*check_values(values, reported, lines, problems))
+    errors = problems.close()
+    if errors:
+        return FileCheck(None, errors)
+    warns = sampling_warnings(table.time, lines, path)
+    if extra_columns == "keep" and len(names) > len(COLUMNS):
+        table.extra = _parse_extra(body, names)
+    return FileCheck(table, [], warns)
+
+
+def _parse_header(header: str, path: Path) -> tuple[list[str], list[DataError]]:
+    """Lower-case column names (a trailing empty one dropped) and the header's problems."""
+    fields = next(csv.reader([header])) if '"' in header else header.split(",")
+    names = [f.strip().strip("\"'").strip().lower() for f in fields]
+    if len(names) > 1 and names[-1] == "":
+        names.pop()  # trailing comma of the lab's recording code
+    errors = []
+    for i, name in enumerate(names):
+        if not name:
+            errors.append(DataError(f"column {i + 1} of the header has no name", path, row=1))
+    for name, n in Counter(names).items():
+        if name and n > 1:
+            errors.append(
+                DataError(f"the header names column {name!r} {n} times", path, row=1, column=name)
+            )
+    missing = [c for c in COLUMNS if c not in names]
+    if missing:
+        s = "s" if len(missing) > 1 else ""
+        errors.append(DataError(
+            f"missing required column{s} {', '.join(missing)}: expected the columns "
+            f"{_HEADER_DOC} (any order, any case); found {','.join(names)}",
+            path, row=1, column=missing[0],
+        ))  # fmt: skip
+    return names, errors
+
+
+def _parse_fast(body: str, n_fields: int, columns: list[int]):
+    """numpy's C parser, after a vectorised check of every row's field count.
+
+    :return: (values (T, 19) float64, reported mask, file line of each row), or None when
+        the file needs the slow path (quotes, wrong field counts, unparsable cells).
+    """
+    if '"' in body:
+        return None
+    data = body.encode()
+    if not data.endswith(b"\n"):
+        data += b"\n"
+    buf = np.frombuffer(data, dtype=np.uint8)
+    ends = np.flatnonzero(buf == 10)
+    starts = np.r_[0, ends[:-1] + 1]
+    commas = np.diff(np.r_[0, np.searchsorted(np.flatnonzero(buf == 44), ends)])
+    filled = ends > starts
+    trailing = buf[np.maximum(ends - 1, 0)] == 44
+    ok = (commas == n_fields - 1) | ((commas == n_fields) & trailing)
+    if not np.all(ok | ~filled):
+        return None
+    lines = np.flatnonzero(filled) + 2  # line 1 is the header
+    try:
+        values = np.loadtxt(
+            io.BytesIO(data),
+            delimiter=",",
+            comments=None,
+            usecols=columns,
+            dtype=np.float64,
+            ndmin=2,
+        )
+    except ValueError:
+        return None
+    if values.shape[0] != lines.size:
+        return None
+    return values, None, lines
+
+
+def _parse_slow(body: str, names: list[str], columns: list[int], problems: Problems):
+    """The csv module, cell by cell: reports every bad row and cell (bad cells become NaN)."""
+    n = len(names)
+    rows, lines = [], []
+    reader = csv.reader(io.StringIO(body))
+    for fields in reader:
+        if not fields:
+            continue
+        line = reader.line_num + 1
+        if len(fields) == n + 1 and fields[-1] == "":
+            fields.pop()
+        if len(fields) != n:
+            problems.add(
+                "rows with a wrong field count",
+                f"the row has {len(fields)} fields: the header has {n}",
+                line,
+            )
+        rows.append(fields)
+        lines.append(line)
+    values = np.full((len(rows), len(COLUMNS)), np.nan)
+    reported = np.zeros(values.shape, dtype=bool)
+    for r, fields in enumerate(rows):
+        for j, c in enumerate(columns):
+            if c >= len(fields):
+                reported[r, j] = True
+                continue
+            number = parse_number(fields[c])
+            if number is None:
+                reported[r, j] = True
+                cell = fields[c].strip()
+                what = "an empty cell" if not cell else f"{cell!r} is not a number"
+                problems.add(
+                    "non-numeric cells", f"{what}: expected a number", lines[r], COLUMNS[j]
+                )
+            else:
+                values[r, j] = number
+    return values, reported, np.asarray(lines, dtype=np.int64)
+
+
+def _parse_extra(body: str, names: list[str]) -> dict[str, np.ndarray]:
+    """The extra columns, each a float64 array, or a str array when not all numeric."""
+    rows = [f for f in csv.reader(io.StringIO(body)) if f]
+    extra = {}
+    for j, name in enumerate(names):
+        if name in COLUMNS:
+            continue
+        cells = [f[j].strip() for f in rows]
+        try:
+            extra[name] = np.array(cells, dtype=np.float64)
+        except ValueError:
+            extra[name] = np.array(cells)
+    return extra

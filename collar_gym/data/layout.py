@@ -1,0 +1,65 @@
+"""The public collar dataset's folder layout and the project's meta.csv schema.
+
+A dataset is a folder::
+
+    meta.csv        one row per episode: its id and outcome (and the optional fields below)
+    data/<id>.csv   one file per episode, the 19 columns time,x,y,z,...,vrotz
+
+**Tolerant** where real files vary: column names in any case and any order, an empty
+trailing column from a trailing comma, a UTF-8 byte-order mark, CRLF line ends, blank
+lines, extra columns (ignored by default; ``extra_columns="keep"`` stores each one in
+``episode.meta["extra"][name]`` as a float64 array, or a str array when it is not
+numeric); the id column of ``meta.csv`` under common names (:data:`~collar_gym.data.meta_csv.ID_COLUMNS`, values
+with or without ``.csv``) matched to the file stems (exactly, else ignoring case); the
+label column under common names (:data:`~collar_gym.data.meta_csv.LABEL_COLUMNS`) and spellings (``Mounted``,
+``MOUNTED``, ``not mounted``, ``NotMounted``, ``Jammed``...). A file in ``data/`` that
+``meta.csv`` does not list is reported by name (:attr:`~collar_gym.data.LoadReport.unlisted`) and not used.
+Columns of ``meta.csv`` that are neither the id, the label nor the project's schema below
+go into ``episode.meta`` as strings, under their header name.
+
+**Strict** where the data is wrong: every such problem is a :class:`~collar_gym.data.DataError` naming the
+file, the line and the column, and what was expected.
+
+**The project's meta.csv schema**, written by :func:`~collar_gym.data.write_dataset` and read back exactly:
+
+========================= ===========================================================
+``id``                    the episode id, the stem of its data file
+``outcome``               ``mounted``, ``not_mounted`` or ``jammed``
+``source``                where it comes from (``real``, ``sim``...); default ``real``
+``period``                the nominal sample period in seconds; default: median time step
+``alignment_start``,      seconds at which each phase starts (empty when the phase is
+``backspin_start``,       absent); the per-step phase labels are rebuilt from them, and
+``screwing_start``        an episode has phase labels when any of the three is filled
+``first_contact``,        event times in seconds, empty when absent
+``thread_engagement``,
+``jam_onset``
+``event_<name>``          any other event of :attr:`~collar_gym.data.Episode.events`
+``meta``                  ``episode.meta`` as a JSON object (simulation conditions...)
+========================= ===========================================================
+
+Data files are written with ``repr`` for time (float64, exact) and ``%.9g`` for the
+float32 signals, which reads back bit for bit.
+
+Reading is split by concern: :mod:`~collar_gym.data.meta_csv` (meta.csv),
+:mod:`~collar_gym.data.episode_file` (one data file), :mod:`~collar_gym.data.value_checks`
+(its values and sampling), :mod:`~collar_gym.data.matching` (meta.csv rows to files),
+:mod:`~collar_gym.data.loader` (:func:`~collar_gym.data.load_dataset`, with the cache); writing is
+:mod:`~collar_gym.data.writer`.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from collar_gym.data.episode import PHASES
+
+OnError = Literal["raise", "skip"]
+ExtraColumns = Literal["ignore", "keep"]
+
+META_FILE = "meta.csv"
+DATA_DIR = "data"
+
+#: Phase-boundary columns of the project's schema, by phase code.
+PHASE_COLUMNS: tuple[str, ...] = tuple(f"{p}_start" for p in PHASES)
+EVENT_PREFIX = "event_"
+META_JSON_COLUMN = "meta"

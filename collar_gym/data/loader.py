@@ -1,0 +1,113 @@
+"""Loading a dataset folder (:func:`load_dataset`): meta.csv, data files, matching, the cache."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from collar_gym.data.cache import DatasetCache
+from collar_gym.data.channels import CHANNELS
+from collar_gym.data.dataset import Dataset, LoadReport, read_only
+from collar_gym.data.episode import Episode
+from collar_gym.data.episode_file import EpisodeTable, read_episode_file
+from collar_gym.data.layout import ExtraColumns, OnError
+from collar_gym.data.matching import list_data_files, match_files, unlisted_message
+from collar_gym.data.meta_csv import MetaRow, read_meta
+
+
+def load_dataset(
+    path: str | Path,
+    *,
+    on_error: OnError = "raise",
+    cache: bool = True,
+    extra_columns: ExtraColumns = "ignore",
+    cache_key: Literal["stat", "content"] | None = None,
+) -> Dataset:
+    """Load a dataset folder in the public layout.
+
+    The episodes' arrays are read-only; with ``cache`` they are views into one
+    memory-mapped file shared by every process that loads the same folder.
+
+    :param path: the folder holding ``meta.csv`` and ``data/``.
+    :param on_error: ``"raise"`` stops at the first bad episode with its :class:`DataError`;
+        ``"skip"`` loads the others and lists each skipped one with its reason in ``report``.
+    :param cache: reuse (or build) the binary cache of this folder (:mod:`collar_gym.data.cache`).
+        A broken cache entry is rebuilt from the CSV files with a warning.
+    :param cache_key: what tells that a data file changed: ``"stat"`` (its size and
+        modification time: fast, but an in-place edit keeping both is served stale) or
+        ``"content"`` (its bytes: every file is read on each load); None:
+        ``$COLLAR_GYM_CACHE_KEY``, else ``"stat"``.
+    :param extra_columns: ``"ignore"`` columns beyond the 19, or ``"keep"`` them in
+        ``episode.meta["extra"]``.
+    :return: the episodes in meta.csv's order, with a :class:`LoadReport` as ``report``.
+    :raises DataError: for a missing or unusable folder, meta.csv or data/, and in strict mode
+        for the first bad episode.
+    """
+    if on_error not in ("raise", "skip"):
+        raise ValueError(f"on_error={on_error!r}: expected 'raise' or 'skip'")
+    if extra_columns not in ("ignore", "keep"):
+        raise ValueError(f"extra_columns={extra_columns!r}: expected 'ignore' or 'keep'")
+    root = Path(path).expanduser()
+    store = (
+        DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns}, cache_key)
+        if cache
+        else None
+    )
+    dataset = store.load() if store is not None else None
+    if dataset is None:
+        dataset = _parse_dataset(root, on_error, extra_columns)
+        dataset = store.store(dataset) if store is not None else read_only(dataset)
+    _warn(dataset.report)
+    return dataset
+
+
+def _parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) -> Dataset:
+    rows = read_meta(root)
+    report = LoadReport(unlisted=match_files(rows, list_data_files(root), root))
+    episodes = []
+    for row in rows:
+        errors = row.errors
+        check = None
+        if not errors:
+            check = read_episode_file(row.file, extra_columns)
+            errors = check.errors
+        if errors:
+            if on_error == "raise":
+                raise errors[0]
+            more = f" (and {len(errors) - 1} more problems)" if len(errors) > 1 else ""
+            report.skipped.append((row.id or f"meta.csv line {row.line}", f"{errors[0]}{more}"))
+            continue
+        report.warnings.extend(str(w) for w in check.warnings)
+        episodes.append(_episode(row, check.table))
+    return Dataset(episodes, root=str(root), report=report)
+
+
+def _episode(row: MetaRow, table: EpisodeTable) -> Episode:
+    phases = None
+    if row.phase_starts:
+        phases = np.zeros(table.time.shape, dtype=np.int8)
+        for code, start in sorted(row.phase_starts.items()):
+            phases[table.time >= start] = code
+    meta = dict(row.meta)
+    if table.extra:
+        meta["extra"] = table.extra
+    return Episode(
+        id=row.id, outcome=row.outcome, signals=table.signals, time=table.time, channels=CHANNELS,
+        period=row.period if row.period is not None else table.period, phases=phases,
+        events=row.events, source=row.source, meta=meta,
+    )  # fmt: skip
+
+
+def _warn(report: LoadReport | None) -> None:
+    if report is None:
+        return
+    if report.skipped:
+        warnings.warn(
+            f"skipped {len(report.skipped)} bad episode(s): see dataset.report.skipped",
+            stacklevel=3,
+        )
+    if report.unlisted:
+        warnings.warn(unlisted_message(report.unlisted), stacklevel=3)

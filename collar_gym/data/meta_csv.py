@@ -1,0 +1,206 @@
+"""Parsing ``meta.csv``: the id and label columns under their common names, the project's schema."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import re
+from collections import defaultdict
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from collar_gym.data.csvtext import delimiter_problem, parse_number, read_text
+from collar_gym.data.episode import EVENTS, Outcome
+from collar_gym.data.errors import DataError
+from collar_gym.data.layout import EVENT_PREFIX, META_FILE, META_JSON_COLUMN, PHASE_COLUMNS
+
+#: Names accepted for the id column of meta.csv, in order of preference (case,
+#: spaces, ``_`` and ``-`` ignored).
+ID_COLUMNS: tuple[str, ...] = (
+    "id", "sample_id", "sample", "sample_name", "episode_id", "episode", "file", "filename",
+    "file_name", "name", "trial", "trial_id", "run", "run_id", "recording",
+)  # fmt: skip
+#: Names accepted for the label column of meta.csv, in order of preference.
+LABEL_COLUMNS: tuple[str, ...] = (
+    "outcome", "label", "labels", "class", "class_name", "result", "status", "target",
+    "category", "state", "y",
+)  # fmt: skip
+#: Label spellings, compared lower-case with everything but letters removed.
+LABEL_SPELLINGS: dict[str, Outcome] = {
+    "mounted": Outcome.MOUNTED,
+    "notmounted": Outcome.NOT_MOUNTED,
+    "unmounted": Outcome.NOT_MOUNTED,
+    "jammed": Outcome.JAMMED,
+    "jam": Outcome.JAMMED,
+}
+
+
+@dataclass
+class MetaRow:
+    """One row of meta.csv, parsed, with the problems found on it."""
+
+    line: int
+    id: str
+    outcome: Outcome | None = None
+    source: str = "real"
+    period: float | None = None
+    phase_starts: dict[int, float] = field(default_factory=dict)
+    events: dict[str, float] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+    errors: list[DataError] = field(default_factory=list)
+    file: Path | None = None
+
+
+def _key(name: str) -> str:
+    """A column name or label reduced to lower-case letters and digits, for matching."""
+    return re.sub(r"[^0-9a-z]", "", name.lower())
+
+
+def _match_column(header_keys: list[str], aliases: Iterable[str]) -> int | None:
+    for alias in aliases:
+        if _key(alias) in header_keys:
+            return header_keys.index(_key(alias))
+    return None
+
+
+def read_meta(root: Path) -> list[MetaRow]:
+    """Read ``meta.csv``: one :class:`MetaRow` per listed episode, problems attached to rows.
+
+    :raises DataError: when the folder or meta.csv is missing or unusable as a whole.
+    """
+    if not root.is_dir():
+        raise DataError("no such folder: expected a dataset folder with meta.csv and data/", root)
+    path = root / META_FILE
+    if not path.is_file():
+        raise DataError(
+            f"no {META_FILE}: expected {META_FILE} listing each episode's id and outcome", root
+        )
+    text = read_text(path)
+    if not text.strip():
+        raise DataError(
+            "meta.csv is empty: expected a header with an id and an outcome column", path
+        )
+    problem = delimiter_problem(text.partition("\n")[0], path)
+    if problem is not None:
+        raise problem
+    reader = csv.reader(io.StringIO(text))
+    header = [h.strip() for h in next(reader)]
+    if len(header) > 1 and header[-1] == "":
+        header.pop()
+    keys = [_key(h) for h in header]
+    id_col = _match_column(keys, ID_COLUMNS)
+    label_col = _match_column(keys, LABEL_COLUMNS)
+    for col, what, aliases in ((id_col, "id", ID_COLUMNS), (label_col, "label", LABEL_COLUMNS)):
+        if col is None:
+            raise DataError(
+                f"no recognisable {what} column: expected one named {', '.join(aliases)} (any case); "
+                f"found {', '.join(header)}",
+                path, row=1,
+            )  # fmt: skip
+    rows = []
+    for fields in reader:
+        if not any(f.strip() for f in fields):
+            continue
+        rows.append(_meta_row(reader.line_num, fields, header, id_col, label_col, path))
+    if not rows:
+        raise DataError("meta.csv has a header but lists no episodes", path, row=1)
+    _mark_duplicates(rows, header[id_col], path)
+    return rows
+
+
+def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:
+    if len(fields) == len(header) + 1 and fields[-1].strip() == "":
+        fields = fields[:-1]
+    row = MetaRow(line=line, id="")
+    if len(fields) != len(header):
+        row.errors.append(
+            DataError(f"the row has {len(fields)} fields: the header has {len(header)}", path, line)
+        )
+        fields = fields + [""] * (len(header) - len(fields))
+    raw_id = fields[id_col].strip().replace("\\", "/").rsplit("/", 1)[-1]
+    row.id = raw_id[:-4] if raw_id.lower().endswith(".csv") else raw_id
+    if not row.id:
+        row.errors.append(
+            DataError("empty id: expected the stem of a file in data/", path, line, header[id_col])
+        )
+    label = fields[label_col].strip()
+    row.outcome = LABEL_SPELLINGS.get(re.sub(r"[^a-z]", "", label.lower()))
+    if row.outcome is None:
+        what = "empty label" if not label else f"unknown label {label!r}"
+        row.errors.append(DataError(
+            f"{what}: expected mounted, not_mounted or jammed (any case; spaces, '_' or '-' between words)",
+            path, line, header[label_col],
+        ))  # fmt: skip
+    for j, name in enumerate(header):
+        cell = fields[j].strip()
+        if j in (id_col, label_col) or not cell:
+            continue
+        _project_field(row, name, cell, path)
+    starts = [row.phase_starts[c] for c in sorted(row.phase_starts)]
+    if starts != sorted(starts):
+        row.errors.append(
+            DataError(
+                "phase starts are out of order: expected alignment, backspin, screwing", path, line
+            )
+        )
+    return row
+
+
+def _project_field(row: MetaRow, name: str, cell: str, path: Path) -> None:
+    """One cell of meta.csv beyond id and label: the project's schema, else free metadata."""
+    lower = name.lower()
+    if lower == "source":
+        row.source = cell
+    elif lower == META_JSON_COLUMN:
+        try:
+            value = json.loads(cell)
+        except json.JSONDecodeError as error:
+            value, reason = None, f"not valid JSON ({error.msg} at character {error.pos})"
+        else:
+            reason = "" if isinstance(value, dict) else "not a JSON object"
+        if reason:
+            row.errors.append(
+                DataError(f"{reason}: expected a JSON object of metadata", path, row.line, name)
+            )
+        else:
+            row.meta.update(value)
+    elif (
+        lower == "period"
+        or lower in PHASE_COLUMNS
+        or lower in EVENTS
+        or lower.startswith(EVENT_PREFIX)
+    ):
+        number = parse_number(cell)
+        if number is None or not math.isfinite(number) or (lower == "period" and number <= 0):
+            expected = (
+                "a positive number of seconds"
+                if lower == "period"
+                else "a finite number of seconds"
+            )
+            row.errors.append(DataError(f"{cell!r} is not {expected}", path, row.line, name))
+        elif lower == "period":
+            row.period = number
+        elif lower in PHASE_COLUMNS:
+            row.phase_starts[PHASE_COLUMNS.index(lower)] = number
+        else:
+            row.events[lower.removeprefix(EVENT_PREFIX)] = number
+    else:
+        row.meta[name] = cell
+
+
+def _mark_duplicates(rows: list[MetaRow], id_name: str, path: Path) -> None:
+    lines: dict[str, list[int]] = defaultdict(list)
+    for row in rows:
+        if row.id:
+            lines[row.id].append(row.line)
+    for row in rows:
+        where = lines.get(row.id, [])
+        if len(where) > 1:
+            row.errors.append(DataError(
+                f"duplicate id {row.id!r}: listed on lines {', '.join(map(str, where))}; ids must be unique",
+                path, row.line, id_name,
+            ))  # fmt: skip

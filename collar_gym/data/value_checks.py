@@ -1,0 +1,96 @@
+"""The checks on a data file's values (finite, time increasing, float32 range) and its sampling."""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from collar_gym.data.channels import CHANNELS, COLUMNS
+from collar_gym.data.episode import SAMPLE_PERIOD
+from collar_gym.data.errors import DataError
+
+#: A step further than this factor from the median step counts as irregular sampling.
+IRREGULAR_STEP = 0.5
+#: Problems of one kind listed per file before the rest are counted in one line.
+MAX_LISTED = 10
+
+
+class Problems:
+    """Collects the problems of one file, listing at most :data:`MAX_LISTED` of each kind."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.errors: list[DataError] = []
+        self._count: Counter[str] = Counter()
+
+    def add(
+        self, kind: str, message: str, row: int | None = None, column: str | None = None
+    ) -> None:
+        self._count[kind] += 1
+        if self._count[kind] <= MAX_LISTED:
+            self.errors.append(DataError(message, self.path, row, column))
+
+    def close(self) -> list[DataError]:
+        for kind, n in self._count.items():
+            if n > MAX_LISTED:
+                self.errors.append(DataError(f"{n - MAX_LISTED} more {kind} not listed", self.path))
+        return self.errors
+
+
+def check_values(
+    values: np.ndarray, reported, lines: np.ndarray, problems: Problems
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """NaN and infinity, time that does not increase, values beyond float32.
+
+    :return: time (float64, contiguous), signals (float32) and the median time step.
+    """
+    bad = ~np.isfinite(values)
+    if reported is not None:
+        bad &= ~reported
+    for r, c in np.argwhere(bad):
+        kind = "NaN" if np.isnan(values[r, c]) else "infinity"
+        problems.add(
+            "NaN or infinite values",
+            f"{kind} is not allowed: expected a finite number",
+            int(lines[r]),
+            COLUMNS[c],
+        )
+    time = values[:, 0]
+    for i in np.flatnonzero(np.diff(time) <= 0):
+        problems.add(
+            "times that do not increase",
+            f"time {float(time[i + 1])!r} does not increase from {float(time[i])!r} on line {lines[i]}: "
+            "time must grow strictly from row to row",
+            int(lines[i + 1]), "time",
+        )  # fmt: skip
+    with np.errstate(over="ignore"):
+        signals = values[:, 1:].astype(np.float32)
+    for r, c in np.argwhere(np.isfinite(values[:, 1:]) & ~np.isfinite(signals)):
+        problems.add(
+            "values beyond float32",
+            f"{float(values[r, c + 1])!r} does not fit a float32",
+            int(lines[r]),
+            CHANNELS[c],
+        )
+    steps = np.diff(time)
+    period = float(np.median(steps)) if steps.size and np.all(steps > 0) else SAMPLE_PERIOD
+    return np.ascontiguousarray(time), signals, period
+
+
+def sampling_warnings(time: np.ndarray, lines: np.ndarray, path: Path) -> list[DataError]:
+    """A warning when some time steps stray far from the median step."""
+    steps = np.diff(time)
+    if steps.size < 2:
+        return []
+    median = float(np.median(steps))
+    irregular = np.flatnonzero(np.abs(steps - median) > IRREGULAR_STEP * median)
+    if not irregular.size:
+        return []
+    first = int(irregular[0])
+    return [DataError(
+        f"irregular sampling: {irregular.size} of {steps.size} time steps differ from the median "
+        f"step {median:.6g} s by more than {IRREGULAR_STEP:.0%} (first: {steps[first]:.6g} s)",
+        path, row=int(lines[first + 1]), column="time",
+    )]  # fmt: skip

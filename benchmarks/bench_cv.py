@@ -5,7 +5,7 @@ and the epochs); the rest of the wall time is the cross-validation's own work:
 pre-processing fitted per fold (synchronisation, outlier cleaning, PAA, normalisation),
 the splits and the scoring. Both come from the same run.
 
-    /work/venv/bin/python benchmarks/bench_cv.py [--data PATH] [--model cnn] [--folds 10]
+    python benchmarks/bench_cv.py [--data PATH] [--model cnn] [--folds 10]
 """
 
 from __future__ import annotations

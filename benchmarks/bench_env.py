@@ -15,7 +15,7 @@ Measures, all environments made through ``gymnasium.make`` / ``gymnasium.make_ve
    gymnasium and collar_gym, and make no environment). Goals: step rate at least 1.5x
    CartPole-v1's, memory under 2x.
 
-Run: ``/work/venv/bin/python benchmarks/bench_env.py [--dataset PATH]`` (default: the
+Run: ``python benchmarks/bench_env.py [--dataset PATH]`` (default: the
 embedded default dataset, generated and cached on first use).
 """
 

@@ -20,7 +20,7 @@ both are printed. Times are in ms and as a fraction of the 12 ms control cycle (
 <= 0.1 cycle for all but the largest ViT), with ``update`` also against a reference
 measured in the same run: the pipeline's own ``transform_prefix`` on a full-length stream.
 
-Run: ``/work/venv/bin/python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
+Run: ``python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
 [--no-trace] [--only vit,cnn] [--episodes 3]``
 """
 

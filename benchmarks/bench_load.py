@@ -5,7 +5,7 @@ temporary folder, then measures the first load (CSV parsing, building the cache)
 cached load (memory-mapped; the first in a process checks every episode's checksum, later
 ones only the cheap checks), in the same run. Goal: cached load under 1 s, checksums included.
 
-    /work/venv/bin/python benchmarks/bench_load.py [--episodes 479] [--rows 5000]
+    python benchmarks/bench_load.py [--episodes 479] [--rows 5000]
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Simulator speed: simulated seconds per CPU second for whole episodes, and the simulator's
 physics step rate against bare ``mujoco.mj_step`` on the same model, measured in one run.
 
-    /work/venv/bin/python benchmarks/bench_sim.py [--episodes 6]
+    python benchmarks/bench_sim.py [--episodes 6]
 
 CPU time (``time.process_time``) is reported beside wall time: on a shared machine it is
 the figure that says what one core does. Goal: a 60 s episode in at most 0.3 s of one core.

@@ -1,6 +1,6 @@
 """The paper's deep classifiers on raw time series, imbalance treatments and the study."""
 
-# models, estimator, treatments, artifacts, online scoring (helper E)
+# models, estimator, treatments, artifacts, online scoring
 from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import MODELS, build_model, search_space

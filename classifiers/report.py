@@ -356,7 +356,7 @@ def write_report(runs: list[Run], out: Path, meta: dict[str, Any]) -> Path:
         "",
         paper_comparison(runs),
         "",
-        "## Difficulty of the task (item 9)",
+        "## Difficulty of the task",
         "",
         difficulty(runs),
         "",

@@ -12,7 +12,7 @@ sure, and calls most good assemblies failures, has a high mounted precision whil
 mounted recall collapses and the line scraps good collars. Nothing in the objective
 rewards catching jams either (the paper's Original rows reach 0.95 precision with 0.00
 jammed recall). The task cost prices every kind of error at once (a jam passed as mounted
-10, a failed mount passed 5, a false alarm 1), so neither degenerate answer pays off.
+10, a failed mount passed 5, a false alarm 2), so neither degenerate answer pays off.
 
 Storage
 -------

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-#: Columns of a per-episode CSV file, in the dataset's order (REFERENCE.md).
+#: Columns of a per-episode CSV file, in the order of the public dataset's header.
 COLUMNS: tuple[str, ...] = (
     "time",
     "x", "y", "z", "rotx", "roty", "rotz",

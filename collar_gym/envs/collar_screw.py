@@ -86,7 +86,7 @@ class CollarScrewEnv(gym.Env):
 
     - *cost_verdict*: ``matrix[true outcome, verdict]`` on the step that decides (default
       matrix: jam called mounted 10, failed mount called mounted 5, jam called not mounted
-      3, false alarm 1, failed mount called jammed 0.5, right verdict 0).
+      3, false alarm 2, failed mount called jammed 0.5, right verdict 0).
     - *cost_time*: ``time_cost`` per second of recording observed by a *wait* step (the
       line's cycle time); deciding itself takes no time.
     - *cost_damage*: ``damage_cost`` per second between the episode's ``jam_onset`` event
@@ -134,8 +134,8 @@ class CollarScrewEnv(gym.Env):
     | `window`      | int                   | `64`        | samples per observation: 0.77 s at 12 ms, about the span of a torque blip or of a thread start dropping in, and short enough for a small MLP |
     | `stride`      | int                   | `1`         | samples a *wait* advances (1 = one 12 ms RSI cycle); larger values shorten episodes for RL |
     | `costs`       | `TaskCosts` or None   | `None`      | cost matrix and time weights; None: :data:`~collar_gym.costs.DEFAULT_COSTS` |
-    | `time_cost`   | float or None         | `None`      | cost per second waited; None: `costs.time_cost` (0.005 by default: a 60 s recording costs 0.3, less than a third of a false alarm) |
-    | `damage_cost` | float or None         | `None`      | cost per second screwed after a jam's onset; None: `costs.damage_cost` (0.1 by default: 10 s on a jam cost a false alarm) |
+    | `time_cost`   | float or None         | `None`      | cost per second waited; None: `costs.time_cost` (0.005 by default: a 60 s recording costs 0.3, under a sixth of a false alarm) |
+    | `damage_cost` | float or None         | `None`      | cost per second screwed after a jam's onset; None: `costs.damage_cost` (0.1 by default: 20 s on a jam cost a false alarm) |
     | `sim_params`  | `SimParams` or None   | `None`      | protocol and model parameters of the simulator (`"sim"` only); None: the lab's protocol |
     | `render_mode` | str or None           | `None`      | `"rgb_array"`: replay draws the signals seen so far with the decision marked; sim renders the MuJoCo scene |
 

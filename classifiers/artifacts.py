@@ -307,5 +307,12 @@ def train_artifact(
         )
     X, y = pipeline.fit_transform(train)
     classifier.fit(X, y)
-    priors = np.bincount(y, minlength=len(CLASSES)) / len(y)
-    return Artifact(classifier, pipeline, periods[0], priors, CLASSES, meta)
+    return Artifact(classifier, pipeline, periods[0], class_priors(y), CLASSES, meta)
+
+
+def class_priors(labels: np.ndarray) -> np.ndarray:
+    """The frequency of each class of :data:`~collar_gym.data.CLASSES` among ``labels``."""
+    labels = np.asarray(labels, dtype=np.int64)
+    if labels.size == 0:
+        raise ValueError("class priors of no labels: expected at least one training episode")
+    return np.bincount(labels, minlength=len(CLASSES)) / labels.size

@@ -182,7 +182,7 @@ def model_input_shape(
 ) -> tuple[int, int] | None:
     """(time steps, channels) the pre-processing gives the model, or None while lengths vary."""
     pipeline = Pipeline(channels=inputs, **preprocessing)
-    steps = pipeline.segments if pipeline.segments is not None else pipeline.length
+    steps = pipeline.steps
     return None if steps is None else (steps, len(resolve_channels(inputs, channels)))
 
 

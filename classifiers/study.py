@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from classifiers.artifacts import Artifact
+from classifiers.artifacts import Artifact, class_priors
 from classifiers.cv import RunSpec, train_and_score
 from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
 from classifiers.models import MODELS
@@ -215,7 +215,7 @@ def run_study(
             "test": _jsonable(scored.metrics),
         }
         runs.append(run)
-        priors = np.bincount(train.labels, minlength=3) / len(train)
+        priors = class_priors(train.labels)
         Artifact(
             scored.estimator, scored.pipeline, train[0].period, priors, meta={"run": run_key(run)}
         ).save(out / "models" / run_key(run))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from classifiers.artifacts import Artifact, train_artifact
+from classifiers.artifacts import Artifact, class_priors, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
 from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, DataError, Dataset, Episode
 from collar_gym.preprocessing.pipeline import Pipeline
@@ -121,3 +121,9 @@ def test_artifact_needs_matching_parts() -> None:
         Artifact(art.classifier, other, SAMPLE_PERIOD)
     with pytest.raises(ValueError, match="not fitted"):
         Artifact(TimeSeriesClassifier(), art.pipeline, SAMPLE_PERIOD)
+
+
+def test_class_priors_count_every_class_even_absent_ones():
+    np.testing.assert_allclose(class_priors(np.array([0, 0, 2])), [2 / 3, 0, 1 / 3])
+    with pytest.raises(ValueError, match="no labels"):
+        class_priors(np.array([], dtype=np.int64))

@@ -110,3 +110,27 @@ def test_skip_report_is_cached_and_options_are_separate(folder, cache, monkeypat
 def test_no_cache_writes_nothing(folder, cache):
     load_dataset(folder, cache=False)
     assert not (cache / "datasets").exists()
+
+
+def test_dataset_cache_entry_names_the_entry_load_dataset_writes(folder, cache):
+    from collar_gym.data import dataset_cache_entry
+
+    assert not dataset_cache_entry(folder).exists()
+    load_dataset(folder)
+    assert entries(cache) == [dataset_cache_entry(folder).name]
+    assert (dataset_cache_entry(folder) / "signals.npy").is_file()
+    assert dataset_cache_entry(folder, extra_columns="keep") != dataset_cache_entry(folder)
+    load_dataset(folder, extra_columns="keep")
+    assert dataset_cache_entry(folder, extra_columns="keep").is_dir()
+
+
+def test_dataset_cache_entry_takes_load_datasets_defaults():
+    import inspect
+
+    from collar_gym.data import dataset_cache_entry
+
+    entry = inspect.signature(dataset_cache_entry).parameters
+    load = inspect.signature(load_dataset).parameters
+    shared = set(entry) - {"path"}
+    assert shared == set(load) - {"path", "cache"}
+    assert {n: entry[n].default for n in shared} == {n: load[n].default for n in shared}

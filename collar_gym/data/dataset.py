@@ -20,6 +20,13 @@ TEST_SIZE = 0.2
 Split = Literal["train", "test", "all"]
 
 
+def check_split(name: str) -> Split:
+    """``name`` when it names a part of the fixed split, else a ValueError listing the names."""
+    if name not in ("train", "test", "all"):
+        raise ValueError(f"unknown split {name!r}: expected 'train', 'test' or 'all'")
+    return name  # type: ignore[return-value]
+
+
 @dataclass
 class LoadReport:
     """What a load left out, and why.
@@ -131,10 +138,8 @@ class Dataset(Sequence[Episode]):
 
     def split(self, name: Split, seed: int = SPLIT_SEED) -> Dataset:
         """One part of the fixed split by name: ``train``, ``test`` or ``all``."""
-        if name == "all":
+        if check_split(name) == "all":
             return self
-        if name not in ("train", "test"):
-            raise ValueError(f"unknown split {name!r}: expected 'train', 'test' or 'all'")
         train, test = self.train_test_split(seed)
         return train if name == "train" else test
 

@@ -17,13 +17,17 @@ from collar_gym.data.layout import ExtraColumns, OnError
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import MetaRow, read_meta
 
+#: load_dataset's defaults, shared with :func:`dataset_cache_entry` so both name one entry.
+DEFAULT_ON_ERROR: OnError = "raise"
+DEFAULT_EXTRA_COLUMNS: ExtraColumns = "ignore"
+
 
 def load_dataset(
     path: str | Path,
     *,
-    on_error: OnError = "raise",
+    on_error: OnError = DEFAULT_ON_ERROR,
     cache: bool = True,
-    extra_columns: ExtraColumns = "ignore",
+    extra_columns: ExtraColumns = DEFAULT_EXTRA_COLUMNS,
     cache_key: Literal["stat", "content"] | None = None,
 ) -> Dataset:
     """Load a dataset folder in the public layout.
@@ -46,22 +50,43 @@ def load_dataset(
     :raises DataError: for a missing or unusable folder, meta.csv or data/, and in strict mode
         for the first bad episode.
     """
-    if on_error not in ("raise", "skip"):
-        raise ValueError(f"on_error={on_error!r}: expected 'raise' or 'skip'")
-    if extra_columns not in ("ignore", "keep"):
-        raise ValueError(f"extra_columns={extra_columns!r}: expected 'ignore' or 'keep'")
     root = Path(path).expanduser()
-    store = (
-        DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns}, cache_key)
-        if cache
-        else None
-    )
+    store = _cache(root, on_error, extra_columns, cache_key) if cache else None
     dataset = store.load() if store is not None else None
     if dataset is None:
         dataset = _parse_dataset(root, on_error, extra_columns)
         dataset = store.store(dataset) if store is not None else read_only(dataset)
     _warn(dataset.report)
     return dataset
+
+
+def dataset_cache_entry(
+    path: str | Path,
+    *,
+    on_error: OnError = DEFAULT_ON_ERROR,
+    extra_columns: ExtraColumns = DEFAULT_EXTRA_COLUMNS,
+    cache_key: Literal["stat", "content"] | None = None,
+) -> Path | None:
+    """The cache entry folder that :func:`load_dataset` with the same arguments reads or writes.
+
+    For files kept beside a folder's entry (the environment's replay table), so they follow
+    the same key. The folder may not exist (not loaded yet, or since changed).
+
+    :return: the entry's folder, or None when the folder's content cannot be keyed (no meta.csv
+        or data/).
+    """
+    return _cache(Path(path).expanduser(), on_error, extra_columns, cache_key).folder
+
+
+def _cache(
+    root: Path, on_error: OnError, extra_columns: ExtraColumns, cache_key: str | None
+) -> DatasetCache:
+    """The cache entry of ``root`` loaded with these options (checked)."""
+    if on_error not in ("raise", "skip"):
+        raise ValueError(f"on_error={on_error!r}: expected 'raise' or 'skip'")
+    if extra_columns not in ("ignore", "keep"):
+        raise ValueError(f"extra_columns={extra_columns!r}: expected 'ignore' or 'keep'")
+    return DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns}, cache_key)
 
 
 def _parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) -> Dataset:

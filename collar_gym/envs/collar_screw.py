@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
-from collar_gym.data import CLASSES, PHASES, Dataset, Episode, resolve_channels
+from collar_gym.data import CLASSES, PHASES, Dataset, Episode, check_split, resolve_channels
 from collar_gym.envs.live import LiveWindow
 from collar_gym.envs.replay import fit_normaliser, memory_table, shared_table
 
@@ -445,22 +445,21 @@ def _load(dataset: str | PathLike[str] | Dataset | None) -> tuple[Dataset, Path 
     """
     if isinstance(dataset, Dataset):
         return dataset, None
-    from collar_gym.data.cache import DatasetCache
+    from collar_gym.data import dataset_cache_entry
     from collar_gym.sources import resolve_dataset
 
     data = resolve_dataset(dataset)
     if data.root is None:
         return data, None
     # the entry of the folder's content as resolve_dataset loaded it (default options)
-    entry = DatasetCache(Path(data.root), {"on_error": "raise", "extra_columns": "ignore"}).folder
+    entry = dataset_cache_entry(data.root)
     return data, entry if entry is not None and entry.is_dir() else None
 
 
 def _split_positions(dataset: Dataset, name: str) -> np.ndarray:
     """Positions of one part of the dataset's fixed split, or an error saying why there is none."""
     where = f" at {dataset.root}" if dataset.root else ""
-    if name not in ("train", "test", "all"):
-        raise ValueError(f"unknown split {name!r}: expected 'train', 'test' or 'all'")
+    check_split(name)
     if len(dataset) == 0:
         raise ValueError(f"the dataset{where} has no episodes")
     if name == "all":

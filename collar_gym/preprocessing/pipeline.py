@@ -150,11 +150,15 @@ class Pipeline:
         return self.channels_ is not None
 
     @property
+    def steps(self) -> int | None:
+        """Time steps of the output: ``segments`` with PAA, else ``length``; None while lengths vary."""
+        return self.segments if self.segments is not None else self.length
+
+    @property
     def output_shape(self) -> tuple[int, int] | None:
         """(L, C) of :meth:`transform_episode`, or None while lengths vary (no length, no PAA)."""
         self._check_fitted()
-        steps = self.segments if self.segments is not None else self.length
-        return None if steps is None else (steps, len(self.channels_))
+        return None if self.steps is None else (self.steps, len(self.channels_))
 
     def _check_fitted(self) -> None:
         if not self.fitted:
@@ -321,8 +325,7 @@ class Pipeline:
         if start is None or len(x) == 0:
             if not pad:
                 return np.zeros((0, len(self.channels_)), dtype=np.float32)
-            steps = self.segments if self.segments is not None else self.length
-            mean = np.broadcast_to(self.normaliser_.mean_, (steps or 0, len(self.channels_)))
+            mean = np.broadcast_to(self.normaliser_.mean_, (self.steps or 0, len(self.channels_)))
             return self._finish(mean)
         x = x[start:]
         if pad:

@@ -115,7 +115,7 @@ def main() -> None:
 
     train = Dataset([stream_episode(i, CLASSES[i % 3]) for i in range(6)])
     pipe = Pipeline(channels="ft+rot", clean=False)
-    X, y = pipe.fit_transform(train)
+    X, y = pipe.fit_select(train)
     streams = [stream_episode(99 + i, "mounted", args.seconds) for i in range(args.episodes)]
     stream = streams[0]
     ref = [

@@ -305,7 +305,7 @@ def train_artifact(
         raise ValueError(
             f"training episodes have different sample periods {periods}: resample them first"
         )
-    X, y = pipeline.fit_transform(train)
+    X, y = pipeline.fit_select(train)
     classifier.fit(X, y)
     return Artifact(classifier, pipeline, periods[0], class_priors(y), CLASSES, meta)
 

@@ -101,7 +101,7 @@ def train_and_score(
             f"need episodes to train and to score on, got {len(train)} and {len(evaluate)}"
         )
     pipeline = spec.pipeline()
-    x, y = pipeline.fit_transform(train)  # outlier cleaning may leave some training episodes out
+    x, y = pipeline.fit_select(train)  # outlier cleaning may leave some training episodes out
     estimator = spec.estimator(estimator_cls)
     start = time.perf_counter()
     estimator.fit(x, y)

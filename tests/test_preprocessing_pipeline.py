@@ -5,6 +5,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from sklearn.base import clone
 
 from collar_gym.data import CHANNELS, DataError, Dataset
 from collar_gym.preprocessing import DEFAULT_LENGTH, DEFAULT_SEGMENTS, Pipeline
@@ -34,10 +35,10 @@ def test_defaults_match_the_documented_protocol():
     assert (pipe.length, pipe.segments) == (DEFAULT_LENGTH, DEFAULT_SEGMENTS) == (5000, 200)
 
 
-def test_fit_transform_shapes_dtype_and_train_statistics():
+def test_fit_select_shapes_dtype_and_train_statistics():
     data = contact_dataset()
     pipe = small_pipeline()
-    x, y = pipe.fit_transform(data)
+    x, y = pipe.fit_select(data)
     assert x.dtype == np.float32 and x.shape == (len(pipe.kept_ids_), 30, 6)
     assert pipe.output_shape == (30, 6) and pipe.channels_ == ("fx", "fy", "fz", "mx", "my", "mz")
     np.testing.assert_array_equal(y, [data.by_id(i).label for i in pipe.kept_ids_])
@@ -59,6 +60,34 @@ def test_outlier_is_removed_from_training_but_never_from_test():
     test = Dataset([train[5], contact_episode("t1", "jammed", seed=5)])
     assert pipe.transform(test).shape == (2, 30, 6)  # the test outlier is transformed, not dropped
     assert small_pipeline(clean=False).fit(Dataset(train)).kept_ids_ == [e.id for e in train]
+
+
+def test_fit_transform_is_fit_then_transform_of_every_episode():
+    train = list(contact_dataset())
+    train[5] = contact_episode("huge", "mounted", contact=50, length=360, seed=77, push=2500.0)
+    data = Dataset(train)
+    pipe = small_pipeline()
+    x = pipe.fit_transform(data)
+    assert "huge" not in pipe.kept_ids_  # cleaning left it out of fitting, not of the output
+    assert isinstance(x, np.ndarray) and x.shape == (len(data), 30, 6)
+    np.testing.assert_array_equal(x, small_pipeline().fit(data).transform(data))
+    kept, y = small_pipeline().fit_select(data)
+    assert len(kept) == len(y) == len(pipe.kept_ids_) < len(data)
+
+
+def test_scikit_learn_clone_and_set_params():
+    data = contact_dataset()
+    pipe = small_pipeline(channels=("fz", "mz"), length=np.int64(300), clean=False).fit(data)
+    copy = clone(pipe)
+    assert copy.get_params() == pipe.get_params() and not copy.fitted
+    assert copy.get_params()["channels"] == ["fz", "mz"] and type(copy.length) is int
+    np.testing.assert_array_equal(copy.fit(data).transform(data), pipe.transform(data))
+    assert copy.set_params(segments=10) is copy and copy.get_params()["segments"] == 10
+    assert copy.fit(data).transform(data).shape == (len(data), 10, 2)
+    with pytest.raises(ValueError, match="segments must be at least 1"):
+        copy.set_params(segments=0).fit(data)
+    with pytest.raises(ValueError, match="Invalid parameter 'segmnets'"):
+        copy.set_params(segmnets=5)
 
 
 def test_normaliser_is_fitted_on_the_training_part_only():
@@ -86,7 +115,7 @@ def test_variable_lengths_without_length_or_paa():
     data = contact_dataset(6)
     pipe = Pipeline(length=None, segments=None, clean=False)
     with pytest.raises(ValueError, match="outputs differ in shape"):
-        pipe.fit_transform(data)
+        pipe.fit_select(data)
     assert pipe.output_shape is None
     assert len(pipe.transform_episode(data[0])) == len(data[0]) - 40  # cut at contact only
     assert pipe.transform(data.subset([])).shape == (0, 0, 6)
@@ -96,7 +125,7 @@ def test_constant_channel_gives_no_nan():
     data = contact_dataset()
     for e in data:
         e.signals[:, CHANNELS.index("mz")] = 3.0
-    x, _ = small_pipeline().fit_transform(data)
+    x, _ = small_pipeline().fit_select(data)
     assert np.isfinite(x).all() and np.all(x[..., 5] == 0)
 
 

@@ -13,6 +13,11 @@ Outlier cleaning (:func:`~.outliers.clean_outliers`) runs in :meth:`Pipeline.fit
 on the synchronised training episodes, before the normaliser is fitted: it chooses what
 to learn from and never drops an episode given to :meth:`Pipeline.transform`.
 
+The scikit-learn transformer contract holds: ``get_params``/``set_params``, ``clone``,
+``fit`` then ``transform``, and ``fit_transform(d)`` equal to ``fit(d).transform(d)`` (one
+row per episode given). The training input with the labels of the episodes cleaning kept
+comes from :meth:`Pipeline.fit_select`, the one method that returns labels.
+
 Default length: after contact the protocol runs a 20 s alignment ("adjust") phase, a
 backspin until the thread start drops (at most about one turn: 12 s at the simulator's
 30 degrees/s, 6 s for half a turn), a short pause, then 300 degrees of screwing at
@@ -35,6 +40,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin
 
 from collar_gym.data import DataError, Dataset, Episode, resolve_channels
 from collar_gym.preprocessing.length import Pad, fix_length
@@ -62,7 +68,7 @@ DEFAULT_SEGMENTS = 200
 FORMAT_VERSION = 1
 
 
-class Pipeline:
+class Pipeline(TransformerMixin, BaseEstimator):
     """Synchronise, select channels, fix the length, PAA and normalise; fitted on training data.
 
     :param channels: channel group (``"ft"``, ``"ft+rot"``, ``"all"``) or names.
@@ -96,13 +102,9 @@ class Pipeline:
         outlier_threshold: float = OUTLIER_THRESHOLD,
         outlier_by_class: bool = True,
     ) -> None:
-        if length is not None and length < 1:
-            raise ValueError(f"length must be at least 1 or None, got {length}")
-        if segments is not None and segments < 1:
-            raise ValueError(f"segments must be at least 1 or None, got {segments}")
-        if pad not in ("edge", "zero"):
-            raise ValueError(f"unknown pad mode {pad!r}: expected 'edge' or 'zero'")
-        self.channels = channels if isinstance(channels, str) else list(channels)
+        # converted to JSON types as given; a value already converted is kept as it is, so
+        # that scikit-learn's clone finds its own parameters back
+        self.channels = channels if isinstance(channels, str | list) else list(channels)
         self.sync = bool(sync)
         self.clean = bool(clean)
         self.length = None if length is None else int(length)
@@ -115,6 +117,7 @@ class Pipeline:
         self.min_contact_samples = int(min_contact_samples)
         self.outlier_threshold = float(outlier_threshold)
         self.outlier_by_class = bool(outlier_by_class)
+        self._check_params()
         # Fitted state.
         self.input_channels_: tuple[str, ...] | None = None
         self.channels_: tuple[str, ...] | None = None
@@ -123,23 +126,16 @@ class Pipeline:
         self.kept_ids_: list[str] | None = None
 
     # ----------------------------------------------------------------- parameters
-    def get_params(self) -> dict[str, Any]:
-        """The constructor arguments, JSON-ready."""
-        return {
-            "channels": self.channels,
-            "sync": self.sync,
-            "clean": self.clean,
-            "length": self.length,
-            "segments": self.segments,
-            "pad": self.pad,
-            "normalise": self.normalise,
-            "contact_threshold": self.contact_threshold,
-            "contact_k": self.contact_k,
-            "baseline_samples": self.baseline_samples,
-            "min_contact_samples": self.min_contact_samples,
-            "outlier_threshold": self.outlier_threshold,
-            "outlier_by_class": self.outlier_by_class,
-        }
+    # get_params (the constructor arguments, JSON-ready) and set_params: BaseEstimator's
+
+    def _check_params(self) -> None:
+        """The checks of the constructor, run again by :meth:`fit` after ``set_params``."""
+        if self.length is not None and self.length < 1:
+            raise ValueError(f"length must be at least 1 or None, got {self.length}")
+        if self.segments is not None and self.segments < 1:
+            raise ValueError(f"segments must be at least 1 or None, got {self.segments}")
+        if self.pad not in ("edge", "zero"):
+            raise ValueError(f"unknown pad mode {self.pad!r}: expected 'edge' or 'zero'")
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
@@ -194,7 +190,7 @@ class Pipeline:
         return self._shape(episode.select(self.channels_).signals)
 
     # ----------------------------------------------------------------- fit / transform
-    def fit(self, dataset: Dataset) -> Pipeline:
+    def fit(self, dataset: Dataset, y: None = None) -> Pipeline:
         """Fit on training episodes: clean outliers (if ``clean``), then the normaliser.
 
         Every training episode must come into contact when ``sync`` is on; those that do
@@ -202,12 +198,23 @@ class Pipeline:
         :attr:`kept_ids_` the ids the normaliser was fitted on.
 
         :param dataset: the training part only.
+        :param y: unused (scikit-learn's signature): the labels come with the episodes.
         :return: self.
         """
         self._fit(dataset)
         return self
 
-    def fit_transform(self, dataset: Dataset) -> tuple[np.ndarray, np.ndarray]:
+    def fit_transform(self, dataset: Dataset, y: None = None) -> np.ndarray:
+        """``fit(dataset).transform(dataset)``: every episode, none removed, float32 (N, L, C).
+
+        For the training input, which leaves out the episodes outlier cleaning removed,
+        use :meth:`fit_select`.
+
+        :param y: unused (scikit-learn's signature).
+        """
+        return self.fit(dataset).transform(dataset)
+
+    def fit_select(self, dataset: Dataset) -> tuple[np.ndarray, np.ndarray]:
         """Fit on ``dataset`` and transform the episodes kept by outlier cleaning.
 
         :return: ``(X, y)``: float32 (N_kept, L, C) and the class indices of the kept
@@ -227,6 +234,7 @@ class Pipeline:
 
     def _fit(self, dataset: Dataset) -> tuple[Dataset, list[np.ndarray]]:
         """Fit, and return the kept episodes with their shaped (un-normalised) arrays."""
+        self._check_params()
         if len(dataset) == 0:
             raise ValueError("cannot fit the pipeline on an empty dataset")
         channel_sets = {e.channels for e in dataset}

@@ -6,6 +6,21 @@ import numpy as np
 import pytest
 
 from collar_gym.data import CHANNELS, SAMPLE_PERIOD, Dataset, Episode
+from collar_gym.paths import CACHE_ENV
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _temporary_cache(tmp_path_factory):
+    """Every cache the suite writes goes to one temporary folder, never the user's.
+
+    Session-scoped, so what is expensive to build there (the default simulated dataset)
+    is built at most once per run; tests that need a cache of their own still set one.
+    Subprocesses inherit it through the environment.
+    """
+    folder = tmp_path_factory.mktemp("collar-gym-cache")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv(CACHE_ENV, str(folder))
+        yield folder
 
 
 def make_episode(

@@ -13,7 +13,7 @@ from agents.validation import STRIDE, WINDOW, calibrated_belief, split_validatio
 from classifiers.artifacts import train_artifact
 from classifiers.estimator import TimeSeriesClassifier
 from collar_gym.preprocessing import Pipeline
-from tests.test_agents_support import level_dataset
+from tests.support.agents import level_dataset
 
 
 @pytest.fixture(scope="module")

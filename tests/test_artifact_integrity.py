@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from classifiers.artifacts import Artifact, ArtifactError
-from tests.test_artifacts import small_artifact
+from tests.support.artifacts import small_artifact
 
 COMMAND = Path(sys.executable).with_name("collar-screw")
 

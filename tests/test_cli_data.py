@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from collar_gym.cli import app
 from collar_gym.data import write_dataset
 from tests.conftest import make_episode
-from tests.test_validate import EXPECTED, broken_folder
+from tests.support.folders import EXPECTED, broken_folder
 
 COMMAND = Path(sys.executable).with_name("collar-screw")
 

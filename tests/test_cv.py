@@ -8,7 +8,7 @@ import torch
 
 from classifiers.cv import RunSpec, cross_validate, train_and_score
 from classifiers.estimator import TimeSeriesClassifier
-from tests.test_cv_data import learnable_dataset
+from tests.support.learnable import learnable_dataset
 
 torch.set_num_threads(1)
 

@@ -124,9 +124,12 @@ def test_sim_frame(small_dataset):
         env.step(0)
     later = env.render()
     assert later.shape == frame.shape
-    env.step(1)
-    decided = env.render()  # the scene at the decision, not after the attempt played out
-    np.testing.assert_array_equal(decided, env.unwrapped._decision_frame)
+    env.step(1)  # a verdict: the simulator then plays the rest of the attempt out
+    decided = env.render()
+    # deciding takes no time: the scene shown is the one of the last wait, not the attempt's end
+    np.testing.assert_array_equal(decided, later)
+    played_out = env.unwrapped._live.render()
+    assert not np.array_equal(played_out, decided)
 
 
 @pytest.mark.render

@@ -119,11 +119,34 @@ def test_validation_part_is_real_and_never_treated(monkeypatch: pytest.MonkeyPat
     assert np.bincount(y[val_idx]).min() >= 1  # stratified: every class in validation
 
 
-def test_class_weights_accepted_forms_and_errors() -> None:
+def test_class_weights_accepted_forms_and_errors(monkeypatch: pytest.MonkeyPatch) -> None:
     X, y = separable()
-    for cw in (None, "balanced", np.array([1.0, 2.0, 4.0]), {2: 5.0}):
+    used = []
+    real = TimeSeriesClassifier._loss_weights
+
+    def spy(self, y_fit, treatment_weights):
+        used.append((y_fit, real(self, y_fit, treatment_weights)))
+        return used[-1][1]
+
+    def balanced(y_fit):  # n / (n_classes * count)
+        return len(y_fit) / (3 * np.bincount(y_fit))
+
+    monkeypatch.setattr(TimeSeriesClassifier, "_loss_weights", spy)
+    forms = [
+        (None, lambda y_fit: None),
+        ("balanced", balanced),
+        (np.array([1.0, 2.0, 4.0]), lambda y_fit: [1.0, 2.0, 4.0]),
+        ({2: 5.0}, lambda y_fit: [1.0, 1.0, 5.0]),
+    ]
+    for cw, expected in forms:
         TimeSeriesClassifier("mlp", epochs=1, class_weight=cw).fit(X, y)
+        y_fit, weights = used[-1]
+        if expected(y_fit) is None:
+            assert weights is None
+        else:
+            np.testing.assert_allclose(weights, expected(y_fit))
     TimeSeriesClassifier("mlp", epochs=1, treatment="cw").fit(X, y)
+    np.testing.assert_allclose(used[-1][1], balanced(used[-1][0]))
     with pytest.raises(ValueError, match="3 finite non-negative"):
         TimeSeriesClassifier("mlp", epochs=1, class_weight=[1.0, 2.0]).fit(X, y)
     with pytest.raises(ValueError, match="not in y"):

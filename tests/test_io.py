@@ -13,30 +13,12 @@ from hypothesis.extra.numpy import arrays
 from collar_gym.data import COLUMNS, DataError, Episode, Outcome, load_dataset, write_dataset
 from collar_gym.data.io import MAX_LISTED, read_episode_file
 from tests.conftest import make_episode
-
-HEADER = ",".join(COLUMNS)
+from tests.support.folders import HEADER, make_folder, rows_text
 
 
 @pytest.fixture(autouse=True)
 def _private_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "cache"))
-
-
-def rows_text(n: int = 5, first: int = 0, t0: float = 0.0) -> str:
-    """Data rows first..first+n-1 of the 19 columns: time t0 + 12 ms per row, cell j of row i is i + j/10."""
-    return "".join(
-        ",".join([repr(t0 + i * 0.012)] + [f"{i + j / 10:g}" for j in range(1, 19)]) + "\n"
-        for i in range(first, first + n)
-    )
-
-
-def make_folder(root: Path, meta: str, files: dict[str, str]) -> Path:
-    """A dataset folder from hand-written meta.csv text and data file texts."""
-    (root / "data").mkdir(parents=True)
-    (root / "meta.csv").write_text(meta)
-    for name, text in files.items():
-        (root / "data" / name).write_text(text)
-    return root
 
 
 def good_folder(root: Path, **changes: str) -> Path:

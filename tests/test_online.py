@@ -8,7 +8,7 @@ import torch
 
 from classifiers.online import OnlineScorer, fixed_input_forward, score_prefixes
 from collar_gym.data import CHANNELS
-from tests.test_artifacts import contact_episode, small_artifact
+from tests.support.artifacts import contact_episode, small_artifact
 
 torch.set_num_threads(1)
 

@@ -18,7 +18,7 @@ from agents.policies import (
 from agents.traces import record_traces
 from collar_gym.costs import DEFAULT_COSTS
 from collar_gym.data import SAMPLE_PERIOD
-from tests.test_agents_support import LENGTH, REVEAL, LevelScorer, level_env, reveal_step_time
+from tests.support.agents import LENGTH, REVEAL, LevelScorer, level_env, reveal_step_time
 
 END = (LENGTH - 1) * SAMPLE_PERIOD
 

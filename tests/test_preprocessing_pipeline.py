@@ -9,20 +9,7 @@ from sklearn.base import clone
 
 from collar_gym.data import CHANNELS, DataError, Dataset
 from collar_gym.preprocessing import DEFAULT_LENGTH, DEFAULT_SEGMENTS, Pipeline
-from tests.test_preprocessing_sync import contact_episode
-
-OUTCOMES = ["mounted"] * 12 + ["not_mounted"] * 6 + ["jammed"] * 6
-
-
-def contact_dataset(n: int = len(OUTCOMES), prefix: str = "p") -> Dataset:
-    return Dataset(
-        [
-            contact_episode(
-                f"{prefix}{i:03d}", o, contact=40 + 7 * (i % 5), length=330 + 13 * (i % 4), seed=i
-            )
-            for i, o in enumerate(OUTCOMES[:n])
-        ]
-    )
+from tests.support.contact import contact_dataset, contact_episode
 
 
 def small_pipeline(**kw) -> Pipeline:

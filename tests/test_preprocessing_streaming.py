@@ -5,8 +5,7 @@ import pytest
 
 from collar_gym.data import CHANNELS
 from collar_gym.preprocessing import Pipeline, StreamingTransform, prefix_rows
-from tests.test_preprocessing_pipeline import contact_dataset
-from tests.test_preprocessing_sync import contact_episode
+from tests.support.contact import contact_dataset, contact_episode
 
 CONFIGS = [
     {"length": 300, "segments": 30},  # 10 samples per segment

@@ -5,45 +5,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collar_gym.data import CHANNELS, SAMPLE_PERIOD, Episode
+from collar_gym.data import SAMPLE_PERIOD
 from collar_gym.preprocessing import (
     CONTACT_THRESHOLD_N,
     contact_deviation,
     first_contact_index,
     synchronise,
 )
-
-FORCE = [CHANNELS.index(c) for c in ("fx", "fy", "fz")]
-
-
-def contact_episode(
-    episode_id: str = "c0",
-    outcome: str = "mounted",
-    contact: int | None = 60,
-    length: int = 400,
-    seed: int = 0,
-    noise: float = 0.1,
-    push: float = 25.0,
-) -> Episode:
-    """Free air (sensor bias + noise) until ``contact``, then a force ramp to ``push`` N.
-
-    ``contact=None`` gives an episode that never touches the pin.
-    """
-    rng = np.random.default_rng(seed)
-    signals = np.cumsum(rng.normal(scale=0.05, size=(length, len(CHANNELS))), axis=0)
-    signals[:, FORCE] = np.array([0.8, -0.4, -6.0]) + rng.normal(scale=noise, size=(length, 3))
-    if contact is not None:
-        ramp = np.minimum(np.arange(length - contact) / 10.0 + 0.5, 1.0) * push
-        signals[contact:, FORCE[2]] -= ramp  # the pin pushes back along the axis
-        signals[contact:, FORCE[0]] += 0.2 * ramp  # and a little laterally
-    time = np.arange(length) * SAMPLE_PERIOD
-    phases = np.zeros(length, dtype=np.int8)
-    phases[length // 2 :] = 2
-    events = {} if contact is None else {"first_contact": float(time[contact])}
-    return Episode(
-        id=episode_id, outcome=outcome, signals=signals.astype(np.float32), time=time,
-        phases=phases, events=events, source="test",
-    )  # fmt: skip
+from tests.support.contact import FORCE, contact_episode
 
 
 @settings(max_examples=25, deadline=None)

@@ -9,7 +9,7 @@ import torch
 from agents import rl
 from agents.common import Belief
 from agents.evaluation import run_policy
-from tests.test_agents_support import STRIDE, WINDOW, LevelScorer, level_dataset, level_env
+from tests.support.agents import STRIDE, WINDOW, LevelScorer, level_dataset, level_env
 
 
 @pytest.fixture(autouse=True)

@@ -15,7 +15,7 @@ from classifiers.search import (
     search,
     study_name,
 )
-from tests.test_cv_data import learnable_dataset
+from tests.support.learnable import learnable_dataset
 
 torch.set_num_threads(1)
 optuna.logging.set_verbosity(optuna.logging.WARNING)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from classifiers.study import PROFILES, StudyConfig, profile_config, run_study
-from tests.test_cv_data import learnable_dataset
+from tests.support.learnable import learnable_dataset
 
 torch.set_num_threads(1)
 optuna.logging.set_verbosity(optuna.logging.WARNING)

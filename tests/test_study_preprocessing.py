@@ -15,8 +15,8 @@ from typer.testing import CliRunner
 from classifiers.preprocess import ConfigError, resolve_preprocessing
 from classifiers.study import StudyConfig, run_study
 from collar_gym.data import CHANNELS, Dataset, Episode, write_dataset
-from tests.test_cv_data import learnable_dataset
-from tests.test_preprocessing_sync import contact_episode
+from tests.support.contact import contact_episode
+from tests.support.learnable import learnable_dataset
 
 torch.set_num_threads(1)
 COMMAND = Path(sys.executable).with_name("collar-screw")

@@ -6,41 +6,7 @@ import pytest
 
 from collar_gym.data import validate_dataset, write_dataset
 from tests.conftest import make_episode
-from tests.test_io import HEADER, make_folder, rows_text
-
-
-def broken_folder(root):
-    """Seven listed episodes with six different problems, and an unlisted file."""
-    lines = (HEADER + "\n" + rows_text()).splitlines()
-    nan = lines[:3] + [lines[3].replace(",3,", ",nan,")] + lines[4:]
-    text = lines[:2] + [lines[2].replace(",1.1,", ",oops,")] + lines[3:]
-    backwards = lines[:5] + ["0.0" + lines[5][lines[5].index(",") :]]
-    files = {
-        "good.csv": "\n".join(lines) + "\n",
-        "nan.csv": "\n".join(nan) + "\n",
-        "text.csv": "\n".join(text) + "\n",
-        "backwards.csv": "\n".join(backwards) + "\n",
-        "header_only.csv": HEADER + "\n",
-        "semicolons.csv": "\n".join(lines).replace(",", ";") + "\n",
-        "stray.csv": "\n".join(lines) + "\n",
-    }
-    meta = "id,outcome\ngood,mounted\nnan,jammed\ntext,mounted\nbackwards,mounted\nheader_only,jammed\n"
-    meta += "semicolons,mounted\nmissing,mounted\nodd,exploded\ngood,jammed\n"
-    files["odd.csv"] = files["good.csv"]
-    return make_folder(root, meta, files)
-
-
-EXPECTED = [
-    ("meta.csv", 2, "id", "duplicate id 'good': listed on lines 2, 10"),
-    ("data/nan.csv", 4, "mx", "NaN is not allowed"),
-    ("data/text.csv", 3, "x", "'oops' is not a number"),
-    ("data/backwards.csv", 6, "time", "time 0.0 does not increase from 0.036"),
-    ("data/header_only.csv", 1, None, "header but no data rows"),
-    ("data/semicolons.csv", 1, None, "separated by semicolons"),
-    ("data/missing.csv", None, None, "its data file data/missing.csv does not exist"),
-    ("meta.csv", 9, "outcome", "unknown label 'exploded'"),
-    ("meta.csv", 10, "id", "duplicate id 'good'"),
-]
+from tests.support.folders import EXPECTED, HEADER, broken_folder, make_folder, rows_text
 
 
 def test_every_problem_is_reported(tmp_path):

@@ -1,0 +1,1 @@
+"""Helpers shared by the tests, in modules named for what they build (no tests here)."""

@@ -125,9 +125,7 @@ class Pipeline(TransformerMixin, BaseEstimator):
         self.report_: OutlierReport | None = None
         self.kept_ids_: list[str] | None = None
 
-    # ----------------------------------------------------------------- parameters
-    # get_params (the constructor arguments, JSON-ready) and set_params: BaseEstimator's
-
+    # ------------------------------------- parameters (get_params, set_params, repr: BaseEstimator's)
     def _check_params(self) -> None:
         """The checks of the constructor, run again by :meth:`fit` after ``set_params``."""
         if self.length is not None and self.length < 1:
@@ -136,10 +134,6 @@ class Pipeline(TransformerMixin, BaseEstimator):
             raise ValueError(f"segments must be at least 1 or None, got {self.segments}")
         if self.pad not in ("edge", "zero"):
             raise ValueError(f"unknown pad mode {self.pad!r}: expected 'edge' or 'zero'")
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"Pipeline({args})"
 
     @property
     def fitted(self) -> bool:

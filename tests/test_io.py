@@ -1,4 +1,4 @@
-"""The loader and writer of the public layout: round trip, tolerance, every bad input, skip mode."""
+"""The loader of the public layout: tolerance, every bad input, skip mode (writing: test_write.py)."""
 
 from __future__ import annotations
 
@@ -6,13 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-from hypothesis.extra.numpy import arrays
 
-from collar_gym.data import COLUMNS, DataError, Episode, Outcome, load_dataset, write_dataset
+from collar_gym.data import COLUMNS, DataError, Outcome, load_dataset
 from collar_gym.data.io import MAX_LISTED, read_episode_file
-from tests.conftest import make_episode
 from tests.support.folders import HEADER, make_folder, rows_text
 
 
@@ -32,116 +28,6 @@ def load_error(root: Path) -> DataError:
     with pytest.raises(DataError) as info:
         load_dataset(root, cache=False)
     return info.value
-
-
-# --------------------------------------------------------------------------- round trip
-
-
-def test_round_trip_is_lossless(tmp_path):
-    episodes = [
-        make_episode(f"x{i}", o, 120 + i, seed=i, source="sim")
-        for i, o in enumerate(["mounted", "jammed", "not_mounted"])
-    ]
-    episodes[0].meta = {
-        "conditions": {"lateral_error_mm": 3.1, "pitch_mm": 0.907, "seed": 4},
-        "tag": 'a,b "q"',
-    }
-    episodes[1].events.update(jam_onset=1.23456789, thread_engagement=0.7, custom_event=0.5)
-    episodes[1].period = 0.0125
-    episodes[2].phases = np.r_[np.zeros(40), np.full(len(episodes[2]) - 40, 2)].astype(
-        np.int8
-    )  # no backspin
-    extreme = np.array([3.4e38, -1.1754944e-38, 1e-45, -0.0, 123456.789, np.pi], dtype=np.float32)
-    episodes[0].signals[: len(extreme), 0] = extreme
-    real = make_episode("r1", "mounted", 50, seed=9)
-    real.phases = None
-    real.events = {}
-    episodes.append(real)
-    write_dataset(episodes, tmp_path / "ds")
-    for cache in (False, True, True):
-        loaded = load_dataset(tmp_path / "ds", cache=cache)
-        assert loaded.ids == [e.id for e in episodes]
-        for a, b in zip(episodes, loaded, strict=True):
-            assert b.outcome is a.outcome and b.source == a.source and b.period == a.period
-            assert b.signals.dtype == np.float32 and b.time.dtype == np.float64
-            np.testing.assert_array_equal(b.signals, a.signals)
-            np.testing.assert_array_equal(b.time, a.time)
-            assert (b.phases is None) == (a.phases is None)
-            if a.phases is not None:
-                np.testing.assert_array_equal(b.phases, a.phases)
-            assert b.events == a.events
-            assert b.meta == a.meta
-        assert loaded.report.clean
-
-
-@settings(
-    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
-)
-@given(
-    signals=arrays(
-        np.float32, (7, 18), elements=st.floats(width=32, allow_nan=False, allow_infinity=False)
-    ),
-    steps=arrays(np.float64, 7, elements=st.floats(1e-6, 10.0)),
-)
-def test_any_finite_values_round_trip_bit_for_bit(tmp_path, signals, steps):
-    episode = Episode("h", "jammed", signals, np.cumsum(steps))
-    write_dataset([episode], tmp_path / "h", overwrite=True)
-    loaded = load_dataset(tmp_path / "h", cache=False)[0]
-    assert loaded.signals.tobytes() == signals.tobytes()  # -0.0 and subnormals included
-    assert loaded.time.tobytes() == episode.time.tobytes()
-
-
-def test_round_trip_keeps_extra_columns(tmp_path):
-    episode = make_episode("e1", "mounted", 30)
-    episode.meta = {"extra": {"temperature": np.linspace(20, 21, 30), "tool": np.array(["A"] * 30)}}
-    write_dataset([episode], tmp_path / "ds")
-    assert (tmp_path / "ds/data/e1.csv").read_text().splitlines()[0] == HEADER + ",temperature,tool"
-    kept = load_dataset(tmp_path / "ds", extra_columns="keep")[0]
-    np.testing.assert_array_equal(
-        kept.meta["extra"]["temperature"], episode.meta["extra"]["temperature"]
-    )
-    assert kept.meta["extra"]["tool"].tolist() == ["A"] * 30
-    assert "extra" not in load_dataset(tmp_path / "ds")[0].meta
-
-
-def test_loaded_arrays_are_read_only(tmp_path):
-    write_dataset([make_episode("a", "mounted", 20)], tmp_path / "ds")
-    for cache in (False, True):
-        episode = load_dataset(tmp_path / "ds", cache=cache)[0]
-        with pytest.raises(ValueError, match="read-only"):
-            episode.signals[0, 0] = 1.0
-
-
-def test_writer_refuses_what_it_cannot_write_back(tmp_path):
-    bad_id = make_episode("a/b", "mounted", 12)
-    with pytest.raises(ValueError, match="not a plain file stem"):
-        write_dataset([bad_id], tmp_path / "ds")
-    subset = make_episode("a", "mounted", 12).select("ft")
-    with pytest.raises(ValueError, match="needs all of"):
-        write_dataset([subset], tmp_path / "ds")
-    nan = make_episode("a", "mounted", 12)
-    nan.signals[3, 3] = np.nan
-    with pytest.raises(ValueError, match="finite"):
-        write_dataset([nan], tmp_path / "ds")
-    backwards = make_episode("a", "mounted", 12)
-    backwards.phases = np.array([0, 1, 2, 1, 2, 2, 2, 2, 2, 2, 2, 2], dtype=np.int8)
-    with pytest.raises(ValueError, match="phases must run"):
-        write_dataset([backwards], tmp_path / "ds")
-    assert not (tmp_path / "ds").exists()  # nothing half-written
-
-
-def test_writer_overwrite(tmp_path):
-    write_dataset(
-        [make_episode("a", "mounted", 12), make_episode("b", "jammed", 12)], tmp_path / "ds"
-    )
-    with pytest.raises(FileExistsError, match="overwrite=True"):
-        write_dataset([make_episode("c", "mounted", 12)], tmp_path / "ds")
-    write_dataset([make_episode("c", "mounted", 12)], tmp_path / "ds", overwrite=True)
-    assert sorted(p.name for p in (tmp_path / "ds/data").iterdir()) == ["c.csv"]
-    (tmp_path / "other").mkdir()
-    (tmp_path / "other/notes.txt").write_text("mine")
-    with pytest.raises(FileExistsError, match="not a dataset folder"):
-        write_dataset([make_episode("c", "mounted", 12)], tmp_path / "other", overwrite=True)
 
 
 # --------------------------------------------------------------------------- tolerance

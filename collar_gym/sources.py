@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from collar_gym.data import Dataset
+from collar_gym.data import Dataset, load_dataset
 from collar_gym.paths import DATA_ENV, real_data_dir
 
 
@@ -16,8 +16,6 @@ def resolve_dataset(path: str | Path | None = None) -> Dataset:
         once into the user cache on first use).
     :raises DataError: when the chosen folder cannot be loaded.
     """
-    from collar_gym.data.io import load_dataset
-
     if path is not None:
         return load_dataset(path)
     real = real_data_dir()

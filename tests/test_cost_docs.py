@@ -62,3 +62,17 @@ def test_time_and_damage_examples_in_env_docstring_match_costs_py():
     assert damage, "the damage_cost example is gone from the env's docstring"
     assert float(damage.group(1)) == default.damage_cost
     assert float(damage.group(2)) * default.damage_cost == pytest.approx(false_alarm)
+
+
+def test_readme_quotes_the_default_costs():
+    text = " ".join((ROOT / "README.md").read_text().split())
+    found = 0
+    for phrase, value in MATRIX_PHRASES:
+        for match in re.finditer(phrase, text):
+            found += 1
+            assert float(match.group(1).rstrip(".")) == value, (match.group(0), value)
+    assert found >= len(MATRIX_PHRASES), "the README's reward section no longer quotes the matrix"
+    time_cost = re.search(r"`time_cost` \(([\d.]+)/s\)", text)
+    damage_cost = re.search(r"`damage_cost` \(([\d.]+)/s\)", text)
+    assert time_cost and float(time_cost.group(1)) == DEFAULT_COSTS.time_cost
+    assert damage_cost and float(damage_cost.group(1)) == DEFAULT_COSTS.damage_cost

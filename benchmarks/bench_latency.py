@@ -20,7 +20,7 @@ both are printed. Times are in ms and as a fraction of the 12 ms control cycle (
 <= 0.1 cycle for all but the largest ViT), with ``update`` also against a reference
 measured in the same run: the pipeline's own ``transform_prefix`` on a full-length stream.
 
-Run: ``/work/venv/bin/python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
+Run: ``python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
 [--no-trace] [--only vit,cnn] [--episodes 3]``
 """
 
@@ -115,7 +115,7 @@ def main() -> None:
 
     train = Dataset([stream_episode(i, CLASSES[i % 3]) for i in range(6)])
     pipe = Pipeline(channels="ft+rot", clean=False)
-    X, y = pipe.fit_transform(train)
+    X, y = pipe.fit_select(train)
     streams = [stream_episode(99 + i, "mounted", args.seconds) for i in range(args.episodes)]
     stream = streams[0]
     ref = [

@@ -32,7 +32,7 @@ from classifiers.cv import RunSpec, train_and_score
 from classifiers.models import build_model, search_space
 from classifiers.search import model_input_shape
 from classifiers.slots import slot_sampler
-from classifiers.study import StudyConfig
+from classifiers.study import StudyConfig, prepare
 from classifiers.treatments import apply_treatment
 from classifiers.workers import available_cores, format_seconds, threads_per_worker
 from collar_gym.data import Dataset
@@ -139,7 +139,7 @@ def time_folds(
     )
     start = time.perf_counter()
     pipeline = spec0.pipeline()
-    x, y = pipeline.fit_transform(fit)
+    x, y = pipeline.fit_select(fit)
     pipeline.transform(val)
     prep = time.perf_counter() - start
     base = len(apply_treatment(timed, x, y, config.seed)[1])
@@ -200,6 +200,7 @@ def estimate_run(
     :param device: where the folds train.
     :param say: called with each line (None: silent).
     """
+    config = prepare(dataset, config, say)[0]
     cores = available_cores()
     max_workers = max_workers if max_workers and max_workers > 1 else cores
     threads = threads_per_worker(max_workers, cores)

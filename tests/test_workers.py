@@ -24,7 +24,7 @@ from classifiers.search import (
     worker_id,
 )
 from classifiers.slots import counted
-from classifiers.study import StudyConfig, run_study
+from classifiers.study import StudyConfig, prepare, run_study
 from classifiers.workers import (
     WorkerJob,
     check_parallel_storage,
@@ -36,7 +36,7 @@ from classifiers.workers import (
     work,
     worker_device,
 )
-from tests.test_cv_data import learnable_dataset
+from tests.support.learnable import learnable_dataset
 from tests.test_search import Interrupted
 
 torch.set_num_threads(1)
@@ -158,10 +158,11 @@ def test_a_study_resumed_from_postgres_reports_as_an_uninterrupted_one(postgres,
     broken = postgres.database()
     # a Ctrl-C in the first fold of the second trial, then the same command again
     Interrupted.fits, Interrupted.stop_at = 0, 3
+    settings = prepare(dataset, config, None)[0].settings  # resolved, as run_study does
     with pytest.raises(KeyboardInterrupt):
         search(
             dataset.train_test_split()[0], "mlp", "original", "ft", 3,
-            open_storage(broken, tmp_path), config.settings, None, Interrupted,
+            open_storage(broken, tmp_path), settings, None, Interrupted,
         )  # fmt: skip
     study = optuna.load_study(study_name=NAME, storage=broken)
     assert [t.state for t in study.trials] == [TrialState.COMPLETE, TrialState.FAIL]

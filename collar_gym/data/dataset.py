@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from typing import TYPE_CHECKING, Literal
+from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from sklearn.model_selection import StratifiedKFold, train_test_split
@@ -11,15 +12,38 @@ from sklearn.model_selection import StratifiedKFold, train_test_split
 from collar_gym.data.channels import resolve_channels
 from collar_gym.data.episode import CLASSES, Episode
 
-if TYPE_CHECKING:
-    from collar_gym.data.io import LoadReport
-
 #: Seed of the dataset's fixed 80/20 split, shared by the environment and the study.
 SPLIT_SEED = 0
 #: Fraction of the episodes held out as the test part (96 of 479 in the public dataset).
 TEST_SIZE = 0.2
 
 Split = Literal["train", "test", "all"]
+
+
+def check_split(name: str) -> Split:
+    """``name`` when it names a part of the fixed split, else a ValueError listing the names."""
+    if name not in ("train", "test", "all"):
+        raise ValueError(f"unknown split {name!r}: expected 'train', 'test' or 'all'")
+    return name  # type: ignore[return-value]
+
+
+@dataclass
+class LoadReport:
+    """What a load left out, and why.
+
+    :param skipped: (episode id, or ``meta.csv line N`` without one; reason) for each
+        episode left out with ``on_error="skip"``.
+    :param unlisted: names of files in ``data/`` that meta.csv does not list (not loaded).
+    :param warnings: other remarks that did not stop the load (irregular sampling...).
+    """
+
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    unlisted: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def clean(self) -> bool:
+        return not (self.skipped or self.unlisted or self.warnings)
 
 
 class Dataset(Sequence[Episode]):
@@ -87,7 +111,18 @@ class Dataset(Sequence[Episode]):
     def split_indices(
         self, seed: int = SPLIT_SEED, test_size: float = TEST_SIZE
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Positions of the stratified train and test parts, fixed by ``seed``."""
+        """Positions of the stratified train and test parts, fixed by ``seed``.
+
+        :raises ValueError: naming the classes with a single episode (stratifying needs two).
+        """
+        single = [c for c, n in self.class_counts().items() if n == 1]
+        if single:
+            where = f" at {self.root}" if self.root else ""
+            raise ValueError(
+                f"the dataset{where} has a single episode of class {' and '.join(map(repr, single))}: "
+                "the stratified train/test split needs at least 2 episodes of every class present "
+                f"(counts {self.class_counts()})"
+            )
         idx = np.arange(len(self))
         train, test = train_test_split(
             idx, test_size=test_size, stratify=self.labels, random_state=seed, shuffle=True
@@ -103,10 +138,8 @@ class Dataset(Sequence[Episode]):
 
     def split(self, name: Split, seed: int = SPLIT_SEED) -> Dataset:
         """One part of the fixed split by name: ``train``, ``test`` or ``all``."""
-        if name == "all":
+        if check_split(name) == "all":
             return self
-        if name not in ("train", "test"):
-            raise ValueError(f"unknown split {name!r}: expected 'train', 'test' or 'all'")
         train, test = self.train_test_split(seed)
         return train if name == "train" else test
 
@@ -114,3 +147,12 @@ class Dataset(Sequence[Episode]):
         """Stratified k-fold over this dataset: yields (train positions, validation positions)."""
         folds = StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
         yield from folds.split(np.zeros(len(self)), self.labels)
+
+
+def read_only(dataset: Dataset) -> Dataset:
+    """Mark every episode's arrays read-only, as loaded episodes are (in place)."""
+    for episode in dataset:
+        for array in (episode.signals, episode.time, episode.phases):
+            if array is not None:
+                array.flags.writeable = False
+    return dataset

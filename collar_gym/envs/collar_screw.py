@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
-from collar_gym.data import CLASSES, PHASES, Dataset, Episode, resolve_channels
+from collar_gym.data import CLASSES, PHASES, Dataset, Episode, check_split, resolve_channels
 from collar_gym.envs.live import LiveWindow
 from collar_gym.envs.replay import fit_normaliser, memory_table, shared_table
 
@@ -86,7 +86,7 @@ class CollarScrewEnv(gym.Env):
 
     - *cost_verdict*: ``matrix[true outcome, verdict]`` on the step that decides (default
       matrix: jam called mounted 10, failed mount called mounted 5, jam called not mounted
-      3, false alarm 1, failed mount called jammed 0.5, right verdict 0).
+      3, false alarm 2, failed mount called jammed 0.5, right verdict 0).
     - *cost_time*: ``time_cost`` per second of recording observed by a *wait* step (the
       line's cycle time); deciding itself takes no time.
     - *cost_damage*: ``damage_cost`` per second between the episode's ``jam_onset`` event
@@ -101,8 +101,8 @@ class CollarScrewEnv(gym.Env):
     ``reset`` starts an episode with its first sample seen: ``signals`` is zeros but for
     its last row, ``elapsed`` is 0. Replay draws the
     episodes of the split in a random order, a new permutation of the split each pass, from
-    the environment's RNG; ``reset(options={"episode": i_or_id})`` picks one by position in
-    :attr:`dataset` or by id instead. The simulator draws each attempt's conditions
+    the environment's RNG; ``reset(options={"episode": i_or_id})`` picks one by integer
+    position in :attr:`dataset` or by id instead (``None``: the next one of the order). The simulator draws each attempt's conditions
     (misalignment, friction, thread...) from the environment's RNG. ``reset(seed=s)``
     reproduces the sequence of episodes and observations exactly, for both sources.
 
@@ -134,8 +134,8 @@ class CollarScrewEnv(gym.Env):
     | `window`      | int                   | `64`        | samples per observation: 0.77 s at 12 ms, about the span of a torque blip or of a thread start dropping in, and short enough for a small MLP |
     | `stride`      | int                   | `1`         | samples a *wait* advances (1 = one 12 ms RSI cycle); larger values shorten episodes for RL |
     | `costs`       | `TaskCosts` or None   | `None`      | cost matrix and time weights; None: :data:`~collar_gym.costs.DEFAULT_COSTS` |
-    | `time_cost`   | float or None         | `None`      | cost per second waited; None: `costs.time_cost` (0.005 by default: a 60 s recording costs 0.3, less than a third of a false alarm) |
-    | `damage_cost` | float or None         | `None`      | cost per second screwed after a jam's onset; None: `costs.damage_cost` (0.1 by default: 10 s on a jam cost a false alarm) |
+    | `time_cost`   | float or None         | `None`      | cost per second waited; None: `costs.time_cost` (0.005 by default: a 60 s recording costs 0.3, under a sixth of a false alarm) |
+    | `damage_cost` | float or None         | `None`      | cost per second screwed after a jam's onset; None: `costs.damage_cost` (0.1 by default: 20 s on a jam cost a false alarm) |
     | `sim_params`  | `SimParams` or None   | `None`      | protocol and model parameters of the simulator (`"sim"` only); None: the lab's protocol |
     | `render_mode` | str or None           | `None`      | `"rgb_array"`: replay draws the signals seen so far with the decision marked; sim renders the MuJoCo scene |
 
@@ -330,14 +330,17 @@ class CollarScrewEnv(gym.Env):
 
     def _pick(self, options: dict[str, Any] | None) -> int:
         """The position of the next episode: chosen in ``options`` or next in the order."""
-        if options and "episode" in options:
-            choice = options["episode"]
+        choice = (options or {}).get("episode")
+        if choice is not None:  # None: no choice, the next episode of the order
             if isinstance(choice, str):
                 return (
                     self.dataset.ids.index(choice)
                     if choice in self.dataset.ids
                     else _no_episode(choice, self.dataset)
                 )
+            # an integer, never a float, a bool or an array cut down to one
+            if isinstance(choice, bool) or not isinstance(choice, (int, np.integer)):
+                _no_episode(choice, self.dataset)
             if not 0 <= int(choice) < len(self.dataset):
                 _no_episode(choice, self.dataset)
             return int(choice)
@@ -363,7 +366,7 @@ class CollarScrewEnv(gym.Env):
     def _start_sim(self, options: dict[str, Any] | None) -> None:
         from collar_gym.simulation import Conditions
 
-        if options and "episode" in options:
+        if (options or {}).get("episode") is not None:
             raise ValueError("options['episode'] picks a recorded episode: use source='replay'")
         conditions = Conditions.sample(self.np_random, self._simulator.params)
         self._episode_id = f"sim-{conditions.seed:010d}"
@@ -442,22 +445,21 @@ def _load(dataset: str | PathLike[str] | Dataset | None) -> tuple[Dataset, Path 
     """
     if isinstance(dataset, Dataset):
         return dataset, None
-    from collar_gym.data.cache import DatasetCache
+    from collar_gym.data import dataset_cache_entry
     from collar_gym.sources import resolve_dataset
 
     data = resolve_dataset(dataset)
     if data.root is None:
         return data, None
     # the entry of the folder's content as resolve_dataset loaded it (default options)
-    entry = DatasetCache(Path(data.root), {"on_error": "raise", "extra_columns": "ignore"}).folder
+    entry = dataset_cache_entry(data.root)
     return data, entry if entry is not None and entry.is_dir() else None
 
 
 def _split_positions(dataset: Dataset, name: str) -> np.ndarray:
     """Positions of one part of the dataset's fixed split, or an error saying why there is none."""
     where = f" at {dataset.root}" if dataset.root else ""
-    if name not in ("train", "test", "all"):
-        raise ValueError(f"unknown split {name!r}: expected 'train', 'test' or 'all'")
+    check_split(name)
     if len(dataset) == 0:
         raise ValueError(f"the dataset{where} has no episodes")
     if name == "all":
@@ -477,8 +479,8 @@ def _split_positions(dataset: Dataset, name: str) -> np.ndarray:
 
 def _no_episode(choice: Any, dataset: Dataset) -> int:
     raise ValueError(
-        f"options['episode']={choice!r}: expected a position in [0, {len(dataset)}) "
-        "or an episode id of the split"
+        f"options['episode']={choice!r}: expected an integer position in [0, {len(dataset)}), "
+        "an episode id of the split, or None for the next episode"
     )
 
 

@@ -1,8 +1,20 @@
-"""The task's costs: what each verdict on each true outcome costs the production line.
+"""The task's costs: one model of what a screwing attempt and a pin cost the production line.
 
-Shared by the environment's reward (:mod:`collar_gym.envs`) and by the classifiers'
-evaluation, so both speak of the same cost. Units are arbitrary "rework units"; only
-their ratios matter.
+:class:`LineCosts` holds the constants, in arbitrary "rework units" (only ratios matter):
+the cycle time, the collar every attempt uses, what each abort procedure costs on each
+true outcome, the defect cost of an attempt accepted wrongly, the damage of screwing on
+a jam, and the manual rework of a pin after ``max_aborts`` aborted attempts. From them:
+
+- the **pin-level** cost (:meth:`LineCosts.attempt_cost`, what ``CollarScrewLine-v0``
+  charges): an abort is followed by a fresh attempt on the same pin, each attempt paying
+  its time and a collar, until one is accepted or the pin goes to manual rework;
+- the **single-attempt** matrix (:meth:`LineCosts.single_attempt_matrix`, what
+  ``CollarScrew-v0`` and the classifiers' evaluation charge through :class:`TaskCosts`):
+  each verdict's cost minus the right verdict's cost, with the attempt an abort needs
+  priced at a fixed ``retry_value``. The README derives it step by step.
+
+Shared by the environments' rewards (:mod:`collar_gym.envs`), the classifiers'
+evaluation and the agents, so all speak of the same cost.
 """
 
 from __future__ import annotations
@@ -13,35 +25,140 @@ import numpy as np
 
 from collar_gym.data.episode import CLASSES
 
+MOUNTED, NOT_MOUNTED, JAMMED = 0, 1, 2
 
-def _default_matrix() -> np.ndarray:
-    # rows: true outcome; columns: verdict; both in CLASSES order (mounted, not_mounted, jammed)
-    return np.array(
-        [
-            # a false alarm on a good assembly: the collar is scrapped and the whole cycle
-            # repeated (the cheapest error, but dear enough that aborting everything never pays)
-            [0.0, 2.0, 2.0],
-            # a failed mount passed as "mounted": found only at inspection, rework off the line
-            [5.0, 0.0, 0.5],
-            # a jam passed as "mounted": damaged pin in the structure (worst); called
-            # "not mounted", the robot retries on a cross-threaded pin (wrong recovery)
-            [10.0, 3.0, 0.0],
-        ]
-    )
+
+@dataclass(frozen=True)
+class LineCosts:
+    """The constants of the line's economics (see the module docstring).
+
+    Verdicts are actions of the robot: "mounted" accepts the attempt (the screwing program
+    runs to its end), "not mounted" aborts by backing the collar off, "jammed" aborts by the
+    jam procedure (the collar is cut off and the pin inspected). Either abort is followed by
+    a fresh attempt on the same pin.
+
+    :param time_cost: cost per second of an attempt (the line's cycle time). An accepted
+        attempt runs to its end, so it pays its whole duration; an aborted one pays up to
+        the abort.
+    :param collar_cost: the collar each attempt uses (an aborted one is scrapped).
+    :param backoff_cost: backing a seated (mounted) collar off; a loose one (not mounted)
+        lifts off for free.
+    :param wrong_recovery_cost: backing off a jammed collar: it does not come off, the
+        robot retries on a cross-threaded pin and the collar is removed by hand later.
+    :param jam_removal_cost: the jam procedure (cut the collar off, inspect the pin),
+        whatever the true outcome.
+    :param accepted_failure_cost: a failed mount accepted as mounted: found at
+        inspection, reworked off the line.
+    :param accepted_jam_cost: a jam accepted as mounted: a damaged pin in the structure.
+    :param damage_cost: cost per second screwed past a jam's onset (galling the thread):
+        up to the abort, or to the end of an accepted attempt.
+    :param max_aborts: aborted attempts after which the pin goes to manual rework.
+    :param manual_rework_cost: an operator mounting the pin's collar by hand.
+    :param retry_value: the single-attempt formulation's price of the fresh attempt an
+        abort needs (its collar, its cycle, the chance that it fails too); the pin-level
+        formulation charges that attempt for what it really costs instead.
+    """
+
+    time_cost: float = 0.005
+    collar_cost: float = 0.5
+    backoff_cost: float = 0.5
+    wrong_recovery_cost: float = 3.5
+    jam_removal_cost: float = 0.5
+    accepted_failure_cost: float = 6.5
+    accepted_jam_cost: float = 12.0
+    damage_cost: float = 0.1
+    max_aborts: int = 3
+    manual_rework_cost: float = 8.0
+    retry_value: float = 1.5
+
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"LineCosts.{name} must be finite and non-negative, got {value}")
+        if int(self.max_aborts) != self.max_aborts or self.max_aborts < 1:
+            raise ValueError(
+                f"LineCosts.max_aborts must be a positive integer, got {self.max_aborts}"
+            )
+
+    def abort_cost(self) -> np.ndarray:
+        """(3, 3) cost of each abort procedure (column) on each true outcome (row), collar excluded.
+
+        Column 0 ("mounted", no abort) is zero; the defect costs of accepting are in
+        :meth:`accept_cost`.
+        """
+        m = np.zeros((len(CLASSES), len(CLASSES)))
+        m[:, JAMMED] = self.jam_removal_cost
+        m[MOUNTED, NOT_MOUNTED] = self.backoff_cost
+        m[JAMMED, NOT_MOUNTED] = self.wrong_recovery_cost
+        return m
+
+    def accept_cost(self) -> np.ndarray:
+        """(3,) defect cost of accepting an attempt of each true outcome."""
+        return np.array([0.0, self.accepted_failure_cost, self.accepted_jam_cost])
+
+    def verdict_cost(self) -> np.ndarray:
+        """(3, 3) what a verdict (column) costs on a true outcome (row), beside time and damage:
+        the defect cost of an accept, or the abort procedure plus ``retry_value`` for the
+        attempt it makes necessary (the collar, paid by every verdict, is left out)."""
+        m = self.abort_cost() + self.retry_value
+        m[:, MOUNTED] = self.accept_cost()
+        return m
+
+    def single_attempt_matrix(self) -> np.ndarray:
+        """The single-attempt cost matrix: each verdict's cost minus the right verdict's.
+
+        With the defaults this is ``[[0, 2, 2], [5, 0, 0.5], [10, 3, 0]]``, the matrix
+        ``CollarScrew-v0`` has always used (the README shows the arithmetic).
+        """
+        m = self.verdict_cost()
+        return m - np.diag(m)[:, None]
+
+    def attempt_cost(
+        self,
+        label: int,
+        verdict: int,
+        decision_time: float,
+        duration: float,
+        onset: float | None,
+    ) -> dict[str, float]:
+        """The pin-level cost terms of one attempt (no retry value: the next attempt pays its own).
+
+        :param label: the true class index.
+        :param verdict: the verdict's class index (0 accepts; 1 and 2 abort).
+        :param decision_time: seconds from the recording's start to the verdict.
+        :param duration: seconds of the whole recording (an accepted attempt runs to it).
+        :param onset: the jam's onset in the same clock, when known.
+        :return: ``cost_time``, ``cost_collar``, ``cost_abort`` (the procedure),
+            ``cost_defect`` (an accepted failure), ``cost_damage``.
+        """
+        end = duration if verdict == MOUNTED else min(decision_time, duration)
+        return {
+            "cost_time": self.time_cost * end,
+            "cost_collar": self.collar_cost,
+            "cost_abort": 0.0 if verdict == MOUNTED else float(self.abort_cost()[label, verdict]),
+            "cost_defect": float(self.accept_cost()[label]) if verdict == MOUNTED else 0.0,
+            "cost_damage": 0.0 if onset is None else self.damage_cost * max(0.0, end - onset),
+        }
+
+
+#: The project's line economics.
+DEFAULT_LINE_COSTS = LineCosts()
 
 
 @dataclass(frozen=True)
 class TaskCosts:
-    """Cost matrix and time costs of one screwing attempt.
+    """Cost matrix and time costs of one screwing attempt (the single-attempt formulation).
 
     :param matrix: (3, 3) cost of a verdict (column) for a true outcome (row), classes in
-        :data:`~collar_gym.data.CLASSES` order. The defaults keep the paper's priorities:
-        jam called mounted (10) > failed mount called mounted (5) > jam called not mounted
-        (3, the wrong recovery) > false alarm on a good assembly (2). A jam called "not
-        mounted" or a failed mount called "jammed" still aborts, so they cost little. A false
-        alarm costs 2, not less: it scraps a collar and repeats a cycle of about a minute, and
-        at 1 a line that aborts every attempt at first contact would cost less than one that
-        trusts a good classifier (the base rates make "always abort" cost about 0.75).
+        :data:`~collar_gym.data.CLASSES` order. The default is
+        :meth:`LineCosts.single_attempt_matrix` of :data:`DEFAULT_LINE_COSTS`: jam called
+        mounted 10 > failed mount called mounted 5 > jam called not mounted 3 (the wrong
+        recovery) > false alarm on a good assembly 2 (backing a good collar off, 0.5, and
+        the fresh attempt, 1.5) > failed mount called jammed 0.5 (a needless jam procedure).
+        A false alarm costs 2, not less: at 1 a line that aborts every attempt at first
+        contact would cost less than one that trusts a good classifier (the pin-level
+        formulation, ``CollarScrewLine-v0``, makes that policy poor by construction: it
+        never mounts a pin).
     :param time_cost: cost per second of waiting: the line's cycle time. 0.005 per second
         makes a whole 60 s recording cost 0.3, under a sixth of a false alarm, so waiting is
         cheap against a wrong verdict but never free.
@@ -50,9 +167,9 @@ class TaskCosts:
         jam cost as much as a false alarm.
     """
 
-    matrix: np.ndarray = field(default_factory=_default_matrix)
-    time_cost: float = 0.005
-    damage_cost: float = 0.1
+    matrix: np.ndarray = field(default_factory=DEFAULT_LINE_COSTS.single_attempt_matrix)
+    time_cost: float = DEFAULT_LINE_COSTS.time_cost
+    damage_cost: float = DEFAULT_LINE_COSTS.damage_cost
 
     def __post_init__(self) -> None:
         m = np.asarray(self.matrix, dtype=np.float64)

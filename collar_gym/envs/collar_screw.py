@@ -86,7 +86,8 @@ class CollarScrewEnv(gym.Env):
 
     - *cost_verdict*: ``matrix[true outcome, verdict]`` on the step that decides (default
       matrix: jam called mounted 10, failed mount called mounted 5, jam called not mounted
-      3, false alarm 1, failed mount called jammed 0.5, right verdict 0).
+      3, false alarm 2, failed mount called jammed 0.5, right verdict 0; derived from
+      :class:`~collar_gym.costs.LineCosts`, whose pin-level form ``CollarScrewLine-v0`` uses).
     - *cost_time*: ``time_cost`` per second of recording observed by a *wait* step (the
       line's cycle time); deciding itself takes no time.
     - *cost_damage*: ``damage_cost`` per second between the episode's ``jam_onset`` event
@@ -389,6 +390,19 @@ class CollarScrewEnv(gym.Env):
     def period(self) -> float:
         """Seconds between two samples of the streamed episodes."""
         return self._period
+
+    @property
+    def in_contact(self) -> bool:
+        """Whether the newest sample is at or past the first contact (True where unknown)."""
+        if self._replay:
+            contact = self._episode.events.get("first_contact")
+            return contact is None or self._time_of_newest() >= contact
+        return "first_contact" in self._live.events
+
+    def played_episode(self) -> Episode:
+        """The current attempt's whole episode: the recording, or the simulated attempt
+        played out to its end as if nobody intervened (what its outcome is read from)."""
+        return self._episode if self._replay else self._live.finish()
 
     # ---- source-independent helpers (kept cheap: they run every step) -------------------
 

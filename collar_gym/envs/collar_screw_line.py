@@ -1,0 +1,273 @@
+"""The ``CollarScrewLine-v0`` environment: the task's economics at the level of a pin."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from os import PathLike
+from typing import TYPE_CHECKING, Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from collar_gym.costs import DEFAULT_LINE_COSTS, MOUNTED, LineCosts
+from collar_gym.data import CLASSES, Dataset
+from collar_gym.envs.collar_screw import N_ACTIONS, WAIT, CollarScrewEnv, _action_index
+
+if TYPE_CHECKING:
+    from collar_gym.simulation import SimParams
+
+#: The cost terms of ``info`` (every step; zero but on the step that ends an attempt,
+#: except ``cost_time``, which is charged as time passes).
+LINE_COST_TERMS: tuple[str, ...] = (
+    "cost_time", "cost_collar", "cost_abort", "cost_defect", "cost_damage", "cost_rework",
+)  # fmt: skip
+
+
+def retry_plan(
+    ids: Sequence[str], seed: int, max_aborts: int = DEFAULT_LINE_COSTS.max_aborts
+) -> list[list[str]]:
+    """Fixed retry attempts for paired evaluations: pin ``i`` starts with ``ids[i]`` and
+    retries with ``max_aborts - 1`` attempts drawn uniformly from ``ids`` (seeded).
+
+    Passed as ``reset(options={"episode": ids[i], "retries": plan[i]})`` every policy
+    meets the same attempts on the same pin.
+    """
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(ids), size=(len(ids), max_aborts - 1))
+    return [[ids[j] for j in row] for row in draws]
+
+
+class CollarScrewLineEnv(gym.Env):
+    """
+    ## Description
+    The pin-level form of :class:`~collar_gym.envs.collar_screw.CollarScrewEnv`: one
+    episode is one pin of the structure, which needs a collar. The robot makes an
+    attempt, streamed as in ``CollarScrew-v0``; the agent watches it and may *accept* it
+    (verdict "mounted": the screwing program runs to its end and the robot moves to the
+    next pin) or *abort* it (verdict "not mounted": back the collar off; "jammed": the jam
+    procedure, cut the collar off and inspect the pin). An abort is followed by a fresh
+    attempt on the same pin: another recorded attempt drawn from the split (replay) or a
+    new simulated one (sim). The episode ends when an attempt is accepted, or after
+    ``max_aborts`` aborted attempts, when an operator mounts the collar by hand (manual
+    rework). Aborting everything therefore never finishes the job: the pin always goes to
+    manual rework, by construction.
+
+    The costs are those of :class:`~collar_gym.costs.LineCosts` (one model with the
+    single-attempt matrix of ``CollarScrew-v0``, which is derived from the same constants).
+
+    ## Action Space
+    ``Discrete(4)``, as ``CollarScrew-v0``: 0 wait, 1 accept ("mounted"), 2 abort as "not
+    mounted", 3 abort as "jammed". :meth:`action_masks` (the method sb3-contrib's
+    ``MaskablePPO`` reads) allows verdicts only from the first contact of the attempt on:
+    before it, nothing tells a good attempt from a bad one.
+
+    ## Observation Space
+    ``Dict`` of three entries:
+
+    | Key       | Space                                | Content |
+    |-----------|--------------------------------------|---------|
+    | "signals" | ``Box(-F, F, (window, C), float32)`` | the current attempt's last ``window`` normalised samples, as ``CollarScrew-v0`` |
+    | "elapsed" | ``Box(0, F, (1,), float32)``         | seconds since the current attempt's first sample |
+    | "attempt" | ``Box(0, max_aborts, (1,), float32)``| attempts aborted so far on this pin |
+
+    ## Rewards
+    The reward is minus the cost, in the terms of :data:`LINE_COST_TERMS`, all in ``info``:
+
+    - *cost_time*: ``time_cost`` per second of an attempt, charged as the stream advances;
+      an accepted attempt runs to its end, so accepting charges the rest of the recording;
+    - *cost_collar*: ``collar_cost`` for every attempt, on the step that ends it;
+    - *cost_abort*: the abort procedure's cost on the true outcome (backing a seated
+      collar off, the wrong recovery on a jam, the jam procedure);
+    - *cost_defect*: an accepted failed mount (``accepted_failure_cost``) or jam
+      (``accepted_jam_cost``);
+    - *cost_damage*: ``damage_cost`` per second screwed past a jam's onset, up to the abort
+      or to the end of an accepted attempt, charged on the step that ends the attempt;
+    - *cost_rework*: ``manual_rework_cost`` when the ``max_aborts``-th attempt is aborted.
+
+    An attempt's terms are :meth:`LineCosts.attempt_cost
+    <collar_gym.costs.LineCosts.attempt_cost>`'s; a pin's return is minus their sum over its
+    attempts, plus the rework. ``reward_scale`` multiplies every reward (and not ``info``).
+
+    ## Starting State
+    As ``CollarScrew-v0``; ``reset(options={"episode": i_or_id, "retries": [ids]})`` picks
+    the pin's first recorded attempt and the attempts that follow aborts (replay; when the
+    list runs out, or without it, they come from the environment's own order).
+
+    ## Episode End
+    Terminates when an attempt is accepted (also by waiting past its last sample: the
+    robot finished, ``info["committed"]`` False) or when the ``max_aborts``-th attempt is
+    aborted. The step that ends an attempt reports ``attempt_ended`` True and, for that
+    attempt, ``outcome``, ``verdict``, ``decision_time``, ``committed`` and
+    ``attempt_episode_id``; the step that ends the pin also ``attempts`` (a list of those
+    per attempt) and ``manual_rework``. An aborted attempt's step returns the next
+    attempt's first observation.
+
+    ## Arguments
+    ```python
+    import gymnasium as gym
+    env = gym.make("collar_gym:CollarScrewLine-v0", source="replay", split="train", stride=25)
+    ```
+
+    | Parameter      | Type                 | Default    | Description |
+    |----------------|----------------------|------------|-------------|
+    | `source`, `dataset`, `split`, `channels`, `window`, `stride`, `sim_params`, `render_mode` | | | as ``CollarScrew-v0`` |
+    | `line_costs`   | `LineCosts` or None  | `None`     | the line's constants; None: :data:`~collar_gym.costs.DEFAULT_LINE_COSTS` |
+    | `reward_scale` | float                | `1.0`      | multiplies the reward (RL often learns better with rewards of order 1) |
+
+    ## Version History
+    * v0: Initial version.
+    """
+
+    metadata = CollarScrewEnv.metadata
+
+    def __init__(
+        self,
+        source: Literal["replay", "sim"] = "replay",
+        dataset: str | PathLike[str] | Dataset | None = None,
+        split: Literal["train", "test", "all"] = "train",
+        channels: str | Sequence[str] = "ft",
+        window: int = 64,
+        stride: int = 1,
+        line_costs: LineCosts | None = None,
+        reward_scale: float = 1.0,
+        sim_params: SimParams | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self.line_costs = line_costs if line_costs is not None else DEFAULT_LINE_COSTS
+        if not np.isfinite(reward_scale) or reward_scale <= 0:
+            raise ValueError(f"reward_scale must be a positive number, got {reward_scale!r}")
+        self.reward_scale = float(reward_scale)
+        self.attempt_env = CollarScrewEnv(
+            source=source, dataset=dataset, split=split, channels=channels, window=window,
+            stride=stride, sim_params=sim_params, render_mode=render_mode,
+        )  # fmt: skip
+        inner = self.attempt_env
+        self.source, self.dataset, self.channels = inner.source, inner.dataset, inner.channels
+        self.mean, self.std, self.normaliser = inner.mean, inner.std, inner.normaliser
+        self.window, self.stride, self.render_mode = inner.window, inner.stride, render_mode
+        self.metadata = inner.metadata
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        k = float(self.line_costs.max_aborts)
+        self.observation_space = spaces.Dict(
+            {
+                "signals": inner.observation_space["signals"],
+                "elapsed": inner.observation_space["elapsed"],
+                "attempt": spaces.Box(0.0, k, (1,), np.float32),
+            }
+        )
+        self._over = True
+        self._aborts = 0
+        self._retries: list[str] = []
+        self._attempts: list[dict[str, Any]] = []
+        self._charged_time = 0.0
+        self._elapsed = 0.0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Start a pin; ``options``: ``episode`` (its first attempt), ``retries`` (see above)."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        self._retries = list(options.pop("retries", []))
+        if self._retries and self.source != "replay":
+            raise ValueError("options['retries'] lists recorded attempts: use source='replay'")
+        obs, info = self.attempt_env.reset(seed=seed, options=options or None)
+        self._over, self._aborts, self._attempts = False, 0, []
+        self._charged_time, self._elapsed = 0.0, 0.0
+        return self._observation(obs), info | {"attempt": 0}
+
+    def step(
+        self, action: int | np.integer
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        if self._over:
+            raise RuntimeError(
+                "no pin is being worked on (it ended with an accepted attempt or manual rework, "
+                "or reset() was never called): call reset() first"
+            )
+        action = _action_index(action)
+        inner, costs = self.attempt_env, self.line_costs
+        terms = dict.fromkeys(LINE_COST_TERMS, 0.0)
+        if action == WAIT and not inner.at_end:
+            obs, _, _, _, info = inner.step(WAIT)
+            terms["cost_time"] = costs.time_cost * (info["elapsed"] - self._elapsed)
+            self._elapsed = info["elapsed"]
+            self._charged_time += terms["cost_time"]
+            info = {k: v for k, v in info.items() if not k.startswith("cost_")}
+            return self._finish_step(obs, terms, False, info | {"attempt_ended": False})
+        obs, _, _, _, info = inner.step(action)
+        episode = inner.played_episode()
+        verdict = CLASSES.index(info["verdict"])
+        t0 = float(episode.time[0])
+        onset = episode.events.get("jam_onset")
+        attempt = costs.attempt_cost(
+            episode.label, verdict, float(info["decision_time"]), episode.duration,
+            None if onset is None else onset - t0,
+        )  # fmt: skip
+        attempt["cost_time"] -= self._charged_time  # the seconds watched were charged already
+        terms.update(attempt)
+        record = {
+            "attempt_episode_id": episode.id,
+            "outcome": info["outcome"],
+            "verdict": info["verdict"],
+            "decision_time": info["decision_time"],
+            "committed": info["committed"],
+        }
+        self._attempts.append(record | {"cost": sum(attempt.values()) + self._charged_time})
+        info = {k: v for k, v in info.items() if not k.startswith("cost_")} | record
+        info["attempt_ended"] = True
+        self._charged_time, self._elapsed = 0.0, 0.0
+        if verdict == MOUNTED:
+            return self._finish_step(obs, terms, True, info | self._pin_info(False))
+        self._aborts += 1
+        if self._aborts >= costs.max_aborts:
+            terms["cost_rework"] = costs.manual_rework_cost
+            return self._finish_step(obs, terms, True, info | self._pin_info(True))
+        options = {"episode": self._retries.pop(0)} if self._retries else None
+        obs, _ = inner.reset(options=options)
+        return self._finish_step(obs, terms, False, info)
+
+    def action_masks(self) -> np.ndarray:
+        """(4,) bools: waiting always, verdicts only from the attempt's first contact on."""
+        contact = self.attempt_env.in_contact
+        return np.array([True, contact, contact, contact])
+
+    def render(self) -> np.ndarray | None:
+        return self.attempt_env.render()
+
+    def close(self) -> None:
+        self.attempt_env.close()
+
+    @property
+    def period(self) -> float:
+        """Seconds between two samples of the streamed attempts."""
+        return self.attempt_env.period
+
+    @property
+    def at_end(self) -> bool:
+        """Whether the latest observation shows the current attempt's last sample."""
+        return self.attempt_env.at_end
+
+    @property
+    def episode(self):
+        """The recorded attempt being replayed now (None for the live source)."""
+        return self.attempt_env.episode
+
+    @property
+    def aborts(self) -> int:
+        """Attempts aborted so far on this pin."""
+        return self._aborts
+
+    def _pin_info(self, rework: bool) -> dict[str, Any]:
+        self._over = True
+        return {"attempts": list(self._attempts), "manual_rework": rework}
+
+    def _observation(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return obs | {"attempt": np.array([self._aborts], dtype=np.float32)}
+
+    def _finish_step(
+        self, obs: dict[str, np.ndarray], terms: dict[str, float], done: bool, info: dict
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        info = info | terms | {"attempt": self._aborts}
+        reward = -self.reward_scale * sum(terms.values())
+        return self._observation(obs), reward, done, False, info

@@ -1,0 +1,146 @@
+"""CollarScrewLine-v0: pin-level costs, retries, masks, and the checkers."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import collar_gym  # noqa: F401  (registers the environments)
+from collar_gym.costs import DEFAULT_COSTS, DEFAULT_LINE_COSTS, LineCosts
+from collar_gym.data import SAMPLE_PERIOD
+from collar_gym.envs import retry_plan
+from collar_gym.simulation import SimParams
+
+ENV_ID = "collar_gym:CollarScrewLine-v0"
+SB3_SHAPE_ADVICE = "Your observation signals has an unconventional shape"
+
+
+def test_single_attempt_matrix_is_derived_from_the_line_constants():
+    assert DEFAULT_LINE_COSTS.single_attempt_matrix().tolist() == [
+        [0.0, 2.0, 2.0], [5.0, 0.0, 0.5], [10.0, 3.0, 0.0],
+    ]  # fmt: skip
+    assert np.array_equal(DEFAULT_COSTS.matrix, DEFAULT_LINE_COSTS.single_attempt_matrix())
+    dearer = LineCosts(retry_value=3.0).single_attempt_matrix()
+    assert dearer[0, 1] == 3.5 and dearer[1, 0] == 3.5  # a dearer retry: false alarms cost more
+    with pytest.raises(ValueError, match="collar_cost"):
+        LineCosts(collar_cost=-1)
+
+
+def test_checkers_pass(small_dataset):
+    env = gym.make(ENV_ID, dataset=small_dataset, window=16, stride=7)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=SB3_SHAPE_ADVICE)
+        sb3_check_env(env.unwrapped)
+
+
+def _play(env, actions_for):
+    """Play one pin; ``actions_for(step, info) -> action``; return total reward and infos."""
+    total, infos, k = 0.0, [], 0
+    _, info = env.reset(options=actions_for.options)
+    done = False
+    while not done:
+        _, reward, done, truncated, info = env.step(actions_for(k, info))
+        total += reward
+        infos.append(info)
+        k += 1
+    return total, infos
+
+
+def test_abort_then_accept_costs_by_hand(small_dataset):
+    mounted = [e for e in small_dataset if e.label == 0]
+    first, retry = mounted[0], mounted[1]
+    env = gym.make(ENV_ID, dataset=small_dataset, split="all", window=8, stride=10).unwrapped
+
+    def act(k, info):
+        # two waits, then abort as "jammed"; then wait to the end of the retry
+        return 3 if k == 2 else 0
+
+    act.options = {"episode": first.id, "retries": [retry.id]}
+    total, infos = _play(env, act)
+    aborted = next(i for i in infos if i["attempt_ended"])
+    assert aborted["attempt_episode_id"] == first.id and aborted["verdict"] == "jammed"
+    end = infos[-1]
+    assert end["attempt_episode_id"] == retry.id and not end["committed"]
+    assert [a["attempt_episode_id"] for a in end["attempts"]] == [first.id, retry.id]
+    # by hand: attempt 1 watched 20 samples, collar 0.5 and the jam procedure 0.5;
+    # attempt 2 runs to its end (time), collar 0.5, nothing else
+    c = DEFAULT_LINE_COSTS
+    expected = (
+        c.time_cost * 20 * SAMPLE_PERIOD + 0.5 + 0.5
+        + c.time_cost * retry.duration + 0.5
+    )  # fmt: skip
+    assert -total == pytest.approx(expected)
+    assert end["manual_rework"] is False
+
+
+def test_aborting_everything_goes_to_manual_rework(small_dataset):
+    env = gym.make(ENV_ID, dataset=small_dataset, window=8, stride=50).unwrapped
+    env.reset(seed=3)
+    total, done, ended = 0.0, False, 0
+    while not done:
+        action = 2 if env.action_masks()[2] else 0
+        _, reward, done, _, info = env.step(action)
+        total += reward
+        ended += info["attempt_ended"]
+    assert ended == DEFAULT_LINE_COSTS.max_aborts and info["manual_rework"]
+    assert info["cost_rework"] == DEFAULT_LINE_COSTS.manual_rework_cost
+    # at least K collars and the rework: dearer than accepting every attempt could be
+    assert -total > DEFAULT_LINE_COSTS.max_aborts * 0.5 + 8.0
+
+
+def test_masks_hold_verdicts_until_first_contact(small_dataset):
+    env = gym.make(ENV_ID, dataset=small_dataset, window=8, stride=1).unwrapped
+    env.reset(seed=0)
+    masks = [env.action_masks()]
+    for _ in range(12):
+        env.step(0)
+        masks.append(env.action_masks())
+    # the fixture's first contact is at sample 10
+    assert not masks[0][1:].any() and masks[0][0]
+    assert masks[10].all() and masks[12].all() and not masks[9][1:].any()
+
+
+def test_reward_scale_and_jam_damage(small_dataset):
+    jam = next(e for e in small_dataset if e.label == 2)
+    onset = 0.5
+    jam.events["jam_onset"] = onset
+    try:
+        env = gym.make(ENV_ID, dataset=small_dataset, split="all", window=8, stride=5,
+                       reward_scale=0.1).unwrapped  # fmt: skip
+        env.reset(options={"episode": jam.id})
+        _, reward, done, _, info = env.step(1)  # accept the jam at once: it runs to the end
+        c = DEFAULT_LINE_COSTS
+        cost = c.time_cost * jam.duration + 0.5 + 12.0 + c.damage_cost * (jam.duration - onset)
+        assert done and reward == pytest.approx(-0.1 * cost)
+        assert info["cost_defect"] == 12.0
+    finally:
+        del jam.events["jam_onset"]
+
+
+def test_retry_plan_is_fixed_for_a_seed():
+    ids = [f"e{i}" for i in range(10)]
+    assert retry_plan(ids, 4) == retry_plan(ids, 4) != retry_plan(ids, 5)
+    assert all(len(r) == DEFAULT_LINE_COSTS.max_aborts - 1 for r in retry_plan(ids, 4))
+
+
+def test_simulated_source_retries_with_fresh_attempts(small_dataset):
+    short = SimParams(alignment_duration=0.5, screw_angle=40.0, backspin_max_angle=60.0, settle=0.2)
+    env = gym.make(ENV_ID, source="sim", dataset=small_dataset, sim_params=short, window=8,
+                   stride=60).unwrapped  # fmt: skip
+    env.reset(seed=1)
+    seen, done = [], False
+    while not done:
+        action = 2 if env.action_masks()[2] else 0
+        _, _, done, _, info = env.step(action)
+        if info["attempt_ended"]:
+            seen.append(info["attempt_episode_id"])
+    assert len(seen) == 3 and len(set(seen)) == 3

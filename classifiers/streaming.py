@@ -1,0 +1,397 @@
+"""A streaming belief model: a causal temporal convolution over the stream, one belief per step.
+
+The paper's five models classify a whole (or padded) recording; an early decision needs a
+belief after every new piece of the stream. :class:`StreamingBeliefModel` cuts the raw
+stream into blocks of :data:`BLOCK` samples (0.3 s, the agents' decision step) and turns
+each complete block into causal features (per channel: the block's mean, its standard
+deviation, and its mean minus the first block's: the advance since the recording began,
+which for ``z`` and ``rotz`` is the screw's axial advance and turn). A causal filter bank
+(:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,
+running extremes and the elapsed time) summarises the history, and a small MLP
+(:class:`BeliefNet`) turns it into the class probabilities after every block, so:
+
+- **training** sees every prefix of every training episode at once: the loss is the
+  cross-entropy of the label at every block of every episode (each episode weighing 1);
+- **online**, :class:`StreamingScorer` keeps the GRU's hidden state and the running sums
+  of the current block and the filters' state, so a new sample costs O(1) work (one
+  filter update and MLP step every :data:`BLOCK` samples), and its outputs equal the batch forward's at every prefix (tested);
+- **cross-fitting** (:func:`cross_fit`) trains one model per fold of the training split
+  and keeps each episode's beliefs from the model that did not see it (out-of-fold
+  beliefs for every training episode), plus a final model on the whole split: the
+  calibration and the stopping rules are fitted on the out-of-fold beliefs
+  (:mod:`agents.streaming`).
+
+Inputs (:data:`INPUTS`): ``"ft"`` the paper's force/torque channels, ``"ft+kin"`` those
+and the robot's kinematics (``z``, ``rotz``).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from sklearn.model_selection import StratifiedKFold
+from torch import nn
+
+from collar_gym.data import CLASSES, FT_CHANNELS, Dataset, Episode
+
+#: Samples per model step: 25 x 12 ms = 0.3 s.
+BLOCK = 25
+#: The selectable inputs: channel names of each.
+INPUTS: dict[str, tuple[str, ...]] = {"ft": FT_CHANNELS, "ft+kin": FT_CHANNELS + ("z", "rotz")}
+#: Features per channel and block: mean, standard deviation, mean minus the first block's.
+FEATURES_PER_CHANNEL = 3
+
+
+def block_features(signals: np.ndarray, block: int = BLOCK) -> np.ndarray:
+    """Causal features (n_blocks, 3 C) of the complete blocks of a (T, C) stream.
+
+    Block ``k`` uses samples ``[k * block, (k + 1) * block)`` only (and block 0's mean).
+    """
+    signals = np.asarray(signals, dtype=np.float64)
+    n = len(signals) // block
+    c = signals.shape[1]
+    if n == 0:
+        return np.zeros((0, FEATURES_PER_CHANNEL * c))
+    blocks = signals[: n * block].reshape(n, block, c)
+    mean = blocks.mean(axis=1)
+    std = np.sqrt(np.maximum((blocks**2).mean(axis=1) - mean**2, 0.0))
+    return np.concatenate([mean, std, mean - mean[:1]], axis=1)
+
+
+#: Time constants (in blocks: 1, 3 and 10 s) of the causal exponential filters.
+TIMESCALES: tuple[float, ...] = (3.33, 10.0, 33.3)
+#: Blocks by which the elapsed-time input is divided (200 blocks = 60 s).
+TIME_SCALE = 200.0
+
+
+class FilterBank:
+    """Causal temporal filters of the block features, O(1) per block.
+
+    For block features ``f_k`` the bank outputs ``[f_k, e_1, e_2, e_3, max_k, min_k,
+    k / TIME_SCALE]``: exponential moving averages ``e_j = e_j + (f_k - e_j) / tau_j``
+    (temporal convolutions with exponential kernels of :data:`TIMESCALES`, started at
+    ``f_0``), and the running maximum and minimum since the first block. The same
+    arithmetic serves the batch (:func:`filter_bank`) and the streaming path.
+
+    :param n_features: features per block.
+    """
+
+    def __init__(self, n_features: int) -> None:
+        self.n_features = n_features
+        self.reset()
+
+    def reset(self) -> None:
+        self.k = 0
+        self.ema = np.zeros((len(TIMESCALES), self.n_features))
+        self.high = np.full(self.n_features, -np.inf)
+        self.low = np.full(self.n_features, np.inf)
+
+    def push(self, f: np.ndarray) -> np.ndarray:
+        """The bank's output for the next block's features ``f`` (F,)."""
+        if self.k == 0:
+            self.ema[:] = f
+        else:
+            for j, tau in enumerate(TIMESCALES):
+                self.ema[j] += (f - self.ema[j]) / tau
+        np.maximum(self.high, f, out=self.high)
+        np.minimum(self.low, f, out=self.low)
+        self.k += 1
+        return np.concatenate([f, self.ema.reshape(-1), self.high, self.low, [self.k / TIME_SCALE]])
+
+
+def filter_bank(features: np.ndarray) -> np.ndarray:
+    """:class:`FilterBank`'s outputs (n_blocks, 6 F + 1) for every block of (n_blocks, F) features."""
+    bank = FilterBank(features.shape[1])
+    width = features.shape[1] * (3 + len(TIMESCALES)) + 1
+    return np.array([bank.push(f) for f in features]).reshape(-1, width)
+
+
+class BeliefNet(nn.Module):
+    """A per-block MLP over the filter bank's outputs (the filters carry the history).
+
+    :param n_inputs: the bank's outputs per block.
+    :param hidden: the width of its two hidden layers.
+    """
+
+    def __init__(self, n_inputs: int, hidden: int = 64) -> None:
+        super().__init__()
+        self.layers = nn.Sequential(
+            nn.Linear(n_inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(hidden, len(CLASSES)),
+        )  # fmt: skip
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits (..., 3) of (..., n_inputs) normalised bank outputs."""
+        return self.layers(x)
+
+
+@dataclass
+class TrainSettings:
+    """How a :class:`StreamingBeliefModel` is trained (every hyperparameter in one place).
+
+    :param hidden: the MLP's width.
+    :param epochs: passes over every block of every training episode.
+    :param learning_rate: Adam's step size.
+    :param weight_decay: Adam's L2 penalty.
+    :param class_weight: ``"balanced"`` (inverse class frequency) or ``"none"``.
+    :param batch: blocks per gradient step.
+    :param seed: torch's seed (weights, batch order).
+    :param threads: torch CPU threads while training.
+    """
+
+    hidden: int = 32
+    epochs: int = 10
+    learning_rate: float = 2e-3
+    weight_decay: float = 1e-3
+    class_weight: str = "balanced"
+    batch: int = 2048
+    seed: int = 0
+    threads: int = 1
+
+
+@dataclass
+class StreamingBeliefModel:
+    """A trained causal belief model and its input normalisation.
+
+    :param net: the per-block network.
+    :param inputs: the input set's name (a key of :data:`INPUTS`).
+    :param channels: the channel names it reads, in order.
+    :param input_mean: (D,) training mean of the filter bank's outputs.
+    :param input_std: (D,) their training scale.
+    :param prior: (3,) training class frequencies: the belief before the first complete block.
+    :param settings: how it was trained.
+    """
+
+    net: BeliefNet
+    inputs: str
+    channels: tuple[str, ...]
+    input_mean: np.ndarray
+    input_std: np.ndarray
+    prior: np.ndarray
+    settings: TrainSettings = field(default_factory=TrainSettings)
+
+    def inputs_of(self, signals: np.ndarray) -> np.ndarray:
+        """The network's normalised inputs (n_blocks, D) for a raw (T, C) stream of :attr:`channels`."""
+        return _bank_inputs(signals, self.input_mean, self.input_std)
+
+    def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
+        row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
+        inputs = [self.inputs_of(s) for s in streams]
+        lengths = [len(x) for x in inputs]
+        with torch.no_grad():
+            logits = self.net(torch.from_numpy(np.concatenate(inputs).astype(np.float32)))
+        proba = torch.softmax(logits.double(), dim=-1).numpy()
+        bounds = np.cumsum([0] + lengths)
+        return [
+            np.vstack([self.prior, proba[a:b]])
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+        ]
+
+    def scorer(self) -> StreamingScorer:
+        """A fresh online scorer of this model."""
+        return StreamingScorer(self)
+
+
+def _bank_inputs(
+    signals: np.ndarray, mean: np.ndarray | None, std: np.ndarray | None
+) -> np.ndarray:
+    out = filter_bank(block_features(signals))
+    return out if mean is None else (out - mean) / std
+
+
+def episode_streams(dataset: Dataset | Sequence[Episode], channels: Sequence[str]) -> list:
+    """The raw (T, C) streams of ``channels`` of each episode."""
+    out = []
+    for e in dataset:
+        idx = [e.channels.index(c) for c in channels]
+        out.append(np.asarray(e.signals[:, idx], dtype=np.float64))
+    return out
+
+
+def train_model(
+    episodes: Dataset | Sequence[Episode],
+    inputs: str = "ft",
+    settings: TrainSettings | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> StreamingBeliefModel:
+    """Train a streaming belief model on every prefix of every episode (see the module docstring).
+
+    Each block of each episode is one training example labelled with the episode's
+    outcome (its input summarises the prefix up to that block); an episode weighs 1 in
+    all, times its class weight.
+
+    :param episodes: the training episodes.
+    :param inputs: ``"ft"`` or ``"ft+kin"``.
+    :param settings: hyperparameters (default :class:`TrainSettings`).
+    :param progress: receives a line every 10 epochs.
+    """
+    if inputs not in INPUTS:
+        raise ValueError(f"unknown inputs {inputs!r}: expected one of {sorted(INPUTS)}")
+    settings = settings or TrainSettings()
+    channels = INPUTS[inputs]
+    episodes = list(episodes)
+    if len(episodes) == 0:
+        raise ValueError("no training episodes")
+    labels = np.array([e.label for e in episodes])
+    raw = [_bank_inputs(s, None, None) for s in episode_streams(episodes, channels)]
+    stacked = np.concatenate(raw)
+    mean, std = stacked.mean(axis=0), stacked.std(axis=0) + 1e-6
+    x = torch.from_numpy(((stacked - mean) / std).astype(np.float32))
+    y = torch.from_numpy(np.repeat(labels, [len(r) for r in raw])).long()
+    counts = np.bincount(labels, minlength=len(CLASSES)).astype(np.float64)
+    prior = counts / counts.sum()
+    class_w = (
+        counts.sum() / (len(CLASSES) * np.maximum(counts, 1.0))
+        if settings.class_weight == "balanced"
+        else np.ones(len(CLASSES))
+    )
+    w = np.repeat(class_w[labels] / np.maximum([len(r) for r in raw], 1), [len(r) for r in raw])
+    w = torch.from_numpy((w / w.mean()).astype(np.float32))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(settings.threads)
+    try:
+        torch.manual_seed(settings.seed)
+        net = BeliefNet(x.shape[1], settings.hidden)
+        optimiser = torch.optim.Adam(
+            net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay
+        )
+        generator = torch.Generator().manual_seed(settings.seed)
+        for epoch in range(settings.epochs):
+            order = torch.randperm(len(x), generator=generator)
+            for start in range(0, len(order), settings.batch):
+                batch = order[start : start + settings.batch]
+                loss = (
+                    F.cross_entropy(net(x[batch]), y[batch], reduction="none") * w[batch]
+                ).mean()
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+            if progress is not None and (epoch + 1) % 10 == 0:
+                progress(
+                    f"    streaming model ({inputs}): epoch {epoch + 1}/{settings.epochs}, "
+                    f"loss {loss.item():.3f}"
+                )
+    finally:
+        torch.set_num_threads(threads)
+    net.eval()
+    return StreamingBeliefModel(net, inputs, channels, mean, std, prior, copy.copy(settings))
+
+
+@dataclass
+class CrossFit:
+    """Out-of-fold beliefs of every training episode and the model trained on them all.
+
+    :param model: trained on every training episode (what is deployed).
+    :param oof: episode id -> (blocks + 1, 3) beliefs from the fold model that did not see it.
+    :param folds: the number of folds.
+    """
+
+    model: StreamingBeliefModel
+    oof: dict[str, np.ndarray]
+    folds: int
+
+
+def cross_fit(
+    episodes: Dataset | Sequence[Episode],
+    inputs: str = "ft",
+    folds: int = 5,
+    settings: TrainSettings | None = None,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> CrossFit:
+    """Out-of-fold beliefs over stratified folds, then a final model on every episode.
+
+    :param episodes: the training episodes.
+    :param inputs: ``"ft"`` or ``"ft+kin"``.
+    :param folds: stratified folds (each episode is held out once).
+    :param settings: hyperparameters of every model.
+    :param seed: the folds' seed.
+    :param progress: receives a line per model.
+    """
+    episodes = list(episodes)
+    labels = np.array([e.label for e in episodes])
+    if np.bincount(labels, minlength=len(CLASSES)).min() < folds:
+        raise ValueError(
+            f"cross-fitting over {folds} folds needs at least {folds} episodes of each class, "
+            f"got {np.bincount(labels, minlength=len(CLASSES)).tolist()}"
+        )
+    oof: dict[str, np.ndarray] = {}
+    splitter = StratifiedKFold(folds, shuffle=True, random_state=seed)
+    for k, (fit_idx, held_idx) in enumerate(splitter.split(np.zeros(len(labels)), labels)):
+        if progress is not None:
+            progress(f"  cross-fitting ({inputs}): fold {k + 1}/{folds} ({len(fit_idx)} episodes)")
+        model = train_model([episodes[i] for i in fit_idx], inputs, settings)
+        held = [episodes[i] for i in held_idx]
+        for e, p in zip(
+            held, model.proba_blocks(episode_streams(held, model.channels)), strict=True
+        ):
+            oof[e.id] = p
+    if progress is not None:
+        progress(f"  final streaming model ({inputs}) on all {len(episodes)} episodes")
+    return CrossFit(train_model(episodes, inputs, settings), oof, folds)
+
+
+class StreamingScorer:
+    """Online beliefs of one stream: O(1) work per sample (see the module docstring).
+
+    Follows :class:`agents.common.belief.Scorer`'s protocol: ``reset()``, then
+    ``update(rows)`` with the new raw rows (n, C) of :attr:`StreamingBeliefModel.channels`
+    returns the probabilities (3,) after every complete block seen so far.
+
+    :param model: the trained model.
+    """
+
+    def __init__(self, model: StreamingBeliefModel) -> None:
+        self.model = model
+        c = len(model.channels)
+        self._bank = FilterBank(FEATURES_PER_CHANNEL * c)
+        self._sum = np.zeros(c)
+        self._sq = np.zeros(c)
+        self.reset()
+
+    def reset(self) -> None:
+        self._sum[:], self._sq[:] = 0.0, 0.0
+        self._filled = 0
+        self._first: np.ndarray | None = None
+        self._bank.reset()
+        self.blocks = 0
+        self.proba = np.asarray(self.model.prior, dtype=np.float64)
+
+    @property
+    def ready(self) -> bool:
+        """True once a complete block has been scored."""
+        return self.blocks > 0
+
+    def update(self, rows: np.ndarray) -> np.ndarray:
+        """Add raw rows (n, C) or one sample (C,); return the probabilities now."""
+        rows = np.asarray(rows, dtype=np.float64).reshape(-1, len(self.model.channels))
+        start = 0
+        while start < len(rows):
+            take = min(BLOCK - self._filled, len(rows) - start)
+            part = rows[start : start + take]
+            self._sum += part.sum(axis=0)
+            self._sq += (part**2).sum(axis=0)
+            self._filled += take
+            start += take
+            if self._filled == BLOCK:
+                self._step()
+        return self.proba
+
+    def _step(self) -> None:
+        mean = self._sum / BLOCK
+        std = np.sqrt(np.maximum(self._sq / BLOCK - mean**2, 0.0))
+        if self._first is None:
+            self._first = mean
+        bank = self._bank.push(np.concatenate([mean, std, mean - self._first]))
+        x = ((bank - self.model.input_mean) / self.model.input_std).astype(np.float32)
+        with torch.no_grad():
+            logits = self.model.net(torch.from_numpy(x))
+        self.proba = torch.softmax(logits.double(), dim=-1).numpy()
+        self._sum[:], self._sq[:], self._filled = 0.0, 0.0, 0
+        self.blocks += 1

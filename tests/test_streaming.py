@@ -1,0 +1,69 @@
+"""The streaming belief model: causal, O(1) online, equal to the batch path, cross-fitted."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from classifiers.streaming import (
+    BLOCK,
+    INPUTS,
+    TrainSettings,
+    cross_fit,
+    episode_streams,
+    train_model,
+)
+
+FAST = TrainSettings(epochs=2, hidden=8, batch=64)
+
+
+@pytest.mark.parametrize("inputs", ["ft", "ft+kin"])
+def test_streaming_equals_batch_at_every_block(small_dataset, inputs):
+    model = train_model(small_dataset, inputs, FAST)
+    assert model.channels == INPUTS[inputs]
+    stream = episode_streams([small_dataset[3]], model.channels)[0]
+    batch = model.proba_blocks([stream])[0]
+    assert batch.shape == (len(stream) // BLOCK + 1, 3)
+    assert np.allclose(batch.sum(axis=1), 1.0)
+    scorer = model.scorer()
+    rng = np.random.default_rng(0)
+    online, seen = [scorer.proba.copy()], 0
+    while seen < len(stream):  # chunks of random sizes, as an environment's strides give
+        n = int(rng.integers(1, 40))
+        scorer.update(stream[seen : seen + n])
+        seen = min(seen + n, len(stream))
+        online.append((seen // BLOCK, scorer.proba.copy()))
+    assert np.allclose(online[0], model.prior)
+    for blocks, proba in online[1:]:
+        assert np.allclose(proba, batch[blocks], atol=1e-6)
+    scorer.reset()
+    assert scorer.blocks == 0 and not scorer.ready
+
+
+def test_beliefs_are_causal(small_dataset):
+    model = train_model(small_dataset, "ft", FAST)
+    stream = episode_streams([small_dataset[5]], model.channels)[0]
+    changed = stream.copy()
+    changed[4 * BLOCK :] += 50.0  # the future changes
+    a, b = model.proba_blocks([stream, changed])
+    assert np.allclose(a[:5], b[:5]) and not np.allclose(a[5:], b[5:])
+
+
+def test_cross_fit_gives_out_of_fold_beliefs_for_every_episode(small_dataset):
+    fitted = cross_fit(small_dataset, "ft", folds=3, settings=FAST)
+    assert sorted(fitted.oof) == sorted(small_dataset.ids)
+    e = small_dataset[0]
+    in_sample = fitted.model.proba_blocks(episode_streams([e], fitted.model.channels))[0]
+    assert fitted.oof[e.id].shape == in_sample.shape
+    assert not np.allclose(fitted.oof[e.id][1:], in_sample[1:])  # another model's beliefs
+    with pytest.raises(ValueError, match="at least 5 episodes of each class"):
+        cross_fit(small_dataset, "ft", folds=5, settings=FAST)
+    with pytest.raises(ValueError, match="unknown inputs"):
+        train_model(small_dataset, "all", FAST)
+
+
+def test_training_is_deterministic_for_a_seed(small_dataset):
+    streams = episode_streams(small_dataset, INPUTS["ft"])[:3]
+    a = train_model(small_dataset, "ft", FAST).proba_blocks(streams)
+    b = train_model(small_dataset, "ft", FAST).proba_blocks(streams)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))

@@ -70,45 +70,55 @@ TIME_SCALE = 200.0
 
 
 class FilterBank:
-    """Causal temporal filters of the block features, O(1) per block.
+    """Causal temporal filters of the block features of ``n`` streams, O(1) per block.
 
     For block features ``f_k`` the bank outputs ``[f_k, e_1, e_2, e_3, max_k, min_k,
     k / TIME_SCALE]``: exponential moving averages ``e_j = e_j + (f_k - e_j) / tau_j``
     (temporal convolutions with exponential kernels of :data:`TIMESCALES`, started at
     ``f_0``), and the running maximum and minimum since the first block. The same
-    arithmetic serves the batch (:func:`filter_bank`) and the streaming path.
+    arithmetic serves the batch (:func:`filter_bank`), the streaming and the batched
+    (many environments) paths.
 
     :param n_features: features per block.
+    :param n_streams: streams filtered side by side.
     """
 
-    def __init__(self, n_features: int) -> None:
+    def __init__(self, n_features: int, n_streams: int = 1) -> None:
         self.n_features = n_features
-        self.reset()
+        self.k = np.zeros(n_streams)
+        self.ema = np.zeros((n_streams, len(TIMESCALES), n_features))
+        self.high = np.full((n_streams, n_features), -np.inf)
+        self.low = np.full((n_streams, n_features), np.inf)
 
-    def reset(self) -> None:
-        self.k = 0
-        self.ema = np.zeros((len(TIMESCALES), self.n_features))
-        self.high = np.full(self.n_features, -np.inf)
-        self.low = np.full(self.n_features, np.inf)
+    def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
+        """Forget the history of some streams (all by default)."""
+        self.k[rows] = 0
+        self.ema[rows] = 0.0
+        self.high[rows] = -np.inf
+        self.low[rows] = np.inf
 
-    def push(self, f: np.ndarray) -> np.ndarray:
-        """The bank's output for the next block's features ``f`` (F,)."""
-        if self.k == 0:
-            self.ema[:] = f
-        else:
-            for j, tau in enumerate(TIMESCALES):
-                self.ema[j] += (f - self.ema[j]) / tau
-        np.maximum(self.high, f, out=self.high)
-        np.minimum(self.low, f, out=self.low)
-        self.k += 1
-        return np.concatenate([f, self.ema.reshape(-1), self.high, self.low, [self.k / TIME_SCALE]])
+    def push(self, f: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """The bank's outputs (m, D) for the next block's features ``f`` (m, F) of ``rows``."""
+        fresh = self.k[rows] == 0
+        ema = self.ema[rows]
+        ema[fresh] = f[fresh, None, :]
+        for j, tau in enumerate(TIMESCALES):
+            ema[~fresh, j] += (f[~fresh] - ema[~fresh, j]) / tau
+        self.ema[rows] = ema
+        self.high[rows] = np.maximum(self.high[rows], f)
+        self.low[rows] = np.minimum(self.low[rows], f)
+        self.k[rows] += 1
+        return np.concatenate(
+            [f, ema.reshape(len(f), -1), self.high[rows], self.low[rows],
+             self.k[rows][:, None] / TIME_SCALE], axis=1,
+        )  # fmt: skip
 
 
 def filter_bank(features: np.ndarray) -> np.ndarray:
     """:class:`FilterBank`'s outputs (n_blocks, 6 F + 1) for every block of (n_blocks, F) features."""
     bank = FilterBank(features.shape[1])
     width = features.shape[1] * (3 + len(TIMESCALES)) + 1
-    return np.array([bank.push(f) for f in features]).reshape(-1, width)
+    return np.array([bank.push(f[None])[0] for f in features]).reshape(-1, width)
 
 
 class BeliefNet(nn.Module):
@@ -350,7 +360,7 @@ class StreamingScorer:
     def __init__(self, model: StreamingBeliefModel) -> None:
         self.model = model
         c = len(model.channels)
-        self._bank = FilterBank(FEATURES_PER_CHANNEL * c)
+        self._bank = FilterBank(FEATURES_PER_CHANNEL * c, 1)
         self._sum = np.zeros(c)
         self._sq = np.zeros(c)
         self.reset()
@@ -388,7 +398,7 @@ class StreamingScorer:
         std = np.sqrt(np.maximum(self._sq / BLOCK - mean**2, 0.0))
         if self._first is None:
             self._first = mean
-        bank = self._bank.push(np.concatenate([mean, std, mean - self._first]))
+        bank = self._bank.push(np.concatenate([mean, std, mean - self._first])[None])[0]
         x = ((bank - self.model.input_mean) / self.model.input_std).astype(np.float32)
         with torch.no_grad():
             logits = self.model.net(torch.from_numpy(x))

@@ -131,13 +131,31 @@ class LineCosts:
         :return: ``cost_time``, ``cost_collar``, ``cost_abort`` (the procedure),
             ``cost_defect`` (an accepted failure), ``cost_damage``.
         """
-        end = duration if verdict == MOUNTED else min(decision_time, duration)
+        terms = self.attempt_costs(
+            np.array([label]), np.array([verdict]), np.array([decision_time]),
+            np.array([duration]), np.array([np.nan if onset is None else onset]),
+        )  # fmt: skip
+        return {k: float(v[0]) for k, v in terms.items()}
+
+    def attempt_costs(
+        self,
+        labels: np.ndarray,
+        verdicts: np.ndarray,
+        decision_times: np.ndarray,
+        durations: np.ndarray,
+        onsets: np.ndarray,
+    ) -> dict[str, np.ndarray]:
+        """:meth:`attempt_cost` of many attempts at once (``onsets`` NaN where there is none)."""
+        labels, verdicts = np.asarray(labels, np.int64), np.asarray(verdicts, np.int64)
+        accept = verdicts == MOUNTED
+        end = np.where(accept, durations, np.minimum(decision_times, durations))
+        past = np.where(np.isnan(onsets), 0.0, np.maximum(0.0, end - np.nan_to_num(onsets)))
         return {
             "cost_time": self.time_cost * end,
-            "cost_collar": self.collar_cost,
-            "cost_abort": 0.0 if verdict == MOUNTED else float(self.abort_cost()[label, verdict]),
-            "cost_defect": float(self.accept_cost()[label]) if verdict == MOUNTED else 0.0,
-            "cost_damage": 0.0 if onset is None else self.damage_cost * max(0.0, end - onset),
+            "cost_collar": np.full(len(labels), self.collar_cost),
+            "cost_abort": np.where(accept, 0.0, self.abort_cost()[labels, verdicts]),
+            "cost_defect": np.where(accept, self.accept_cost()[labels], 0.0),
+            "cost_damage": self.damage_cost * past,
         }
 
 

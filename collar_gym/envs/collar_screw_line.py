@@ -101,7 +101,7 @@ class CollarScrewLineEnv(gym.Env):
     attempt, ``outcome``, ``verdict``, ``decision_time``, ``committed`` and
     ``attempt_episode_id``; the step that ends the pin also ``attempts`` (a list of those
     per attempt) and ``manual_rework``. An aborted attempt's step returns the next
-    attempt's first observation.
+    attempt's first observation, and its ``episode_id``, ``phase`` and ``elapsed``.
 
     ## Arguments
     ```python
@@ -224,8 +224,8 @@ class CollarScrewLineEnv(gym.Env):
             terms["cost_rework"] = costs.manual_rework_cost
             return self._finish_step(obs, terms, True, info | self._pin_info(True))
         options = {"episode": self._retries.pop(0)} if self._retries else None
-        obs, _ = inner.reset(options=options)
-        return self._finish_step(obs, terms, False, info)
+        obs, fresh = inner.reset(options=options)
+        return self._finish_step(obs, terms, False, info | fresh)
 
     def action_masks(self) -> np.ndarray:
         """(4,) bools: waiting always, verdicts only from the attempt's first contact on."""

@@ -1,0 +1,341 @@
+"""``collar-screw benchmark``: a fixed, versioned protocol for early decisions.
+
+Protocol :data:`PROTOCOL_VERSION`:
+
+1. **Data**: the default dataset (or ``data``); its training split is the fitting set
+   (the paper-size setting), optionally with ``train_episodes`` more simulated episodes
+   (seed :data:`TRAIN_SIM_SEED`, never in the test sets). Test sets: the test split, and
+   a fixed fresh simulated set of :data:`FRESH_EPISODES` episodes (seed
+   :data:`FRESH_SEED`, cached like the default data).
+2. **Beliefs**, for each input set (``ft``, ``ft+kin``): the streaming belief model
+   cross-fitted over :data:`FOLDS` folds of the fitting set (out-of-fold beliefs of every
+   fitting episode) and trained on all of it; calibration (bias-corrected temperature
+   scaling) on the out-of-fold beliefs.
+3. **Rules** fitted on the out-of-fold traces, per cost formulation (``pin``: abort ->
+   fresh attempt, the benchmark's headline; ``single``: CollarScrew-v0's matrix):
+   threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the
+   baselines; RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early
+   classifiers (:mod:`agents.peers`) fitted on the fitting set.
+4. **Scores** on both test sets with the environment's costs (:mod:`agents.scoring`;
+   pin ``i`` retries with the set's fixed :func:`~collar_gym.envs.retry_plan`):
+   ``results.json``, ``report.md`` with the targets checked from the numbers, PNGs.
+
+Rows are named ``<policy>[<inputs>]``; ``full_length[...]`` is the same model's verdict at
+the end of the recording, so an early policy's gain comes from deciding early.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from agents import peers
+from agents.calibration import fit_bias_corrected
+from agents.scoring import paired, score
+from agents.stopping import Formulation, Oracle, Rule, decide, fit_rules, retry_positions
+from agents.trace_arrays import TraceArrays, trace_arrays
+from classifiers.streaming import INPUTS, TrainSettings, cross_fit
+from collar_gym.data import Dataset
+
+PROTOCOL_VERSION = 1
+FRESH_SEED = 20_250_505
+FRESH_EPISODES = 1000
+TRAIN_SIM_SEED = 31_337
+FOLDS = 5
+#: Seeds of the retry attempts of each test set's pins.
+RETRY_SEEDS = {"test": 11, "simulated": 12}
+#: Policies that may decide before the end of the recording.
+EARLY = ("threshold", "cost_aware", "lsmc", "rl_ppo", "rl_dqn")
+
+
+@dataclass
+class BenchmarkConfig:
+    """Every setting of a benchmark run (saved in ``results.json``).
+
+    :param fresh_episodes: size of the fresh simulated test set.
+    :param train_episodes: extra simulated fitting episodes (0: the training split only).
+    :param folds: cross-fitting folds.
+    :param inputs: the input sets compared.
+    :param model: the streaming model's training settings.
+    :param peers: fit aeon's peers when aeon is installed.
+    :param rl: train the RL agents (:mod:`agents.rl_line`).
+    :param rl_timesteps: environment steps per agent.
+    :param rl_seeds: seeds of the PPO agents (DQN uses the first).
+    :param rl_inputs: the input set the RL agents observe.
+    """
+
+    fresh_episodes: int = FRESH_EPISODES
+    train_episodes: int = 0
+    folds: int = FOLDS
+    inputs: tuple[str, ...] = ("ft", "ft+kin")
+    model: TrainSettings = field(default_factory=TrainSettings)
+    peers: bool = True
+    rl: bool = True
+    rl_timesteps: int = 60_000
+    rl_seeds: tuple[int, ...] = (0, 1)
+    rl_inputs: str = "ft+kin"
+
+
+#: Profiles: ``full`` (the protocol) and ``tiny`` (seconds; the test suite's).
+PROFILES: dict[str, BenchmarkConfig] = {
+    "full": BenchmarkConfig(),
+    "tiny": BenchmarkConfig(
+        fresh_episodes=6,
+        folds=3,
+        model=TrainSettings(epochs=2, hidden=8),
+        rl_timesteps=300,
+        rl_seeds=(0,),
+    ),  # fmt: skip
+}
+
+
+def calibrate_traces(traces: TraceArrays) -> tuple[TraceArrays, dict]:
+    """Bias-corrected temperature scaling fitted on the traces' steps after first contact
+    (each episode weighing 1); the recalibrated traces and the fit."""
+    steps = np.arange(traces.raw.shape[1])[None, :] <= traces.last[:, None]
+    mask = traces.ready & steps
+    counts = mask.sum(axis=1)
+    keep = counts > 0
+    proba = traces.raw[mask]
+    labels = np.repeat(traces.labels[keep], counts[keep])
+    weights = np.repeat(1.0 / counts[keep], counts[keep])
+    temperature, bias = fit_bias_corrected(proba, labels, weights)
+    return traces.recalibrate(temperature, bias), {
+        "temperature": temperature,
+        "bias": bias.tolist(),
+    }
+
+
+def _renamed(data: Dataset, prefix: str) -> Dataset:
+    return Dataset([replace(e, id=f"{prefix}{e.id}") for e in data], data.root)
+
+
+def run_benchmark(
+    out: str | Path,
+    data: str | Path | Dataset | None = None,
+    profile: str = "full",
+    train_episodes: int | None = None,
+    fresh: Dataset | None = None,
+    progress: Callable[[str], None] = print,
+) -> dict:
+    """Run the protocol (see the module docstring); write and return the results.
+
+    :param out: output folder: ``results.json``, ``report.md``, PNGs, ``rl/``.
+    :param data: a dataset folder or ``Dataset``; None: the default dataset.
+    :param profile: a key of :data:`PROFILES`.
+    :param train_episodes: extra simulated fitting episodes (overrides the profile's).
+    :param fresh: the fresh test set (default: the cached simulated set of the protocol).
+    :param progress: receives progress lines.
+    """
+    from agents import figures_benchmark, report_benchmark
+    from collar_gym.simulation.dataset import cached_dataset
+    from collar_gym.sources import resolve_dataset
+
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}: expected one of {sorted(PROFILES)}")
+    config = replace(PROFILES[profile])
+    if train_episodes is not None:
+        config.train_episodes = int(train_episodes)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    timings: dict[str, float] = {}
+
+    def stage(name: str, t0: float) -> None:
+        timings[name] = round(time.perf_counter() - t0, 1)
+        progress(f"[{time.perf_counter() - started:6.0f} s] {name} done in {timings[name]:.0f} s")
+
+    t0 = time.perf_counter()
+    dataset = data if isinstance(data, Dataset) else resolve_dataset(data)
+    train, test = dataset.train_test_split()
+    fitting = list(train)
+    if config.train_episodes:
+        progress(
+            f"data: {config.train_episodes} simulated fitting episodes (seed {TRAIN_SIM_SEED})"
+        )
+        fitting += list(
+            _renamed(cached_dataset(config.train_episodes, TRAIN_SIM_SEED), "simtrain-")
+        )
+    if fresh is None:
+        progress(
+            f"data: the fresh simulated set, {config.fresh_episodes} episodes (seed {FRESH_SEED}; cached)"
+        )
+        fresh = cached_dataset(config.fresh_episodes, FRESH_SEED)
+    fresh = _renamed(fresh, "fresh-")
+    sets = {"test": list(test), "simulated": list(fresh)}
+    progress(
+        f"data: {len(fitting)} fitting episodes, {len(test)} test, {len(fresh)} fresh simulated "
+        f"({dataset.class_counts()} in the dataset)"
+    )
+    stage("data", t0)
+
+    formulations = {"pin": Formulation("pin"), "single": Formulation("single")}
+    results: dict = {
+        "protocol": {"version": PROTOCOL_VERSION, "profile": profile, "config": asdict(config),
+                     "fresh_seed": FRESH_SEED, "retry_seeds": RETRY_SEEDS},  # fmt: skip
+        "sets": {}, "sets_single_attempt": {}, "fitted": {},
+    }  # fmt: skip
+    blocks = {"pin": "sets", "single": "sets_single_attempt"}
+    for key in blocks.values():
+        for name, eps in sets.items():
+            results[key][name] = {"n_episodes": len(eps), "policies": {}, "sweep": []}
+    costs: dict[tuple[str, str], dict[str, np.ndarray]] = {}
+    decisions: dict[tuple[str, str], dict[str, tuple]] = {}
+    set_traces: dict[tuple[str, str], TraceArrays] = {}
+
+    def record(
+        form: str, set_name: str, name: str, rule: Rule, traces: TraceArrays, f: Formulation
+    ) -> None:
+        plan = retry_positions(traces, RETRY_SEEDS[set_name])
+        steps, verdicts = decide(rule, traces)
+        summary, c = score(traces, steps, verdicts, f, plan)
+        results[blocks[form]][set_name]["policies"][name] = summary
+        costs.setdefault((form, set_name), {})[name] = c
+        decisions.setdefault((form, set_name), {})[name] = (traces, steps, verdicts)
+
+    for inputs in config.inputs:
+        t0 = time.perf_counter()
+        progress(
+            f"beliefs ({inputs}): cross-fitting over {config.folds} folds of {len(fitting)} episodes"
+        )
+        cf = cross_fit(fitting, inputs, config.folds, config.model, progress=progress)
+        oof, calibration = calibrate_traces(trace_arrays(fitting, [cf.oof[e.id] for e in fitting]))
+        progress(f"  calibration ({inputs}): temperature {calibration['temperature']:.2f}")
+        tested = {
+            name: trace_arrays(
+                eps,
+                model=cf.model,
+                temperature=calibration["temperature"],
+                bias=np.asarray(calibration["bias"]),
+            )  # fmt: skip
+            for name, eps in sets.items()
+        }
+        for name, tr in tested.items():
+            set_traces[(inputs, name)] = tr
+        stage(f"beliefs {inputs}", t0)
+        t0 = time.perf_counter()
+        fitted_info = {"calibration": calibration}
+        for form, f in formulations.items():
+            fitted = fit_rules(oof, f)
+            fitted_info[form] = {
+                "retry_value": fitted.formulation.retry_value,
+                "threshold": {"threshold": fitted.rules["threshold"].threshold, "k": fitted.rules["threshold"].k},
+                "abort_at_contact_verdict": int(fitted.rules["abort_at_contact"].verdict),
+                "threshold_search": fitted.search,
+            }  # fmt: skip
+            for set_name, tr in tested.items():
+                for rule_name, rule in fitted.rules.items():
+                    shared = rule_name in ("always_mounted", "abort_at_contact")
+                    if shared and inputs != config.inputs[0]:
+                        continue
+                    name = rule_name if shared else f"{rule_name}[{inputs}]"
+                    record(form, set_name, name, rule, tr, fitted.formulation)
+                if inputs == config.inputs[0]:
+                    record(
+                        form, set_name, "oracle", Oracle(labels=tr.labels), tr, fitted.formulation
+                    )
+                results[blocks[form]][set_name]["sweep"] += figures_benchmark.sweep(
+                    tr,
+                    fitted.formulation,
+                    inputs,
+                    retry_positions(tr, RETRY_SEEDS[set_name]),
+                    fitted.rules["threshold"].k,
+                )
+        results["fitted"][inputs] = fitted_info
+        stage(f"rules {inputs}", t0)
+
+        if config.peers and peers.available():
+            t0 = time.perf_counter()
+            for peer in peers.PEERS:
+                progress(f"peers ({inputs}): fitting {peer} on {len(fitting)} episodes")
+                clf, length = peers.fit_peer(peer, fitting, INPUTS[inputs])
+                for set_name, eps in sets.items():
+                    rule = peers.peer_rule(peer, clf, length, eps, INPUTS[inputs])
+                    for form, f in formulations.items():
+                        f_fit = Formulation(
+                            form, f.line, results["fitted"][inputs][form]["retry_value"]
+                        )
+                        record(
+                            form,
+                            set_name,
+                            f"{peer}[{inputs}]",
+                            rule,
+                            set_traces[(inputs, set_name)],
+                            f_fit,
+                        )
+            stage(f"peers {inputs}", t0)
+
+        if config.rl and inputs == config.rl_inputs:
+            from agents import rl_line
+
+            t0 = time.perf_counter()
+            agents = rl_line.train_agents(
+                oof, cf, calibration, fitting, config, out / "rl", progress=progress
+            )
+            for set_name, eps in sets.items():
+                tr = set_traces[(inputs, set_name)]
+                for agent_name, agent in agents.items():
+                    steps, verdicts, pin_costs = rl_line.evaluate_agent(
+                        agent, eps, tr, RETRY_SEEDS[set_name], fitting
+                    )
+                    f = Formulation(
+                        "pin",
+                        formulations["pin"].line,
+                        results["fitted"][inputs]["pin"]["retry_value"],
+                    )
+                    summary, _ = score(
+                        tr, steps, verdicts, f, retry_positions(tr, RETRY_SEEDS[set_name])
+                    )
+                    from agents.evaluation import mean_ci
+
+                    mean, low, high = mean_ci(pin_costs)
+                    summary["mean_cost"], summary["cost_ci95"] = mean, [low, high]
+                    name = f"{agent_name}[{inputs}]"
+                    results["sets"][set_name]["policies"][name] = summary
+                    costs[("pin", set_name)][name] = pin_costs
+                    decisions[("pin", set_name)][name] = (tr, steps, verdicts)
+            stage("rl", t0)
+
+    if config.peers and not peers.available():
+        progress("peers: aeon is not installed (pip install 'collar-gym[peers]'): no peer rows")
+    results["peers_available"] = peers.available()
+    # paired differences against the same inputs' full_length
+    for form, key in blocks.items():
+        for set_name in sets:
+            pols = results[key][set_name]["policies"]
+            c = costs[(form, set_name)]
+            for name, summary in pols.items():
+                suffix = name[name.index("[") :] if "[" in name else f"[{config.inputs[0]}]"
+                reference = c[f"full_length{suffix}"]
+                summary["paired_cost_difference"] = paired(c[name], reference)
+                summary["paired_to"] = f"full_length{suffix}"
+    results["failure_rate"] = {
+        name: float(np.mean([e.label != 0 for e in eps])) for name, eps in sets.items()
+    }
+    t0 = time.perf_counter()
+    for set_name in sets:
+        figures_benchmark.cost_earliness(results["sets"][set_name], out / f"cost_vs_earliness_{set_name}.png",
+                                         f"pin-level cost versus earliness, {set_name} set")  # fmt: skip
+        figures_benchmark.detection_cdfs(decisions[("pin", set_name)], out / f"detection_cdf_{set_name}.png",
+                                         f"time of the right verdict, {set_name} set")  # fmt: skip
+    timings["total"] = round(time.perf_counter() - started, 1)
+    results["timings_s"] = timings
+    results["targets"] = report_benchmark.targets(results, config)
+    report_benchmark.write(results, out / "report.md")
+    (out / "results.json").write_text(json.dumps(results, indent=2, default=_json))
+    stage("report", t0)
+    progress(f"benchmark finished in {time.perf_counter() - started:.0f} s: {out / 'report.md'}")
+    return results
+
+
+def _json(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)

@@ -1,0 +1,152 @@
+"""The benchmark's ``report.md`` and its targets, computed from the numbers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from agents.benchmark import EARLY, BenchmarkConfig
+
+
+def _base(name: str) -> str:
+    return name.split("[")[0]
+
+
+def targets(results: dict, config: BenchmarkConfig) -> dict:
+    """The issue's "done when" targets, each with the numbers that decide it."""
+    out: dict = {}
+    sim = results["sets"]["simulated"]["policies"]
+    early = {n: s for n, s in sim.items() if _base(n) in EARLY}
+    if early:
+        best = min(early, key=lambda n: early[n]["mean_cost"])
+        s, ref = early[best], sim[early[best]["paired_to"]]
+        delay = s["jam_onset_delay"]["median"]
+        checks = {
+            "cost_at_most_0.7x_full_length": s["mean_cost"] <= 0.7 * ref["mean_cost"],
+            "paired_ci_below_0": s["paired_cost_difference"][2] < 0,
+            "mounted_precision_at_least_full_length": s["mounted_precision"]
+            >= ref["mounted_precision"],
+            "jammed_recall_at_least_0.95": s["jammed_recall"] >= 0.95,
+            "median_jam_decision_within_2s_of_onset": delay is not None and delay <= 2.0,
+        }
+        out["best_early"] = {
+            "policy": best, "mean_cost": s["mean_cost"], "full_length": ref["mean_cost"],
+            "ratio": s["mean_cost"] / ref["mean_cost"], "paired": s["paired_cost_difference"],
+            "mounted_precision": [s["mounted_precision"], ref["mounted_precision"]],
+            "jammed_recall": s["jammed_recall"], "median_jam_delay": delay,
+            "checks": checks, "met": all(checks.values()),
+        }  # fmt: skip
+    rl = {n: s for n, s in sim.items() if _base(n).startswith("rl_ppo")}
+    if rl:
+        failure = results["failure_rate"]["simulated"]
+        rows = {}
+        for n, s in rl.items():
+            ref = sim[s["paired_to"]]
+            checks = {
+                "below_full_length": s["mean_cost"] < ref["mean_cost"],
+                "below_abort_at_contact": s["mean_cost"] < sim["abort_at_contact"]["mean_cost"],
+                "below_always_mounted": s["mean_cost"] < sim["always_mounted"]["mean_cost"],
+                "abort_rate_within_0.1_of_failure_rate": abs(s["abort_rate"] - failure) <= 0.1,
+            }
+            rows[n] = {"mean_cost": s["mean_cost"], "abort_rate": s["abort_rate"],
+                       "failure_rate": failure, "checks": checks, "met": all(checks.values())}  # fmt: skip
+        out["rl"] = {"agents": rows, "met": all(r["met"] for r in rows.values())}
+    peer_rows = {n: s["mean_cost"] for n, s in sim.items() if _base(n).startswith("aeon_")}
+    if peer_rows:
+        cheapest_peer = min(peer_rows.values())
+        losers = [n for n, s in early.items() if s["mean_cost"] >= cheapest_peer]
+        out["beat_peers"] = {
+            "peers": peer_rows,
+            "early_not_below_every_peer": losers,
+            "met": not losers,
+        }
+    else:
+        out["beat_peers"] = {"met": None, "note": "aeon not installed: no peer rows"}
+    test = results["sets"]["test"]["policies"]
+    test_early = {n: s for n, s in test.items() if _base(n) in EARLY}
+    if test_early:
+        best = min(test_early, key=lambda n: test_early[n]["mean_cost"])
+        ref = test[test_early[best]["paired_to"]]
+        out["test_split"] = {"policy": best, "mean_cost": test_early[best]["mean_cost"],
+                             "full_length": ref["mean_cost"],
+                             "met": test_early[best]["mean_cost"] < ref["mean_cost"]}  # fmt: skip
+    return out
+
+
+def _f(x, digits: int = 3) -> str:
+    return "–" if x is None else f"{x:.{digits}f}"
+
+
+def table(policies: dict) -> list[str]:
+    head = ("| policy | mean cost [95 % CI] | paired diff to full_length [95 % CI] | mounted precision "
+            "| jammed recall | recall mounted / not mounted / jammed | earliness | harmonic mean "
+            "| abort rate | jam delay after onset median / p90 (s) |")  # fmt: skip
+    lines = [head, "|" + "---|" * 10]
+    for name, s in sorted(policies.items(), key=lambda kv: kv[1]["mean_cost"]):
+        d = s["paired_cost_difference"]
+        j = s["jam_onset_delay"]
+        lines.append(
+            f"| {name} | {s['mean_cost']:.3f} [{s['cost_ci95'][0]:.3f}, {s['cost_ci95'][1]:.3f}] "
+            f"| {d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}] | {s['mounted_precision']:.3f} | {s['jammed_recall']:.3f} "
+            f"| {s['recall_mounted']:.2f} / {s['recall_not_mounted']:.2f} / {s['recall_jammed']:.2f} "
+            f"| {s['earliness']:.3f} | {s['harmonic_mean']:.3f} | {s['abort_rate']:.3f} "
+            f"| {_f(j['median'], 1)} / {_f(j['p90'], 1)} |"
+        )
+    return lines
+
+
+def write(results: dict, path: str | Path) -> Path:
+    """Write ``report.md``."""
+    p = results["protocol"]
+    lines = [
+        f"# Early-decision benchmark (protocol v{p['version']}, profile {p['profile']})", "",
+        f"- fresh simulated set: seed {p['fresh_seed']}; retries per pin drawn with seeds {p['retry_seeds']}",
+        f"- aeon peers: {'included' if results['peers_available'] else 'ABSENT (aeon not installed: pip install collar-gym[peers])'}",
+        f"- timings (s): {results['timings_s']}", "",
+        "Pin-level costs (`CollarScrewLine-v0`: an abort is followed by a fresh attempt; manual rework after "
+        "3 aborts) are the headline; single-attempt costs (`CollarScrew-v0`) follow. Rows `[ft]` use the F/T "
+        "channels, `[ft+kin]` also z and rotz; each is compared with `full_length` of the same inputs.", "",
+    ]  # fmt: skip
+    for key, title in (("sets", "pin level"), ("sets_single_attempt", "single attempt")):
+        for name, block in results[key].items():
+            lines += (
+                [f"## {name} set, {title} ({block['n_episodes']} episodes)", ""]
+                + table(block["policies"])
+                + [""]
+            )
+            if key == "sets":
+                lines += [f"![cost vs earliness](cost_vs_earliness_{name}.png)",
+                          f"![detection CDFs](detection_cdf_{name}.png)", ""]  # fmt: skip
+    lines += ["## Targets (fresh simulated set, pin level; computed from the tables)", ""]
+    t = results["targets"]
+    if "best_early" in t:
+        b = t["best_early"]
+        lines.append(
+            f"- best early policy **{b['policy']}**: cost {b['mean_cost']:.3f} = {b['ratio']:.2f}x full_length "
+            f"({b['full_length']:.3f}); paired difference {b['paired'][0]:+.3f} [{b['paired'][1]:+.3f}, "
+            f"{b['paired'][2]:+.3f}]; mounted precision {b['mounted_precision'][0]:.3f} vs {b['mounted_precision'][1]:.3f}; "
+            f"jammed recall {b['jammed_recall']:.3f}; median jam delay {_f(b['median_jam_delay'], 1)} s. "
+            + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in b["checks"].items())
+        )
+    if "rl" in t:
+        for n, r in t["rl"]["agents"].items():
+            lines.append(
+                f"- {n}: cost {r['mean_cost']:.3f}, abort rate {r['abort_rate']:.3f} (failure rate "
+                f"{r['failure_rate']:.3f}); "
+                + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in r["checks"].items())
+            )
+    bp = t["beat_peers"]
+    lines.append(
+        "- every early policy below both aeon peers: "
+        + (
+            "no peers (aeon absent)"
+            if bp["met"] is None
+            else ("met" if bp["met"] else f"MISSED by {bp['early_not_below_every_peer']}")
+        )
+    )
+    if "test_split" in t:
+        ts = t["test_split"]
+        lines.append(f"- test split: best early {ts['policy']} {ts['mean_cost']:.3f} vs full_length "
+                     f"{ts['full_length']:.3f}: {'met' if ts['met'] else 'MISSED'}")  # fmt: skip
+    lines.append("")
+    Path(path).write_text("\n".join(lines))
+    return Path(path)

@@ -1,0 +1,256 @@
+"""RL on the pin level: MaskablePPO and DQN over the calibrated belief trajectory.
+
+The agents play ``CollarScrewLine-v0`` (an abort is followed by a fresh attempt) by
+replaying the fitting episodes, vectorised. :class:`BeliefTrajectory` replaces the
+observation by the calibrated belief of the streaming model at the last
+:data:`HISTORY` steps, the elapsed time, the process phase (one-hot), the attempts
+aborted so far and whether the first contact has been seen. While training, the beliefs
+are the **out-of-fold** ones (each fitting episode scored by a model that did not see
+it, as a new attempt would be); at evaluation, the final model's on the test sets. The
+beliefs are looked up per episode and step, precomputed by the batch forward, which
+equals the streaming scorer's output at every step (tested in ``tests/test_streaming.py``).
+
+Verdicts are masked before the first contact: MaskablePPO (sb3-contrib) reads
+:meth:`BeliefTrajectory.action_masks`; for DQN, which takes no masks, ``mask=True``
+turns a masked verdict into "wait". Rewards are scaled by :data:`RLSettings.reward_scale`.
+Every hyperparameter is in :class:`RLSettings`, saved as ``config.json`` beside the
+model, the TensorBoard logs and ``learning_curve.png``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from agents.trace_arrays import STRIDE, TraceArrays
+from collar_gym.data import PHASES, Dataset
+from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
+
+#: Belief steps in the observation.
+HISTORY = 8
+OBS_SIZE = 3 * HISTORY + 1 + len(PHASES) + 1 + 1 + 1
+
+
+@dataclass
+class RLSettings:
+    """Every hyperparameter of an RL run (saved with it).
+
+    :param algo: ``"maskable_ppo"`` or ``"dqn"``.
+    :param total_timesteps: environment steps.
+    :param n_envs: vectorised environments.
+    :param seed: SB3's, the environments' and the weights' seed.
+    :param reward_scale: multiplies the pin-level reward.
+    :param learning_rate: the optimiser's step size.
+    :param gamma: discount (the verdict's cost comes at the end of an attempt).
+    :param net_arch: hidden layers.
+    :param n_steps: PPO's rollout length per environment.
+    :param batch_size: minibatch size.
+    :param ent_coef: PPO's entropy bonus.
+    :param exploration_fraction: DQN's epsilon schedule length (fraction of training).
+    """
+
+    algo: str = "maskable_ppo"
+    total_timesteps: int = 60_000
+    n_envs: int = 8
+    seed: int = 0
+    reward_scale: float = 0.25
+    learning_rate: float = 3e-4
+    gamma: float = 0.995
+    net_arch: list[int] = field(default_factory=lambda: [64, 64])
+    n_steps: int = 256
+    batch_size: int = 256
+    ent_coef: float = 0.01
+    exploration_fraction: float = 0.3
+
+
+class BeliefTrajectory(gym.Wrapper):
+    """``CollarScrewLine-v0`` seen through the belief trajectory (see the module docstring).
+
+    :param env: a ``CollarScrewLine-v0`` replaying the episodes of ``traces``.
+    :param traces: calibrated beliefs on the step grid of the environment's stride.
+    :param mask: turn verdicts before the first contact into "wait" (for DQN).
+    """
+
+    def __init__(self, env: gym.Env, traces: TraceArrays, mask: bool = False) -> None:
+        super().__init__(env)
+        if env.unwrapped.stride != STRIDE:
+            raise ValueError(
+                f"the belief trajectory needs stride {STRIDE}, got {env.unwrapped.stride}"
+            )
+        self.where = {eid: i for i, eid in enumerate(traces.ids)}
+        self.traces = traces
+        self.mask = mask
+        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        self._row, self._k, self._phase = 0, 0, "alignment"
+
+    def _obs(self, obs: dict) -> np.ndarray:
+        cal = self.traces.cal[self._row]
+        k = min(self._k, self.traces.last[self._row])
+        idx = np.maximum(np.arange(k - HISTORY + 1, k + 1), 0)
+        phase = np.zeros(len(PHASES))
+        if self._phase in PHASES:
+            phase[PHASES.index(self._phase)] = 1.0
+        contact = float(self.env.unwrapped.attempt_env.in_contact)
+        k_max = float(self.env.unwrapped.line_costs.max_aborts)
+        return np.concatenate(
+            [cal[idx].reshape(-1), [obs["elapsed"][0] / 60.0], phase, [obs["attempt"][0] / k_max],
+             [contact], [float(self.env.unwrapped.at_end)]],
+        ).astype(np.float32)  # fmt: skip
+
+    def _follow(self, info: dict, new_attempt: bool) -> None:
+        if new_attempt:
+            self._row, self._k = self.where[info["episode_id"]], 0
+        else:
+            self._k += 1
+        self._phase = info.get("phase", self._phase)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._follow(info, True)
+        return self._obs(obs), info
+
+    def step(self, action):
+        action = int(action)
+        if self.mask and action != 0 and not self.action_masks()[action]:
+            action = 0
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._follow(info, info["attempt_ended"])
+        return self._obs(obs), reward, terminated, truncated, info
+
+    def action_masks(self) -> np.ndarray:
+        """Verdicts only from the first contact on (MaskablePPO's hook)."""
+        return self.env.unwrapped.action_masks()
+
+
+def make_line_env(episodes: Dataset, traces: TraceArrays, scale: float, mask: bool) -> gym.Env:
+    """A pin-level replay of ``episodes`` (all of them), seen through the belief trajectory."""
+    env = CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=STRIDE,
+                             channels="ft", reward_scale=scale)  # fmt: skip
+    return BeliefTrajectory(env, traces, mask)
+
+
+def train(
+    settings: RLSettings, episodes: Dataset, traces: TraceArrays, out: str | Path, progress=print
+):
+    """Train one agent; write ``config.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``."""
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(settings), indent=2))
+    mask = settings.algo == "dqn"
+
+    def one(i: int):
+        def make():
+            env = Monitor(make_line_env(episodes, traces, settings.reward_scale, mask),
+                          str(out / f"monitor_{i}"))  # fmt: skip
+            env.reset(seed=settings.seed * 1000 + i)
+            return env
+
+        return make
+
+    venv = DummyVecEnv([one(i) for i in range(settings.n_envs)])
+    common = dict(learning_rate=settings.learning_rate, gamma=settings.gamma, seed=settings.seed,
+                  tensorboard_log=str(out / "tensorboard"), device="cpu", verbose=0,
+                  policy_kwargs={"net_arch": list(settings.net_arch)})  # fmt: skip
+    if settings.algo == "maskable_ppo":
+        model = MaskablePPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
+                            ent_coef=settings.ent_coef, **common)  # fmt: skip
+    elif settings.algo == "dqn":
+        model = DQN("MlpPolicy", venv, batch_size=settings.batch_size,
+                    exploration_fraction=settings.exploration_fraction, learning_starts=1000,
+                    buffer_size=100_000, target_update_interval=1000, **common)  # fmt: skip
+    else:
+        raise ValueError(f"unknown algo {settings.algo!r}: expected 'maskable_ppo' or 'dqn'")
+    progress(
+        f"  RL: {settings.algo} seed {settings.seed}, {settings.total_timesteps} steps, {settings.n_envs} envs"
+    )
+    model.learn(settings.total_timesteps, tb_log_name=settings.algo)
+    model.save(out / "model.zip")
+    venv.close()
+    learning_curve(out, settings)
+    return model
+
+
+def learning_curve(folder: Path, settings: RLSettings) -> Path:
+    """Episode (pin) return against environment steps, from the Monitor logs, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = []
+    for f in sorted(folder.glob("monitor_*.monitor.csv")):
+        data = np.genfromtxt(f, delimiter=",", skip_header=2, ndmin=2)
+        if data.size:
+            rows.append(data)
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    if rows:
+        data = np.concatenate(rows)
+        data = data[np.argsort(data[:, 2])]
+        steps = np.cumsum(data[:, 1])
+        window = max(1, len(data) // 30)
+        smooth = np.convolve(data[:, 0], np.ones(window) / window, mode="valid")
+        ax.plot(steps[window - 1 :], smooth / settings.reward_scale)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("pin return (minus cost), running mean")
+    ax.set_title(f"{settings.algo}, seed {settings.seed}")
+    fig.tight_layout()
+    path = folder / "learning_curve.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def train_agents(
+    oof: TraceArrays, cf, calibration: dict, fitting, config, out: Path, progress=print
+) -> dict:
+    """The benchmark's agents: MaskablePPO for each seed of ``config.rl_seeds``, DQN for the first."""
+    episodes = Dataset(list(fitting))
+    agents = {}
+    for seed in config.rl_seeds:
+        s = RLSettings(total_timesteps=config.rl_timesteps, seed=seed)
+        agents[f"rl_ppo_s{seed}"] = train(s, episodes, oof, out / f"ppo_s{seed}", progress)
+    s = RLSettings(algo="dqn", total_timesteps=config.rl_timesteps, seed=config.rl_seeds[0])
+    agents[f"rl_dqn_s{config.rl_seeds[0]}"] = train(
+        s, episodes, oof, out / f"dqn_s{config.rl_seeds[0]}", progress
+    )
+    return agents
+
+
+def evaluate_agent(
+    model, episodes, traces: TraceArrays, retry_seed: int, fitting=(), n_envs: int = 64
+):
+    """Play every pin of ``episodes`` (pin ``i`` starts with episode ``i``, retries from the
+    fixed plan), all envs acting in one batched forward per step.
+
+    :param fitting: episodes added to the replayed dataset (its split gives the environment
+        its normalisation, which the belief observation does not read).
+    :return: first attempts' decision steps and verdicts, and the per-pin costs.
+    """
+    from agents.batched import run_pins
+
+    data = Dataset(list(fitting) + list(episodes))
+    plan = retry_plan(traces.ids, retry_seed)
+    envs = [make_line_env(data, traces, 1.0, mask=True) for _ in range(min(n_envs, len(traces)))]
+
+    def act(obs: np.ndarray, masks: np.ndarray) -> np.ndarray:
+        try:
+            actions, _ = model.predict(obs, deterministic=True, action_masks=masks)
+        except TypeError:  # DQN takes no masks: the wrapper turns masked verdicts into waits
+            actions, _ = model.predict(obs, deterministic=True)
+        return np.asarray(actions)
+
+    pins = [(eid, plan[i]) for i, eid in enumerate(traces.ids)]
+    first, costs = run_pins(envs, pins, act)
+    steps = np.array([first[i]["step"] for i in range(len(pins))])
+    verdicts = np.array([first[i]["verdict"] for i in range(len(pins))])
+    return steps, verdicts, costs

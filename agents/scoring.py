@@ -1,0 +1,84 @@
+"""What a rule's decisions cost, and the benchmark's figures for them.
+
+:func:`score` charges each episode's decision under both formulations of
+:class:`~agents.stopping.Formulation` and summarises them with
+:func:`agents.evaluation.summarise` (mounted precision, jammed recall, every class's
+recall, earliness, harmonic mean, abort rate, jam delay after onset, detection times),
+with ``mean_cost`` and ``cost_ci95`` per pin at the pin level (pin ``i`` starts with
+episode ``i`` and retries with the set's fixed :func:`~collar_gym.envs.retry_plan`) and
+per attempt for the single-attempt costs. Classification figures are over the set's
+episodes (each pin's first attempt).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.evaluation import EpisodeResult, mean_ci, summarise
+from agents.stopping import Formulation, decision_times
+from agents.trace_arrays import TraceArrays
+from collar_gym.costs import TaskCosts
+
+
+def episode_results(
+    traces: TraceArrays, verdicts: np.ndarray, times: np.ndarray, formulation: Formulation
+) -> list[EpisodeResult]:
+    """The decisions as :class:`~agents.evaluation.EpisodeResult` (single-attempt cost terms)."""
+    line = formulation.line
+    matrix = line.single_attempt_matrix()
+    onset = traces.onset
+    past = np.where(np.isnan(onset), 0.0, np.maximum(0.0, times - np.nan_to_num(onset)))
+    return [
+        EpisodeResult(
+            episode_id=traces.ids[i],
+            label=int(traces.labels[i]),
+            verdict=int(verdicts[i]),
+            decision_time=float(times[i]),
+            duration=float(traces.duration[i]),
+            cost_verdict=float(matrix[traces.labels[i], verdicts[i]]),
+            cost_time=float(line.time_cost * times[i]),
+            cost_damage=float(line.damage_cost * past[i]),
+            onset=None if np.isnan(onset[i]) else float(onset[i]),
+        )  # fmt: skip
+        for i in range(len(traces))
+    ]
+
+
+def score(
+    traces: TraceArrays,
+    steps: np.ndarray,
+    verdicts: np.ndarray,
+    formulation: Formulation,
+    plan: np.ndarray,
+) -> tuple[dict, np.ndarray]:
+    """The summary of decisions on ``traces`` and the per-pin (or per-attempt) costs.
+
+    :param steps: each episode's decision step; ``verdicts``: its verdict.
+    :param plan: (N, max_aborts - 1) retry positions (pin level).
+    """
+    times = decision_times(traces, steps)
+    results = episode_results(traces, verdicts, times, formulation)
+    line = formulation.line
+    summary = summarise(
+        results, TaskCosts(line.single_attempt_matrix(), line.time_cost, line.damage_cost)
+    )
+    if formulation.name == "pin":
+        costs = formulation.pin_costs(traces, verdicts, times, plan)
+        attempts = np.ones(len(traces))
+        abort = verdicts != 0
+        going = abort.copy()
+        for j in range(plan.shape[1]):
+            attempts += going
+            going = going & abort[plan[:, j]]
+        summary["mean_attempts"] = float(attempts.mean())
+        summary["manual_rework_rate"] = float(going.mean())
+    else:
+        costs = np.array([r.cost for r in results])
+    mean, low, high = mean_ci(costs)
+    summary["mean_cost"], summary["cost_ci95"] = mean, [low, high]
+    return summary, costs
+
+
+def paired(costs: np.ndarray, reference: np.ndarray) -> list[float]:
+    """Mean paired cost difference to ``reference`` and its 95 % t interval."""
+    return list(mean_ci(np.asarray(costs) - np.asarray(reference)))

@@ -1,0 +1,123 @@
+"""Belief traces of many episodes as padded arrays, aligned with the environments' steps.
+
+A stopping rule decides at the environment's steps (:data:`STRIDE` samples apart); after
+``k`` waits an environment shows ``n_k = min(1 + STRIDE k, T)`` samples of an episode of
+``T``, so the streaming model's belief there is the one after ``n_k // BLOCK`` complete
+blocks. :func:`trace_arrays` lays the beliefs of a whole set of episodes out on that grid
+(episodes x steps), with what an environment would report at each step: the elapsed
+time, whether the first contact has been seen (:attr:`CollarScrewEnv.in_contact
+<collar_gym.envs.collar_screw.CollarScrewEnv.in_contact>`'s rule) and whether it is the
+recording's last sample. The rules of :mod:`agents.stopping` are fitted and scored on
+these arrays; :mod:`agents.batched` plays the same rules through the environments.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.common.belief import apply_temperature
+from classifiers.streaming import BLOCK, StreamingBeliefModel, episode_streams
+from collar_gym.data import Episode
+
+#: Samples per decision step of every policy: one model block (0.3 s).
+STRIDE = BLOCK
+
+
+def step_samples(length: int, stride: int = STRIDE) -> np.ndarray:
+    """Samples seen at each environment step of an episode of ``length`` samples."""
+    n_steps = int(np.ceil((length - 1) / stride)) + 1
+    return np.minimum(1 + stride * np.arange(n_steps), length)
+
+
+@dataclass
+class TraceArrays:
+    """The beliefs of N episodes on the environments' step grid (padded to S steps).
+
+    :param ids: (N,) episode ids.
+    :param labels: (N,) true class indices.
+    :param raw: (N, S, 3) the model's probabilities.
+    :param cal: (N, S, 3) calibrated probabilities.
+    :param times: (N, S) elapsed seconds of the newest sample.
+    :param ready: (N, S) whether the first contact has been seen.
+    :param last: (N,) the index of each episode's last step.
+    :param duration: (N,) seconds of each recording.
+    :param onset: (N,) jam onset in elapsed seconds (NaN: none or unknown).
+    """
+
+    ids: list[str]
+    labels: np.ndarray
+    raw: np.ndarray
+    cal: np.ndarray
+    times: np.ndarray
+    ready: np.ndarray
+    last: np.ndarray
+    duration: np.ndarray
+    onset: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def subset(self, index: Sequence[int] | np.ndarray) -> TraceArrays:
+        """The traces of some episodes (positions)."""
+        i = np.asarray(index, dtype=np.int64)
+        return TraceArrays(
+            [self.ids[j] for j in i], self.labels[i], self.raw[i], self.cal[i], self.times[i],
+            self.ready[i], self.last[i], self.duration[i], self.onset[i],
+        )  # fmt: skip
+
+    def recalibrate(self, temperature: float, bias: np.ndarray | None) -> TraceArrays:
+        """The same traces with another calibration of :attr:`raw`."""
+        cal = apply_temperature(self.raw, temperature, bias)
+        return TraceArrays(
+            self.ids, self.labels, self.raw, cal, self.times, self.ready, self.last,
+            self.duration, self.onset,
+        )  # fmt: skip
+
+
+def trace_arrays(
+    episodes: Sequence[Episode],
+    blocks: Sequence[np.ndarray] | None = None,
+    model: StreamingBeliefModel | None = None,
+    temperature: float = 1.0,
+    bias: np.ndarray | None = None,
+) -> TraceArrays:
+    """Lay beliefs out on the step grid.
+
+    :param episodes: the episodes.
+    :param blocks: per episode, (blocks + 1, 3) beliefs (out-of-fold ones, say); None: ``model``'s.
+    :param model: the streaming model that scores the episodes when ``blocks`` is None.
+    :param temperature: the calibration's temperature.
+    :param bias: the calibration's class logit offsets.
+    """
+    episodes = list(episodes)
+    if blocks is None:
+        if model is None:
+            raise ValueError("trace_arrays needs beliefs or a model to compute them")
+        blocks = model.proba_blocks(episode_streams(episodes, model.channels))
+    grids = [step_samples(len(e)) for e in episodes]
+    n, s = len(episodes), max(len(g) for g in grids)
+    raw = np.tile(np.full(3, 1 / 3), (n, s, 1))
+    times = np.zeros((n, s))
+    ready = np.zeros((n, s), bool)
+    last = np.array([len(g) - 1 for g in grids])
+    onset = np.full(n, np.nan)
+    for i, (e, g, p) in enumerate(zip(episodes, grids, blocks, strict=True)):
+        t0 = float(e.time[0])
+        raw[i, : len(g)] = p[np.minimum(g // BLOCK, len(p) - 1)]
+        raw[i, len(g) :] = raw[i, len(g) - 1]
+        newest = e.time[g - 1]
+        times[i, : len(g)] = newest - t0
+        times[i, len(g) :] = times[i, len(g) - 1]
+        contact = e.events.get("first_contact")
+        ready[i, : len(g)] = True if contact is None else newest >= contact
+        ready[i, len(g) :] = ready[i, len(g) - 1]
+        if e.events.get("jam_onset") is not None:
+            onset[i] = e.events["jam_onset"] - t0
+    return TraceArrays(
+        [e.id for e in episodes], np.array([e.label for e in episodes]), raw,
+        apply_temperature(raw, temperature, bias), times, ready, last,
+        np.array([e.duration for e in episodes]), onset,
+    )  # fmt: skip

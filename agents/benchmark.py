@@ -76,7 +76,7 @@ class BenchmarkConfig:
     model: TrainSettings = field(default_factory=TrainSettings)
     peers: bool = True
     rl: bool = True
-    rl_timesteps: int = 60_000
+    rl_timesteps: int = 50_000
     rl_seeds: tuple[int, ...] = (0, 1)
     rl_inputs: str = "ft+kin"
 
@@ -88,6 +88,8 @@ PROFILES: dict[str, BenchmarkConfig] = {
         fresh_episodes=6,
         folds=3,
         model=TrainSettings(epochs=2, hidden=8),
+        peers=False,
+        rl=False,
         rl_timesteps=300,
         rl_seeds=(0,),
     ),  # fmt: skip
@@ -121,6 +123,7 @@ def run_benchmark(
     profile: str = "full",
     train_episodes: int | None = None,
     fresh: Dataset | None = None,
+    overrides: dict | None = None,
     progress: Callable[[str], None] = print,
 ) -> dict:
     """Run the protocol (see the module docstring); write and return the results.
@@ -130,6 +133,7 @@ def run_benchmark(
     :param profile: a key of :data:`PROFILES`.
     :param train_episodes: extra simulated fitting episodes (overrides the profile's).
     :param fresh: the fresh test set (default: the cached simulated set of the protocol).
+    :param overrides: :class:`BenchmarkConfig` fields to change (e.g. ``{"rl": False}``).
     :param progress: receives progress lines.
     """
     from agents import figures_benchmark, report_benchmark
@@ -138,7 +142,7 @@ def run_benchmark(
 
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}: expected one of {sorted(PROFILES)}")
-    config = replace(PROFILES[profile])
+    config = replace(PROFILES[profile], **(overrides or {}))
     if train_episodes is not None:
         config.train_episodes = int(train_episodes)
     out = Path(out)
@@ -304,6 +308,11 @@ def run_benchmark(
     if config.peers and not peers.available():
         progress("peers: aeon is not installed (pip install 'collar-gym[peers]'): no peer rows")
     results["peers_available"] = peers.available()
+    results["peers_status"] = (
+        "not run (this profile)" if not config.peers
+        else "included" if peers.available()
+        else "ABSENT: aeon is not installed (pip install 'collar-gym[peers]')"
+    )  # fmt: skip
     # paired differences against the same inputs' full_length
     for form, key in blocks.items():
         for set_name in sets:

@@ -60,7 +60,7 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
             "met": not losers,
         }
     else:
-        out["beat_peers"] = {"met": None, "note": "aeon not installed: no peer rows"}
+        out["beat_peers"] = {"met": None, "note": results["peers_status"]}
     test = results["sets"]["test"]["policies"]
     test_early = {n: s for n, s in test.items() if _base(n) in EARLY}
     if test_early:
@@ -100,7 +100,7 @@ def write(results: dict, path: str | Path) -> Path:
     lines = [
         f"# Early-decision benchmark (protocol v{p['version']}, profile {p['profile']})", "",
         f"- fresh simulated set: seed {p['fresh_seed']}; retries per pin drawn with seeds {p['retry_seeds']}",
-        f"- aeon peers: {'included' if results['peers_available'] else 'ABSENT (aeon not installed: pip install collar-gym[peers])'}",
+        f"- aeon peers: {results['peers_status']}",
         f"- timings (s): {results['timings_s']}", "",
         "Pin-level costs (`CollarScrewLine-v0`: an abort is followed by a fresh attempt; manual rework after "
         "3 aborts) are the headline; single-attempt costs (`CollarScrew-v0`) follow. Rows `[ft]` use the F/T "

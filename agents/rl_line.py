@@ -25,6 +25,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import torch
 from gymnasium import spaces
 
 from agents.trace_arrays import STRIDE, TraceArrays
@@ -50,6 +51,7 @@ class RLSettings:
     :param net_arch: hidden layers.
     :param n_steps: PPO's rollout length per environment.
     :param batch_size: minibatch size.
+    :param n_epochs: PPO's passes over each rollout.
     :param ent_coef: PPO's entropy bonus.
     :param exploration_fraction: DQN's epsilon schedule length (fraction of training).
     """
@@ -64,6 +66,7 @@ class RLSettings:
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     n_steps: int = 256
     batch_size: int = 256
+    n_epochs: int = 5
     ent_coef: float = 0.01
     exploration_fraction: float = 0.3
 
@@ -163,7 +166,7 @@ def train(
                   policy_kwargs={"net_arch": list(settings.net_arch)})  # fmt: skip
     if settings.algo == "maskable_ppo":
         model = MaskablePPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
-                            ent_coef=settings.ent_coef, **common)  # fmt: skip
+                            n_epochs=settings.n_epochs, ent_coef=settings.ent_coef, **common)  # fmt: skip
     elif settings.algo == "dqn":
         model = DQN("MlpPolicy", venv, batch_size=settings.batch_size,
                     exploration_fraction=settings.exploration_fraction, learning_starts=1000,
@@ -173,7 +176,12 @@ def train(
     progress(
         f"  RL: {settings.algo} seed {settings.seed}, {settings.total_timesteps} steps, {settings.n_envs} envs"
     )
-    model.learn(settings.total_timesteps, tb_log_name=settings.algo)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small networks: one thread is faster on a shared machine
+    try:
+        model.learn(settings.total_timesteps, tb_log_name=settings.algo)
+    finally:
+        torch.set_num_threads(threads)
     model.save(out / "model.zip")
     venv.close()
     learning_curve(out, settings)

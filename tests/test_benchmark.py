@@ -1,0 +1,83 @@
+"""The benchmark's protocol end to end on small data, and its parts: RL agents, aeon peers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from agents import peers
+from agents.benchmark import run_benchmark
+from agents.rl_line import BeliefTrajectory, RLSettings, evaluate_agent, make_line_env, train
+from agents.trace_arrays import trace_arrays
+from classifiers.streaming import TrainSettings, train_model
+from collar_gym.data import Dataset
+from tests.conftest import make_episode
+
+OUTCOMES = ["mounted"] * 18 + ["not_mounted"] * 8 + ["jammed"] * 4
+
+
+@pytest.fixture
+def bench_data():
+    data = Dataset([make_episode(f"x{i:04d}", o, length=300 + 100 * (i % 3), seed=i)
+                    for i, o in enumerate(OUTCOMES)])  # fmt: skip
+    fresh = Dataset([make_episode(f"y{i:04d}", o, length=300, seed=100 + i)
+                     for i, o in enumerate(OUTCOMES[::3])])  # fmt: skip
+    return data, fresh
+
+
+def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
+    data, fresh = bench_data
+    results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None)
+    on_disk = json.loads((tmp_path / "results.json").read_text())
+    for key in ("sets", "sets_single_attempt"):
+        for name, n in (("test", 6), ("simulated", len(fresh))):
+            block = on_disk[key][name]
+            assert block["n_episodes"] == n
+            for policy in ("full_length[ft]", "cost_aware[ft+kin]", "lsmc[ft]", "threshold[ft]",
+                           "always_mounted", "abort_at_contact", "oracle"):  # fmt: skip
+                s = block["policies"][policy]
+                for field in ("mean_cost", "cost_ci95", "paired_cost_difference", "mounted_precision",
+                              "jammed_recall", "abort_rate", "earliness"):  # fmt: skip
+                    assert field in s
+                assert set(s["jam_onset_delay"]) >= {"median", "p90"}
+            assert block["policies"]["full_length[ft]"]["paired_cost_difference"] == [0.0, 0.0, 0.0]
+    # abort_at_contact never mounts a pin: at the pin level it pays the manual rework
+    assert on_disk["sets"]["test"]["policies"]["abort_at_contact"]["mean_cost"] > 8.0
+    assert on_disk["targets"]["beat_peers"]["met"] is None  # the tiny profile fits no peers
+    report = (tmp_path / "report.md").read_text()
+    assert "## Targets" in report and "not run (this profile)" in report
+    for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
+        assert (tmp_path / png).stat().st_size > 1000
+    assert results["protocol"]["version"] == 1
+
+
+def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, bench_data):
+    data, fresh = bench_data
+    model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    traces = trace_arrays(list(data), model=model)
+    env = make_line_env(data, traces, 0.25, mask=False)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert not env.action_masks()[1:].any()  # before the first contact
+    settings = RLSettings(total_timesteps=64, n_envs=2, n_steps=32, batch_size=32)
+    agent = train(settings, data, traces, tmp_path / "ppo", progress=lambda _: None)
+    assert json.loads((tmp_path / "ppo" / "config.json").read_text())["n_steps"] == 32
+    assert (tmp_path / "ppo" / "learning_curve.png").exists()
+    assert any((tmp_path / "ppo" / "tensorboard").iterdir())
+    fresh_traces = trace_arrays(list(fresh), model=model)
+    steps, verdicts, costs = evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data))
+    assert len(costs) == len(fresh) and np.all(costs > 0) and np.all(steps >= 0)
+    assert isinstance(env, BeliefTrajectory)
+
+
+@pytest.mark.skipif(not peers.available(), reason="aeon is not installed (collar-gym[peers])")
+def test_aeon_peers_decide_on_every_episode(bench_data):
+    data, fresh = bench_data
+    channels = ("fx", "fy", "fz")
+    for name in peers.PEERS:
+        clf, length = peers.fit_peer(name, list(data), channels)
+        rule = peers.peer_rule(name, clf, length, list(fresh), channels)
+        assert (rule.steps > 0).all() and (rule.steps <= length).all()
+        assert set(rule.verdicts.tolist()) <= {0, 1, 2}

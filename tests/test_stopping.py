@@ -1,0 +1,130 @@
+"""Stopping rules on belief traces, their costs, and the same costs through CollarScrewLine-v0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.batched import run_pins
+from agents.rl_line import HISTORY, make_line_env
+from agents.scoring import score
+from agents.stopping import (
+    AbortAtContact,
+    AlwaysMounted,
+    CostAware,
+    Formulation,
+    Oracle,
+    Threshold,
+    decide,
+    decision_times,
+    fit_rules,
+    retry_positions,
+)
+from agents.trace_arrays import STRIDE, step_samples, trace_arrays
+from classifiers.streaming import TrainSettings, train_model
+from collar_gym.costs import DEFAULT_LINE_COSTS
+from collar_gym.data import SAMPLE_PERIOD
+from collar_gym.envs import retry_plan
+
+FAST = TrainSettings(epochs=2, hidden=8, batch=64)
+
+
+@pytest.fixture
+def traces(small_dataset):
+    model = train_model(small_dataset, "ft", FAST)
+    return trace_arrays(list(small_dataset), model=model, temperature=0.5)
+
+
+def test_step_grid_matches_the_environment():
+    assert step_samples(60, STRIDE).tolist() == [1, 26, 51, 60]
+    assert step_samples(51, STRIDE).tolist() == [1, 26, 51]
+
+
+def test_traces_know_contact_and_end(traces, small_dataset):
+    e = small_dataset[0]
+    # the fixture's first contact is at sample 10: the first step (1 sample) is before it
+    assert not traces.ready[0, 0] and traces.ready[0, 1]
+    assert traces.times[0, traces.last[0]] == pytest.approx(e.duration)
+    assert np.allclose(traces.cal.sum(-1), 1.0)
+
+
+def test_rules_decide_where_they_should(traces):
+    steps, verdicts = decide(AbortAtContact(2), traces)
+    assert (steps == 1).all() and (verdicts == 2).all()
+    steps, verdicts = decide(AlwaysMounted(), traces)
+    assert (steps == traces.last).all() and (verdicts == 0).all()
+    steps, verdicts = decide(Oracle(labels=traces.labels), traces)
+    assert (verdicts == traces.labels).all()
+    # a threshold nobody reaches: the Bayes verdict at the end
+    steps, _ = decide(Threshold(Formulation(), 1.0, 1), traces)
+    assert (steps == traces.last).all()
+
+
+def test_pin_costs_by_hand(traces):
+    f = Formulation("pin")
+    n = len(traces)
+    plan = np.tile(np.arange(n)[:, None], (1, 2))  # every retry is the same episode again
+    # abort everything at contact: three attempts, each collar + procedure + time, then rework
+    steps, verdicts = decide(AbortAtContact(1), traces)
+    costs = f.pin_costs(traces, verdicts, decision_times(traces, steps), plan)
+    line = DEFAULT_LINE_COSTS
+    t = traces.times[0, 1]
+    procedure = np.where(
+        traces.labels == 0,
+        line.backoff_cost,
+        np.where(traces.labels == 2, line.wrong_recovery_cost, 0.0),
+    )
+    expected = 3 * (line.time_cost * t + line.collar_cost + procedure) + line.manual_rework_cost
+    assert np.allclose(costs, expected)
+    # accepting everything: one attempt to its end
+    steps, verdicts = decide(AlwaysMounted(), traces)
+    costs = f.pin_costs(traces, verdicts, decision_times(traces, steps), plan)
+    defect = np.array([0.0, line.accepted_failure_cost, line.accepted_jam_cost])[traces.labels]
+    assert np.allclose(costs, line.time_cost * traces.duration + line.collar_cost + defect)
+    summary, _ = score(traces, steps, verdicts, f, plan)
+    assert summary["abort_rate"] == 0.0 and summary["mean_attempts"] == 1.0
+
+
+def test_fitted_rules_and_the_abort_everything_baseline(traces):
+    fitted = fit_rules(traces, Formulation("pin"))
+    assert fitted.formulation.retry_value > 0
+    assert set(fitted.rules) >= {
+        "threshold",
+        "cost_aware",
+        "lsmc",
+        "full_length",
+        "abort_at_contact",
+    }
+    plan = retry_positions(traces, 3)
+    costs = {}
+    for name, rule in fitted.rules.items():
+        steps, verdicts = decide(rule, traces)
+        costs[name] = score(traces, steps, verdicts, fitted.formulation, plan)[0]["mean_cost"]
+    # at the pin level aborting everything pays three collars and the manual rework
+    assert costs["abort_at_contact"] > costs["always_mounted"]
+    assert costs["abort_at_contact"] > DEFAULT_LINE_COSTS.manual_rework_cost
+
+
+def test_trace_costs_equal_the_environment_costs(small_dataset, traces):
+    """A rule played through CollarScrewLine-v0 pays what the trace scoring charges."""
+    fitted = fit_rules(traces, Formulation("pin"))
+    rule: CostAware = fitted.rules["cost_aware"]
+    seed = 5
+    plan_ids = retry_plan(traces.ids, seed)
+    envs = [make_line_env(small_dataset, traces, 1.0, mask=False) for _ in range(4)]
+
+    def act(obs, masks):
+        cal = obs[:, 3 * (HISTORY - 1) : 3 * HISTORY]
+        t = obs[:, 3 * HISTORY] * 60.0
+        out = rule.step(None, None, cal, t, obs[:, -2] > 0.5, obs[:, -1] > 0.5)
+        return np.where(out < 0, 0, out + 1)
+
+    first, env_costs = run_pins(envs, [(e, plan_ids[i]) for i, e in enumerate(traces.ids)], act)
+    steps, verdicts = decide(rule, traces)
+    trace_costs = fitted.formulation.pin_costs(
+        traces, verdicts, decision_times(traces, steps), retry_positions(traces, seed)
+    )
+    assert np.allclose(env_costs, trace_costs)
+    assert [f["verdict"] for f in first] == verdicts.tolist()
+    assert [f["step"] for f in first] == steps.tolist()
+    assert first[0]["time"] == pytest.approx(steps[0] * STRIDE * SAMPLE_PERIOD)

@@ -1,6 +1,6 @@
 """The ``collar-screw`` command: every package's commands in one app.
 
-This module adds the ``agents`` group (``train-rl``, ``evaluate``) and ``demo``.
+This module adds the ``agents`` group (``train-rl``, ``evaluate``), ``demo`` and ``benchmark``.
 """
 
 from __future__ import annotations
@@ -144,6 +144,29 @@ def demo_command(
     from agents.demo import run_demo
 
     run_demo(out, data, rl_timesteps, sim_episodes, epochs, seed, progress=_say)
+
+
+@app.command("benchmark")
+def benchmark_command(
+    out: Annotated[
+        Path, typer.Option(help="Output folder: report.md, results.json, PNGs, rl/.")
+    ] = Path("benchmark"),
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
+    ] = None,
+    train_episodes: Annotated[
+        int, typer.Option(min=0, help="Extra simulated fitting episodes (never in the test sets).")
+    ] = 0,
+    profile: Annotated[str, typer.Option(help="full (the protocol) or tiny (seconds).")] = "full",
+    no_rl: Annotated[bool, typer.Option("--no-rl", help="Skip the RL agents.")] = False,
+) -> None:
+    """The fixed early-decision protocol: every policy on the test split and a fresh simulated set."""
+    from agents.benchmark import run_benchmark
+
+    run_benchmark(
+        out, data, profile, train_episodes, progress=_say, overrides={"rl": False} if no_rl else None
+    )
 
 
 def main() -> None:

@@ -13,25 +13,34 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
+import torch
+
+from agents.common.belief import apply_temperature
+from agents.stopping import WAIT, Rule
+from classifiers.streaming import BLOCK, FEATURES_PER_CHANNEL, FilterBank, StreamingBeliefModel
 
 
 def run_pins(
     envs: Sequence,
     pins: Sequence[tuple[str, Sequence[str]]],
-    act: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    act: Callable[[np.ndarray, np.ndarray], np.ndarray] | BatchActor,
 ) -> tuple[list[dict], np.ndarray]:
     """Play every pin once; return each pin's first-attempt decision and its cost.
 
     :param envs: environments (``CollarScrewLine-v0``, possibly wrapped, reward scale 1).
     :param pins: ``(first attempt id, retry ids)`` per pin.
-    :param act: ``(observations (n, ...), masks (n, 4)) -> actions (n,)``.
+    :param act: ``(stacked observations (m, ...), masks (m, 4)) -> actions (m,)`` for the
+        m busy environments (in index order), or a :class:`BatchActor`.
     :return: per pin ``{"step", "verdict", "time"}`` of its first attempt, and (n_pins,) costs.
     """
+    if isinstance(act, BatchActor):
+        act.start(len(envs))
     queue = list(range(len(pins)))[::-1]
     costs = np.zeros(len(pins))
     first: list[dict] = [{} for _ in pins]
     busy: dict[int, dict] = {}  # env index -> the pin it works on
     obs: dict[int, np.ndarray] = {}
+    fresh = np.zeros(len(envs), bool)  # a new attempt starts at this observation
 
     def start(e: int) -> None:
         if not queue:
@@ -40,17 +49,23 @@ def run_pins(
         episode, retries = pins[p]
         obs[e], _ = envs[e].reset(options={"episode": episode, "retries": list(retries)})
         busy[e] = {"pin": p, "k": 0, "first": True}
+        fresh[e] = True
 
     for e in range(len(envs)):
         start(e)
     while busy:
         order = sorted(busy)
-        batch = np.stack([obs[e] for e in order])
         masks = np.stack([envs[e].action_masks() for e in order])
-        actions = np.asarray(act(batch, masks)).reshape(-1)
-        for e, a in zip(order, actions.tolist(), strict=True):
+        if isinstance(act, BatchActor):
+            ends = np.array([envs[e].unwrapped.at_end for e in order])
+            actions = act(np.array(order), [obs[e] for e in order], masks, fresh[order], ends)
+        else:
+            actions = np.asarray(act(np.stack([obs[e] for e in order]), masks)).reshape(-1)
+        fresh[:] = False
+        for e, a in zip(order, np.asarray(actions).tolist(), strict=True):
             state = busy[e]
             obs[e], reward, done, truncated, info = envs[e].step(int(a))
+            fresh[e] = info["attempt_ended"]
             costs[state["pin"]] -= reward
             if state["first"] and info["attempt_ended"]:
                 first[state["pin"]] = {
@@ -63,3 +78,107 @@ def run_pins(
                 del busy[e]
                 start(e)
     return first, costs
+
+
+class BatchActor:
+    """A policy acting on many environments at once, with per-environment state."""
+
+    def start(self, n_envs: int) -> None:
+        """Allocate the state of ``n_envs`` environments."""
+
+    def __call__(
+        self, envs: np.ndarray, observations: list, masks: np.ndarray, fresh: np.ndarray,
+        ends: np.ndarray,
+    ) -> np.ndarray:  # fmt: skip
+        """Actions of the busy environments ``envs``: their observations, masks, whether each
+        observation starts a new attempt, and whether it shows the recording's last sample
+        (on the line the robot knows when its screwing program ends)."""
+        raise NotImplementedError
+
+
+class StreamingRuleActor(BatchActor):
+    """A stopping rule on the streaming belief, computed online from the observations.
+
+    Every environment's new raw samples are recovered from its normalised window (the
+    elapsed time tells how many are new); each environment keeps its block sums and its
+    filters' state, and the MLP scores every block completed at this step in **one**
+    forward pass for all environments.
+
+    :param model: the streaming belief model.
+    :param temperature: calibration temperature; ``bias``: its class logit offsets.
+    :param rule: the stopping rule (its state sized to all environments).
+    :param mean: (C,) the environments' normalisation mean; ``std``: its scale.
+    :param period: seconds between samples.
+    """
+
+    def __init__(self, model: StreamingBeliefModel, temperature: float, bias, rule: Rule,
+                 mean: np.ndarray, std: np.ndarray, period: float) -> None:  # fmt: skip
+        self.model, self.rule = model, rule
+        self.temperature, self.bias = temperature, None if bias is None else np.asarray(bias)
+        self.mean, self.std, self.period = (
+            np.asarray(mean, np.float64),
+            np.asarray(std, np.float64),
+            period,
+        )
+
+    def start(self, n_envs: int) -> None:
+        c = len(self.model.channels)
+        self.bank = FilterBank(FEATURES_PER_CHANNEL * c, n_envs)
+        self.sums = np.zeros((n_envs, c))
+        self.squares = np.zeros((n_envs, c))
+        self.filled = np.zeros(n_envs, np.int64)
+        self.first = np.zeros((n_envs, c))
+        self.seen = np.zeros(n_envs, np.int64)
+        self.steps = np.zeros(n_envs, np.int64)
+        self.proba = np.tile(self.model.prior, (n_envs, 1))
+        self.rule.reset(n_envs)
+
+    def __call__(self, envs, observations, masks, fresh, ends):
+        n_all = len(self.seen)
+        if fresh.any():
+            new = envs[fresh]
+            self.bank.reset(new)
+            self.sums[new], self.squares[new], self.filled[new], self.seen[new] = 0.0, 0.0, 0, 0
+            self.steps[new] = 0
+            self.proba[new] = self.model.prior
+            cleared = np.zeros(n_all, bool)
+            cleared[new] = True
+            self.rule.clear(cleared)
+        done_rows, done_feats = [], []
+        for e, obs in zip(envs.tolist(), observations, strict=True):
+            n_now = int(round(float(obs["elapsed"][0]) / self.period)) + 1
+            rows = (
+                obs["signals"][len(obs["signals"]) - (n_now - self.seen[e]) :] * self.std
+                + self.mean
+            )
+            self.seen[e] = n_now
+            for r in rows:  # at most one block completes per step (stride <= BLOCK)
+                self.sums[e] += r
+                self.squares[e] += r * r
+                self.filled[e] += 1
+                if self.filled[e] == BLOCK:
+                    m = self.sums[e] / BLOCK
+                    sd = np.sqrt(np.maximum(self.squares[e] / BLOCK - m * m, 0.0))
+                    if self.bank.k[e] == 0:
+                        self.first[e] = m
+                    done_rows.append(e)
+                    done_feats.append(np.concatenate([m, sd, m - self.first[e]]))
+                    self.sums[e], self.squares[e], self.filled[e] = 0.0, 0.0, 0
+        if done_rows:
+            rows = np.array(done_rows)
+            bank = self.bank.push(np.array(done_feats), rows)
+            x = ((bank - self.model.input_mean) / self.model.input_std).astype(np.float32)
+            with torch.no_grad():  # one forward pass for every environment with a new block
+                logits = self.model.net(torch.from_numpy(x))
+            self.proba[rows] = torch.softmax(logits.double(), dim=-1).numpy()
+        raw = self.proba
+        cal = apply_temperature(raw, self.temperature, self.bias)
+        t = np.zeros(n_all)
+        ready = np.zeros(n_all, bool)
+        at_end = np.zeros(n_all, bool)
+        t[envs] = [float(o["elapsed"][0]) for o in observations]
+        ready[envs] = masks[:, 1]
+        at_end[envs] = ends
+        out = self.rule.step(self.steps, raw, cal, t, ready, at_end)
+        self.steps[envs] += 1
+        return np.where(out[envs] == WAIT, 0, out[envs] + 1)

@@ -128,3 +128,30 @@ def test_trace_costs_equal_the_environment_costs(small_dataset, traces):
     assert [f["verdict"] for f in first] == verdicts.tolist()
     assert [f["step"] for f in first] == steps.tolist()
     assert first[0]["time"] == pytest.approx(steps[0] * STRIDE * SAMPLE_PERIOD)
+
+
+def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset):
+    """Online (one forward for all envs per step) and batch beliefs give the same costs."""
+    from agents.batched import StreamingRuleActor
+    from collar_gym.envs import CollarScrewLineEnv
+
+    model = train_model(small_dataset, "ft", FAST)
+    traces = trace_arrays(list(small_dataset), model=model, temperature=0.7)
+    fitted = fit_rules(traces, Formulation("pin"))
+    seed = 2
+    plan_ids = retry_plan(traces.ids, seed)
+    pins = [(e, plan_ids[i]) for i, e in enumerate(traces.ids)]
+    for name in ("threshold", "lsmc", "full_length"):
+        rule = fitted.rules[name]
+        envs = [CollarScrewLineEnv(dataset=small_dataset, split="all", stride=STRIDE, window=32)
+                for _ in range(5)]  # fmt: skip
+        actor = StreamingRuleActor(
+            model, 0.7, None, rule, envs[0].mean, envs[0].std, envs[0].period
+        )
+        first, env_costs = run_pins(envs, pins, actor)
+        steps, verdicts = decide(rule, traces)
+        trace_costs = fitted.formulation.pin_costs(
+            traces, verdicts, decision_times(traces, steps), retry_positions(traces, seed)
+        )
+        assert [f["verdict"] for f in first] == verdicts.tolist(), name
+        assert np.allclose(env_costs, trace_costs), name

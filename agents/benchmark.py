@@ -76,7 +76,7 @@ class BenchmarkConfig:
     model: TrainSettings = field(default_factory=TrainSettings)
     peers: bool = True
     rl: bool = True
-    rl_timesteps: int = 50_000
+    rl_timesteps: int = 30_000
     rl_seeds: tuple[int, ...] = (0, 1)
     rl_inputs: str = "ft+kin"
 

@@ -21,10 +21,10 @@ from agents.stopping import Scheduled
 from classifiers.streaming import BLOCK, episode_streams
 from collar_gym.data import Episode
 
-#: Blocks between two classification points (3 s).
-POINT_EVERY = 10
+#: Blocks between two classification points (12 s; more points cost minutes per peer on 2 cores).
+POINT_EVERY = 40
 #: MiniRocket kernels (aeon's default is 10,000; fewer keep 2 cores within budget).
-N_KERNELS = 1000
+N_KERNELS = 500
 PEERS: tuple[str, ...] = ("aeon_probability_threshold", "aeon_teaser")
 
 
@@ -44,6 +44,11 @@ def block_panel(episodes: Sequence[Episode], channels: Sequence[str], length: in
     return out
 
 
+def classification_points(length: int) -> list[int]:
+    """Blocks at which the peers may decide: every :data:`POINT_EVERY`, and the whole length."""
+    return [*range(POINT_EVERY, length, POINT_EVERY), length]
+
+
 def _make(name: str, length: int, seed: int):
     from aeon.classification.convolution_based import MiniRocketClassifier
     from aeon.classification.early_classification import (
@@ -51,7 +56,7 @@ def _make(name: str, length: int, seed: int):
         ProbabilityThresholdEarlyClassifier,
     )
 
-    points = list(range(POINT_EVERY, length, POINT_EVERY))
+    points = classification_points(length)
     estimator = MiniRocketClassifier(n_kernels=N_KERNELS, random_state=seed)
     if name == "aeon_teaser":
         return TEASER(estimator=estimator, classification_points=points, random_state=seed)
@@ -73,7 +78,7 @@ def peer_rule(name: str, clf, length: int, episodes: Sequence[Episode], channels
     x = block_panel(episodes, channels, length)
     steps = np.full(len(episodes), -1)
     verdicts = np.zeros(len(episodes), np.int64)
-    points = [*range(POINT_EVERY, length, POINT_EVERY), length]
+    points = classification_points(length)
     rows = np.arange(len(episodes))
     y, safe = clf.predict(x[:, :, : points[0]])  # starts aeon's per-case state
     for j, point in enumerate(points):

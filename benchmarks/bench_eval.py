@@ -1,0 +1,110 @@
+"""Evaluation speed: batched (one forward pass for all environments per step) against the
+present one-episode-at-a-time path, in the same run.
+
+On the same episodes, with the same streaming belief model and threshold rule:
+
+1. **one at a time** (the present path, :func:`agents.evaluation.run_policy`): one
+   ``CollarScrew-v0``, a :class:`~agents.policies.ThresholdPolicy` on a
+   :class:`~agents.common.belief.Belief` over the model's :class:`StreamingScorer`, each
+   episode played to its decision;
+2. **batched online** (:func:`agents.batched.run_pins` with a
+   :class:`~agents.batched.StreamingRuleActor`): ``--envs`` ``CollarScrewLine-v0``
+   environments, their new blocks scored in one forward pass per step, every pin played
+   with its retries;
+3. **batched traces** (what the benchmark does, :mod:`agents.stopping`): the model's batch
+   forward over every episode, then every rule vectorised over the episodes.
+
+Prints episodes per second of each and the ratios to the first; and the seconds every
+policy of the benchmark would take on 1000 episodes along paths 2 and 3 (goal: 5 minutes).
+
+Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--envs 64]`` (episodes of the
+cached fresh simulated set when it exists, else of the default dataset).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from agents.batched import StreamingRuleActor, run_pins
+from agents.common.belief import Belief
+from agents.evaluation import run_policy
+from agents.policies import ThresholdPolicy
+from agents.stopping import Formulation, Threshold, decide, retry_positions
+from agents.trace_arrays import STRIDE, trace_arrays
+from classifiers.streaming import TrainSettings, train_model
+from collar_gym.data import Dataset
+from collar_gym.envs import CollarScrewLineEnv, retry_plan
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument("--one-at-a-time", type=int, default=100,
+                        help="episodes timed on the one-at-a-time path (it is slow)")  # fmt: skip
+    args = parser.parse_args()
+
+    from agents.benchmark import FRESH_EPISODES, FRESH_SEED
+    from collar_gym.simulation import default_dataset
+    from collar_gym.simulation.dataset import cached_dataset
+
+    dataset = default_dataset(progress=False)
+    train, _ = dataset.train_test_split()
+    fresh = cached_dataset(max(args.episodes, FRESH_EPISODES), FRESH_SEED)
+    episodes = Dataset(list(fresh)[: args.episodes])
+    print(f"{len(episodes)} episodes; model trained on {len(train)}")
+    model = train_model(train, "ft", TrainSettings())
+    formulation = Formulation("pin")
+    threshold, k = 0.9, 2
+
+    # 1. one at a time, the present path
+    env = gym.make("CollarScrew-v0", dataset=episodes, split="all", stride=STRIDE, window=64)
+    policy = ThresholdPolicy(Belief(model.scorer), threshold, k)
+    n1 = min(args.one_at_a_time, len(episodes))
+    t0 = time.perf_counter()
+    run_policy(env, policy, episodes.ids[:n1])
+    one_rate = n1 / (time.perf_counter() - t0)
+
+    # 2. batched online through CollarScrewLine-v0
+    envs = [CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=64)
+            for _ in range(args.envs)]  # fmt: skip
+    plan = retry_plan(episodes.ids, 1)
+    pins = [(e, plan[i]) for i, e in enumerate(episodes.ids)]
+    actor = StreamingRuleActor(model, 1.0, None, Threshold(formulation, threshold, k),
+                               envs[0].mean, envs[0].std, envs[0].period)  # fmt: skip
+    t0 = time.perf_counter()
+    run_pins(envs, pins, actor)
+    online_s = time.perf_counter() - t0
+    online_rate = len(pins) / online_s
+
+    # 3. batched traces
+    t0 = time.perf_counter()
+    traces = trace_arrays(list(episodes), model=model)
+    belief_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    steps, verdicts = decide(Threshold(formulation, threshold, k), traces)
+    formulation.pin_costs(traces, verdicts, traces.times[np.arange(len(traces)), steps],
+                          retry_positions(traces, 1))  # fmt: skip
+    rule_s = time.perf_counter() - t0
+    trace_rate = len(traces) / (belief_s + rule_s)
+
+    print(
+        f"one at a time (CollarScrew-v0, run_policy): {one_rate:8.1f} episodes/s  (1.00x; {n1} episodes)"
+    )
+    print(f"batched online ({args.envs} envs, pins with retries): {online_rate:8.1f} pins/s  "
+          f"({online_rate / one_rate:.1f}x)")  # fmt: skip
+    print(f"batched traces (beliefs {belief_s:.1f} s once, rule {rule_s:.2f} s): {trace_rate:8.1f} "
+          f"episodes/s  ({trace_rate / one_rate:.1f}x)")  # fmt: skip
+    n_policies = 10
+    per_1000 = 1000 / len(episodes)
+    print(f"every policy ({n_policies}) on 1000 episodes: batched online {n_policies * online_s * per_1000:.0f} s; "
+          f"batched traces {(belief_s + n_policies * rule_s) * per_1000:.0f} s; one at a time "
+          f"{n_policies * 1000 / one_rate:.0f} s (goal: 300 s)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -39,7 +39,7 @@ def cost_earliness(block: dict, path: str | Path, title: str) -> Path:
     for j, (name, s) in enumerate(block["policies"].items()):
         low, high = s["cost_ci95"]
         ax.errorbar(s["earliness"], s["mean_cost"], yerr=[[s["mean_cost"] - low], [high - s["mean_cost"]]],
-                    fmt="os^Dv<>P*Xh"[j % 11], capsize=3, label=name, color=f"C{j % 10}")  # fmt: skip
+                    fmt="os^D"[j // 10 % 4], capsize=3, label=name, color=f"C{j % 10}")  # fmt: skip
     ax.set_xlabel("earliness (fraction of the first attempt seen when deciding)")
     ax.set_ylabel("mean cost per pin (95 % CI)")
     ax.set_yscale("log")

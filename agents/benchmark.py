@@ -36,6 +36,7 @@ import numpy as np
 
 from agents import peers
 from agents.calibration import fit_bias_corrected
+from agents.evaluation import mean_ci
 from agents.scoring import paired, score
 from agents.stopping import Formulation, Oracle, Rule, decide, fit_rules, retry_positions
 from agents.trace_arrays import TraceArrays, trace_arrays
@@ -295,8 +296,6 @@ def run_benchmark(
                     summary, _ = score(
                         tr, steps, verdicts, f, retry_positions(tr, RETRY_SEEDS[set_name])
                     )
-                    from agents.evaluation import mean_ci
-
                     mean, low, high = mean_ci(pin_costs)
                     summary["mean_cost"], summary["cost_ci95"] = mean, [low, high]
                     name = f"{agent_name}[{inputs}]"

@@ -152,18 +152,20 @@ class StreamingRuleActor(BatchActor):
                 + self.mean
             )
             self.seen[e] = n_now
-            for r in rows:  # at most one block completes per step (stride <= BLOCK)
-                self.sums[e] += r
-                self.squares[e] += r * r
-                self.filled[e] += 1
-                if self.filled[e] == BLOCK:
-                    m = self.sums[e] / BLOCK
-                    sd = np.sqrt(np.maximum(self.squares[e] / BLOCK - m * m, 0.0))
-                    if self.bank.k[e] == 0:
-                        self.first[e] = m
-                    done_rows.append(e)
-                    done_feats.append(np.concatenate([m, sd, m - self.first[e]]))
-                    self.sums[e], self.squares[e], self.filled[e] = 0.0, 0.0, 0
+            need = BLOCK - self.filled[e]  # at most one block completes per step (stride <= BLOCK)
+            head, tail = (rows[:need], rows[need:]) if len(rows) >= need else (rows, rows[:0])
+            self.sums[e] += head.sum(axis=0)
+            self.squares[e] += (head * head).sum(axis=0)
+            self.filled[e] += len(head)
+            if self.filled[e] == BLOCK:
+                m = self.sums[e] / BLOCK
+                sd = np.sqrt(np.maximum(self.squares[e] / BLOCK - m * m, 0.0))
+                if self.bank.k[e] == 0:
+                    self.first[e] = m
+                done_rows.append(e)
+                done_feats.append(np.concatenate([m, sd, m - self.first[e]]))
+                self.sums[e], self.squares[e] = tail.sum(axis=0), (tail * tail).sum(axis=0)
+                self.filled[e] = len(tail)
         if done_rows:
             rows = np.array(done_rows)
             bank = self.bank.push(np.array(done_feats), rows)

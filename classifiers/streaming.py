@@ -114,11 +114,20 @@ class FilterBank:
         )  # fmt: skip
 
 
-def filter_bank(features: np.ndarray) -> np.ndarray:
-    """:class:`FilterBank`'s outputs (n_blocks, 6 F + 1) for every block of (n_blocks, F) features."""
-    bank = FilterBank(features.shape[1])
-    width = features.shape[1] * (3 + len(TIMESCALES)) + 1
-    return np.array([bank.push(f[None])[0] for f in features]).reshape(-1, width)
+def filter_bank(features: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """:class:`FilterBank`'s outputs (n_blocks_i, 6 F + 1) for every block of each stream's
+    (n_blocks_i, F) features, all streams filtered side by side (one update per block index)."""
+    n_features = features[0].shape[1]
+    width = n_features * (3 + len(TIMESCALES)) + 1
+    lengths = np.array([len(f) for f in features])
+    bank = FilterBank(n_features, len(features))
+    out = [np.empty((n, width)) for n in lengths]
+    for k in range(int(lengths.max(initial=0))):
+        rows = np.flatnonzero(lengths > k)
+        pushed = bank.push(np.array([features[i][k] for i in rows]), rows)
+        for i, row in zip(rows.tolist(), pushed, strict=True):
+            out[i][k] = row
+    return out
 
 
 class BeliefNet(nn.Module):
@@ -187,12 +196,12 @@ class StreamingBeliefModel:
 
     def inputs_of(self, signals: np.ndarray) -> np.ndarray:
         """The network's normalised inputs (n_blocks, D) for a raw (T, C) stream of :attr:`channels`."""
-        return _bank_inputs(signals, self.input_mean, self.input_std)
+        return _bank_inputs([signals], self.input_mean, self.input_std)[0]
 
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
         row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
-        inputs = [self.inputs_of(s) for s in streams]
+        inputs = _bank_inputs(streams, self.input_mean, self.input_std)
         lengths = [len(x) for x in inputs]
         with torch.no_grad():
             logits = self.net(torch.from_numpy(np.concatenate(inputs).astype(np.float32)))
@@ -209,10 +218,10 @@ class StreamingBeliefModel:
 
 
 def _bank_inputs(
-    signals: np.ndarray, mean: np.ndarray | None, std: np.ndarray | None
-) -> np.ndarray:
-    out = filter_bank(block_features(signals))
-    return out if mean is None else (out - mean) / std
+    streams: Sequence[np.ndarray], mean: np.ndarray | None, std: np.ndarray | None
+) -> list[np.ndarray]:
+    out = filter_bank([block_features(s) for s in streams])
+    return out if mean is None else [(o - mean) / std for o in out]
 
 
 def episode_streams(dataset: Dataset | Sequence[Episode], channels: Sequence[str]) -> list:
@@ -249,7 +258,7 @@ def train_model(
     if len(episodes) == 0:
         raise ValueError("no training episodes")
     labels = np.array([e.label for e in episodes])
-    raw = [_bank_inputs(s, None, None) for s in episode_streams(episodes, channels)]
+    raw = _bank_inputs(episode_streams(episodes, channels), None, None)
     stacked = np.concatenate(raw)
     mean, std = stacked.mean(axis=0), stacked.std(axis=0) + 1e-6
     x = torch.from_numpy(((stacked - mean) / std).astype(np.float32))

@@ -17,8 +17,9 @@ On the same episodes, with the same streaming belief model and threshold rule:
 Prints episodes per second of each and the ratios to the first; and the seconds every
 policy of the benchmark would take on 1000 episodes along paths 2 and 3 (goal: 5 minutes).
 
-Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--envs 64]`` (episodes of the
-cached fresh simulated set when it exists, else of the default dataset).
+Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--envs 64] [--data DIR]
+[--episodes-from DIR]`` (default: the default dataset's training split trains the model; the
+benchmark's fresh simulated set, generated and cached on first use, is evaluated).
 """
 
 from __future__ import annotations
@@ -46,15 +47,23 @@ def main() -> None:
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--one-at-a-time", type=int, default=100,
                         help="episodes timed on the one-at-a-time path (it is slow)")  # fmt: skip
+    parser.add_argument("--data", help="dataset folder whose training split trains the model "
+                        "(default: the default dataset)")  # fmt: skip
+    parser.add_argument("--episodes-from", help="dataset folder of the evaluated episodes "
+                        "(default: the benchmark's cached fresh simulated set)")  # fmt: skip
     args = parser.parse_args()
 
     from agents.benchmark import FRESH_EPISODES, FRESH_SEED
-    from collar_gym.simulation import default_dataset
+    from collar_gym.data.io import load_dataset
     from collar_gym.simulation.dataset import cached_dataset
+    from collar_gym.sources import resolve_dataset
 
-    dataset = default_dataset(progress=False)
+    dataset = resolve_dataset(args.data)
     train, _ = dataset.train_test_split()
-    fresh = cached_dataset(max(args.episodes, FRESH_EPISODES), FRESH_SEED)
+    fresh = (
+        load_dataset(args.episodes_from) if args.episodes_from
+        else cached_dataset(max(args.episodes, FRESH_EPISODES), FRESH_SEED)
+    )  # fmt: skip
     episodes = Dataset(list(fresh)[: args.episodes])
     print(f"{len(episodes)} episodes; model trained on {len(train)}")
     model = train_model(train, "ft", TrainSettings())

@@ -165,7 +165,12 @@ def benchmark_command(
     from agents.benchmark import run_benchmark
 
     run_benchmark(
-        out, data, profile, train_episodes, progress=_say, overrides={"rl": False} if no_rl else None
+        out,
+        data,
+        profile,
+        train_episodes,
+        progress=_say,
+        overrides={"rl": False} if no_rl else None,
     )
 
 

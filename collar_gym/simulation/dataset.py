@@ -76,6 +76,11 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
     # the executor has no public way to stop running work before Python 3.14's terminate_workers
     processes = list(getattr(pool, "_processes", None) or {})
     pool.shutdown(wait=False, cancel_futures=True)
+    # the queue's feeder thread may be blocked writing chunks no worker will read: without
+    # this, the interpreter's exit joins it forever
+    call_queue = getattr(pool, "_call_queue", None)
+    if call_queue is not None:
+        call_queue.cancel_join_thread()
     for pid in processes:
         try:
             os.kill(pid, signal.SIGKILL)

@@ -29,7 +29,7 @@ import optuna
 import torch
 
 from classifiers.cv import RunSpec, train_and_score
-from classifiers.models import build_model, search_space
+from classifiers.models import build_model, default_params, search_space
 from classifiers.search import model_input_shape
 from classifiers.slots import slot_sampler
 from classifiers.study import StudyConfig, prepare
@@ -102,7 +102,8 @@ def _first_draw(model: str, config: StudyConfig, channels: tuple[str, ...]) -> d
     """The configuration a study of ``model`` draws first, within the parameter budget."""
     shape = model_input_shape(config.inputs[0], config.preprocessing, channels)
     for attempt in range(MAX_DRAWS):
-        study = optuna.create_study(sampler=slot_sampler(config.seed, 0, attempt))
+        sampler = slot_sampler(config.seed, 0, attempt, default_params(model))
+        study = optuna.create_study(sampler=sampler)
         params = search_space(model, study.ask())
         if config.max_params is None or shape is None:
             return params

@@ -63,7 +63,7 @@ from optuna.trial import TrialState
 
 from classifiers.cv import RunSpec, cross_validate
 from classifiers.estimator import TimeSeriesClassifier
-from classifiers.models import build_model, search_space
+from classifiers.models import build_model, default_params, search_space
 from classifiers.slots import (
     SLOT,
     UNCOUNTED,
@@ -303,7 +303,9 @@ def search(
         trial.set_user_attr(SLOT, slot)
         trial.set_user_attr("worker", worker_id())
         # the draw depends on the slot only (:mod:`classifiers.slots`)
-        study.sampler = slot_sampler(settings.seed, slot, attempt(trials, trial.number, slot))
+        study.sampler = slot_sampler(
+            settings.seed, slot, attempt(trials, trial.number, slot), default_params(model)
+        )
         params = search_space(model, trial)
         # as the model takes them (they may differ from trial.params)
         trial.set_user_attr("params", params)

@@ -15,7 +15,8 @@ retry queued by the heartbeat) or finished and counted *holds a slot*; slots are
 
 The configuration of a trial is drawn with a sampler seeded by (study seed, slot,
 attempt), ``attempt`` counting the configurations of that slot set aside over the
-parameter budget. So a trial's draw does not depend on which worker runs it or on what
+parameter budget; slot 0's first attempt is the model's default configuration
+(:func:`classifiers.models.default_params`), so every study holds one known working point. So a trial's draw does not depend on which worker runs it or on what
 failed before: a study interrupted and resumed draws, while it samples at random (TPE's
 first 10 trials), the same configurations as one run without a break, and so does a
 study searched by several workers.
@@ -23,8 +24,10 @@ study searched by several workers.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import optuna
@@ -134,7 +137,19 @@ def attempt(trials: Sequence[FrozenTrial], number: int, slot: int) -> int:
     )
 
 
-def slot_sampler(seed: int, slot: int, attempt: int) -> optuna.samplers.BaseSampler:
-    """The sampler that draws the configuration of one slot's attempt."""
+def slot_sampler(
+    seed: int, slot: int, attempt: int, defaults: dict[str, Any] | None = None
+) -> optuna.samplers.BaseSampler:
+    """The sampler that draws the configuration of one slot's attempt.
+
+    :param defaults: the model's default configuration: slot 0's first attempt takes it
+        (every parameter it names), so each study starts from a known working configuration
+        instead of a random draw that may be degenerate (a 1-unit layer predicts one class).
+    """
     entropy = np.random.SeedSequence([seed, slot, attempt]).generate_state(1)[0]
-    return optuna.samplers.TPESampler(seed=int(entropy))
+    sampler = optuna.samplers.TPESampler(seed=int(entropy))
+    if defaults and slot == 0 and attempt == 0:
+        with warnings.catch_warnings():  # stable since Optuna 2.4, still flagged experimental
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.samplers.PartialFixedSampler(defaults, sampler)
+    return sampler

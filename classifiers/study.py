@@ -29,8 +29,9 @@ and written to the report).
 x {original, balanced} x F/T, 3 trials of 3 folds each, at most 10 epochs, PAA to 50
 segments, and a budget of 100 k parameters per configuration (Table 1 reaches tens of
 millions: a 10 x 2048 MLP alone trains for minutes per fold on a shared CPU; larger draws
-are redrawn untrained). 3 trials are random draws from Table 1 (TPE starts after 10), so
-``quick`` shows the pipeline and the data's difficulty, not tuned models.
+are redrawn untrained). Of the 3 trials the first is the model's default configuration and
+the others are random draws from Table 1 (TPE starts after 10), so ``quick`` shows the
+pipeline and the data's difficulty, not tuned models.
 """
 
 from __future__ import annotations

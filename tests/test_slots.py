@@ -7,6 +7,7 @@ import pytest
 from optuna.distributions import FloatDistribution
 from optuna.trial import TrialState, create_trial
 
+from classifiers.models import MODELS, build_model, default_params, search_space
 from classifiers.slots import Surplus, attempt, claim_slot, slot_sampler, slot_state
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -82,3 +83,18 @@ def test_a_slot_draws_the_same_configuration_whoever_draws_it():
 
     assert draw(0, 3, 0) == draw(0, 3, 0)
     assert len({draw(0, 3, 0), draw(0, 4, 0), draw(0, 3, 1), draw(1, 3, 0)}) == 4
+
+
+@pytest.mark.parametrize("model", list(MODELS))
+def test_slot_0_starts_from_the_models_defaults_inside_table_1(model, recwarn):
+    defaults = default_params(model)
+
+    def draw(slot, n):
+        study = optuna.create_study(sampler=slot_sampler(0, slot, n, defaults))
+        return search_space(model, study.ask())
+
+    first = draw(0, 0)
+    assert first == {k: defaults[k] for k in first}
+    assert not [w for w in recwarn if "out of range" in str(w.message)]
+    assert draw(0, 1) != first and draw(1, 0) != first  # a retry or another slot draws
+    assert build_model(model, first, 6, 50).n_params > 0

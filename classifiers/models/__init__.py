@@ -91,6 +91,24 @@ def build_model(
         ) from None
 
 
+#: ``weight_decay`` of the default configuration: the geometric centre of Table 1's L2 range.
+DEFAULT_WEIGHT_DECAY = 0.01
+
+
+def default_params(name: str) -> dict[str, Any]:
+    """A model's default configuration: its constructor's defaults, and Table 1's middle L2.
+
+    Every value lies inside the model's Table 1 ranges, so a study can start from it.
+    """
+    _check_name(name)
+    params = {
+        p.name: p.default
+        for p in inspect.signature(MODELS[name]).parameters.values()
+        if p.default is not inspect.Parameter.empty and p.name != "n_classes"
+    }
+    return params | {"weight_decay": DEFAULT_WEIGHT_DECAY}
+
+
 def search_space(name: str, trial: optuna.Trial) -> dict[str, Any]:
     """Sample one configuration of a model from the paper's Table 1 ranges.
 
@@ -101,4 +119,4 @@ def search_space(name: str, trial: optuna.Trial) -> dict[str, Any]:
     return _SEARCH_SPACES[name](trial)
 
 
-__all__ = ["MODELS", "TRAINING_KEYS", "SeriesModel", "build_model", "search_space", "CNN", "LSTM", "MLP", "Transformer", "ViT"]  # fmt: skip
+__all__ = ["MODELS", "TRAINING_KEYS", "DEFAULT_WEIGHT_DECAY", "SeriesModel", "build_model", "default_params", "search_space", "CNN", "LSTM", "MLP", "Transformer", "ViT"]  # fmt: skip

@@ -1,22 +1,30 @@
 """Speed-up of the study's search with 2 worker processes over 1, and the CPU use of each.
 
-A fixed small study (MLP and CNN, original, F/T, 4 trials of 3 folds, 5 epochs, PAA to 50
+A fixed small study (MLP and CNN, original, F/T, 8 trials of 3 folds, 5 epochs, PAA to 50
 segments, 100 k parameter budget) on the default simulated data, searched on fresh journal
 files: by 1 worker process with all the cores' torch threads, by 2 with half each, and by
 1 with one thread (the per-process reference: what 2 one-thread workers should double).
 All start their processes and load the data the same way; the figures are ratios of the
 wall times. The load average before and after says what else ran.
 
-    python benchmarks/bench_workers.py [--workers 2] [--trials 4]
+The machine's own ceiling is measured in the same run: a fixed one-thread torch workload
+(matrix products of the size a fold's layers multiply) timed alone and in N processes at
+once. N processes can speed the study up by at most N x (alone / together); on a virtual
+machine whose cores share a physical one, that is well under N.
+
+    python benchmarks/bench_workers.py [--workers 2] [--trials 8]
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import tempfile
 import time
 from pathlib import Path
+
+import torch
 
 from classifiers.search import SearchSettings
 from classifiers.workers import WorkerJob, available_cores, run_workers
@@ -26,10 +34,29 @@ def _load() -> str:
     return " ".join(f"{v:.2f}" for v in os.getloadavg())
 
 
+def _matmuls(_: int) -> float:
+    """CPU seconds of a fixed one-thread torch workload."""
+    torch.set_num_threads(1)
+    a = torch.randn(256, 256, generator=torch.Generator().manual_seed(0))
+    start = time.perf_counter()
+    for _ in range(1500):
+        a @ a
+    return time.perf_counter() - start
+
+
+def ceiling(n: int) -> float:
+    """The most n processes can speed up a one-thread torch job here: n x alone / together."""
+    with multiprocessing.get_context("spawn").Pool(n) as pool:
+        pool.map(_matmuls, range(n))  # start and warm every process first
+        alone = pool.apply(_matmuls, (0,))
+        together = max(pool.map(_matmuls, range(n)))
+    return n * alone / together
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--trials", type=int, default=4)
+    parser.add_argument("--trials", type=int, default=8)
     args = parser.parse_args()
     settings = SearchSettings(folds=3, epochs=5, preprocessing={"segments": 50}, max_params=100_000)
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
@@ -49,10 +76,15 @@ def main() -> None:
                 f"  w{s.index}: {s.threads} threads, {s.trials} trials, {s.cpu_seconds:.1f} CPU s in "
                 f"{s.wall_seconds:.1f} s = {s.cpu_seconds / max(s.wall_seconds, 1e-9):.2f} cores"
             )
+    top = ceiling(args.workers)
     print(f"load average after: {_load()}")
     n = str(args.workers)
     print(f"speed-up {n} workers / 1 worker: {walls['1'] / walls[n]:.2f}x (goal >= 1.7x)")
     print(f"speed-up {n} workers / 1 one-thread worker: {walls['1x1'] / walls[n]:.2f}x")
+    print(
+        f"ceiling: {n} one-thread torch processes at once do {top:.2f}x the work of one "
+        f"alone on this machine; the study reached {walls['1'] / walls[n] / top:.0%} of it"
+    )
 
 
 if __name__ == "__main__":

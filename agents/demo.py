@@ -7,19 +7,18 @@
    the candidate whose cost-aware policy has the least validation mean cost is kept;
 4. a PPO agent on the classifier's belief, trained briefly on the validation episodes;
 5. every policy evaluated on the test split and on a freshly simulated set (a seed the
-   default dataset does not use), with ``report.md``, ``results.json`` and figures.
+   default dataset does not use), with ``report.md``, ``results.json`` and figures, each
+   written once by :func:`agents.experiment.evaluate` (the demo hands it its candidates).
 """
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 from agents import rl
 from agents.experiment import evaluate, scorer_factory
-from agents.report import write_report
 from agents.validation import STRIDE, WINDOW, FittedPolicies, fit_policies, split_validation
 from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
@@ -223,17 +222,14 @@ def run_demo(
         "classifier": f"{chosen} ({artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments)",
         "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",
         "fresh simulated episodes": sim_episodes,
+        "timings_s": dict(timings),  # the stages before; evaluate adds evaluation_seconds
     }
     results = evaluate(
-        artifact, dataset, out, out / "rl", simulated, progress=progress, meta=meta, fitted=fitted
-    )
+        artifact, dataset, out, out / "rl", simulated, progress=progress, meta=meta, fitted=fitted,
+        extra={"candidates": {"chosen": chosen, "validation": candidate_scores}},
+        sections=[candidates_section(chosen, candidate_scores)],
+    )  # fmt: skip
     stage("evaluation", t0)
     timings["total"] = round(time.perf_counter() - started, 1)
-    results["meta"]["timings_s"] = timings
-    results["candidates"] = {"chosen": chosen, "validation": candidate_scores}
-    write_report(results, out / "report.md")
-    with open(out / "report.md", "a") as report:
-        report.write(candidates_section(chosen, candidate_scores))
-    (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     progress(f"demo finished in {timings['total']:.0f} s: {out / 'report.md'}")
     return results

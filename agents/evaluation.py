@@ -27,7 +27,7 @@ import numpy as np
 from scipy import stats
 
 from agents.common.env_access import current_episode, episode_ids
-from agents.common.policies import BasePolicy
+from agents.common.policies import VerdictPolicy
 from classifiers.metrics import task_metrics
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import CLASSES, Outcome
@@ -144,7 +144,7 @@ def results_table(results: Sequence[EpisodeResult]) -> list[dict]:
 
 
 def run_policy(
-    env, policy: BasePolicy, episodes: Sequence[str] | None = None
+    env, policy: VerdictPolicy, episodes: Sequence[str] | None = None
 ) -> list[EpisodeResult]:
     """Play ``policy`` on each episode of ``env`` once, in dataset order.
 
@@ -186,7 +186,7 @@ def run_policy(
 
 def evaluate_policies(
     env,
-    policies: Sequence[BasePolicy],
+    policies: Sequence[VerdictPolicy],
     costs: TaskCosts = DEFAULT_COSTS,
     progress=print,
     ids: Sequence[str] | None = None,

@@ -4,7 +4,8 @@
 validation part (:func:`agents.validation.split_validation`), fits every policy choice on
 validation, then plays every policy (and the RL agent, if given) on the same episodes:
 the test split by replay, and a freshly simulated set when given. It writes
-``results.json``, the figures and ``report.md`` to ``out``.
+``results.json``, the figures and ``report.md`` to ``out``, each once (a caller with more to
+report, like the demo, hands it in: ``extra``, ``sections``).
 """
 
 from __future__ import annotations
@@ -12,13 +13,13 @@ from __future__ import annotations
 import functools
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from agents import figures, rl
 from agents.evaluation import evaluate_policies, results_table, sweep_thresholds
 from agents.policies import ThresholdPolicy
-from agents.report import write_report
+from agents.report import conclusions, write_report
 from agents.validation import (
     STRIDE,
     THRESHOLDS,
@@ -55,6 +56,8 @@ def evaluate(
     progress: Callable[[str], None] = print,
     meta: dict | None = None,
     fitted: FittedPolicies | None = None,
+    extra: dict | None = None,
+    sections: Sequence[str] = (),
 ) -> dict:
     """Fit the policies on validation, evaluate them all, write results, figures and report.
 
@@ -67,7 +70,10 @@ def evaluate(
     :param progress: receives progress lines.
     :param meta: extra facts for the report (data source, timings...).
     :param fitted: policies already fitted on this dataset's validation part (else fitted here).
-    :return: the results (what ``results.json`` holds).
+    :param extra: more entries for the results (the demo's classifier candidates).
+    :param sections: Markdown appended to the report (the demo's candidates table).
+    :return: the results (what ``results.json`` holds). ``results.json``, ``report.md`` and
+        the figures are written once, here.
     """
     started = time.perf_counter()
     out = Path(out)
@@ -76,19 +82,19 @@ def evaluate(
         train, _ = dataset.train_test_split()
         _, validation = split_validation(train)
         fitted = fit_policies(scorer_factory(artifact), dataset, validation, costs, progress)
-    extra = []
+    agents_rl = []
     if rl_dir is not None:
         model, config = rl.load(rl_dir)
         if config.stride != STRIDE:
             progress(
                 f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}"
             )
-        extra.append(
+        agents_rl.append(
             rl.RLPolicy(
                 model, config, belief=fitted.belief if config.observation == "belief" else None
             )
         )
-    policies = fitted.policies(extra)
+    policies = fitted.policies(agents_rl)
     sets = {"test": (dataset, "test", None)}
     if simulated is not None:
         both = alongside(dataset, simulated)
@@ -141,7 +147,9 @@ def evaluate(
         )
     results["policies"] = results["sets"]["test"]["policies"]
     results["meta"] = dict(meta or {}) | {"evaluation_seconds": time.perf_counter() - started}
-    write_report(results, out / "report.md")  # adds the computed conclusion to results
+    results["conclusion"] = conclusions(results)
+    results |= extra or {}
+    write_report(results, out / "report.md", sections)
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     progress(f"wrote {out / 'results.json'}, {out / 'report.md'} and figures")
     return results

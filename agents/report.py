@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -114,8 +115,27 @@ def _conclusion_text(name: str, c: dict, summaries: dict[str, dict]) -> list[str
     return lines
 
 
-def write_report(results: dict, path: str | Path) -> Path:
-    """Write ``report.md`` from :func:`agents.experiment.evaluate`'s results."""
+def conclusions(results: dict) -> dict[str, dict]:
+    """:func:`conclusion` of every evaluation set of :func:`agents.experiment.evaluate`'s results."""
+    episodes = results.get("episodes", {})
+    return {
+        name: conclusion(block["policies"], episodes.get(name))
+        for name, block in results["sets"].items()
+    }
+
+
+def write_report(results: dict, path: str | Path, sections: Sequence[str] = ()) -> Path:
+    """Write ``report.md`` from :func:`agents.experiment.evaluate`'s results (left as they are).
+
+    :param results: the results, their ``"conclusion"`` included (:func:`conclusions`).
+    :param path: the report's path.
+    :param sections: Markdown texts appended as they are (e.g. the demo's classifier candidates).
+    :return: ``path``.
+    """
+    if "conclusion" not in results:
+        raise ValueError(
+            "results without a 'conclusion': set results['conclusion'] = conclusions(results) first"
+        )
     meta = results.get("meta", {})
     cal = results["calibration"]
     ch = results["choices"]
@@ -134,10 +154,7 @@ def write_report(results: dict, path: str | Path) -> Path:
         f"- every policy decides every {ch['stride']} samples ({ch['stride'] * 0.012:.2f} s)",
         "",
     ]
-    conclusions = {}
     for name, block in results["sets"].items():
-        c = conclusion(block["policies"], results.get("episodes", {}).get(name))
-        conclusions[name] = c
         lines += [
             f"## {name.capitalize()} set ({block['n_episodes']} episodes)",
             "",
@@ -148,7 +165,7 @@ def write_report(results: dict, path: str | Path) -> Path:
             "",
         ]
     lines += ["## Conclusion (computed from the results above)", ""]
-    for name, c in conclusions.items():
+    for name, c in results["conclusion"].items():
         lines += _conclusion_text(name, c, results["sets"][name]["policies"]) + [""]
     lines += [
         "Costs are the environment's: the cost matrix's entry for the verdict, plus 0.005 per second "
@@ -157,6 +174,5 @@ def write_report(results: dict, path: str | Path) -> Path:
         "right calls only.",
         "",
     ]
-    results["conclusion"] = conclusions
-    Path(path).write_text("\n".join(lines))
+    Path(path).write_text("\n".join(lines) + "".join(sections))
     return Path(path)

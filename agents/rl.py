@@ -21,92 +21,47 @@ default data, 40k steps with a bias of 2 or 4 learned to wait to the end, with n
 commit as soon as the belief rests on evidence (both measured, neither good: see the
 report). DQN explores with epsilon-greedy.
 
-Saved next to the SB3 model (``model.zip``): ``rl.json`` with the configuration, which
-:func:`load` reads back. Training is deterministic for a seed (same machine, same threads).
+Every hyperparameter is in :class:`~agents.common.rl_config.RLConfig`, saved resolved as
+``rl.json`` next to the SB3 model (``model.zip``); :func:`load` reads both back. Training is
+deterministic for a seed (same machine, same threads).
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-import torch
 from gymnasium import spaces
-from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
 from agents.common.belief import Belief, bayes_verdict
 from agents.common.env_access import base_env
-from agents.common.policies import WAIT, BasePolicy, verdict_action
+from agents.common.policies import WAIT, VerdictPolicy, verdict_action
+from agents.common.rl_config import RLConfig, learn, load
 from agents.common.stream import StreamSpec, StreamState
 from agents.common.wrappers import ReplaySubset
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import Dataset
 
-ALGORITHMS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "dqn": DQN}
-OBSERVATIONS: tuple[str, ...] = ("belief", "window")
+__all__ = [
+    "ELAPSED_SCALE",
+    "BeliefObservation",
+    "HaltingActions",
+    "RLConfig",
+    "RLPolicy",
+    "belief_features",
+    "halt_action",
+    "load",
+    "make_env",
+    "train",
+]
+
 #: Elapsed time is given to the belief agent in minutes (recordings last about one).
 ELAPSED_SCALE = 60.0
-
-
-@dataclass
-class RLConfig:
-    """What to train and how.
-
-    :param algo: ``"ppo"`` or ``"dqn"``.
-    :param observation: ``"belief"`` or ``"window"`` (see the module docstring).
-    :param total_timesteps: environment steps in all.
-    :param n_envs: vectorised environments.
-    :param seed: seeds SB3, the environments' episode order and the weights.
-    :param stride: samples per environment step (25 = 0.3 s: about 200 steps per minute of recording).
-    :param window: samples per observation window (at least ``stride``).
-    :param checkpoint_freq: environment steps between checkpoints.
-    :param learning_rate: the optimiser's step size.
-    :param gamma: discount; close to 1, since the verdict's cost comes at the end.
-    :param net_arch: hidden layers of the policy and value networks.
-    :param wait_bias: added to PPO's initial "wait" logit.
-    :param actions: ``"halt"`` (wait / commit the belief's verdict; belief observation only)
-        or ``"verdict"`` (the environment's four actions).
-    """
-
-    algo: str = "ppo"
-    observation: str = "belief"
-    total_timesteps: int = 40_000
-    n_envs: int = 4
-    seed: int = 0
-    stride: int = 25
-    window: int = 64
-    checkpoint_freq: int = 10_000
-    learning_rate: float = 3e-4
-    gamma: float = 0.999
-    net_arch: list[int] = field(default_factory=lambda: [64, 64])
-    wait_bias: float = 0.0
-    actions: str = "halt"
-
-    def __post_init__(self) -> None:
-        if self.observation == "window":
-            self.actions = "verdict"  # no belief to take a verdict from
-        if self.actions not in ("halt", "verdict"):
-            raise ValueError(f"unknown actions {self.actions!r}: expected 'halt' or 'verdict'")
-        if self.algo not in ALGORITHMS:
-            raise ValueError(
-                f"unknown algorithm {self.algo!r}: expected one of {sorted(ALGORITHMS)}"
-            )
-        if self.observation not in OBSERVATIONS:
-            raise ValueError(
-                f"unknown observation {self.observation!r}: expected one of {list(OBSERVATIONS)}"
-            )
-        if self.stride > self.window:
-            raise ValueError(
-                f"stride {self.stride} exceeds window {self.window}: agents would miss samples"
-            )
 
 
 def belief_features(proba: np.ndarray, elapsed: float) -> np.ndarray:
@@ -201,7 +156,7 @@ def make_env(
     return make_vec_env(
         "CollarScrew-v0",
         n_envs=config.n_envs,
-        seed=config.seed,
+        seed=config.resolved().env_seed,
         env_kwargs={
             "dataset": dataset,
             "split": split,
@@ -212,33 +167,6 @@ def make_env(
     )
 
 
-def _algorithm(config: RLConfig, env: VecEnv, tensorboard_log: str | None) -> BaseAlgorithm:
-    policy = "MlpPolicy" if config.observation == "belief" else "MultiInputPolicy"
-    common = dict(
-        learning_rate=config.learning_rate,
-        gamma=config.gamma,
-        seed=config.seed,
-        tensorboard_log=tensorboard_log,
-        device="cpu",
-        verbose=0,
-    )
-    if config.algo == "ppo":
-        n_steps = max(32, min(256, config.total_timesteps // config.n_envs))
-        model = PPO(
-            policy, env, n_steps=n_steps, batch_size=min(256, n_steps * config.n_envs),
-            n_epochs=10, gae_lambda=0.95, ent_coef=0.01,
-            policy_kwargs={"net_arch": list(config.net_arch)}, **common,
-        )  # fmt: skip
-        with torch.no_grad():  # a prior for waiting: see the module docstring
-            model.policy.action_net.bias[0] += config.wait_bias
-        return model
-    return DQN(
-        policy, env, buffer_size=50_000, learning_starts=min(1000, config.total_timesteps // 4),
-        train_freq=4, target_update_interval=1000, exploration_fraction=0.3,
-        exploration_final_eps=0.02, policy_kwargs={"net_arch": list(config.net_arch)}, **common,
-    )  # fmt: skip
-
-
 def train(
     dataset: Dataset,
     config: RLConfig,
@@ -247,56 +175,26 @@ def train(
     episodes: Sequence[str] | None = None,
     progress_bar: bool = True,
 ) -> BaseAlgorithm:
-    """Train an agent on ``dataset``'s training split; write checkpoints, TensorBoard logs, the model.
+    """Train an agent on ``dataset``'s training split; write the config, checkpoints, TensorBoard logs, the model.
 
     :param dataset: the whole dataset.
-    :param config: what to train.
-    :param out: folder for ``model.zip``, ``rl.json``, ``checkpoints/`` and ``tensorboard/``.
+    :param config: what to train (``env_id`` ``"CollarScrew-v0"``).
+    :param out: folder for ``rl.json``, ``model.zip``, ``checkpoints/`` and ``tensorboard/``.
     :param belief: the classifier's calibrated belief (``"belief"`` observation).
     :param episodes: learn on these ids of the training split only (the validation episodes
         for the belief agent); None: the whole training split.
     :param progress_bar: show SB3's progress bar.
     :return: the trained model.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if config.env_id != "CollarScrew-v0":
+        raise ValueError(f"agents.rl trains on CollarScrew-v0, not {config.env_id}")
     env = make_env(dataset, config, belief, "train", episodes)
-    model = _algorithm(config, env, str(out / "tensorboard"))
-    checkpoints = CheckpointCallback(
-        save_freq=max(1, config.checkpoint_freq // config.n_envs),
-        save_path=str(out / "checkpoints"),
-        name_prefix=config.algo,
-    )
-    model.learn(
-        config.total_timesteps,
-        callback=checkpoints,
-        progress_bar=progress_bar,
-        tb_log_name=config.algo,
-    )
-    model.save(out / "model.zip")
-    (out / "rl.json").write_text(json.dumps(asdict(config), indent=2))
+    model = learn(config, env, out, progress_bar)
     env.close()
     return model
 
 
-def load(path: str | Path) -> tuple[BaseAlgorithm, RLConfig]:
-    """A model saved by :func:`train` and its configuration.
-
-    :param path: the folder :func:`train` wrote (or its ``model.zip``).
-    """
-    path = Path(path)
-    folder = path.parent if path.suffix == ".zip" else path
-    settings = folder / "rl.json"
-    if not settings.is_file():
-        raise FileNotFoundError(
-            f"{settings}: no rl.json next to the model (train it with agents train-rl)"
-        )
-    config = RLConfig(**json.loads(settings.read_text()))
-    model = ALGORITHMS[config.algo].load(folder / "model.zip", device="cpu")
-    return model, config
-
-
-class RLPolicy(BasePolicy):
+class RLPolicy(VerdictPolicy):
     """A trained SB3 model behind the common policy interface.
 
     :param model: the trained model.

@@ -12,22 +12,25 @@ equals the streaming scorer's output at every step (tested in ``tests/test_strea
 
 Verdicts are masked before the first contact: MaskablePPO (sb3-contrib) reads
 :meth:`BeliefTrajectory.action_masks`; for DQN, which takes no masks, ``mask=True``
-turns a masked verdict into "wait". Rewards are scaled by :data:`RLSettings.reward_scale`.
-Every hyperparameter is in :class:`RLSettings`, saved as ``config.json`` beside the
-model, the TensorBoard logs and ``learning_curve.png``.
+turns a masked verdict into "wait". Rewards are scaled by ``reward_scale``. Every
+hyperparameter is in :class:`~agents.common.rl_config.RLConfig` (the pin level's values in
+:data:`LINE_DEFAULTS`, :func:`line_config`), saved as ``rl.json`` beside the model, the
+TensorBoard logs and ``learning_curve.png``.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
 from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
 
+from agents.common.rl_config import RLConfig, learn
 from agents.trace_arrays import STRIDE, TraceArrays
 from collar_gym.data import PHASES, Dataset
 from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
@@ -35,40 +38,23 @@ from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
 #: Belief steps in the observation.
 HISTORY = 8
 OBS_SIZE = 3 * HISTORY + 1 + len(PHASES) + 1 + 1 + 1
+#: The pin level's hyperparameters, where they differ from :class:`RLConfig`'s defaults.
+LINE_DEFAULTS: dict = dict(
+    env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory",
+    total_timesteps=60_000, n_envs=8, stride=STRIDE, window=STRIDE, reward_scale=0.25,
+    checkpoint_freq=0, gamma=0.995, n_steps=256, batch_size=256, n_epochs=5,
+    buffer_size=100_000, learning_starts=1000, exploration_final_eps=0.05,
+)  # fmt: skip
 
 
-@dataclass
-class RLSettings:
-    """Every hyperparameter of an RL run (saved with it).
+def line_config(**overrides: Any) -> RLConfig:
+    """A pin-level :class:`RLConfig`: :data:`LINE_DEFAULTS` with ``overrides``.
 
-    :param algo: ``"maskable_ppo"`` or ``"dqn"``.
-    :param total_timesteps: environment steps.
-    :param n_envs: vectorised environments.
-    :param seed: SB3's, the environments' and the weights' seed.
-    :param reward_scale: multiplies the pin-level reward.
-    :param learning_rate: the optimiser's step size.
-    :param gamma: discount (the verdict's cost comes at the end of an attempt).
-    :param net_arch: hidden layers.
-    :param n_steps: PPO's rollout length per environment.
-    :param batch_size: minibatch size.
-    :param n_epochs: PPO's passes over each rollout.
-    :param ent_coef: PPO's entropy bonus.
-    :param exploration_fraction: DQN's epsilon schedule length (fraction of training).
+    Environment ``i`` is seeded ``1000 * seed + i`` unless ``env_seed`` is given.
     """
-
-    algo: str = "maskable_ppo"
-    total_timesteps: int = 60_000
-    n_envs: int = 8
-    seed: int = 0
-    reward_scale: float = 0.25
-    learning_rate: float = 3e-4
-    gamma: float = 0.995
-    net_arch: list[int] = field(default_factory=lambda: [64, 64])
-    n_steps: int = 256
-    batch_size: int = 256
-    n_epochs: int = 5
-    ent_coef: float = 0.01
-    exploration_fraction: float = 0.3
+    values = {**LINE_DEFAULTS, **overrides}
+    values.setdefault("env_seed", 1000 * values.get("seed", RLConfig.seed))
+    return RLConfig(**values)
 
 
 class BeliefTrajectory(gym.Wrapper):
@@ -138,57 +124,57 @@ def make_line_env(episodes: Dataset, traces: TraceArrays, scale: float, mask: bo
 
 
 def train(
-    settings: RLSettings, episodes: Dataset, traces: TraceArrays, out: str | Path, progress=print
-):
-    """Train one agent; write ``config.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``."""
-    from sb3_contrib import MaskablePPO
-    from stable_baselines3 import DQN
+    config: RLConfig,
+    episodes: Dataset,
+    traces: TraceArrays,
+    out: str | Path,
+    progress: Callable[[str], None] = print,
+) -> BaseAlgorithm:
+    """Train one agent; write ``rl.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``.
+
+    :param config: the run (``env_id`` ``"CollarScrewLine-v0"``: see :func:`line_config`).
+    :param episodes: the episodes replayed; ``traces``: their beliefs.
+    :param out: the run's folder.
+    :param progress: receives a line.
+    """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    if config.env_id != "CollarScrewLine-v0" or (config.stride, config.window) != (STRIDE, STRIDE):
+        raise ValueError(
+            f"agents.rl_line trains on CollarScrewLine-v0 with stride and window {STRIDE}, "
+            f"not {config.env_id} with {config.stride} and {config.window}"
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(settings), indent=2))
-    mask = settings.algo == "dqn"
+    mask = config.algo == "dqn"
+    env_seed = config.resolved().env_seed
 
     def one(i: int):
         def make():
-            env = Monitor(make_line_env(episodes, traces, settings.reward_scale, mask),
+            env = Monitor(make_line_env(episodes, traces, config.reward_scale, mask),
                           str(out / f"monitor_{i}"))  # fmt: skip
-            env.reset(seed=settings.seed * 1000 + i)
+            env.reset(seed=env_seed + i)
             return env
 
         return make
 
-    venv = DummyVecEnv([one(i) for i in range(settings.n_envs)])
-    common = dict(learning_rate=settings.learning_rate, gamma=settings.gamma, seed=settings.seed,
-                  tensorboard_log=str(out / "tensorboard"), device="cpu", verbose=0,
-                  policy_kwargs={"net_arch": list(settings.net_arch)})  # fmt: skip
-    if settings.algo == "maskable_ppo":
-        model = MaskablePPO("MlpPolicy", venv, n_steps=settings.n_steps, batch_size=settings.batch_size,
-                            n_epochs=settings.n_epochs, ent_coef=settings.ent_coef, **common)  # fmt: skip
-    elif settings.algo == "dqn":
-        model = DQN("MlpPolicy", venv, batch_size=settings.batch_size,
-                    exploration_fraction=settings.exploration_fraction, learning_starts=1000,
-                    buffer_size=100_000, target_update_interval=1000, **common)  # fmt: skip
-    else:
-        raise ValueError(f"unknown algo {settings.algo!r}: expected 'maskable_ppo' or 'dqn'")
+    venv = DummyVecEnv([one(i) for i in range(config.n_envs)])
     progress(
-        f"  RL: {settings.algo} seed {settings.seed}, {settings.total_timesteps} steps, {settings.n_envs} envs"
+        f"  RL: {config.algo} seed {config.seed}, {config.total_timesteps} steps, {config.n_envs} envs"
     )
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small networks: one thread is faster on a shared machine
     try:
-        model.learn(settings.total_timesteps, tb_log_name=settings.algo)
+        model = learn(config, venv, out)
     finally:
         torch.set_num_threads(threads)
-    model.save(out / "model.zip")
     venv.close()
-    learning_curve(out, settings)
+    learning_curve(out, config)
     return model
 
 
-def learning_curve(folder: Path, settings: RLSettings) -> Path:
+def learning_curve(folder: Path, config: RLConfig) -> Path:
     """Episode (pin) return against environment steps, from the Monitor logs, as a PNG."""
     import matplotlib
 
@@ -207,10 +193,10 @@ def learning_curve(folder: Path, settings: RLSettings) -> Path:
         steps = np.cumsum(data[:, 1])
         window = max(1, len(data) // 30)
         smooth = np.convolve(data[:, 0], np.ones(window) / window, mode="valid")
-        ax.plot(steps[window - 1 :], smooth / settings.reward_scale)
+        ax.plot(steps[window - 1 :], smooth / config.reward_scale)
     ax.set_xlabel("environment steps")
     ax.set_ylabel("pin return (minus cost), running mean")
-    ax.set_title(f"{settings.algo}, seed {settings.seed}")
+    ax.set_title(f"{config.algo}, seed {config.seed}")
     fig.tight_layout()
     path = folder / "learning_curve.png"
     fig.savefig(path, dpi=110)
@@ -225,9 +211,9 @@ def train_agents(
     episodes = Dataset(list(fitting))
     agents = {}
     for seed in config.rl_seeds:
-        s = RLSettings(total_timesteps=config.rl_timesteps, seed=seed)
+        s = line_config(total_timesteps=config.rl_timesteps, seed=seed)
         agents[f"rl_ppo_s{seed}"] = train(s, episodes, oof, out / f"ppo_s{seed}", progress)
-    s = RLSettings(algo="dqn", total_timesteps=config.rl_timesteps, seed=config.rl_seeds[0])
+    s = line_config(algo="dqn", total_timesteps=config.rl_timesteps, seed=config.rl_seeds[0])
     agents[f"rl_dqn_s{config.rl_seeds[0]}"] = train(
         s, episodes, oof, out / f"dqn_s{config.rl_seeds[0]}", progress
     )

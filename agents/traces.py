@@ -14,7 +14,7 @@ import numpy as np
 
 from agents.common.belief import Belief
 from agents.common.env_access import current_episode, episode_ids
-from agents.common.policies import WAIT, BasePolicy
+from agents.common.policies import WAIT, VerdictPolicy
 from agents.common.stream import StreamState
 
 
@@ -40,7 +40,7 @@ class BeliefTrace:
     ready: np.ndarray | None = None
 
 
-class _Recorder(BasePolicy):
+class _Recorder(VerdictPolicy):
     """Always waits, and keeps the belief of every step in its state."""
 
     name = "recorder"

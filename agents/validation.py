@@ -18,7 +18,7 @@ import numpy as np
 
 from agents.calibration import calibrate
 from agents.common.belief import Belief
-from agents.common.policies import BasePolicy
+from agents.common.policies import VerdictPolicy
 from agents.evaluation import run_policy, summarise
 from agents.policies import (
     AlwaysMountedPolicy,
@@ -96,7 +96,7 @@ class FittedPolicies:
     search: list[dict] = field(default_factory=list)
     scores: dict[str, dict] = field(default_factory=dict)
 
-    def policies(self, extra: list[BasePolicy] | None = None) -> list[BasePolicy]:
+    def policies(self, extra: list[VerdictPolicy] | None = None) -> list[VerdictPolicy]:
         """The policies to compare: classifier-based, baselines, then ``extra`` (the RL agent)."""
         return [
             ThresholdPolicy(self.belief, self.threshold, self.k),

@@ -2,18 +2,108 @@
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+from pathlib import Path
 
 import pytest
 import torch
 
-from agents import rl
+import agents.experiment
+import agents.validation
+from agents import demo, rl
+from agents.common import Belief
 from agents.experiment import evaluate, scorer_factory
-from agents.validation import STRIDE, WINDOW, calibrated_belief, split_validation
+from agents.policies import WaitingCost
+from agents.report import write_report
+from agents.traces import record_traces
+from agents.validation import STRIDE, WINDOW, calibrated_belief, make_eval_env, split_validation
 from classifiers.artifacts import train_artifact
 from classifiers.estimator import TimeSeriesClassifier
+from collar_gym.data import Dataset
+from collar_gym.envs.collar_screw import CollarScrewEnv
 from collar_gym.preprocessing import Pipeline
-from tests.support.agents import level_dataset
+from tests.support.agents import LevelScorer, level_dataset
+
+
+class FitSpy:
+    """Records, by entry point, the ids of every episode that reaches a fit.
+
+    The entry points: the pre-processing's fit (the classifier's training episodes), the
+    calibration and the waiting cost (the traces they are fitted on), and every episode
+    the environment replays while policies are fitted or the RL agent is trained.
+    """
+
+    def __init__(self, mp: pytest.MonkeyPatch) -> None:
+        self.seen: dict[str, set[str]] = {}
+        self.fitting = False
+        spy = self
+
+        def record(entry: str, ids) -> None:
+            spy.seen.setdefault(entry, set()).update(ids)
+
+        def wrap(owner, name: str, entry: str, ids_of) -> None:
+            real = getattr(owner, name)
+
+            def spied(*args, **kwargs):
+                record(entry, ids_of(*args, **kwargs))
+                return real(*args, **kwargs)
+
+            mp.setattr(owner, name, spied)
+
+        wrap(Pipeline, "fit", "classifier", lambda self, dataset, *a, **k: dataset.ids)
+        wrap(Pipeline, "fit_select", "classifier", lambda self, dataset: dataset.ids)
+        wrap(agents.validation, "calibrate", "calibration", lambda traces: _trace_ids(traces))
+        fit_waiting = WaitingCost.fit.__func__
+        mp.setattr(
+            WaitingCost,
+            "fit",
+            classmethod(
+                lambda cls, traces, *a, **k: (
+                    record("waiting cost", _trace_ids(traces)),
+                    fit_waiting(cls, traces, *a, **k),
+                )[1]
+            ),
+        )
+        reset = CollarScrewEnv.reset
+
+        def spied_reset(env, *args, **kwargs):
+            obs, info = reset(env, *args, **kwargs)
+            if spy.fitting:
+                record("environment", [info["episode_id"]])
+            return obs, info
+
+        mp.setattr(CollarScrewEnv, "reset", spied_reset)
+        fit_policies = agents.experiment.fit_policies
+
+        def spied_fit_policies(*args, **kwargs):
+            with self.phase():
+                return fit_policies(*args, **kwargs)
+
+        mp.setattr(agents.experiment, "fit_policies", spied_fit_policies)
+
+    @contextlib.contextmanager
+    def phase(self):
+        """Count the environment's episodes as fitted on within this block."""
+        self.fitting = True
+        try:
+            yield
+        finally:
+            self.fitting = False
+
+    @property
+    def ids(self) -> set[str]:
+        return set().union(*self.seen.values())
+
+
+def _trace_ids(traces) -> list[str]:
+    return [t.episode_id for t in traces]
+
+
+def assert_no_peeking(spy: FitSpy, test_ids) -> None:
+    leaked = spy.ids & set(test_ids)
+    assert not leaked, f"test episodes reached a fit: {sorted(leaked)}"
 
 
 @pytest.fixture(scope="module")
@@ -30,23 +120,68 @@ def trained(tmp_path_factory):
         seed=0,
         device="cpu",
     )
-    artifact = train_artifact(fit, clf, Pipeline(length=200, segments=20, clean=False))
-    out = tmp_path_factory.mktemp("rl")
-    belief, _, _ = calibrated_belief(
-        scorer_factory(artifact), dataset, validation, progress=lambda _: None
-    )
-    config = rl.RLConfig(
-        total_timesteps=128, n_envs=2, stride=STRIDE, window=WINDOW, checkpoint_freq=64
-    )
-    rl.train(dataset, config, out, belief=belief, episodes=validation.ids, progress_bar=False)
-    return dataset, artifact, out, validation
+    with pytest.MonkeyPatch.context() as mp:
+        spy = FitSpy(mp)
+        artifact = train_artifact(fit, clf, Pipeline(length=200, segments=20, clean=False))
+        out = tmp_path_factory.mktemp("rl")
+        belief, _, _ = calibrated_belief(
+            scorer_factory(artifact), dataset, validation, progress=lambda _: None
+        )
+        config = rl.RLConfig(
+            total_timesteps=128, n_envs=2, stride=STRIDE, window=WINDOW, checkpoint_freq=64
+        )
+        with spy.phase():
+            rl.train(
+                dataset, config, out, belief=belief, episodes=validation.ids, progress_bar=False
+            )
+        results_dir = tmp_path_factory.mktemp("eval")
+        results = evaluate(
+            artifact, dataset, results_dir, out, simulated=validation, progress=lambda _: None
+        )
+    return dataset, artifact, out, validation, fit, results, results_dir, spy
 
 
-def test_evaluate_writes_results_figures_and_report(trained, tmp_path):
-    dataset, artifact, rl_dir, validation = trained
-    results = evaluate(
-        artifact, dataset, tmp_path, rl_dir, simulated=validation, progress=lambda _: None
-    )
+def test_test_episodes_never_reach_a_fit(trained):
+    dataset, _, _, validation, fit, _, _, spy = trained
+    assert_no_peeking(spy, dataset.split("test").ids)
+    # and the fits did see their own episodes: the classifier its part, the rest validation
+    assert spy.seen["classifier"] == set(fit.ids)
+    for entry in ("calibration", "waiting cost", "environment"):
+        assert spy.seen[entry] == set(validation.ids), entry
+
+
+@pytest.mark.parametrize("entry", ["classifier", "calibration"])
+def test_the_no_peeking_check_catches_an_injected_test_episode(trained, entry):
+    dataset, _, _, validation, fit, _, _, _ = trained
+    intruder = dataset.split("test").ids[0]
+    with pytest.MonkeyPatch.context() as mp:
+        spy = FitSpy(mp)
+        if entry == "classifier":
+            leaky = Dataset([*fit, dataset.by_id(intruder)])
+            clf = TimeSeriesClassifier("mlp", params={"n_units": 8}, epochs=1, device="cpu")
+            train_artifact(leaky, clf, Pipeline(length=200, segments=20, clean=False))
+        else:
+            env = make_eval_env(dataset, "all")
+            traces = record_traces(env, Belief(LevelScorer), [*validation.ids[:3], intruder])
+            agents.validation.calibrate(traces)
+    assert intruder in spy.seen[entry]
+    with pytest.raises(AssertionError, match=intruder):
+        assert_no_peeking(spy, dataset.split("test").ids)
+
+
+def _files(folder: Path) -> dict[str, tuple[str, int]]:
+    return {
+        str(f.relative_to(folder)): (
+            hashlib.sha256(f.read_bytes()).hexdigest(),
+            f.stat().st_mtime_ns,
+        )
+        for f in sorted(folder.rglob("*"))
+        if f.is_file()
+    }
+
+
+def test_evaluate_writes_results_figures_and_report(trained):
+    dataset, *_, results, tmp_path, _ = trained
     saved = json.loads((tmp_path / "results.json").read_text())
     names = {
         "threshold",
@@ -72,7 +207,7 @@ def test_evaluate_writes_results_figures_and_report(trained, tmp_path):
     episodes = saved["episodes"]["test"]
     ids = [[r["episode_id"] for r in rs] for rs in episodes.values()]
     assert all(i == ids[0] for i in ids) and set(ids[0]) == set(dataset.split("test").ids)
-    # no peeking: the threshold was chosen among the grid on validation; test only evaluated
+    # the choices made on validation (that no test episode reached them: the tests above)
     assert {"threshold", "k", "search", "validation_scores"} <= set(saved["choices"])
     scores = saved["choices"]["validation_scores"]
     assert set(scores) == {"cost_aware", "full_length"}
@@ -85,6 +220,46 @@ def test_evaluate_writes_results_figures_and_report(trained, tmp_path):
         assert (tmp_path / name).stat().st_size > 0
     assert "Conclusion" in (tmp_path / "report.md").read_text()
     assert isinstance(results["conclusion"]["test"]["achieved"], bool)
+    assert saved == json.loads(json.dumps(results, default=float))
+
+
+def test_the_report_leaves_its_results_as_they_are(trained, tmp_path):
+    *_, results, folder, _ = trained
+    before = json.dumps(results, default=float)
+    write_report(results, tmp_path / "again.md")
+    assert json.dumps(results, default=float) == before
+    assert (tmp_path / "again.md").read_text() == (folder / "report.md").read_text()
+    without = {k: v for k, v in results.items() if k != "conclusion"}
+    with pytest.raises(ValueError, match="without a 'conclusion'"):
+        write_report(without, tmp_path / "none.md")
+
+
+def test_the_demo_writes_each_file_once(trained, tmp_path, monkeypatch):
+    dataset, artifact, *_ = trained
+    monkeypatch.setattr("collar_gym.sources.resolve_dataset", lambda data: dataset)
+    monkeypatch.setattr(demo, "DEMO_CANDIDATES", {"tiny": {}})
+    monkeypatch.setattr(demo, "train_classifier", lambda *args, **kwargs: artifact)
+    after_evaluate = {}
+    real_evaluate = demo.evaluate
+
+    def spied(*args, **kwargs):
+        results = real_evaluate(*args, **kwargs)
+        after_evaluate.update(_files(tmp_path))
+        return results
+
+    monkeypatch.setattr(demo, "evaluate", spied)
+    results = demo.run_demo(tmp_path, rl_timesteps=64, sim_episodes=0, progress=lambda _: None)
+    assert {"results.json", "report.md", "rl/rl.json", "rl/model.zip"} <= set(after_evaluate)
+    assert any(name.startswith("classifier/") for name in after_evaluate)
+    # nothing the demo or evaluate wrote is written again by the demo's later steps
+    assert _files(tmp_path) == after_evaluate
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved == json.loads(json.dumps(results, default=float))
+    assert saved["candidates"]["chosen"] == "tiny" and "timings_s" in saved["meta"]
+    report = (tmp_path / "report.md").read_text()
+    assert "## Conclusion" in report and report.endswith(
+        demo.candidates_section("tiny", results["candidates"]["validation"])
+    )
 
 
 def test_demo_keeps_the_candidate_of_least_validation_cost():

@@ -9,7 +9,8 @@ import pytest
 
 from agents import peers
 from agents.benchmark import run_benchmark
-from agents.rl_line import BeliefTrajectory, RLSettings, evaluate_agent, make_line_env, train
+from agents.common.rl_config import RLConfig
+from agents.rl_line import BeliefTrajectory, evaluate_agent, line_config, make_line_env, train
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
 from collar_gym.data import Dataset
@@ -61,9 +62,10 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert not env.action_masks()[1:].any()  # before the first contact
-    settings = RLSettings(total_timesteps=64, n_envs=2, n_steps=32, batch_size=32)
-    agent = train(settings, data, traces, tmp_path / "ppo", progress=lambda _: None)
-    assert json.loads((tmp_path / "ppo" / "config.json").read_text())["n_steps"] == 32
+    config = line_config(total_timesteps=64, n_envs=2, n_steps=32, batch_size=32)
+    agent = train(config, data, traces, tmp_path / "ppo", progress=lambda _: None)
+    assert RLConfig.load(tmp_path / "ppo") == config.resolved()
+    assert (agent.n_steps, agent.batch_size, agent.n_epochs, agent.gamma) == (32, 32, 5, 0.995)
     assert (tmp_path / "ppo" / "learning_curve.png").exists()
     assert any((tmp_path / "ppo" / "tensorboard").iterdir())
     fresh_traces = trace_arrays(list(fresh), model=model)

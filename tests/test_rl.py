@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import json
+from dataclasses import fields
+
 import numpy as np
 import pytest
 import torch
+from stable_baselines3 import DQN
 
 from agents import rl
 from agents.common import Belief
@@ -27,6 +31,63 @@ def parameters(model) -> list[np.ndarray]:
     return [p.detach().numpy().copy() for p in model.policy.parameters()]
 
 
+def assert_trained_with(model, config: rl.RLConfig) -> None:
+    """Every hyperparameter SB3's ``model`` holds is the (resolved) config's."""
+    c = config.resolved()
+    held = {
+        "learning_rate": model.learning_rate,
+        "gamma": model.gamma,
+        "seed": model.seed,
+        "max_grad_norm": model.max_grad_norm,
+        "net_arch": model.policy_kwargs["net_arch"],
+        "batch_size": model.batch_size,
+        "n_envs": model.n_envs,
+    }
+    if isinstance(model, DQN):
+        held |= {
+            "buffer_size": model.buffer_size,
+            "learning_starts": model.learning_starts,
+            "train_freq": model.train_freq.frequency,
+            "gradient_steps": model.gradient_steps,
+            "tau": model.tau,
+            "exploration_fraction": model.exploration_fraction,
+            "exploration_initial_eps": model.exploration_initial_eps,
+            "exploration_final_eps": model.exploration_final_eps,
+            "target_update_interval": model.target_update_interval,
+        }
+    else:
+        held |= {
+            "n_steps": model.n_steps,
+            "n_epochs": model.n_epochs,
+            "gae_lambda": model.gae_lambda,
+            "clip_range": model.clip_range(1.0),
+            "ent_coef": model.ent_coef,
+            "vf_coef": model.vf_coef,
+        }
+    assert held == {name: getattr(c, name) for name in held}
+
+
+def test_a_saved_config_round_trips_with_every_value_resolved(tmp_path):
+    cfg = rl.RLConfig(algo="dqn", observation="window", total_timesteps=400, n_envs=3,
+                      net_arch=[8], exploration_final_eps=0.1, env_seed=7)  # fmt: skip
+    path = cfg.save(tmp_path)
+    saved = json.loads(path.read_text())
+    assert path.name == "rl.json" and set(saved) == {f.name for f in fields(rl.RLConfig)}
+    assert saved["learning_starts"] == 100 and saved["batch_size"] == 32  # derived, then saved
+    assert saved["actions"] == "verdict" and saved["max_grad_norm"] == 10.0
+    assert rl.RLConfig.load(tmp_path) == cfg.resolved() == cfg.resolved().resolved()
+    ppo = rl.RLConfig(total_timesteps=100, n_envs=2).resolved()
+    assert (ppo.n_steps, ppo.batch_size, ppo.max_grad_norm, ppo.env_seed) == (50, 100, 0.5, 0)
+    path.write_text(json.dumps(saved | {"n_step": 5}))
+    with pytest.raises(ValueError, match=r"rl\.json: unknown fields \['n_step'\]"):
+        rl.RLConfig.load(tmp_path)
+    path.write_text(json.dumps(saved | {"algo": "a2c"}))
+    with pytest.raises(ValueError, match=r"rl\.json: unknown algorithm 'a2c'"):
+        rl.RLConfig.load(tmp_path)
+    with pytest.raises(FileNotFoundError, match="no rl.json"):
+        rl.RLConfig.load(tmp_path / "nowhere")
+
+
 def test_ppo_on_belief_trains_saves_reloads_and_acts_identically(tmp_path):
     data, belief = level_dataset(), Belief(LevelScorer)
     model = rl.train(data, config(), tmp_path / "a", belief=belief, progress_bar=False)
@@ -34,7 +95,9 @@ def test_ppo_on_belief_trains_saves_reloads_and_acts_identically(tmp_path):
     assert list((tmp_path / "a" / "checkpoints").glob("ppo_*_steps.zip"))
     assert list((tmp_path / "a" / "tensorboard").rglob("events.out.tfevents.*"))
     loaded, cfg = rl.load(tmp_path / "a")
-    assert cfg == config()
+    assert cfg == config().resolved()
+    assert_trained_with(model, cfg)
+    assert_trained_with(loaded, cfg)
     for p, q in zip(parameters(model), parameters(loaded), strict=True):
         np.testing.assert_array_equal(p, q)
     env = level_env(data)
@@ -53,6 +116,9 @@ def test_dqn_on_the_raw_window(tmp_path):
     data = level_dataset()
     model = rl.train(data, config(algo="dqn", observation="window"), tmp_path, progress_bar=False)
     loaded, cfg = rl.load(tmp_path / "model.zip")
+    assert cfg == config(algo="dqn", observation="window").resolved()
+    assert_trained_with(model, cfg)
+    assert_trained_with(loaded, cfg)
     env = level_env(data)
     obs, _ = env.reset(seed=0)
     policy = rl.RLPolicy(loaded, cfg)
@@ -70,6 +136,10 @@ def test_bad_configuration_is_refused():
         rl.RLConfig(algo="a2c")
     with pytest.raises(ValueError, match="stride"):
         rl.RLConfig(stride=100, window=64)
+    with pytest.raises(ValueError, match="'maskable_ppo' for CollarScrew-v0"):
+        rl.RLConfig(algo="maskable_ppo")
+    with pytest.raises(ValueError, match="reward_scale 0.25: CollarScrew-v0"):
+        rl.RLConfig(reward_scale=0.25)
     with pytest.raises(ValueError, match="belief"):
         rl.make_env(level_dataset(), config(), belief=None)
 

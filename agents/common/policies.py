@@ -30,8 +30,12 @@ def verdict_action(verdict: int) -> int:
     return int(verdict) + 1
 
 
-class BasePolicy(ABC):
-    """A policy over ``CollarScrew-v0`` observations.
+class VerdictPolicy(ABC):
+    """A deterministic policy over ``CollarScrew-v0`` observations: wait, or commit a verdict.
+
+    Not SB3's ``BasePolicy`` (a torch module that samples actions unless told to be
+    deterministic): it only borrows ``predict``'s signature, and every policy here decides
+    deterministically, so ``deterministic`` defaults to True.
 
     :param env: the environment (or VecEnv) it acts on; policies that rebuild the raw
         stream read its normalisation, those that need ground truth (the oracle) or the
@@ -50,7 +54,7 @@ class BasePolicy(ABC):
         if env is not None:
             self.bind(env)
 
-    def bind(self, env) -> BasePolicy:
+    def bind(self, env) -> VerdictPolicy:
         """Act on ``env`` from now on (its normalisation, its episodes)."""
         self.env = env
         self.spec = StreamSpec.from_env(env) if self.needs_stream else None

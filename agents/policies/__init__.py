@@ -1,4 +1,4 @@
-"""The policies, one module per family; all share :class:`agents.common.BasePolicy`."""
+"""The policies, one module per family; all share :class:`agents.common.VerdictPolicy`."""
 
 from agents.policies.baselines import AlwaysMountedPolicy, FullLengthPolicy
 from agents.policies.cost_aware import CostAwarePolicy, WaitingCost

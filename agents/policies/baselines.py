@@ -11,12 +11,12 @@ import numpy as np
 
 from agents.common.belief import Belief, bayes_verdict
 from agents.common.env_access import is_last_step
-from agents.common.policies import WAIT, BasePolicy, verdict_action
+from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.stream import StreamState
 from collar_gym.costs import TaskCosts
 
 
-class FullLengthPolicy(BasePolicy):
+class FullLengthPolicy(VerdictPolicy):
     """Wait to the recording's last step, then commit the classifier's verdict.
 
     It reads the end of the recording from the environment it is bound to
@@ -51,7 +51,7 @@ class FullLengthPolicy(BasePolicy):
         return verdict_action(int(bayes_verdict(self.belief(state), self.costs)[0]))
 
 
-class AlwaysMountedPolicy(BasePolicy):
+class AlwaysMountedPolicy(VerdictPolicy):
     """Never abort: wait to the end, where the attempt counts as an accepted "mounted"."""
 
     name = "always_mounted"

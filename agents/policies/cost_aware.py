@@ -28,7 +28,7 @@ import numpy as np
 
 from agents.common.belief import Belief, bayes_verdict
 from agents.common.env_access import is_last_step
-from agents.common.policies import WAIT, BasePolicy, verdict_action
+from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.stream import StreamState
 from agents.traces import BeliefTrace
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
@@ -132,13 +132,13 @@ class WaitingCost:
         return float(self.table[b, int(self.group(proba))].min())
 
 
-class CostAwarePolicy(BasePolicy):
+class CostAwarePolicy(VerdictPolicy):
     """Commit the Bayes verdict when its expected cost is no more than that of waiting.
 
     :param belief: the classifier's calibrated belief.
     :param waiting: the expected cost of waiting, fitted on validation traces.
     :param decide_at_end: commit the Bayes verdict at the recording's last step.
-    :param env: the environment it acts on (see :class:`BasePolicy`).
+    :param env: the environment it acts on (see :class:`VerdictPolicy`).
     """
 
     name = "cost_aware"

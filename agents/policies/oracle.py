@@ -13,12 +13,12 @@ from __future__ import annotations
 import numpy as np
 
 from agents.common.env_access import current_episode, is_last_step
-from agents.common.policies import WAIT, BasePolicy, verdict_action
+from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.stream import StreamState
 from collar_gym.data import Outcome
 
 
-class OraclePolicy(BasePolicy):
+class OraclePolicy(VerdictPolicy):
     """Commit the true outcome: at the first step, or (``at_onset``) when it has happened.
 
     :param at_onset: wait for a jam's onset (or the recording's end for other outcomes).

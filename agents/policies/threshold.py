@@ -16,11 +16,11 @@ import numpy as np
 
 from agents.common.belief import Belief
 from agents.common.env_access import is_last_step
-from agents.common.policies import WAIT, BasePolicy, verdict_action
+from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.stream import StreamState
 
 
-class ThresholdPolicy(BasePolicy):
+class ThresholdPolicy(VerdictPolicy):
     """Commit the top class once its probability has stayed >= ``threshold`` for ``k`` steps.
 
     :param belief: the classifier's calibrated belief.
@@ -28,7 +28,7 @@ class ThresholdPolicy(BasePolicy):
     :param k: consecutive steps it must hold (the same class throughout).
     :param min_elapsed: seconds before which the policy never commits.
     :param decide_at_end: commit the top class at the recording's last step.
-    :param env: the environment it acts on (see :class:`BasePolicy`).
+    :param env: the environment it acts on (see :class:`VerdictPolicy`).
     """
 
     name = "threshold"

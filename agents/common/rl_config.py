@@ -1,0 +1,303 @@
+"""Every hyperparameter of an RL run in one config, saved with the run (CleanRL's ``Args``).
+
+:class:`RLConfig` holds what the agent plays (the environment, its stride and window, the
+reward scale), what it observes and may do, the seeds, and every hyperparameter of its
+algorithm. The few left ``None`` are derived from the run's length or the algorithm
+(:meth:`RLConfig.resolved`); a run trains with the resolved config and saves it, so
+``rl.json`` lists every value the run used. :func:`make_model` is the one place a
+hyperparameter reaches Stable-Baselines3, :func:`learn` the one training loop, and
+:func:`load` reads a saved run back.
+
+The episode-level agent (:mod:`agents.rl`) plays ``CollarScrew-v0`` with the defaults
+below; the pin-level agents (:mod:`agents.rl_line`) play ``CollarScrewLine-v0`` with
+:data:`agents.rl_line.LINE_DEFAULTS`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+import torch
+from stable_baselines3 import DQN, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.vec_env import VecEnv
+
+#: The algorithms each environment's agents train with.
+ALGORITHMS: dict[str, tuple[str, ...]] = {
+    "CollarScrew-v0": ("ppo", "dqn"),
+    "CollarScrewLine-v0": ("maskable_ppo", "dqn"),
+}
+#: What each environment's agents observe (see :mod:`agents.rl` and :mod:`agents.rl_line`).
+OBSERVATIONS: dict[str, tuple[str, ...]] = {
+    "CollarScrew-v0": ("belief", "window"),
+    "CollarScrewLine-v0": ("trajectory",),
+}
+#: The run's config, beside ``model.zip``.
+CONFIG_FILE = "rl.json"
+
+
+@dataclass
+class RLConfig:
+    """What to train, on what, and how: every hyperparameter of one run.
+
+    :param env_id: ``"CollarScrew-v0"`` (one attempt) or ``"CollarScrewLine-v0"`` (the pin).
+    :param algo: ``"ppo"`` or ``"dqn"`` on ``CollarScrew-v0``; ``"maskable_ppo"`` or
+        ``"dqn"`` on ``CollarScrewLine-v0``.
+    :param observation: ``"belief"`` or ``"window"`` (``CollarScrew-v0``, see
+        :mod:`agents.rl`); ``"trajectory"`` (``CollarScrewLine-v0``, see :mod:`agents.rl_line`).
+    :param actions: ``"halt"`` (wait / commit the belief's verdict; belief observation only)
+        or ``"verdict"`` (the environment's four actions); any other observation than the
+        belief sets ``"verdict"``.
+    :param total_timesteps: environment steps in all.
+    :param n_envs: vectorised environments.
+    :param seed: seeds SB3 and the weights.
+    :param env_seed: the first environment's seed (environment ``i`` gets ``env_seed + i``),
+        which orders its episodes; None: ``seed``.
+    :param stride: samples per environment step (25 = 0.3 s: about 200 steps per minute of recording).
+    :param window: samples per observation window (at least ``stride``).
+    :param reward_scale: multiplies the reward (``CollarScrewLine-v0`` only; 1 elsewhere).
+    :param checkpoint_freq: environment steps between checkpoints (0: none).
+    :param learning_rate: the optimiser's step size.
+    :param gamma: discount; close to 1, since the verdict's cost comes at the end.
+    :param net_arch: hidden layers of the policy and value (or Q) networks.
+    :param max_grad_norm: gradient clipping; None: SB3's default of the algorithm (PPO 0.5,
+        DQN 10).
+    :param n_steps: PPO's rollout length per environment; None:
+        ``total_timesteps // n_envs`` kept within 32 to 256.
+    :param batch_size: minibatch size; None: PPO ``min(256, n_steps * n_envs)``, DQN 32.
+    :param n_epochs: PPO's passes over each rollout.
+    :param gae_lambda: PPO's GAE lambda.
+    :param clip_range: PPO's clipping of the probability ratio.
+    :param ent_coef: PPO's entropy bonus.
+    :param vf_coef: PPO's value-loss weight.
+    :param wait_bias: added to PPO's initial "wait" logit (action 0).
+    :param buffer_size: DQN's replay buffer.
+    :param learning_starts: DQN's steps before learning; None: ``min(1000, total_timesteps // 4)``.
+    :param train_freq: DQN's environment steps between updates.
+    :param gradient_steps: DQN's gradient steps per update.
+    :param target_update_interval: DQN's environment steps between target network updates.
+    :param tau: DQN's target update coefficient (1: a copy).
+    :param exploration_fraction: DQN's epsilon schedule length (fraction of training).
+    :param exploration_initial_eps: DQN's epsilon at the start.
+    :param exploration_final_eps: DQN's epsilon at the end of the schedule.
+    """
+
+    env_id: str = "CollarScrew-v0"
+    algo: str = "ppo"
+    observation: str = "belief"
+    actions: str = "halt"
+    total_timesteps: int = 40_000
+    n_envs: int = 4
+    seed: int = 0
+    env_seed: int | None = None
+    stride: int = 25
+    window: int = 64
+    reward_scale: float = 1.0
+    checkpoint_freq: int = 10_000
+    # shared by the algorithms
+    learning_rate: float = 3e-4
+    gamma: float = 0.999
+    net_arch: list[int] = field(default_factory=lambda: [64, 64])
+    max_grad_norm: float | None = None
+    # PPO (and MaskablePPO)
+    n_steps: int | None = None
+    batch_size: int | None = None
+    n_epochs: int = 10
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.01
+    vf_coef: float = 0.5
+    wait_bias: float = 0.0
+    # DQN
+    buffer_size: int = 50_000
+    learning_starts: int | None = None
+    train_freq: int = 4
+    gradient_steps: int = 1
+    target_update_interval: int = 1000
+    tau: float = 1.0
+    exploration_fraction: float = 0.3
+    exploration_initial_eps: float = 1.0
+    exploration_final_eps: float = 0.02
+
+    def __post_init__(self) -> None:
+        if self.env_id not in ALGORITHMS:
+            raise ValueError(
+                f"unknown env_id {self.env_id!r}: expected one of {sorted(ALGORITHMS)}"
+            )
+        if self.algo not in ALGORITHMS[self.env_id]:
+            raise ValueError(
+                f"unknown algorithm {self.algo!r} for {self.env_id}: expected one of "
+                f"{sorted(ALGORITHMS[self.env_id])}"
+            )
+        if self.observation not in OBSERVATIONS[self.env_id]:
+            raise ValueError(
+                f"unknown observation {self.observation!r} for {self.env_id}: expected one of "
+                f"{list(OBSERVATIONS[self.env_id])}"
+            )
+        if self.observation != "belief":
+            self.actions = "verdict"  # no belief to take a verdict from
+        if self.actions not in ("halt", "verdict"):
+            raise ValueError(f"unknown actions {self.actions!r}: expected 'halt' or 'verdict'")
+        if self.stride > self.window:
+            raise ValueError(
+                f"stride {self.stride} exceeds window {self.window}: agents would miss samples"
+            )
+        if self.total_timesteps < 1 or self.n_envs < 1 or self.checkpoint_freq < 0:
+            raise ValueError(
+                f"total_timesteps ({self.total_timesteps}) and n_envs ({self.n_envs}) must be "
+                f"at least 1, checkpoint_freq ({self.checkpoint_freq}) at least 0"
+            )
+        if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
+            raise ValueError(f"reward_scale must be a positive number, got {self.reward_scale!r}")
+        if self.env_id == "CollarScrew-v0" and self.reward_scale != 1.0:
+            raise ValueError(
+                f"reward_scale {self.reward_scale}: CollarScrew-v0 pays its costs unscaled (1)"
+            )
+
+    @property
+    def is_ppo(self) -> bool:
+        """Whether the algorithm is PPO or MaskablePPO (else DQN)."""
+        return self.algo != "dqn"
+
+    def resolved(self) -> RLConfig:
+        """This config with the derived values (the ``None`` ones the algorithm uses) filled in."""
+        values: dict = {"env_seed": self.seed if self.env_seed is None else self.env_seed}
+        if self.max_grad_norm is None:
+            values["max_grad_norm"] = 0.5 if self.is_ppo else 10.0
+        if self.is_ppo:
+            n_steps = self.n_steps
+            if n_steps is None:
+                n_steps = max(32, min(256, self.total_timesteps // self.n_envs))
+            values["n_steps"] = n_steps
+            if self.batch_size is None:
+                values["batch_size"] = min(256, n_steps * self.n_envs)
+        else:
+            if self.batch_size is None:
+                values["batch_size"] = 32
+            if self.learning_starts is None:
+                values["learning_starts"] = min(1000, self.total_timesteps // 4)
+        return replace(self, **values)
+
+    def save(self, folder: str | Path) -> Path:
+        """Write the resolved config as ``rl.json`` in ``folder``; return its path."""
+        path = Path(folder) / CONFIG_FILE
+        path.write_text(json.dumps(asdict(self.resolved()), indent=2))
+        return path
+
+    @classmethod
+    def load(cls, folder: str | Path) -> RLConfig:
+        """The config a run saved in ``folder`` (``rl.json``).
+
+        :raises FileNotFoundError: when ``folder`` holds no ``rl.json``.
+        :raises ValueError: when it is not a JSON object of :class:`RLConfig`'s fields.
+        """
+        path = Path(folder) / CONFIG_FILE
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"{path}: no {CONFIG_FILE} next to the model (train it with agents train-rl)"
+            )
+        try:
+            values = json.loads(path.read_text())
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{path}: not JSON ({error})") from None
+        known = {f.name for f in fields(cls)}
+        if not isinstance(values, dict) or set(values) - known:
+            unknown = sorted(set(values) - known) if isinstance(values, dict) else values
+            raise ValueError(
+                f"{path}: unknown fields {unknown}; expected an object with fields of {sorted(known)}"
+            )
+        try:
+            return cls(**values)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{path}: {error}") from None
+
+
+def algorithm_class(algo: str) -> type[BaseAlgorithm]:
+    """The SB3 class of ``algo`` (``"ppo"``, ``"maskable_ppo"`` or ``"dqn"``)."""
+    if algo == "maskable_ppo":
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO
+    return {"ppo": PPO, "dqn": DQN}[algo]
+
+
+def make_model(config: RLConfig, env: VecEnv, tensorboard_log: str | None = None) -> BaseAlgorithm:
+    """The untrained SB3 model of ``config`` (resolved) on ``env``, on the CPU.
+
+    :param config: the run's config.
+    :param env: the vectorised environment it learns on.
+    :param tensorboard_log: folder of the TensorBoard logs (None: none).
+    """
+    c = config.resolved()
+    policy = "MultiInputPolicy" if c.observation == "window" else "MlpPolicy"
+    common = dict(
+        learning_rate=c.learning_rate, gamma=c.gamma, max_grad_norm=c.max_grad_norm, seed=c.seed,
+        policy_kwargs={"net_arch": list(c.net_arch)}, tensorboard_log=tensorboard_log,
+        device="cpu", verbose=0,
+    )  # fmt: skip
+    if not c.is_ppo:
+        return DQN(
+            policy, env, buffer_size=c.buffer_size, learning_starts=c.learning_starts,
+            batch_size=c.batch_size, train_freq=c.train_freq, gradient_steps=c.gradient_steps,
+            target_update_interval=c.target_update_interval, tau=c.tau,
+            exploration_fraction=c.exploration_fraction,
+            exploration_initial_eps=c.exploration_initial_eps,
+            exploration_final_eps=c.exploration_final_eps, **common,
+        )  # fmt: skip
+    model = algorithm_class(c.algo)(
+        policy, env, n_steps=c.n_steps, batch_size=c.batch_size, n_epochs=c.n_epochs,
+        gae_lambda=c.gae_lambda, clip_range=c.clip_range, ent_coef=c.ent_coef, vf_coef=c.vf_coef,
+        **common,
+    )  # fmt: skip
+    if c.wait_bias:
+        with torch.no_grad():  # a prior for waiting (see agents.rl)
+            model.policy.action_net.bias[0] += c.wait_bias
+    return model
+
+
+def learn(
+    config: RLConfig, env: VecEnv, out: str | Path, progress_bar: bool = False
+) -> BaseAlgorithm:
+    """Train ``config``'s model on ``env``; write ``rl.json`` (first), ``model.zip``,
+    ``tensorboard/`` and, every ``checkpoint_freq`` steps, ``checkpoints/`` into ``out``.
+
+    :param config: the run's config.
+    :param env: the vectorised environment, built for ``config``.
+    :param out: the run's folder (created).
+    :param progress_bar: show SB3's progress bar.
+    :return: the trained model.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    config.save(out)
+    model = make_model(config, env, str(out / "tensorboard"))
+    callback = None
+    if config.checkpoint_freq:
+        callback = CheckpointCallback(
+            save_freq=max(1, config.checkpoint_freq // config.n_envs),
+            save_path=str(out / "checkpoints"),
+            name_prefix=config.algo,
+        )
+    model.learn(
+        config.total_timesteps,
+        callback=callback,
+        progress_bar=progress_bar,
+        tb_log_name=config.algo,
+    )
+    model.save(out / "model.zip")
+    return model
+
+
+def load(path: str | Path) -> tuple[BaseAlgorithm, RLConfig]:
+    """A run saved by :func:`learn`: its model and config.
+
+    :param path: the run's folder (or its ``model.zip``).
+    """
+    path = Path(path)
+    folder = path.parent if path.suffix == ".zip" else path
+    config = RLConfig.load(folder)
+    return algorithm_class(config.algo).load(folder / "model.zip", device="cpu"), config

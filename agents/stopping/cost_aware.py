@@ -1,0 +1,82 @@
+"""The cost-aware rule: commit when the measured cost of committing now is at most that of waiting.
+
+Dachraoui et al.'s Economy rule with both sides measured on the fitting traces: per time
+bin and belief group (top class x confidence bin), the mean realised cost of committing now
+against the least mean realised cost of committing ``h`` steps later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from agents.stopping.formulation import Formulation, realised_grid
+from agents.stopping.rule import WAIT, Rule
+from agents.trace_arrays import TraceArrays
+
+#: Cost-aware look-ahead horizons (s), belief groups' confidence edges, time bin (s).
+HORIZONS_S: tuple[float, ...] = (0.3, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 45.0, 60.0, 90.0)
+CONFIDENCE_EDGES: tuple[float, ...] = (0.6, 0.8, 0.95)
+TIME_BIN = 2.0
+
+
+def _group(cal: np.ndarray) -> np.ndarray:
+    conf = np.searchsorted(CONFIDENCE_EDGES, cal.max(-1), side="right")
+    return cal.argmax(-1) * (len(CONFIDENCE_EDGES) + 1) + conf
+
+
+@dataclass
+class CostAware(Rule):
+    """Commit the Bayes verdict when its measured cost is at most that of waiting.
+
+    :param now: (bins, groups) mean realised cost of committing now.
+    :param later: (bins, groups) least mean realised cost of committing later.
+    """
+
+    formulation: Formulation = field(default_factory=Formulation)
+    now: np.ndarray = field(default_factory=lambda: np.zeros((1, 1)))
+    later: np.ndarray = field(default_factory=lambda: np.zeros((1, 1)))
+    name: str = "cost_aware"
+
+    def step(self, k, raw, cal, t, ready, at_end):
+        b = np.minimum((t // TIME_BIN).astype(np.int64), len(self.now) - 1)
+        g = _group(cal)
+        verdict = self.formulation.bayes(cal)
+        commit = (ready & (self.now[b, g] <= self.later[b, g])) | at_end
+        return np.where(commit, verdict, WAIT)
+
+
+def fit_cost_aware(
+    traces: TraceArrays, formulation: Formulation, shrinkage: float = 5.0
+) -> CostAware:
+    """Measure the cost-aware rule's two tables on ``traces`` (see the module docstring)."""
+    realised = realised_grid(traces, formulation)
+    n, s = realised.shape
+    step_s = float(np.median(np.diff(traces.times[0, : traces.last[0] + 1]))) if s > 1 else 1.0
+    horizons = np.unique(np.maximum(1, np.round(np.array(HORIZONS_S) / step_s)).astype(int))
+    n_bins = int(traces.times.max() // TIME_BIN) + 1
+    n_groups = 3 * (len(CONFIDENCE_EDGES) + 1)
+    sums_now = np.zeros((n_bins, n_groups))
+    sums_later = np.zeros((n_bins, n_groups, len(horizons)))
+    counts = np.zeros((n_bins, n_groups))
+    for i in range(n):
+        k = np.arange(traces.last[i] + 1)
+        k = k[traces.ready[i, k]]
+        if not len(k):
+            continue
+        then = np.minimum(k[:, None] + horizons[None, :], traces.last[i])
+        b = (traces.times[i, k] // TIME_BIN).astype(int)
+        g = _group(traces.cal[i, k])
+        np.add.at(sums_now, (b, g), realised[i, k])
+        np.add.at(sums_later, (b, g), realised[i][then])
+        np.add.at(counts, (b, g), 1.0)
+    total = counts.sum(axis=1, keepdims=True)
+    pooled_now = sums_now.sum(axis=1, keepdims=True) / np.maximum(total, 1.0)
+    pooled_later = sums_later.sum(axis=1, keepdims=True) / np.maximum(total, 1.0)[..., None]
+    filled = total[:, 0] > 0
+    fill = np.maximum.accumulate(np.where(filled, np.arange(n_bins), 0))
+    pooled_now, pooled_later = pooled_now[fill], pooled_later[fill]
+    now = (sums_now + shrinkage * pooled_now) / (counts + shrinkage)
+    later = (sums_later + shrinkage * pooled_later) / (counts + shrinkage)[..., None]
+    return CostAware(formulation, now, later.min(axis=2))

@@ -1,0 +1,70 @@
+"""Every stopping rule of one formulation fitted on out-of-fold traces (:func:`fit_rules`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.stopping.baselines import AlwaysMounted, FullLength, fit_abort_at_contact
+from agents.stopping.cost_aware import fit_cost_aware
+from agents.stopping.formulation import Formulation, retry_positions
+from agents.stopping.lsmc import fit_lsmc
+from agents.stopping.rule import Rule, mean_pin_cost
+from agents.stopping.threshold import fit_threshold
+from agents.trace_arrays import TraceArrays
+
+#: Seed of the retry attempts drawn when fitting pin-level rules.
+FIT_SEED = 7
+
+
+def fit_retry_value(
+    traces: TraceArrays, formulation: Formulation, plan: np.ndarray, fit, rounds: int = 3
+) -> tuple[Formulation, Rule]:
+    """The pin level's retry value as a fixed point: the mean pin cost of the rule fitted with it.
+
+    :param fit: ``formulation -> rule`` (one of the fitters above).
+    :return: the formulation with its retry value, and the rule fitted with it.
+    """
+    rule = fit(formulation)
+    if formulation.name != "pin":
+        return formulation, rule
+    for _ in range(rounds):
+        value = mean_pin_cost(rule, traces, formulation, plan)
+        formulation = Formulation(formulation.name, formulation.line, value)
+        rule = fit(formulation)
+    return formulation, rule
+
+
+@dataclass
+class FittedRules:
+    """Every rule of one formulation, fitted on out-of-fold traces.
+
+    :param formulation: the formulation (the pin level's retry value fitted).
+    :param rules: the rules, by name.
+    :param search: the threshold sweep's table.
+    """
+
+    formulation: Formulation
+    rules: dict[str, Rule]
+    search: list[dict]
+
+
+def fit_rules(traces: TraceArrays, formulation: Formulation, seed: int = FIT_SEED) -> FittedRules:
+    """Fit every rule on ``traces`` (out-of-fold beliefs of the training episodes)."""
+    plan = retry_positions(traces, seed, formulation.line)
+    formulation, cost_aware = fit_retry_value(
+        traces, formulation, plan, lambda f: fit_cost_aware(traces, f)
+    )
+    threshold, search = fit_threshold(traces, formulation, plan)
+    lsmc = fit_lsmc(traces, formulation)
+    rules: dict[str, Rule] = {
+        "threshold": threshold,
+        "cost_aware": cost_aware,
+        "lsmc": lsmc,
+        "full_length": FullLength(),
+        "full_length_bayes": FullLength(formulation),
+        "always_mounted": AlwaysMounted(),
+        "abort_at_contact": fit_abort_at_contact(traces, formulation, plan),
+    }
+    return FittedRules(formulation, rules, search)

@@ -17,7 +17,8 @@ import torch
 
 from agents.common.belief import apply_temperature
 from agents.stopping import WAIT, Rule
-from classifiers.streaming import BLOCK, FEATURES_PER_CHANNEL, FilterBank, StreamingBeliefModel
+from classifiers.stream_features import BLOCK, FEATURES_PER_CHANNEL, FilterBank
+from classifiers.streaming import StreamingBeliefModel
 
 
 def run_pins(

@@ -18,7 +18,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from agents.stopping import Scheduled
-from classifiers.streaming import BLOCK, episode_streams
+from classifiers.stream_features import BLOCK
+from classifiers.streaming import episode_streams
 from collar_gym.data import Episode
 
 #: Blocks between two classification points (12 s; more points cost minutes per peer on 2 cores).

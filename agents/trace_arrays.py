@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from agents.common.belief import apply_temperature
-from classifiers.streaming import BLOCK, StreamingBeliefModel, episode_streams
+from classifiers.stream_features import BLOCK
+from classifiers.streaming import StreamingBeliefModel, episode_streams
 from collar_gym.data import Episode
 
 #: Samples per decision step of every policy: one model block (0.3 s).

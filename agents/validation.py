@@ -111,25 +111,22 @@ class FittedPolicies:
 
 def calibrated_belief(
     scorer_factory: Callable,
-    dataset: Dataset,
+    env: gym.Env,
     validation: Dataset,
-    costs: TaskCosts = DEFAULT_COSTS,
     progress: Callable[[str], None] = print,
 ) -> tuple[Belief, list[BeliefTrace], dict]:
     """The classifier's belief, its calibration fitted on validation episodes.
 
     :param scorer_factory: makes the classifier's online scorer (one per environment).
-    :param dataset: the whole dataset (the environment replays its training split).
+    :param env: the environment replaying the training split, which holds the validation
+        episodes (``make_eval_env(dataset, "train", costs)``); the caller closes it.
     :param validation: the validation episodes (part of the training split).
-    :param costs: the task's costs.
     :param progress: receives one line per stage.
     :return: the calibrated belief, the validation traces, and the calibration report.
     """
-    env = make_eval_env(dataset, "train", costs)
     belief = Belief(scorer_factory)
     progress(f"validation: recording the classifier's beliefs on {len(validation)} episodes")
     traces = record_traces(env, belief, validation.ids)
-    env.close()
     calibration = calibrate(traces)
     belief.temperature, belief.bias = calibration["temperature"], np.asarray(calibration["bias"])
     progress(
@@ -156,11 +153,9 @@ def fit_policies(
     :param costs: the task's costs.
     :param progress: receives one line per stage.
     """
-    belief, traces, calibration = calibrated_belief(
-        scorer_factory, dataset, validation, costs, progress
-    )
-    waiting = WaitingCost.fit(traces, belief.calibrate, costs)
     env = make_eval_env(dataset, "train", costs)
+    belief, traces, calibration = calibrated_belief(scorer_factory, env, validation, progress)
+    waiting = WaitingCost.fit(traces, belief.calibrate, costs)
     search = []
     for threshold in THRESHOLDS:
         for k in KS:

@@ -54,7 +54,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from agents.benchmark import FRESH_EPISODES, FRESH_SEED
-    from collar_gym.data.io import load_dataset
+    from collar_gym.data import load_dataset
     from collar_gym.simulation.dataset import cached_dataset
     from collar_gym.sources import resolve_dataset
 

@@ -18,8 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from classifiers.placement import available_cores
 from classifiers.search import SearchSettings
-from classifiers.workers import WorkerJob, available_cores, run_workers
+from classifiers.workers import WorkerJob, run_workers
 
 
 def _load() -> str:

@@ -1,4 +1,7 @@
-"""``collar-screw study``: the paper's study, from one command."""
+"""``collar-screw study``: the paper's study, from one command.
+
+:func:`study_command` is the command; the root app adds it (:mod:`agents.cli`).
+"""
 
 from __future__ import annotations
 
@@ -8,10 +11,10 @@ from typing import Annotated
 
 import typer
 
-from collar_gym.cli.app import app, console
+from collar_gym.cli.console import console
+from collar_gym.cli.options import DataOption, EpochsOption, out_option, seed_option
 
 
-@app.command("study")
 def study_command(
     profile: Annotated[
         str, typer.Option(help="quick (minutes on 2 CPU cores) or paper (the full grid).")
@@ -33,10 +36,7 @@ def study_command(
     folds: Annotated[
         int | None, typer.Option(min=2, help="Cross-validation folds per trial.")
     ] = None,
-    epochs: Annotated[
-        int | None,
-        typer.Option(min=1, help="Most training epochs (early stopping may stop sooner)."),
-    ] = None,
+    epochs: EpochsOption = None,
     sync: Annotated[
         bool | None,
         typer.Option(
@@ -70,12 +70,7 @@ def study_command(
             show_default=False,
         ),
     ] = None,
-    data: Annotated[
-        Path | None,
-        typer.Option(
-            help="Dataset folder in the public layout. Default: the embedded simulated data."
-        ),
-    ] = None,
+    data: DataOption = None,
     storage: Annotated[
         str | None,
         typer.Option(
@@ -83,14 +78,14 @@ def study_command(
         ),
     ] = None,
     out: Annotated[
-        Path, typer.Option(help="Output folder: report.md, results.json, PNGs, models/.")
+        Path, out_option("Output folder: report.md, results.json, PNGs, models/.")
     ] = Path("study"),
     objective: Annotated[
         str | None,
         typer.Option(help="mounted_precision (the paper's, maximised) or task_cost (minimised)."),
     ] = None,
     seed: Annotated[
-        int | None, typer.Option(help="Seed of the samplers, treatments and estimators.")
+        int | None, seed_option("Seed of the samplers, treatments and estimators.")
     ] = None,
     max_params: Annotated[
         int | None,
@@ -154,9 +149,10 @@ def study_command(
     import optuna
     import torch
 
+    from classifiers.placement import worker_device
     from classifiers.search import Heartbeat
-    from classifiers.study import parse_list, profile_config, report_study, run_study
-    from classifiers.workers import check_parallel_storage, worker_device
+    from classifiers.study import parse_list, profile_config, run_study
+    from classifiers.workers import check_parallel_storage
     from collar_gym.sources import resolve_dataset
 
     preprocessing = {
@@ -206,7 +202,7 @@ def study_command(
         for i in range(workers):
             worker_device(device, i, torch.cuda.device_count())
         if report_only:
-            report_study(dataset, config, out, storage, say, meta, device)
+            run_study(dataset, config, out, storage, say, meta, device=device, search=False)
             return
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}", highlight=False)

@@ -30,11 +30,12 @@ import torch
 
 from classifiers.cv import RunSpec, train_and_score
 from classifiers.models import build_model, search_space
+from classifiers.placement import available_cores, threads_per_worker
+from classifiers.progress import format_seconds
 from classifiers.search import model_input_shape
 from classifiers.slots import slot_sampler
 from classifiers.study import StudyConfig, prepare
 from classifiers.treatments import apply_treatment
-from classifiers.workers import available_cores, format_seconds, threads_per_worker
 from collar_gym.data import Dataset
 
 #: Draws tried per model for a configuration within the parameter budget.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,8 @@ def hold_after(x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
     return torch.where(steps >= lengths[:, None, None], last, x)
 
 
+# eq and repr stay scikit-learn's (identity, and the parameters that differ from the defaults)
+@dataclass(eq=False, repr=False)
 class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
     """One of the paper's models trained with Adam and early stopping, scikit-learn style.
 
@@ -95,37 +98,25 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
     :param device: ``"auto"`` (CUDA when present), ``"cpu"``, ``"cuda"``...
     :param seed: seed of the weights, the split, SMOTE, shuffling, augmentation and dropout.
     :param verbose: print one line per epoch when true.
+
+    The constructor is the dataclass's: it stores each parameter under its own name and does
+    nothing else, as scikit-learn's contract asks (``get_params``, ``clone``); the checks run
+    in ``fit``.
     """
 
-    def __init__(
-        self,
-        model: str = "cnn",
-        params: dict[str, Any] | None = None,
-        epochs: int = 100,
-        batch_size: int = 32,
-        lr: float = 1e-3,
-        patience: int = 10,
-        val_fraction: float = 0.1,
-        class_weight: None | str | np.ndarray | dict = None,
-        treatment: str = "original",
-        prefix_augmentation: float = 0.0,
-        device: str = "auto",
-        seed: int = 0,
-        verbose: bool = False,
-    ) -> None:
-        self.model = model
-        self.params = params
-        self.epochs = epochs
-        self.batch_size = batch_size
-        self.lr = lr
-        self.patience = patience
-        self.val_fraction = val_fraction
-        self.class_weight = class_weight
-        self.treatment = treatment
-        self.prefix_augmentation = prefix_augmentation
-        self.device = device
-        self.seed = seed
-        self.verbose = verbose
+    model: str = "cnn"
+    params: dict[str, Any] | None = None
+    epochs: int = 100
+    batch_size: int = 32
+    lr: float = 1e-3
+    patience: int = 10
+    val_fraction: float = 0.1
+    class_weight: None | str | np.ndarray | dict = None
+    treatment: str = "original"
+    prefix_augmentation: float = 0.0
+    device: str = "auto"
+    seed: int = 0
+    verbose: bool = False
 
     # -- checks -----------------------------------------------------------------------
     def _check_settings(self) -> None:

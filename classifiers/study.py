@@ -15,7 +15,7 @@ part. It writes to the output folder:
 
 With ``workers > 1`` the searches run in that many worker processes
 (:mod:`classifiers.workers`); the retraining and the report run once, in the calling
-process, after every study holds its target (:func:`report_study`, which also runs alone).
+process, after every study holds its target (``run_study(..., search=False)`` runs them alone).
 
 Profiles
 --------
@@ -50,7 +50,9 @@ from classifiers.cv import RunSpec, train_and_score
 from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
 from classifiers.models import MODELS
 from classifiers.preprocess import ConfigError, Preprocessing, resolve_preprocessing
-from classifiers.report import run_key, too_easy, write_report
+from classifiers.report import write_report
+from classifiers.report_findings import too_easy
+from classifiers.report_runs import run_key
 from classifiers.search import (
     OBJECTIVES,
     Heartbeat,
@@ -183,6 +185,7 @@ def run_study(
     device: str = "auto",
     heartbeat: Heartbeat | None = None,
     source: Source | None = None,
+    search: bool = True,
     report: bool = True,
 ) -> dict[str, list[dict[str, Any]]] | None:
     """Run the grid, retrain the chosen configurations, write results, report and figures.
@@ -195,25 +198,57 @@ def run_study(
     :param progress: called with one line per trial and per retrained run (None: silent).
     :param meta: extra lines for the report's header (profile, data source...).
     :param workers: search worker processes on this machine (:mod:`classifiers.workers`).
-    :param device: ``auto``, ``cpu``, ``cuda`` (one device per worker) or ``cuda:N``.
+    :param device: ``auto``, ``cpu``, ``cuda`` (one device per worker) or ``cuda:N``; the
+        retraining runs on it too.
     :param heartbeat: heartbeat settings of RDB storages (None: :class:`Heartbeat`'s defaults).
     :param source: where worker processes load the episodes from (a folder or
         ``default``: it must give ``dataset``); None sends them ``dataset`` itself.
-    :param report: False: search only (another process collects the report later).
+    :param search: False: no search, report only (every study in ``storage`` must already
+        hold its trials).
+    :param report: False: search only (a later run with ``search=False`` collects the report).
     :return: the content of ``results.json`` (None when ``report`` is False).
+    :raises ValueError: when ``report`` is set and a study lacks trials (or does not exist);
+        when ``search`` and ``report`` are both False.
     """
+    if not (search or report):
+        raise ValueError("run_study: search=False and report=False leave nothing to do")
     out = Path(out)
     started = time.perf_counter()
     config, chosen = prepare(dataset, config, progress)
     out.mkdir(parents=True, exist_ok=True)
-    job = WorkerJob(
-        dataset if source is None or workers == 1 else source, tuple(config.grid), config.trials,
-        config.settings, storage, str(out), heartbeat or Heartbeat(), device,
-    )  # fmt: skip
-    run_workers(job, workers, progress)
+    if search:
+        job = WorkerJob(
+            dataset if source is None or workers == 1 else source, tuple(config.grid), config.trials,
+            config.settings, storage, str(out), heartbeat or Heartbeat(), device,
+        )  # fmt: skip
+        run_workers(job, workers, progress)
     if not report:
         return None
-    return report_study(dataset, config, out, storage, progress, meta, device, started, chosen)
+    say = progress or (lambda _line: None)
+    studies = _held_studies(config, open_storage(storage, out))
+    train, test = dataset.train_test_split()
+    runs = [
+        _retrain_best(study, entry, config, train, test, device, out, say)
+        for entry, study in zip(config.grid, studies, strict=True)
+    ]
+    results = {"runs": runs}
+    (out / "results.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
+    wall = time.perf_counter() - started
+    header = {
+        **(meta or {}),
+        "episodes": f"{len(dataset)} {dataset.class_counts()}; train {len(train)}, test {len(test)}",
+        "pre-processing used": chosen.describe(),
+        **{k: v for k, v in asdict(config).items()},
+        "storage": storage or f"sqlite:///{(out / 'optuna.db').resolve()}",
+        "wall time": f"{wall:.0f} s (this run; trials already in the storage are not re-run)",
+    }
+    written = write_report(runs, out, header)
+    say(f"wrote {written}, {out / 'results.json'} and figures in {wall:.0f}s")
+    if too_easy(runs):
+        say(
+            "warning: simulated task too easy (CNN / original / ft reaches both thresholds); see the report"
+        )
+    return results
 
 
 def prepare(
@@ -233,41 +268,13 @@ def prepare(
     return replace(config, preprocessing=chosen.params, preprocessing_defaults={}), chosen
 
 
-def report_study(
-    dataset: Dataset,
-    config: StudyConfig,
-    out: str | Path,
-    storage: str | None = None,
-    progress: Callable[[str], None] | None = print,
-    meta: dict[str, Any] | None = None,
-    device: str = "auto",
-    started: float | None = None,
-    chosen: Preprocessing | None = None,
-) -> dict[str, list[dict[str, Any]]]:
-    """Retrain each study's best configuration, score it on the test part, write the report.
+def _held_studies(config: StudyConfig, store: Any) -> list[Any]:
+    """Every study of the grid from ``store``, each holding its trials, in grid order.
 
-    :param dataset: all episodes (the study splits them 80/20 itself).
-    :param config: the run's configuration; each of its studies must hold its target.
-    :param out: the output folder (created).
-    :param storage: the studies' storage URL or ``journal:PATH``; None: ``out/optuna.db``.
-    :param progress: called with one line per retrained run (None: silent).
-    :param meta: extra lines for the report's header (profile, data source...).
-    :param device: where the retraining runs.
-    :param started: ``time.perf_counter()`` at the start of the run, for the wall time.
-    :param chosen: the pre-processing :func:`prepare` resolved for ``config`` (None: resolve it).
-    :return: the content of ``results.json``.
     :raises ValueError: naming the studies that lack trials (or do not exist).
     """
     import optuna
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    say = progress or (lambda _line: None)
-    started = time.perf_counter() if started is None else started
-    train, test = dataset.train_test_split()
-    if chosen is None:
-        config, chosen = prepare(dataset, config, progress)
-    store = open_storage(storage, out)
     studies, missing = [], []
     for model, treatment, inputs in config.grid:
         name = study_name(model, treatment, inputs, config.objective)
@@ -285,57 +292,55 @@ def report_study(
             + "; ".join(missing)
             + ". Run (or wait for) the search on this storage first"
         )
-    runs: list[dict[str, Any]] = []
-    for (model, treatment, inputs), study in zip(config.grid, studies, strict=True):
-        best = best_trial(study)
-        spec = RunSpec(
-            model,
-            treatment,
-            inputs,
-            best.user_attrs["params"],
-            config.epochs,
-            config.preprocessing,
-            config.seed,
-            device,
-        )
-        scored = train_and_score(train, test, spec)
-        run = {
-            "model": model,
-            "treatment": treatment,
-            "inputs": inputs,
-            "params": _jsonable(spec.params),
-            "n_params": int(scored.estimator.n_params_),
-            "cv": _jsonable(best.user_attrs["cv"]),
-            "test": _jsonable(scored.metrics),
-        }
-        runs.append(run)
-        priors = class_priors(train.labels)
-        Artifact(
-            scored.estimator, scored.pipeline, train[0].period, priors, meta={"run": run_key(run)}
-        ).save(out / "models" / run_key(run))
-        say(
-            f"[{run_key(run)}] best trial {best.number} (mean {best.value:.4f}) retrained on {len(train)} "
-            f"episodes in {scored.train_seconds:.1f}s: test {MOUNTED_PRECISION} "
-            f"{run['test'][MOUNTED_PRECISION]:.3f}, {JAMMED_RECALL} {run['test'][JAMMED_RECALL]:.3f}"
-        )
-    results = {"runs": runs}
-    (out / "results.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
-    wall = time.perf_counter() - started
-    header = {
-        **(meta or {}),
-        "episodes": f"{len(dataset)} {dataset.class_counts()}; train {len(train)}, test {len(test)}",
-        "pre-processing used": chosen.describe(),
-        **{k: v for k, v in asdict(config).items()},
-        "storage": storage or f"sqlite:///{(out / 'optuna.db').resolve()}",
-        "wall time": f"{wall:.0f} s (this run; trials already in the storage are not re-run)",
+    return studies
+
+
+def _retrain_best(
+    study: Any,
+    entry: tuple[str, str, str],
+    config: StudyConfig,
+    train: Dataset,
+    test: Dataset,
+    device: str,
+    out: Path,
+    say: Callable[[str], None],
+) -> dict[str, Any]:
+    """Retrain a study's best configuration on ``train``, score it on ``test``, save it.
+
+    :return: the run's entry of ``results.json``.
+    """
+    model, treatment, inputs = entry
+    best = best_trial(study)
+    spec = RunSpec(
+        model,
+        treatment,
+        inputs,
+        best.user_attrs["params"],
+        config.epochs,
+        config.preprocessing,
+        config.seed,
+        device,
+    )
+    scored = train_and_score(train, test, spec)
+    run = {
+        "model": model,
+        "treatment": treatment,
+        "inputs": inputs,
+        "params": _jsonable(spec.params),
+        "n_params": int(scored.estimator.n_params_),
+        "cv": _jsonable(best.user_attrs["cv"]),
+        "test": _jsonable(scored.metrics),
     }
-    report = write_report(runs, out, header)
-    say(f"wrote {report}, {out / 'results.json'} and figures in {wall:.0f}s")
-    if too_easy(runs):
-        say(
-            "warning: simulated task too easy (CNN / original / ft reaches both thresholds); see the report"
-        )
-    return results
+    priors = class_priors(train.labels)
+    Artifact(
+        scored.estimator, scored.pipeline, train[0].period, priors, meta={"run": run_key(run)}
+    ).save(out / "models" / run_key(run))
+    say(
+        f"[{run_key(run)}] best trial {best.number} (mean {best.value:.4f}) retrained on {len(train)} "
+        f"episodes in {scored.train_seconds:.1f}s: test {MOUNTED_PRECISION} "
+        f"{run['test'][MOUNTED_PRECISION]:.3f}, {JAMMED_RECALL} {run['test'][JAMMED_RECALL]:.3f}"
+    )
+    return run
 
 
 def _check_folds(train: Dataset, folds: int) -> None:

@@ -4,9 +4,10 @@
 (:mod:`classifiers.slots`), and, on a storage with heartbeats, waits for the trials other
 workers are running until every study holds its target, failing and retrying those of
 dead workers (:class:`~classifiers.search.Heartbeat`). :func:`run_workers` starts N of
-them as processes on this machine, each on its own device and share of the CPU cores,
-prints the progress of the whole grid as it goes, and, once they are gone, fails and
-queues again the trials a crashed worker left running. Several machines running
+them as processes on this machine, each on its own device and share of the CPU cores
+(:mod:`classifiers.placement`), prints the progress of the whole grid as it goes
+(:mod:`classifiers.progress`), and, once they are gone, fails and queues again the trials
+a crashed worker left running. Several machines running
 :func:`run_workers` on one PostgreSQL database work on the same studies.
 
 SQLite is refused for more than one worker (its writes lock the whole file and it has no
@@ -32,6 +33,8 @@ from optuna.storages import BaseStorage, RetryHeartbeatStaleTrialCallback, fail_
 from optuna.storages._heartbeat import is_heartbeat_enabled
 from optuna.trial import TrialState
 
+from classifiers.placement import threads_per_worker, worker_device
+from classifiers.progress import progress_line
 from classifiers.search import (
     Heartbeat,
     SearchSettings,
@@ -48,45 +51,6 @@ from collar_gym.data import Dataset
 Source = Dataset | str | Path | Literal["default"]
 
 Say = Callable[[str], None]
-
-
-def available_cores() -> int:
-    """CPU cores this process may run on."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-def threads_per_worker(workers: int, cores: int | None = None) -> int:
-    """Torch threads of each of ``workers`` processes so that together they use each core once."""
-    if workers < 1:
-        raise ValueError(f"need at least one worker, got {workers}")
-    return max(1, (cores or available_cores()) // workers)
-
-
-def worker_device(requested: str, index: int, n_cuda: int) -> str:
-    """The device of worker ``index``: with several CUDA devices, one each, round-robin.
-
-    :param requested: ``auto`` (CUDA when any is visible, else the CPU), ``cpu``, ``cuda``
-        (every visible CUDA device, round-robin) or one device such as ``cuda:1``.
-    :param index: the worker's index on this machine.
-    :param n_cuda: CUDA devices visible (``torch.cuda.device_count()``).
-    :raises ValueError: for ``cuda`` without a visible CUDA device, or an unknown name.
-    """
-    if requested == "cpu":
-        return "cpu"
-    if requested == "auto":
-        return f"cuda:{index % n_cuda}" if n_cuda else "cpu"
-    if requested == "cuda":
-        if not n_cuda:
-            raise ValueError("--device cuda: no CUDA device is visible to this process")
-        return f"cuda:{index % n_cuda}"
-    if requested.startswith("cuda:") and requested[5:].isdigit():
-        if int(requested[5:]) >= n_cuda:
-            raise ValueError(f"--device {requested}: {n_cuda} CUDA device(s) visible")
-        return requested
-    raise ValueError(f"unknown device {requested!r}: expected auto, cpu, cuda or cuda:N")
 
 
 def check_parallel_storage(storage: str | None, workers: int) -> None:
@@ -244,29 +208,6 @@ def progress_counts(job: WorkerJob, storage: BaseStorage) -> tuple[int, int]:
             continue
         done += min(job.trials, slot_state(study.get_trials(deepcopy=False), job.trials).finished)
     return done, job.trials * len(job.grid)
-
-
-def format_seconds(seconds: float) -> str:
-    """``3725`` -> ``1 h 02 min``; ``95`` -> ``1 min 35 s``."""
-    s = int(round(seconds))
-    if s >= 3600:
-        return f"{s // 3600} h {s % 3600 // 60:02d} min"
-    return f"{s // 60} min {s % 60:02d} s" if s >= 60 else f"{s} s"
-
-
-def progress_line(done: int, total: int, at_start: int, elapsed: float) -> str:
-    """``12/30 trials (40 %), elapsed 3 min 10 s, remaining about 4 min 45 s``.
-
-    The remaining time extrapolates the rate of the trials finished during this run
-    (trials already in the storage when it started are not counted in the rate).
-    """
-    text = f"progress: {done}/{total} trials ({100 * done / max(total, 1):.0f} %), elapsed {format_seconds(elapsed)}"
-    new = done - at_start
-    if done >= total:
-        return text + ", searches done"
-    if new <= 0:
-        return text + ", remaining: known after the first trial"
-    return text + f", remaining about {format_seconds(elapsed / new * (total - done))}"
 
 
 def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[str]) -> int:

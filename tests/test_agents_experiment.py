@@ -9,7 +9,7 @@ import torch
 
 from agents import rl
 from agents.experiment import evaluate, scorer_factory
-from agents.validation import STRIDE, WINDOW, calibrated_belief, split_validation
+from agents.validation import STRIDE, WINDOW, calibrated_belief, make_eval_env, split_validation
 from classifiers.artifacts import train_artifact
 from classifiers.estimator import TimeSeriesClassifier
 from collar_gym.preprocessing import Pipeline
@@ -32,9 +32,11 @@ def trained(tmp_path_factory):
     )
     artifact = train_artifact(fit, clf, Pipeline(length=200, segments=20, clean=False))
     out = tmp_path_factory.mktemp("rl")
+    env = make_eval_env(dataset, "train")
     belief, _, _ = calibrated_belief(
-        scorer_factory(artifact), dataset, validation, progress=lambda _: None
+        scorer_factory(artifact), env, validation, progress=lambda _: None
     )
+    env.close()
     config = rl.RLConfig(
         total_timesteps=128, n_envs=2, stride=STRIDE, window=WINDOW, checkpoint_freq=64
     )

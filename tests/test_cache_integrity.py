@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from collar_gym.cli import app
+from agents.cli import app
 from collar_gym.data import cache as data_cache
 from collar_gym.data import load_dataset, write_dataset
 from tests.conftest import make_episode

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
-from collar_gym.cli import app
+from agents.cli import app
 from collar_gym.data import write_dataset
 from tests.conftest import make_episode
 from tests.support.folders import EXPECTED, broken_folder

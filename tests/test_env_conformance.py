@@ -94,12 +94,12 @@ def test_vector_envs(small_dataset, mode):
 
 
 def test_make_without_prior_import(tmp_path):
-    from collar_gym.data import io
+    from collar_gym.data import write_dataset
     from tests.conftest import make_episode
 
     outcomes = ["mounted"] * 6 + ["not_mounted"] * 5 + ["jammed"] * 5
     episodes = [make_episode(f"x{i:03d}", o, length=60, seed=i) for i, o in enumerate(outcomes)]
-    io.write_dataset(episodes, tmp_path / "data")
+    write_dataset(episodes, tmp_path / "data")
     code = (
         "import sys, gymnasium as gym\n"
         "assert 'collar_gym' not in sys.modules\n"

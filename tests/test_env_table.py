@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collar_gym.data import io
+from collar_gym.data import write_dataset
 from collar_gym.envs.collar_screw import CollarScrewEnv
 
 
 @pytest.fixture
 def folder(tmp_path, monkeypatch, small_dataset):
     monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "cache"))
-    return io.write_dataset(small_dataset, tmp_path / "data")
+    return write_dataset(small_dataset, tmp_path / "data")
 
 
 def test_envs_on_a_folder_share_one_mapped_table(folder, small_dataset):

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from collar_gym.data import COLUMNS, DataError, Outcome, load_dataset
-from collar_gym.data.io import MAX_LISTED, read_episode_file
+from collar_gym.data.episode_file import read_episode_file
+from collar_gym.data.value_checks import MAX_LISTED
 from tests.support.folders import HEADER, make_folder, rows_text
 
 

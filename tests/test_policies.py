@@ -7,14 +7,10 @@ import pytest
 
 from agents.common import Belief
 from agents.evaluation import run_policy
-from agents.policies import (
-    AlwaysMountedPolicy,
-    CostAwarePolicy,
-    FullLengthPolicy,
-    OraclePolicy,
-    ThresholdPolicy,
-    WaitingCost,
-)
+from agents.policies.baselines import AlwaysMountedPolicy, FullLengthPolicy
+from agents.policies.cost_aware import CostAwarePolicy, WaitingCost
+from agents.policies.oracle import OraclePolicy
+from agents.policies.threshold import ThresholdPolicy
 from agents.traces import record_traces
 from collar_gym.costs import DEFAULT_COSTS
 from collar_gym.data import SAMPLE_PERIOD

@@ -7,8 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from collar_gym.data import CHANNELS, COLUMNS, PHASES, SAMPLE_PERIOD
-from collar_gym.data.io import load_dataset, write_dataset
+from collar_gym.data import CHANNELS, COLUMNS, PHASES, SAMPLE_PERIOD, load_dataset, write_dataset
 from collar_gym.data.validate import validate_dataset
 from collar_gym.simulation import (
     Conditions,
@@ -275,7 +274,7 @@ def test_render_gives_rgb_frames_or_skips(simulator):
 def test_simulate_command_writes_a_valid_dataset(tmp_path):
     from typer.testing import CliRunner
 
-    from collar_gym.cli import app
+    from agents.cli import app
 
     out = tmp_path / "cli"
     result = CliRunner().invoke(

@@ -5,14 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from classifiers.streaming import (
-    BLOCK,
-    INPUTS,
-    TrainSettings,
-    cross_fit,
-    episode_streams,
-    train_model,
-)
+from classifiers.stream_features import BLOCK
+from classifiers.streaming import INPUTS, TrainSettings, cross_fit, episode_streams, train_model
 
 FAST = TrainSettings(epochs=2, hidden=8, batch=64)
 

@@ -91,9 +91,8 @@ def test_profiles():
 def test_study_command_on_a_dataset_folder(tmp_path):
     from typer.testing import CliRunner
 
-    import classifiers.cli  # noqa: F401  (registers the command)
-    from collar_gym.cli.app import app
-    from collar_gym.data.io import write_dataset
+    from agents.cli import app
+    from collar_gym.data import write_dataset
 
     data = write_dataset(learnable_dataset((36, 14, 10), seed=1), tmp_path / "data")
     out = tmp_path / "out"

@@ -61,8 +61,7 @@ def study_args(data: Path, out: Path, *extra: str) -> list[str]:
 def test_the_study_runs_on_short_recordings_that_start_in_contact(
     short_folder, tmp_path, record_property
 ):
-    import classifiers.cli  # noqa: F401  (registers the command)
-    from collar_gym.cli.app import app
+    from agents.cli import app
 
     out = tmp_path / "out"
     result = CliRunner().invoke(app, study_args(short_folder, out, "--no-sync"))
@@ -139,8 +138,7 @@ def test_run_study_checks_folds_and_pre_processing_before_any_trial(tmp_path):
 
 
 def test_a_bad_length_is_a_usage_error(short_folder, tmp_path):
-    import classifiers.cli  # noqa: F401
-    from collar_gym.cli.app import app
+    from agents.cli import app
 
     result = CliRunner().invoke(app, study_args(short_folder, tmp_path / "o", "--length", "ten"))
     assert (

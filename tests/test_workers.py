@@ -15,6 +15,8 @@ from optuna.trial import TrialState
 
 from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import MODELS
+from classifiers.placement import threads_per_worker, worker_device
+from classifiers.progress import format_seconds, progress_line
 from classifiers.search import (
     Heartbeat,
     SearchSettings,
@@ -29,12 +31,8 @@ from classifiers.workers import (
     WorkerJob,
     check_parallel_storage,
     fail_dead_trials,
-    format_seconds,
-    progress_line,
     run_workers,
-    threads_per_worker,
     work,
-    worker_device,
 )
 from tests.support.learnable import learnable_dataset
 from tests.test_search import Interrupted
@@ -245,9 +243,8 @@ def test_progress_lines():
 def test_study_command_estimates_searches_and_reports_in_separate_steps(tmp_path):
     from typer.testing import CliRunner
 
-    import classifiers.cli  # noqa: F401  (registers the command)
-    from collar_gym.cli.app import app
-    from collar_gym.data.io import write_dataset
+    from agents.cli import app
+    from collar_gym.data import write_dataset
 
     data = write_dataset(learnable_dataset((36, 14, 10), seed=2), tmp_path / "data")
     out = tmp_path / "out"

@@ -1,4 +1,8 @@
-"""``collar-screw data describe|validate``: summarise and check a dataset folder."""
+"""``collar-screw data``: the command group that summarises, checks and plots a dataset folder.
+
+:data:`data_app` holds ``describe`` and ``validate`` (here) and ``plot``
+(:mod:`collar_gym.cli.plot`); the root app adds the group (:mod:`agents.cli`).
+"""
 
 from __future__ import annotations
 
@@ -10,15 +14,14 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from collar_gym.cli.app import console, data_app
+from collar_gym.cli.console import console
+from collar_gym.cli.options import DatasetArgument
+from collar_gym.cli.plot import plot
 from collar_gym.data import CLASSES, load_dataset, validate_dataset
 
-DatasetPath = Annotated[Path, typer.Argument(help="Dataset folder holding meta.csv and data/.")]
 
-
-@data_app.command("describe")
 def describe(
-    path: DatasetPath,
+    path: DatasetArgument,
     no_cache: Annotated[
         bool, typer.Option("--no-cache", help="Parse the CSV files even when cached.")
     ] = False,
@@ -75,9 +78,8 @@ def _min_median_max(values: np.ndarray, fmt: str) -> str:
     )
 
 
-@data_app.command("validate")
 def validate(
-    path: DatasetPath,
+    path: DatasetArgument,
     cache: Annotated[
         bool,
         typer.Option(
@@ -130,3 +132,11 @@ def _check_cache(path: Path) -> list[str]:
         highlight=False, soft_wrap=True,
     )  # fmt: skip
     return [reason]
+
+
+data_app = typer.Typer(
+    help="Inspect, validate and plot datasets in the public layout.", no_args_is_help=True
+)
+data_app.command("describe")(describe)
+data_app.command("validate")(validate)
+data_app.command("plot")(plot)

@@ -1,4 +1,8 @@
-"""``collar-screw data plot``: example episodes of each class, phases and events marked."""
+"""``collar-screw data plot``: example episodes of each class, phases and events marked.
+
+:func:`plot` is the command (in :data:`collar_gym.cli.data.data_app`), :func:`plot_examples`
+the figure.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,8 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from collar_gym.cli.app import console, data_app
+from collar_gym.cli.console import console
+from collar_gym.cli.options import DatasetArgument, out_option, seed_option
 from collar_gym.data import CLASSES, EVENTS, PHASES, Dataset
 
 _PHASE_COLOURS = {"alignment": "#e8eef7", "backspin": "#fdf1dc", "screwing": "#e6f4e6"}
@@ -86,15 +91,14 @@ def _draw(ax, episode) -> None:
     ax.set_xlim(t[0], t[-1])
 
 
-@data_app.command("plot")
 def plot(
-    path: Annotated[Path, typer.Argument(help="Dataset folder holding meta.csv and data/.")],
-    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")] = Path("episodes.png"),
+    path: DatasetArgument,
+    out: Annotated[Path, out_option("PNG file to write.")] = Path("episodes.png"),
     per_class: Annotated[int, typer.Option("--per-class", min=1, help="Examples per class.")] = 2,
-    seed: Annotated[int, typer.Option("--seed", help="Picks the examples.")] = 0,
+    seed: Annotated[int, seed_option("Picks the examples.")] = 0,
 ) -> None:
     """Draw example episodes of each class with phase boundaries and event times (PNG)."""
-    from collar_gym.data.io import load_dataset
+    from collar_gym.data import load_dataset
 
     written = plot_examples(load_dataset(path), out, per_class, seed)
     console.print(f"wrote {written}", highlight=False)

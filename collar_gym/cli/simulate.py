@@ -1,4 +1,7 @@
-"""``collar-screw simulate``: write simulated episodes in the public layout."""
+"""``collar-screw simulate``: write simulated episodes in the public layout.
+
+:func:`simulate` is the command; the root app adds it (:mod:`agents.cli`).
+"""
 
 from __future__ import annotations
 
@@ -8,14 +11,14 @@ from typing import Annotated
 
 import typer
 
-from collar_gym.cli.app import app, console
+from collar_gym.cli.console import console
+from collar_gym.cli.options import out_option, seed_option
 
 
-@app.command("simulate")
 def simulate(
-    out: Annotated[Path, typer.Option("--out", help="Folder to write (meta.csv and data/).")],
+    out: Annotated[Path, out_option("Folder to write (meta.csv and data/).")],
     episodes: Annotated[int, typer.Option("--episodes", min=1, help="Number of episodes.")] = 479,
-    seed: Annotated[int, typer.Option("--seed", help="Dataset seed.")] = 0,
+    seed: Annotated[int, seed_option("Dataset seed.")] = 0,
     workers: Annotated[
         int | None, typer.Option("--workers", min=1, help="Processes (default: all cores).")
     ] = None,
@@ -28,7 +31,7 @@ def simulate(
     ] = False,
 ) -> None:
     """Simulate screwing attempts with MuJoCo; the result is the same for a seed on any core count."""
-    from collar_gym.data.io import write_dataset
+    from collar_gym.data import write_dataset
     from collar_gym.simulation import SimParams, class_frequencies, simulate_dataset
 
     params = SimParams() if alignment is None else SimParams(alignment_duration=alignment)

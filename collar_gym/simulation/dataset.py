@@ -173,7 +173,7 @@ def cached_dataset(
     generates it under a file lock while concurrent first uses wait; it is written to a
     temporary folder and renamed into place, so no reader ever sees half of it.
     """
-    from collar_gym.data.io import load_dataset, write_dataset
+    from collar_gym.data import load_dataset, write_dataset
 
     params = params or SimParams()
     root = cache_dir() / "simulated"

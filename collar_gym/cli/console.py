@@ -1,7 +1,8 @@
-"""The ``collar-screw`` command's root app and its error handling.
+"""Where the ``collar-screw`` commands print, and :func:`run`, which runs the command.
 
-Commands register on :data:`app` (or its groups) from the modules that own them;
-:func:`agents.cli.main` assembles every package's commands into one command.
+:func:`run` turns a bad-input error into one clear line on stderr and exit code 2 (set
+``$COLLAR_GYM_DEBUG`` to 1 for the full traceback). The root app is built in
+:mod:`agents.cli`, the package that owns the console script.
 """
 
 from __future__ import annotations
@@ -15,18 +16,6 @@ from rich.console import Console
 from rich.markup import escape
 
 from collar_gym.data.errors import DataError
-
-app = typer.Typer(
-    name="collar-screw",
-    help="Collar screwing: data, simulation, environment, classifiers and agents.",
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    add_completion=False,
-)
-data_app = typer.Typer(
-    help="Inspect, validate and plot datasets in the public layout.", no_args_is_help=True
-)
-app.add_typer(data_app, name="data")
 
 console = Console()
 err_console = Console(stderr=True)

@@ -1,6 +1,7 @@
-"""The ``collar-screw`` command: every package's commands in one app.
+"""The agents' commands: the ``agents`` group (``train-rl``, ``evaluate``), ``demo``, ``benchmark``.
 
-This module adds the ``agents`` group (``train-rl``, ``evaluate``), ``demo`` and ``benchmark``.
+:data:`agents_app` holds the group; :func:`demo_command` and :func:`benchmark_command` are
+top-level commands. The root app (:mod:`agents.cli`) adds them.
 """
 
 from __future__ import annotations
@@ -10,15 +11,15 @@ from typing import Annotated
 
 import typer
 
-from collar_gym.cli import app, console, run
-
-# classifiers and agents add their commands to the same app (imports register them)
-import classifiers.cli  # noqa: E402,F401  isort: skip
-
-agents_app = typer.Typer(
-    help="Early-decision policies, RL early stopping and their evaluation.", no_args_is_help=True
+from collar_gym.cli.console import console
+from collar_gym.cli.options import (
+    DataOption,
+    EpochsOption,
+    SimEpisodesOption,
+    classifier_option,
+    out_option,
+    seed_option,
 )
-app.add_typer(agents_app, name="agents")
 
 
 def _say(line: str) -> None:
@@ -35,18 +36,14 @@ def _load_classifier(path: Path):
     return Artifact.load(path)
 
 
-@agents_app.command("train-rl")
 def train_rl_command(
     classifier: Annotated[
         Path | None,
-        typer.Option(help="Classifier artifact folder (needed for --observation belief)."),
+        classifier_option("Classifier artifact folder (needed for --observation belief)."),
     ] = None,
-    data: Annotated[
-        Path | None,
-        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
-    ] = None,
+    data: DataOption = None,
     out: Annotated[
-        Path, typer.Option(help="Output folder: model.zip, rl.json, checkpoints/, tensorboard/.")
+        Path, out_option("Output folder: model.zip, rl.json, checkpoints/, tensorboard/.")
     ] = Path("rl"),
     algo: Annotated[str, typer.Option(help="ppo or dqn.")] = "ppo",
     observation: Annotated[
@@ -54,7 +51,7 @@ def train_rl_command(
     ] = "belief",
     timesteps: Annotated[int, typer.Option(min=1, help="Environment steps in all.")] = 40_000,
     n_envs: Annotated[int, typer.Option(min=1, help="Vectorised environments.")] = 4,
-    seed: Annotated[int, typer.Option(help="Seed of SB3, the environments and the weights.")] = 0,
+    seed: Annotated[int, seed_option("Seed of SB3, the environments and the weights.")] = 0,
     checkpoint_freq: Annotated[
         int, typer.Option(min=1, help="Environment steps between checkpoints.")
     ] = 10_000,
@@ -66,7 +63,13 @@ def train_rl_command(
     """
     from agents import rl
     from agents.experiment import scorer_factory
-    from agents.validation import STRIDE, WINDOW, calibrated_belief, split_validation
+    from agents.validation import (
+        STRIDE,
+        WINDOW,
+        calibrated_belief,
+        make_eval_env,
+        split_validation,
+    )
     from collar_gym.sources import resolve_dataset
 
     config = rl.RLConfig(
@@ -79,9 +82,11 @@ def train_rl_command(
     if observation == "belief":
         if classifier is None:
             raise ValueError("--observation belief needs --classifier (an artifact folder)")
+        env = make_eval_env(dataset, "train")
         belief, _, _ = calibrated_belief(
-            scorer_factory(_load_classifier(classifier)), dataset, validation, progress=_say
+            scorer_factory(_load_classifier(classifier)), env, validation, progress=_say
         )
+        env.close()
     _say(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
     )
@@ -91,20 +96,14 @@ def train_rl_command(
     )
 
 
-@agents_app.command("evaluate")
 def evaluate_command(
-    classifier: Annotated[Path, typer.Option(help="Classifier artifact folder.")],
-    data: Annotated[
-        Path | None,
-        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
-    ] = None,
+    classifier: Annotated[Path, classifier_option("Classifier artifact folder.")],
+    data: DataOption = None,
     rl_model: Annotated[
         Path | None, typer.Option("--rl", help="Folder written by train-rl (optional).")
     ] = None,
-    sim_episodes: Annotated[
-        int, typer.Option(min=0, help="Also evaluate on this many freshly simulated episodes.")
-    ] = 0,
-    out: Annotated[Path, typer.Option(help="Output folder: results.json, report.md, PNGs.")] = Path(
+    sim_episodes: SimEpisodesOption = 0,
+    out: Annotated[Path, out_option("Output folder: results.json, report.md, PNGs.")] = Path(
         "agents-eval"
     ),
 ) -> None:
@@ -124,21 +123,15 @@ def evaluate_command(
     evaluate(artifact, dataset, out, rl_model, simulated, progress=_say, meta=meta)
 
 
-@app.command("demo")
 def demo_command(
     out: Annotated[
-        Path, typer.Option(help="Output folder: report.md, results.json, PNGs, classifier/, rl/.")
+        Path, out_option("Output folder: report.md, results.json, PNGs, classifier/, rl/.")
     ] = Path("demo"),
-    data: Annotated[
-        Path | None,
-        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
-    ] = None,
+    data: DataOption = None,
     rl_timesteps: Annotated[int, typer.Option(min=1, help="PPO's environment steps.")] = 40_000,
-    sim_episodes: Annotated[
-        int, typer.Option(min=0, help="Fresh simulated episodes to evaluate on (0: none).")
-    ] = 60,
-    epochs: Annotated[int | None, typer.Option(min=1, help="The classifier's most epochs.")] = None,
-    seed: Annotated[int, typer.Option(help="Seed of the classifier and the agent.")] = 0,
+    sim_episodes: SimEpisodesOption = 60,
+    epochs: EpochsOption = None,
+    seed: Annotated[int, seed_option("Seed of the classifier and the agent.")] = 0,
 ) -> None:
     """The whole task: data, a classifier, every policy, an RL agent, evaluation and report."""
     from agents.demo import run_demo
@@ -146,15 +139,11 @@ def demo_command(
     run_demo(out, data, rl_timesteps, sim_episodes, epochs, seed, progress=_say)
 
 
-@app.command("benchmark")
 def benchmark_command(
-    out: Annotated[
-        Path, typer.Option(help="Output folder: report.md, results.json, PNGs, rl/.")
-    ] = Path("benchmark"),
-    data: Annotated[
-        Path | None,
-        typer.Option(help="Dataset folder in the public layout. Default: the embedded default."),
-    ] = None,
+    out: Annotated[Path, out_option("Output folder: report.md, results.json, PNGs, rl/.")] = Path(
+        "benchmark"
+    ),
+    data: DataOption = None,
     train_episodes: Annotated[
         int, typer.Option(min=0, help="Extra simulated fitting episodes (never in the test sets).")
     ] = 0,
@@ -174,10 +163,8 @@ def benchmark_command(
     )
 
 
-def main() -> None:
-    """Entry point of the ``collar-screw`` console script."""
-    run(app)
-
-
-if __name__ == "__main__":
-    main()
+agents_app = typer.Typer(
+    help="Early-decision policies, RL early stopping and their evaluation.", no_args_is_help=True
+)
+agents_app.command("train-rl")(train_rl_command)
+agents_app.command("evaluate")(evaluate_command)

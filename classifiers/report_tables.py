@@ -1,0 +1,155 @@
+"""The study report's tables: the paper's Tables 2 and 3, costs and paired t-tests."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
+from classifiers.report_runs import (
+    INPUT_LABELS,
+    MODEL_LABELS,
+    PAPER_TABLE2,
+    TREATMENT_LABELS,
+    Run,
+    index_runs,
+    run_axes,
+    run_key,
+)
+from classifiers.search import OBJECTIVES
+from classifiers.stats import corrected_ttest, paired_ttest
+
+
+def _mean_std(values: Sequence[float]) -> str:
+    return f"{np.mean(values):.2f} ± {np.std(values):.2f}"
+
+
+def format_params(n: int) -> str:
+    """A parameter count the way the paper's Table 3 writes it (0.3 k, 94.4 k, 7.31 M)."""
+    if n >= 1_000_000:
+        return f"{n / 1e6:.3g} M"
+    return f"{n / 1e3:.3g} k" if n >= 1000 else f"{n / 1e3:.1f} k"
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
+    """A Markdown table: the header, its rule and one line per row of cells."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def table2(runs: list[Run], part: str = "cv") -> str:
+    """Mounted precision and jammed recall per model x treatment, one block per input set.
+
+    :param part: ``cv`` (mean ± std over folds, the paper's Table 2) or ``test``.
+    """
+    inputs, models, treatments = run_axes(runs)
+    index = index_runs(runs)
+    header = ["Model"] + [
+        f"{TREATMENT_LABELS.get(t, t)} {figure}" for t in treatments for figure in ("Pr", "Re")
+    ]
+    lines: list[str] = []
+    for inp in inputs:
+        rows = []
+        for m in models:
+            cells = [MODEL_LABELS.get(m, m)]
+            for t in treatments:
+                r = index.get((m, inp, t))
+                if r is None:
+                    cells += ["–", "–"]
+                elif part == "cv":
+                    cells += [
+                        _mean_std(r["cv"][MOUNTED_PRECISION]),
+                        _mean_std(r["cv"][JAMMED_RECALL]),
+                    ]
+                else:
+                    cells += [
+                        f"{r['test'][MOUNTED_PRECISION]:.2f}",
+                        f"{r['test'][JAMMED_RECALL]:.2f}",
+                    ]
+            rows.append(cells)
+        lines += [f"*{INPUT_LABELS.get(inp, inp)}*", "", markdown_table(header, rows), ""]
+    return "\n".join(lines)
+
+
+def paper_comparison(runs: list[Run]) -> str:
+    """This study's fold means beside the paper's Table 2, for the runs the paper has."""
+    header = ["Run", "Pr (this study)", "Pr (paper)", "Re (this study)", "Re (paper)"]
+    rows = []
+    for r in runs:
+        paper = PAPER_TABLE2.get((r["model"], r["inputs"], r["treatment"]))
+        if paper is None:
+            continue
+        rows.append(
+            [run_key(r), f"{np.mean(r['cv'][MOUNTED_PRECISION]):.2f}", f"{paper[0]:.2f}",
+             f"{np.mean(r['cv'][JAMMED_RECALL]):.2f}", f"{paper[1]:.2f}"]
+        )  # fmt: skip
+    return markdown_table(header, rows)
+
+
+def table3(runs: list[Run]) -> str:
+    """Parameter counts of the chosen configurations (the paper's Table 3)."""
+    inputs, models, treatments = run_axes(runs)
+    index = index_runs(runs)
+    header = ["Model", "Inputs"] + [TREATMENT_LABELS.get(t, t) for t in treatments]
+    rows = [
+        [MODEL_LABELS.get(m, m), inp]
+        + [
+            format_params(index[(m, inp, t)]["n_params"]) if (m, inp, t) in index else "–"
+            for t in treatments
+        ]
+        for m, inp in itertools.product(models, inputs)
+    ]
+    return markdown_table(header, rows)
+
+
+def cost_table(runs: list[Run]) -> str:
+    """Expected task cost, accuracy and balanced accuracy of every run, folds and test."""
+    header = ["Run", "cost (folds)", "cost (test)", "balanced acc. (folds)", "accuracy (test)"]
+    rows = [
+        [run_key(r), _mean_std(r["cv"]["expected_cost"]), f"{r['test']['expected_cost']:.3f}",
+         _mean_std(r["cv"]["balanced_accuracy"]), f"{r['test']['accuracy']:.2f}"]
+        for r in runs
+    ]  # fmt: skip
+    return markdown_table(header, rows)
+
+
+def top_candidates(runs: list[Run], objective: str, n: int = 3) -> list[Run]:
+    """The ``n`` runs with the best fold mean of the objective's metric."""
+    metric, direction = OBJECTIVES[objective]
+    sign = -1.0 if direction == "maximize" else 1.0
+    return sorted(runs, key=lambda r: sign * float(np.mean(r["cv"][metric])))[:n]
+
+
+def fold_sizes(run: Run) -> tuple[int, int]:
+    """Mean (training, validation) episodes per fold, from the fold confusion matrices."""
+    n_val = [int(np.sum(c)) for c in run["cv"]["confusion"]]
+    total = sum(n_val)  # k-fold partitions the training part
+    return round(np.mean([total - v for v in n_val])), round(np.mean(n_val))
+
+
+def ttest_table(candidates: list[Run]) -> str:
+    """Plain and Nadeau–Bengio corrected paired t-tests between every pair of candidates."""
+    header = ["A", "B", "metric", "mean A − B", "p (paired t)", "p (corrected)"]
+    rows = []
+    for a, b in itertools.combinations(candidates, 2):
+        n_train, n_test = fold_sizes(a)
+        for metric in (MOUNTED_PRECISION, JAMMED_RECALL):
+            fa, fb = a["cv"][metric], b["cv"][metric]
+            if len(fa) != len(fb) or len(fa) < 2:
+                continue
+            plain = paired_ttest(fa, fb)
+            corr = corrected_ttest(fa, fb, n_train, n_test)
+            rows.append(
+                [run_key(a), run_key(b), metric, f"{plain.mean_difference:+.3f}", _p(plain.p),
+                 _p(corr.p)]
+            )  # fmt: skip
+    return markdown_table(header, rows)
+
+
+def _p(p: float) -> str:
+    if np.isnan(p):
+        return "n/a (constant difference)"
+    return "<0.001" if p < 0.001 else f"{p:.4f}"

@@ -1,0 +1,63 @@
+"""Options and arguments that several ``collar-screw`` commands share: one definition each.
+
+A command takes one as its parameter's type (``data: DataOption = None``) or, where only
+the help text differs, calls the factory with its own text
+(``out: Annotated[Path, out_option("PNG file to write.")] = Path("episodes.png")``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from collar_gym.paths import DATA_ENV
+
+#: The dataset folder a ``data`` command reads.
+DatasetArgument = Annotated[Path, typer.Argument(help="Dataset folder holding meta.csv and data/.")]
+
+#: ``--data``: the dataset a command works on (None: :func:`collar_gym.sources.resolve_dataset`).
+DataOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--data",
+        help=f"Dataset folder in the public layout. Default: ${DATA_ENV} if set, else the "
+        "embedded simulated dataset.",
+    ),
+]
+
+#: ``--epochs``: the classifier's most training epochs (None: the command's default).
+EpochsOption = Annotated[
+    int | None,
+    typer.Option(
+        "--epochs",
+        min=1,
+        help="The classifier's most training epochs (early stopping may stop sooner).",
+    ),
+]
+
+#: ``--sim-episodes``: a fresh simulated set evaluated beside the test split.
+SimEpisodesOption = Annotated[
+    int,
+    typer.Option(
+        "--sim-episodes",
+        min=0,
+        help="Also evaluate on this many freshly simulated episodes (0: none).",
+    ),
+]
+
+
+def out_option(help: str) -> Any:
+    """``--out``: where a command writes; ``help`` says what it writes there."""
+    return typer.Option("--out", help=help)
+
+
+def seed_option(help: str) -> Any:
+    """``--seed``; ``help`` says what the seed draws."""
+    return typer.Option("--seed", help=help)
+
+
+def classifier_option(help: str) -> Any:
+    """``--classifier``: a classifier artifact folder; ``help`` says what the command needs it for."""
+    return typer.Option("--classifier", help=help)

@@ -26,8 +26,9 @@ from pathlib import Path
 
 import torch
 
+from classifiers.placement import available_cores
 from classifiers.search import SearchSettings
-from classifiers.workers import WorkerJob, available_cores, run_workers
+from classifiers.workers import WorkerJob, run_workers
 
 
 def _load() -> str:

@@ -124,9 +124,11 @@ def trained(tmp_path_factory):
         spy = FitSpy(mp)
         artifact = train_artifact(fit, clf, Pipeline(length=200, segments=20, clean=False))
         out = tmp_path_factory.mktemp("rl")
+        env = make_eval_env(dataset, "train")
         belief, _, _ = calibrated_belief(
-            scorer_factory(artifact), dataset, validation, progress=lambda _: None
+            scorer_factory(artifact), env, validation, progress=lambda _: None
         )
+        env.close()
         config = rl.RLConfig(
             total_timesteps=128, n_envs=2, stride=STRIDE, window=WINDOW, checkpoint_freq=64
         )

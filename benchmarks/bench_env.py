@@ -143,7 +143,7 @@ def compare(
 def single_rates(dataset: str | None, steps: int, rounds: int) -> None:
     env = gym.make(ENV_ID, dataset=dataset)
     base = env.unwrapped
-    print(f"CollarScrew-v0: {len(base.dataset)} training episodes, {len(base._table.data)} table "
+    print(f"CollarScrew-v0: {len(base.dataset)} training episodes, {len(base._source.table.data)} table "
           f"rows, window {base.window}; best of {rounds} interleaved rounds")  # fmt: skip
     cartpole = gym.make("CartPole-v1")
     for name, draw in policies(steps).items():

@@ -20,6 +20,7 @@ from gymnasium.wrappers import (
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import collar_gym  # noqa: F401  (registers CollarScrew-v0)
+from tests.support.learnable import learnable_dataset
 
 ENV_ID = "collar_gym:CollarScrew-v0"
 #: SB3's advice for any observation that is not a vector or an image; the (window, C)
@@ -137,15 +138,40 @@ def test_random_steps_stay_finite(small_dataset):
     assert committed > 100 and accepted > 100
 
 
-def test_sb3_multi_input_policy_learns_on_it(small_dataset):
+def _mean_return(env, act) -> float:
+    """The mean return of ``act(obs) -> action`` over every episode of the env's split, once each."""
+    returns = []
+    for i in range(len(env.unwrapped.dataset)):
+        obs, _ = env.reset(seed=0, options={"episode": i})
+        total, terminated = 0.0, False
+        while not terminated:
+            obs, reward, terminated, _, _ = env.step(act(obs))
+            total += reward
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+def test_sb3_ppo_learns_on_it():
+    """PPO's return rises from its untrained policy's to beyond any constant action's.
+
+    The learnable episodes differ by class only in their torque and rotation after
+    contact: an agent that beats every constant action (at best about -1.3 here) reads
+    the signals; one that learns nothing stays at or below it.
+    """
     torch = pytest.importorskip("torch")
     from stable_baselines3 import PPO
 
     torch.set_num_threads(1)
-    env = gym.make(ENV_ID, dataset=small_dataset, window=8, stride=10)
-    model = PPO(
-        "MultiInputPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu"
-    )
-    model.learn(total_timesteps=128)
-    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
-    assert env.action_space.contains(int(action))
+    env = gym.make(ENV_ID, dataset=learnable_dataset(), split="all", window=16, stride=40)
+    model = PPO("MultiInputPolicy", env, n_steps=256, batch_size=64, n_epochs=4,
+                learning_rate=3e-3, seed=0, device="cpu")  # fmt: skip
+
+    def greedy(obs):
+        return int(model.predict(obs, deterministic=True)[0])
+
+    constant = max(_mean_return(env, lambda obs, a=a: a) for a in range(env.action_space.n))
+    before = _mean_return(env, greedy)
+    model.learn(total_timesteps=2048)
+    after = _mean_return(env, greedy)
+    assert after > before + 0.5, (before, after)
+    assert after > constant + 0.3, (constant, after)

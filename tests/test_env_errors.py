@@ -87,6 +87,16 @@ def test_unknown_episode_option(small_dataset):
         env.reset(options={"episode": 6})
 
 
+def test_a_refused_reset_leaves_no_episode_running(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset, split="test")
+    env.reset(seed=0)
+    env.step(0)
+    with pytest.raises(ValueError, match=r"options\['episode'\]"):
+        env.reset(options={"episode": "nope"})
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(0)
+
+
 @pytest.mark.parametrize("choice", [1.7, 1.0, np.float64(2.0), True, np.array([1]), [1]])
 def test_a_non_integer_episode_option_is_refused(small_dataset, choice):
     env = CollarScrewEnv(dataset=small_dataset, split="test")

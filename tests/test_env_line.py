@@ -144,3 +144,39 @@ def test_simulated_source_retries_with_fresh_attempts(small_dataset):
         if info["attempt_ended"]:
             seen.append(info["attempt_episode_id"])
     assert len(seen) == 3 and len(set(seen)) == 3
+
+
+def test_single_attempt_costs_are_refused(small_dataset):
+    with pytest.raises(TypeError, match="time_cost.*line_costs"):
+        gym.make(ENV_ID, dataset=small_dataset, time_cost=0.1)
+
+
+def test_sync_vector_env_steps_each_copy_as_alone(small_dataset):
+    kwargs = dict(dataset=small_dataset, split="all", window=8, stride=25)
+    envs = gym.make_vec(ENV_ID, num_envs=2, **kwargs)
+    assert isinstance(envs, gym.vector.SyncVectorEnv)  # no native vector entry point
+    alone = [gym.make(ENV_ID, **kwargs) for _ in range(2)]
+    obs, infos = envs.reset(seed=5)
+    expected = [env.reset(seed=5 + i) for i, env in enumerate(alone)]
+    ended = [False, False]
+    rng = np.random.default_rng(0)
+    pins = 0
+    for _ in range(120):
+        for i, (single, info) in enumerate(expected):
+            for key in single:
+                np.testing.assert_array_equal(obs[key][i], single[key])
+            assert infos["episode_id"][i] == info["episode_id"]
+        actions = np.where(rng.random(2) < 0.8, 0, rng.integers(1, 4, size=2))
+        obs, rewards, terminated, truncated, infos = envs.step(actions)
+        for i, env in enumerate(alone):
+            if ended[i]:  # next-step autoreset: this step resets the copy, reward 0
+                single, info = env.reset()
+                reward, done = 0.0, False
+            else:
+                single, reward, done, _, info = env.step(int(actions[i]))
+            expected[i] = single, info
+            assert rewards[i] == reward and terminated[i] == done and not truncated[i]
+            ended[i] = done
+            pins += done
+    assert pins >= 10
+    envs.close()

@@ -112,24 +112,33 @@ def test_phases_follow_the_protocol(small_dataset):
 
 
 @pytest.mark.render
-def test_sim_frame(small_dataset):
+def test_sim_frame_is_the_scene_of_the_attempt(small_dataset):
     env = make_env(small_dataset, render_mode="rgb_array", stride=100)
     env.reset(seed=0)
     try:
-        frame = env.render()
+        first = env.render()
     except simulation.RenderUnavailable as error:
         pytest.skip(str(error))
-    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    # the same attempt simulated apart, rendered by MuJoCo at the same samples
+    rng, _ = seeding.np_random(0)
+    live = simulation.Simulator(SHORT).start(simulation.Conditions.sample(rng, SHORT))
+    live.step()
+    assert first.shape == (360, 480, 3) and first.dtype == np.uint8
+    np.testing.assert_array_equal(first, live.render())
+    assert len(np.unique(first.reshape(-1, 3), axis=0)) > 100  # a shaded scene, not a flat image
     for _ in range(3):
         env.step(0)
+    for _ in range(300):
+        live.step()
     later = env.render()
-    assert later.shape == frame.shape
+    np.testing.assert_array_equal(later, live.render())
+    changed = (later != first).any(axis=2).mean()
+    assert changed > 0.05, changed  # the collar has moved in 3.6 s
     env.step(1)  # a verdict: the simulator then plays the rest of the attempt out
-    decided = env.render()
-    # deciding takes no time: the scene shown is the one of the last wait, not the attempt's end
-    np.testing.assert_array_equal(decided, later)
-    played_out = env.unwrapped._live.render()
-    assert not np.array_equal(played_out, decided)
+    # deciding takes no time: the scene shown is the one of the decision, not the attempt's end
+    np.testing.assert_array_equal(env.render(), later)
+    live.finish()
+    assert not np.array_equal(live.render(), later)
 
 
 @pytest.mark.render

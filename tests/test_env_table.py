@@ -20,11 +20,16 @@ def test_envs_on_a_folder_share_one_mapped_table(folder, small_dataset):
     tables = list((folder.parent / "cache" / "datasets").glob("*/env/*/table.npy"))
     assert len(tables) == 1
     second = CollarScrewEnv(dataset=str(folder), window=16, split="test")
-    assert not second._table.data.flags.owndata and not second._table.data.flags.writeable
+    assert (
+        not second._source.table.data.flags.owndata
+        and not second._source.table.data.flags.writeable
+    )
     # the same table and statistics as an env built in memory from the same episodes
     in_memory = CollarScrewEnv(dataset=small_dataset, window=16, split="test")
     np.testing.assert_allclose(second.mean, in_memory.mean, rtol=1e-6)
-    np.testing.assert_allclose(second._table.data, in_memory._table.data, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(
+        second._source.table.data, in_memory._source.table.data, rtol=1e-5, atol=1e-6
+    )
     for env in (first, second, in_memory):
         env.reset(seed=0)
     assert second.dataset.ids == in_memory.dataset.ids
@@ -53,5 +58,8 @@ def test_envs_given_one_dataset_object_share_its_table(small_dataset):
     first = CollarScrewEnv(dataset=small_dataset, window=16)
     second = CollarScrewEnv(dataset=small_dataset, window=16, split="test")
     other = CollarScrewEnv(dataset=small_dataset, window=8)
-    assert second._table is first._table and other._table is not first._table
-    assert not first._table.data.flags.writeable
+    assert (
+        second._source.table is first._source.table
+        and other._source.table is not first._source.table
+    )
+    assert not first._source.table.data.flags.writeable

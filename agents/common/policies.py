@@ -20,14 +20,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from agents.common.stream import StreamSpec, StreamState
-
-#: The environment's "keep going" action.
-WAIT = 0
-
-
-def verdict_action(verdict: int) -> int:
-    """The action committing class index ``verdict`` (0 mounted, 1 not mounted, 2 jammed)."""
-    return int(verdict) + 1
+from collar_gym.envs.actions import WAIT, verdict_action  # noqa: F401  (the policies' names)
 
 
 class BasePolicy(ABC):

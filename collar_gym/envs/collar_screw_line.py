@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from os import PathLike
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from collar_gym.costs import DEFAULT_LINE_COSTS, MOUNTED, LineCosts
-from collar_gym.data import CLASSES, Dataset
-from collar_gym.envs.collar_screw import N_ACTIONS, WAIT, CollarScrewEnv, _action_index
-
-if TYPE_CHECKING:
-    from collar_gym.simulation import SimParams
+from collar_gym.data import CLASSES, Episode
+from collar_gym.envs.actions import N_ACTIONS, WAIT, action_index
+from collar_gym.envs.collar_screw import CollarScrewEnv, Observation
 
 #: The cost terms of ``info`` (every step; zero but on the step that ends an attempt,
 #: except ``cost_time``, which is charged as time passes).
@@ -38,7 +35,7 @@ def retry_plan(
     return [[ids[j] for j in row] for row in draws]
 
 
-class CollarScrewLineEnv(gym.Env):
+class CollarScrewLineEnv(gym.Env[Observation, int]):
     """
     ## Description
     The pin-level form of :class:`~collar_gym.envs.collar_screw.CollarScrewEnv`: one
@@ -57,10 +54,10 @@ class CollarScrewLineEnv(gym.Env):
     single-attempt matrix of ``CollarScrew-v0``, which is derived from the same constants).
 
     ## Action Space
-    ``Discrete(4)``, as ``CollarScrew-v0``: 0 wait, 1 accept ("mounted"), 2 abort as "not
-    mounted", 3 abort as "jammed". :meth:`action_masks` (the method sb3-contrib's
-    ``MaskablePPO`` reads) allows verdicts only from the first contact of the attempt on:
-    before it, nothing tells a good attempt from a bad one.
+    ``Discrete(4)``, as ``CollarScrew-v0`` (:mod:`collar_gym.envs.actions`): 0 wait, 1
+    accept ("mounted"), 2 abort as "not mounted", 3 abort as "jammed". :meth:`action_masks`
+    (the method sb3-contrib's ``MaskablePPO`` reads) allows verdicts only from the first
+    contact of the attempt on: before it, nothing tells a good attempt from a bad one.
 
     ## Observation Space
     ``Dict`` of three entries:
@@ -70,6 +67,11 @@ class CollarScrewLineEnv(gym.Env):
     | "signals" | ``Box(-F, F, (window, C), float32)`` | the current attempt's last ``window`` normalised samples, as ``CollarScrew-v0`` |
     | "elapsed" | ``Box(0, F, (1,), float32)``         | seconds since the current attempt's first sample |
     | "attempt" | ``Box(0, max_aborts, (1,), float32)``| attempts aborted so far on this pin |
+
+    The channels of ``signals``, their units and the sensor site they are measured at
+    (``ft_site`` in the simulator) are those of ``CollarScrew-v0``'s channel table
+    (:class:`~collar_gym.envs.collar_screw.CollarScrewEnv`), normalised with the same
+    training-split statistics (:attr:`mean`, :attr:`std`).
 
     ## Rewards
     The reward is minus the cost, in the terms of :data:`LINE_COST_TERMS`, all in ``info``:
@@ -88,20 +90,31 @@ class CollarScrewLineEnv(gym.Env):
     An attempt's terms are :meth:`LineCosts.attempt_cost
     <collar_gym.costs.LineCosts.attempt_cost>`'s; a pin's return is minus their sum over its
     attempts, plus the rework. ``reward_scale`` multiplies every reward (and not ``info``).
+    The constants' defaults are :data:`~collar_gym.costs.DEFAULT_LINE_COSTS`'s (the README
+    tabulates them).
 
     ## Starting State
     As ``CollarScrew-v0``; ``reset(options={"episode": i_or_id, "retries": [ids]})`` picks
     the pin's first recorded attempt and the attempts that follow aborts (replay; when the
-    list runs out, or without it, they come from the environment's own order).
+    list runs out, or without it, they come from the environment's own order;
+    :func:`retry_plan` draws such lists). ``reset``'s ``info`` is ``CollarScrew-v0``'s
+    with ``attempt`` 0.
 
     ## Episode End
+    ### Termination
     Terminates when an attempt is accepted (also by waiting past its last sample: the
     robot finished, ``info["committed"]`` False) or when the ``max_aborts``-th attempt is
-    aborted. The step that ends an attempt reports ``attempt_ended`` True and, for that
-    attempt, ``outcome``, ``verdict``, ``decision_time``, ``committed`` and
-    ``attempt_episode_id``; the step that ends the pin also ``attempts`` (a list of those
-    per attempt) and ``manual_rework``. An aborted attempt's step returns the next
-    attempt's first observation, and its ``episode_id``, ``phase`` and ``elapsed``.
+    aborted. Every step's ``info`` holds the cost terms, ``attempt``, ``attempt_ended``,
+    ``phase``, ``episode_id`` and ``elapsed``. The step that ends an attempt reports
+    ``attempt_ended`` True and, for that attempt, ``outcome``, ``verdict``,
+    ``decision_time``, ``committed`` and ``attempt_episode_id``; the step that ends the pin
+    also ``attempts`` (a list of those per attempt, with its ``cost``) and
+    ``manual_rework``. An aborted attempt's step returns the next attempt's first
+    observation, and its ``episode_id``, ``phase`` and ``elapsed``.
+
+    ### Truncation
+    Never: a pin ends after at most ``max_aborts`` attempts, each bounded by its recording
+    (or protocol). ``truncated`` only comes from wrappers such as ``TimeLimit``.
 
     ## Arguments
     ```python
@@ -111,9 +124,25 @@ class CollarScrewLineEnv(gym.Env):
 
     | Parameter      | Type                 | Default    | Description |
     |----------------|----------------------|------------|-------------|
-    | `source`, `dataset`, `split`, `channels`, `window`, `stride`, `sim_params`, `render_mode` | | | as ``CollarScrew-v0`` |
     | `line_costs`   | `LineCosts` or None  | `None`     | the line's constants; None: :data:`~collar_gym.costs.DEFAULT_LINE_COSTS` |
     | `reward_scale` | float                | `1.0`      | multiplies the reward (RL often learns better with rewards of order 1) |
+    | `**kwargs`     |                      |            | the attempt's: `source`, `dataset`, `split`, `channels`, `window`, `stride`, `sim_params`, `render_mode`, as ``CollarScrew-v0`` (keywords only) |
+
+    The keywords go to the inner :class:`~collar_gym.envs.collar_screw.CollarScrewEnv`
+    (:attr:`attempt_env`), the one place they are checked; its single-attempt costs
+    (`costs`, `time_cost`, `damage_cost`) are refused: ``line_costs`` prices the pin.
+
+    ## Vectorized environment
+    There is no native vector entry point: ``gym.make_vec("collar_gym:CollarScrewLine-v0",
+    num_envs=n)`` builds Gymnasium's ``SyncVectorEnv`` (``vectorization_mode="async"``:
+    ``AsyncVectorEnv``), and Stable-Baselines3 wraps copies in a ``DummyVecEnv`` (as
+    :mod:`agents.rl_line` does). ``tests/test_env_line.py`` checks that the sync vector
+    env gives each copy's observations, rewards and terminations as the copy alone would.
+
+    ## Citation
+    As ``CollarScrew-v0``'s: Lahr et al., *Improving Failure Prediction in Aircraft
+    Fastener Assembly Using Synthetic Data in Imbalanced Datasets*, arXiv:2505.03917 (2025);
+    the README's "Citing" gives the BibTeX.
 
     ## Version History
     * v0: Initial version.
@@ -122,30 +151,23 @@ class CollarScrewLineEnv(gym.Env):
     metadata = CollarScrewEnv.metadata
 
     def __init__(
-        self,
-        source: Literal["replay", "sim"] = "replay",
-        dataset: str | PathLike[str] | Dataset | None = None,
-        split: Literal["train", "test", "all"] = "train",
-        channels: str | Sequence[str] = "ft",
-        window: int = 64,
-        stride: int = 1,
-        line_costs: LineCosts | None = None,
-        reward_scale: float = 1.0,
-        sim_params: SimParams | None = None,
-        render_mode: str | None = None,
+        self, *, line_costs: LineCosts | None = None, reward_scale: float = 1.0, **kwargs: Any
     ) -> None:
+        refused = sorted(kwargs.keys() & {"costs", "time_cost", "damage_cost"})
+        if refused:
+            raise TypeError(
+                f"CollarScrewLineEnv takes no {', '.join(refused)}: the single-attempt costs do "
+                "not apply to a pin; pass line_costs=LineCosts(...) instead"
+            )
         self.line_costs = line_costs if line_costs is not None else DEFAULT_LINE_COSTS
         if not np.isfinite(reward_scale) or reward_scale <= 0:
             raise ValueError(f"reward_scale must be a positive number, got {reward_scale!r}")
         self.reward_scale = float(reward_scale)
-        self.attempt_env = CollarScrewEnv(
-            source=source, dataset=dataset, split=split, channels=channels, window=window,
-            stride=stride, sim_params=sim_params, render_mode=render_mode,
-        )  # fmt: skip
+        self.attempt_env = CollarScrewEnv(**kwargs)
         inner = self.attempt_env
         self.source, self.dataset, self.channels = inner.source, inner.dataset, inner.channels
         self.mean, self.std, self.normaliser = inner.mean, inner.std, inner.normaliser
-        self.window, self.stride, self.render_mode = inner.window, inner.stride, render_mode
+        self.window, self.stride, self.render_mode = inner.window, inner.stride, inner.render_mode
         self.metadata = inner.metadata
         self.action_space = spaces.Discrete(N_ACTIONS)
         k = float(self.line_costs.max_aborts)
@@ -165,9 +187,10 @@ class CollarScrewLineEnv(gym.Env):
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    ) -> tuple[Observation, dict[str, Any]]:
         """Start a pin; ``options``: ``episode`` (its first attempt), ``retries`` (see above)."""
         super().reset(seed=seed)
+        self._over = True  # until an attempt has started (the options may be refused)
         options = dict(options or {})
         self._retries = list(options.pop("retries", []))
         if self._retries and self.source != "replay":
@@ -179,13 +202,13 @@ class CollarScrewLineEnv(gym.Env):
 
     def step(
         self, action: int | np.integer
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+    ) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
         if self._over:
             raise RuntimeError(
                 "no pin is being worked on (it ended with an accepted attempt or manual rework, "
                 "or reset() was never called): call reset() first"
             )
-        action = _action_index(action)
+        action = action_index(action)
         inner, costs = self.attempt_env, self.line_costs
         terms = dict.fromkeys(LINE_COST_TERMS, 0.0)
         if action == WAIT and not inner.at_end:
@@ -249,7 +272,7 @@ class CollarScrewLineEnv(gym.Env):
         return self.attempt_env.at_end
 
     @property
-    def episode(self):
+    def episode(self) -> Episode | None:
         """The recorded attempt being replayed now (None for the live source)."""
         return self.attempt_env.episode
 
@@ -262,12 +285,12 @@ class CollarScrewLineEnv(gym.Env):
         self._over = True
         return {"attempts": list(self._attempts), "manual_rework": rework}
 
-    def _observation(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _observation(self, obs: Observation) -> Observation:
         return obs | {"attempt": np.array([self._aborts], dtype=np.float32)}
 
     def _finish_step(
-        self, obs: dict[str, np.ndarray], terms: dict[str, float], done: bool, info: dict
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        self, obs: Observation, terms: dict[str, float], done: bool, info: dict
+    ) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
         info = info | terms | {"attempt": self._aborts}
         reward = -self.reward_scale * sum(terms.values())
         return self._observation(obs), reward, done, False, info

@@ -19,6 +19,8 @@ from agents.common.belief import apply_temperature
 from agents.stopping import WAIT, Rule
 from classifiers.stream_features import BLOCK, FEATURES_PER_CHANNEL, FilterBank
 from classifiers.streaming import StreamingBeliefModel
+from collar_gym.envs.actions import WAIT as WAIT_ACTION
+from collar_gym.envs.actions import verdict_action
 
 
 def run_pins(
@@ -184,4 +186,4 @@ class StreamingRuleActor(BatchActor):
         at_end[envs] = ends
         out = self.rule.step(self.steps, raw, cal, t, ready, at_end)
         self.steps[envs] += 1
-        return np.where(out[envs] == WAIT, 0, out[envs] + 1)
+        return np.where(out[envs] == WAIT, WAIT_ACTION, verdict_action(out[envs]))

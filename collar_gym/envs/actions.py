@@ -21,9 +21,12 @@ N_ACTIONS = len(ACTIONS)
 WAIT = 0
 
 
-def verdict_action(verdict: int) -> int:
-    """The action committing class index ``verdict`` (0 mounted, 1 not mounted, 2 jammed)."""
-    return int(verdict) + 1
+def verdict_action(verdict: int | np.ndarray) -> int | np.ndarray:
+    """The action committing class index ``verdict`` (0 mounted, 1 not mounted, 2 jammed).
+
+    An integer array is converted element by element (a vector env's verdicts).
+    """
+    return verdict + 1 if isinstance(verdict, np.ndarray) else int(verdict) + 1
 
 
 def action_verdict(action: int) -> int:

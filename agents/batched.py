@@ -17,7 +17,8 @@ import torch
 
 from agents.common.belief import apply_temperature
 from agents.stopping import WAIT, Rule
-from classifiers.streaming import BLOCK, FEATURES_PER_CHANNEL, FilterBank, StreamingBeliefModel
+from classifiers.stream_features import BLOCK, FilterBank
+from classifiers.streaming import StreamingBeliefModel
 
 
 def run_pins(
@@ -123,7 +124,7 @@ class StreamingRuleActor(BatchActor):
 
     def start(self, n_envs: int) -> None:
         c = len(self.model.channels)
-        self.bank = FilterBank(FEATURES_PER_CHANNEL * c, n_envs)
+        self.bank = FilterBank(self.model.channels, n_envs)
         self.sums = np.zeros((n_envs, c))
         self.squares = np.zeros((n_envs, c))
         self.filled = np.zeros(n_envs, np.int64)
@@ -169,9 +170,8 @@ class StreamingRuleActor(BatchActor):
         if done_rows:
             rows = np.array(done_rows)
             bank = self.bank.push(np.array(done_feats), rows)
-            x = ((bank - self.model.input_mean) / self.model.input_std).astype(np.float32)
             with torch.no_grad():  # one forward pass for every environment with a new block
-                logits = self.model.net(torch.from_numpy(x))
+                logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
             self.proba[rows] = torch.softmax(logits.double(), dim=-1).numpy()
         raw = self.proba
         cal = apply_temperature(raw, self.temperature, self.bias)

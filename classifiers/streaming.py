@@ -1,19 +1,22 @@
-"""A streaming belief model: a causal temporal convolution over the stream, one belief per step.
+"""A streaming belief model: causal filters over the stream, one belief per step.
 
 The paper's five models classify a whole (or padded) recording; an early decision needs a
 belief after every new piece of the stream. :class:`StreamingBeliefModel` cuts the raw
 stream into blocks of :data:`BLOCK` samples (0.3 s, the agents' decision step) and turns
-each complete block into causal features (per channel: the block's mean, its standard
-deviation, and its mean minus the first block's: the advance since the recording began,
-which for ``z`` and ``rotz`` is the screw's axial advance and turn). A causal filter bank
+each complete block into causal features: per channel the block's mean, its standard
+deviation and its mean minus the first block's, and the block's process features
+(:mod:`classifiers.process_features`: the torque rise and, with the kinematics, the
+forward rotation, the advance, the advance per degree, the rotation since the advance
+stopped, the rotation and advance at the torque rise). A causal filter bank
 (:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,
 running extremes and the elapsed time) summarises the history, and a small MLP
-(:class:`BeliefNet`) turns it into the class probabilities after every block, so:
+(:class:`BeliefNet`) turns what it reads of the bank (:data:`BANK_FEATURES`; by default
+the process features' part) into the class probabilities after every block, so:
 
 - **training** sees every prefix of every training episode at once: the loss is the
   cross-entropy of the label at every block of every episode (each episode weighing 1);
-- **online**, :class:`StreamingScorer` keeps the GRU's hidden state and the running sums
-  of the current block and the filters' state, so a new sample costs O(1) work (one
+- **online**, :class:`StreamingScorer` keeps the running sums of the current block and
+  the filters' and process features' state, so a new sample costs O(1) work (one
   filter update and MLP step every :data:`BLOCK` samples), and its outputs equal the batch forward's at every prefix (tested);
 - **cross-fitting** (:func:`cross_fit`) trains one model per fold of the training split
   and keeps each episode's beliefs from the model that did not see it (out-of-fold
@@ -30,6 +33,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -37,97 +41,16 @@ import torch.nn.functional as F
 from sklearn.model_selection import StratifiedKFold
 from torch import nn
 
+from classifiers.stream_features import (
+    BLOCK,
+    FilterBank,
+    block_features,
+    filter_bank,
+)
 from collar_gym.data import CLASSES, FT_CHANNELS, Dataset, Episode
 
-#: Samples per model step: 25 x 12 ms = 0.3 s.
-BLOCK = 25
 #: The selectable inputs: channel names of each.
 INPUTS: dict[str, tuple[str, ...]] = {"ft": FT_CHANNELS, "ft+kin": FT_CHANNELS + ("z", "rotz")}
-#: Features per channel and block: mean, standard deviation, mean minus the first block's.
-FEATURES_PER_CHANNEL = 3
-
-
-def block_features(signals: np.ndarray, block: int = BLOCK) -> np.ndarray:
-    """Causal features (n_blocks, 3 C) of the complete blocks of a (T, C) stream.
-
-    Block ``k`` uses samples ``[k * block, (k + 1) * block)`` only (and block 0's mean).
-    """
-    signals = np.asarray(signals, dtype=np.float64)
-    n = len(signals) // block
-    c = signals.shape[1]
-    if n == 0:
-        return np.zeros((0, FEATURES_PER_CHANNEL * c))
-    blocks = signals[: n * block].reshape(n, block, c)
-    mean = blocks.mean(axis=1)
-    std = np.sqrt(np.maximum((blocks**2).mean(axis=1) - mean**2, 0.0))
-    return np.concatenate([mean, std, mean - mean[:1]], axis=1)
-
-
-#: Time constants (in blocks: 1, 3 and 10 s) of the causal exponential filters.
-TIMESCALES: tuple[float, ...] = (3.33, 10.0, 33.3)
-#: Blocks by which the elapsed-time input is divided (200 blocks = 60 s).
-TIME_SCALE = 200.0
-
-
-class FilterBank:
-    """Causal temporal filters of the block features of ``n`` streams, O(1) per block.
-
-    For block features ``f_k`` the bank outputs ``[f_k, e_1, e_2, e_3, max_k, min_k,
-    k / TIME_SCALE]``: exponential moving averages ``e_j = e_j + (f_k - e_j) / tau_j``
-    (temporal convolutions with exponential kernels of :data:`TIMESCALES`, started at
-    ``f_0``), and the running maximum and minimum since the first block. The same
-    arithmetic serves the batch (:func:`filter_bank`), the streaming and the batched
-    (many environments) paths.
-
-    :param n_features: features per block.
-    :param n_streams: streams filtered side by side.
-    """
-
-    def __init__(self, n_features: int, n_streams: int = 1) -> None:
-        self.n_features = n_features
-        self.k = np.zeros(n_streams)
-        self.ema = np.zeros((n_streams, len(TIMESCALES), n_features))
-        self.high = np.full((n_streams, n_features), -np.inf)
-        self.low = np.full((n_streams, n_features), np.inf)
-
-    def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
-        """Forget the history of some streams (all by default)."""
-        self.k[rows] = 0
-        self.ema[rows] = 0.0
-        self.high[rows] = -np.inf
-        self.low[rows] = np.inf
-
-    def push(self, f: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
-        """The bank's outputs (m, D) for the next block's features ``f`` (m, F) of ``rows``."""
-        fresh = self.k[rows] == 0
-        ema = self.ema[rows]
-        ema[fresh] = f[fresh, None, :]
-        for j, tau in enumerate(TIMESCALES):
-            ema[~fresh, j] += (f[~fresh] - ema[~fresh, j]) / tau
-        self.ema[rows] = ema
-        self.high[rows] = np.maximum(self.high[rows], f)
-        self.low[rows] = np.minimum(self.low[rows], f)
-        self.k[rows] += 1
-        return np.concatenate(
-            [f, ema.reshape(len(f), -1), self.high[rows], self.low[rows],
-             self.k[rows][:, None] / TIME_SCALE], axis=1,
-        )  # fmt: skip
-
-
-def filter_bank(features: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """:class:`FilterBank`'s outputs (n_blocks_i, 6 F + 1) for every block of each stream's
-    (n_blocks_i, F) features, all streams filtered side by side (one update per block index)."""
-    n_features = features[0].shape[1]
-    width = n_features * (3 + len(TIMESCALES)) + 1
-    lengths = np.array([len(f) for f in features])
-    bank = FilterBank(n_features, len(features))
-    out = [np.empty((n, width)) for n in lengths]
-    for k in range(int(lengths.max(initial=0))):
-        rows = np.flatnonzero(lengths > k)
-        pushed = bank.push(np.array([features[i][k] for i in rows]), rows)
-        for i, row in zip(rows.tolist(), pushed, strict=True):
-            out[i][k] = row
-    return out
 
 
 class BeliefNet(nn.Module):
@@ -161,6 +84,7 @@ class TrainSettings:
     :param batch: blocks per gradient step.
     :param seed: torch's seed (weights, batch order).
     :param threads: torch CPU threads while training.
+    :param features: what the network reads of the filter bank (:data:`BANK_FEATURES`).
     """
 
     hidden: int = 32
@@ -171,6 +95,7 @@ class TrainSettings:
     batch: int = 2048
     seed: int = 0
     threads: int = 1
+    features: str = "process"
 
 
 @dataclass
@@ -180,7 +105,7 @@ class StreamingBeliefModel:
     :param net: the per-block network.
     :param inputs: the input set's name (a key of :data:`INPUTS`).
     :param channels: the channel names it reads, in order.
-    :param input_mean: (D,) training mean of the filter bank's outputs.
+    :param input_mean: (D,) training mean of the filter bank's outputs it reads.
     :param input_std: (D,) their training scale.
     :param prior: (3,) training class frequencies: the belief before the first complete block.
     :param settings: how it was trained.
@@ -196,15 +121,24 @@ class StreamingBeliefModel:
 
     def inputs_of(self, signals: np.ndarray) -> np.ndarray:
         """The network's normalised inputs (n_blocks, D) for a raw (T, C) stream of :attr:`channels`."""
-        return _bank_inputs([signals], self.input_mean, self.input_std)[0]
+        return self.normalise(_bank_outputs([signals], self.channels)[0])
+
+    def normalise(self, bank: np.ndarray) -> np.ndarray:
+        """The network's inputs (..., D), float32, from filter-bank outputs (..., width)."""
+        return ((bank[..., self.columns] - self.input_mean) / self.input_std).astype(np.float32)
+
+    @cached_property
+    def columns(self) -> np.ndarray:
+        """The filter-bank outputs the network reads (:meth:`FilterBank.columns`)."""
+        return FilterBank(self.channels, 0).columns(self.settings.features)
 
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
         row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
-        inputs = _bank_inputs(streams, self.input_mean, self.input_std)
-        lengths = [len(x) for x in inputs]
+        outputs = _bank_outputs(streams, self.channels)
+        lengths = [len(x) for x in outputs]
         with torch.no_grad():
-            logits = self.net(torch.from_numpy(np.concatenate(inputs).astype(np.float32)))
+            logits = self.net(torch.from_numpy(self.normalise(np.concatenate(outputs))))
         proba = torch.softmax(logits.double(), dim=-1).numpy()
         bounds = np.cumsum([0] + lengths)
         return [
@@ -217,11 +151,8 @@ class StreamingBeliefModel:
         return StreamingScorer(self)
 
 
-def _bank_inputs(
-    streams: Sequence[np.ndarray], mean: np.ndarray | None, std: np.ndarray | None
-) -> list[np.ndarray]:
-    out = filter_bank([block_features(s) for s in streams])
-    return out if mean is None else [(o - mean) / std for o in out]
+def _bank_outputs(streams: Sequence[np.ndarray], channels: Sequence[str]) -> list[np.ndarray]:
+    return filter_bank([block_features(s) for s in streams], channels)
 
 
 def episode_streams(dataset: Dataset | Sequence[Episode], channels: Sequence[str]) -> list:
@@ -258,7 +189,8 @@ def train_model(
     if len(episodes) == 0:
         raise ValueError("no training episodes")
     labels = np.array([e.label for e in episodes])
-    raw = _bank_inputs(episode_streams(episodes, channels), None, None)
+    columns = FilterBank(channels, 0).columns(settings.features)
+    raw = [o[:, columns] for o in _bank_outputs(episode_streams(episodes, channels), channels)]
     stacked = np.concatenate(raw)
     mean, std = stacked.mean(axis=0), stacked.std(axis=0) + 1e-6
     x = torch.from_numpy(((stacked - mean) / std).astype(np.float32))
@@ -369,7 +301,7 @@ class StreamingScorer:
     def __init__(self, model: StreamingBeliefModel) -> None:
         self.model = model
         c = len(model.channels)
-        self._bank = FilterBank(FEATURES_PER_CHANNEL * c, 1)
+        self._bank = FilterBank(model.channels, 1)
         self._sum = np.zeros(c)
         self._sq = np.zeros(c)
         self.reset()
@@ -408,9 +340,8 @@ class StreamingScorer:
         if self._first is None:
             self._first = mean
         bank = self._bank.push(np.concatenate([mean, std, mean - self._first])[None])[0]
-        x = ((bank - self.model.input_mean) / self.model.input_std).astype(np.float32)
         with torch.no_grad():
-            logits = self.model.net(torch.from_numpy(x))
+            logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
         self.proba = torch.softmax(logits.double(), dim=-1).numpy()
         self._sum[:], self._sq[:], self._filled = 0.0, 0.0, 0
         self.blocks += 1

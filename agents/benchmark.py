@@ -77,7 +77,7 @@ class BenchmarkConfig:
     model: TrainSettings = field(default_factory=TrainSettings)
     peers: bool = True
     rl: bool = True
-    rl_timesteps: int = 30_000
+    rl_timesteps: int = 100_000
     rl_seeds: tuple[int, ...] = (0, 1)
     rl_inputs: str = "ft+kin"
 

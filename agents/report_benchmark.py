@@ -11,11 +11,16 @@ def _base(name: str) -> str:
     return name.split("[")[0]
 
 
+def _early(name: str) -> bool:
+    """Whether a row is an early policy of the project (RL rows carry their seed: rl_ppo_s0)."""
+    return _base(name).rsplit("_s", 1)[0] in EARLY
+
+
 def targets(results: dict, config: BenchmarkConfig) -> dict:
     """The issue's "done when" targets, each with the numbers that decide it."""
     out: dict = {}
     sim = results["sets"]["simulated"]["policies"]
-    early = {n: s for n, s in sim.items() if _base(n) in EARLY}
+    early = {n: s for n, s in sim.items() if _early(n)}
     if early:
         best = min(early, key=lambda n: early[n]["mean_cost"])
         s, ref = early[best], sim[early[best]["paired_to"]]
@@ -62,7 +67,7 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
     else:
         out["beat_peers"] = {"met": None, "note": results["peers_status"]}
     test = results["sets"]["test"]["policies"]
-    test_early = {n: s for n, s in test.items() if _base(n) in EARLY}
+    test_early = {n: s for n, s in test.items() if _early(n)}
     if test_early:
         best = min(test_early, key=lambda n: test_early[n]["mean_cost"])
         ref = test[test_early[best]["paired_to"]]

@@ -10,7 +10,8 @@ it, as a new attempt would be); at evaluation, the final model's on the test set
 beliefs are looked up per episode and step, precomputed by the batch forward, which
 equals the streaming scorer's output at every step (tested in ``tests/test_streaming.py``).
 
-Verdicts are masked before the first contact: MaskablePPO (sb3-contrib) reads
+Aborts are masked before the first contact and "mounted" always (waiting to the last
+sample accepts, at the same cost as an early "mounted"): MaskablePPO (sb3-contrib) reads
 :meth:`BeliefTrajectory.action_masks`; for DQN, which takes no masks, ``mask=True``
 turns a masked verdict into "wait". Rewards are scaled by :data:`RLSettings.reward_scale`.
 Every hyperparameter is in :class:`RLSettings`, saved as ``config.json`` beside the
@@ -126,8 +127,15 @@ class BeliefTrajectory(gym.Wrapper):
         return self._obs(obs), reward, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
-        """Verdicts only from the first contact on (MaskablePPO's hook)."""
-        return self.env.unwrapped.action_masks()
+        """Aborts only from the first contact on, "mounted" never (MaskablePPO's hook).
+
+        An accepted attempt runs to its end, so "mounted" before the last sample costs
+        what waiting to the end (an accept) costs: masking it leaves the agent one way to
+        accept and no early commitment to collapse onto.
+        """
+        masks = self.env.unwrapped.action_masks()
+        masks[1] = False
+        return masks
 
 
 def make_line_env(episodes: Dataset, traces: TraceArrays, scale: float, mask: bool) -> gym.Env:

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from agents import peers
-from agents.benchmark import run_benchmark
+from agents import peers, report_benchmark
+from agents.benchmark import BenchmarkConfig, run_benchmark
 from agents.rl_line import BeliefTrajectory, RLSettings, evaluate_agent, make_line_env, train
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
@@ -61,6 +61,9 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert not env.action_masks()[1:].any()  # before the first contact
+    while not env.action_masks()[2]:
+        env.step(0)
+    assert env.action_masks().tolist() == [True, False, True, True]  # accept = wait to the end
     settings = RLSettings(total_timesteps=64, n_envs=2, n_steps=32, batch_size=32)
     agent = train(settings, data, traces, tmp_path / "ppo", progress=lambda _: None)
     assert json.loads((tmp_path / "ppo" / "config.json").read_text())["n_steps"] == 32
@@ -81,3 +84,20 @@ def test_aeon_peers_decide_on_every_episode(bench_data):
         rule = peers.peer_rule(name, clf, length, list(fresh), channels)
         assert (rule.steps > 0).all() and (rule.steps <= length).all()
         assert set(rule.verdicts.tolist()) <= {0, 1, 2}
+
+
+def test_targets_count_the_rl_agents_as_early_policies():
+    def row(cost: float, ref: str = "full_length[ft]") -> dict:
+        return {"mean_cost": cost, "paired_to": ref, "jam_onset_delay": {"median": 1.0},
+                "paired_cost_difference": [cost - 3.0, cost - 3.5, cost - 2.5],
+                "mounted_precision": 0.9, "jammed_recall": 0.5, "abort_rate": 0.3}  # fmt: skip
+
+    policies = {"full_length[ft]": row(3.0), "lsmc[ft]": row(2.8), "rl_ppo_s0[ft]": row(2.0),
+                "abort_at_contact": row(11.0), "always_mounted": row(3.5),
+                "aeon_teaser[ft]": row(2.5)}  # fmt: skip
+    results = {"sets": {"simulated": {"policies": policies}, "test": {"policies": policies}},
+               "failure_rate": {"simulated": 0.3}, "peers_status": "included"}  # fmt: skip
+    out = report_benchmark.targets(results, BenchmarkConfig())
+    assert out["best_early"]["policy"] == "rl_ppo_s0[ft]"
+    assert out["beat_peers"]["early_not_below_every_peer"] == ["lsmc[ft]"]
+    assert out["rl"]["agents"]["rl_ppo_s0[ft]"]["met"]

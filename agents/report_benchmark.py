@@ -11,6 +11,11 @@ def _base(name: str) -> str:
     return name.split("[")[0]
 
 
+def _below(a: float, b: float) -> bool:
+    """``a < b`` beyond rounding (the RL rows' costs are summed in another order)."""
+    return a < b - 1e-9
+
+
 def _early(name: str) -> bool:
     """Whether a row is an early policy of the project (RL rows carry their seed: rl_ppo_s0)."""
     return _base(name).rsplit("_s", 1)[0] in EARLY
@@ -26,7 +31,7 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
         s, ref = early[best], sim[early[best]["paired_to"]]
         delay = s["jam_onset_delay"]["median"]
         checks = {
-            "cost_at_most_0.7x_full_length": s["mean_cost"] <= 0.7 * ref["mean_cost"],
+            "cost_at_most_0.7x_full_length": not _below(0.7 * ref["mean_cost"], s["mean_cost"]),
             "paired_ci_below_0": s["paired_cost_difference"][2] < 0,
             "mounted_precision_at_least_full_length": s["mounted_precision"]
             >= ref["mounted_precision"],
@@ -47,9 +52,11 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
         for n, s in rl.items():
             ref = sim[s["paired_to"]]
             checks = {
-                "below_full_length": s["mean_cost"] < ref["mean_cost"],
-                "below_abort_at_contact": s["mean_cost"] < sim["abort_at_contact"]["mean_cost"],
-                "below_always_mounted": s["mean_cost"] < sim["always_mounted"]["mean_cost"],
+                "below_full_length": _below(s["mean_cost"], ref["mean_cost"]),
+                "below_abort_at_contact": _below(
+                    s["mean_cost"], sim["abort_at_contact"]["mean_cost"]
+                ),
+                "below_always_mounted": _below(s["mean_cost"], sim["always_mounted"]["mean_cost"]),
                 "abort_rate_within_0.1_of_failure_rate": abs(s["abort_rate"] - failure) <= 0.1,
             }
             rows[n] = {"mean_cost": s["mean_cost"], "abort_rate": s["abort_rate"],
@@ -58,7 +65,7 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
     peer_rows = {n: s["mean_cost"] for n, s in sim.items() if _base(n).startswith("aeon_")}
     if peer_rows:
         cheapest_peer = min(peer_rows.values())
-        losers = [n for n, s in early.items() if s["mean_cost"] >= cheapest_peer]
+        losers = [n for n, s in early.items() if not _below(s["mean_cost"], cheapest_peer)]
         out["beat_peers"] = {
             "peers": peer_rows,
             "early_not_below_every_peer": losers,
@@ -73,7 +80,7 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
         ref = test[test_early[best]["paired_to"]]
         out["test_split"] = {"policy": best, "mean_cost": test_early[best]["mean_cost"],
                              "full_length": ref["mean_cost"],
-                             "met": test_early[best]["mean_cost"] < ref["mean_cost"]}  # fmt: skip
+                             "met": _below(test_early[best]["mean_cost"], ref["mean_cost"])}  # fmt: skip
     return out
 
 

@@ -177,7 +177,7 @@ class FilterBank:
 
     For block features ``f_k`` (mean, standard deviation, mean minus the first block's,
     per channel) and the block's process features ``p_k``
-    (:class:`~classifiers.process_features.ProcessFeatures`), ``g_k = [f_k, p_k]``, the
+    (:class:`ProcessFeatures`), ``g_k = [f_k, p_k]``, the
     bank outputs ``[g_k, e_1, e_2, e_3, max_k, min_k, k / TIME_SCALE]``: exponential moving
     averages ``e_j = e_j + (g_k - e_j) / tau_j`` (temporal convolutions with exponential
     kernels of :data:`TIMESCALES`, started at ``g_0``), and the running maximum and minimum

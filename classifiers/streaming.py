@@ -5,7 +5,7 @@ belief after every new piece of the stream. :class:`StreamingBeliefModel` cuts t
 stream into blocks of :data:`BLOCK` samples (0.3 s, the agents' decision step) and turns
 each complete block into causal features: per channel the block's mean, its standard
 deviation and its mean minus the first block's, and the block's process features
-(:mod:`classifiers.process_features`: the torque rise and, with the kinematics, the
+(:mod:`classifiers.stream_features`: the torque rise and, with the kinematics, the
 forward rotation, the advance, the advance per degree, the rotation since the advance
 stopped, the rotation and advance at the torque rise). A causal filter bank
 (:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,

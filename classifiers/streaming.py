@@ -1,21 +1,23 @@
-"""A streaming belief model: a causal temporal convolution over the stream, one belief per step.
+"""A streaming belief model: causal filters over the stream, one belief per step.
 
 The paper's five models classify a whole (or padded) recording; an early decision needs a
 belief after every new piece of the stream. :class:`StreamingBeliefModel` cuts the raw
-stream into blocks of :data:`~classifiers.stream_features.BLOCK` samples (0.3 s, the agents'
-decision step) and turns each complete block into causal features (per channel: the block's
-mean, its standard deviation, and its mean minus the first block's: the advance since the
-recording began, which for ``z`` and ``rotz`` is the screw's axial advance and turn). A
-causal filter bank (:class:`~classifiers.stream_features.FilterBank`: temporal convolutions
-with exponential kernels of 1, 3 and 10 s, running extremes and the elapsed time)
-summarises the history (both in :mod:`classifiers.stream_features`), and a small MLP
-(:class:`BeliefNet`) turns it into the class probabilities after every block, so:
+stream into blocks of :data:`BLOCK` samples (0.3 s, the agents' decision step) and turns
+each complete block into causal features: per channel the block's mean, its standard
+deviation and its mean minus the first block's, and the block's process features
+(:mod:`classifiers.stream_features`: the torque rise and, with the kinematics, the
+forward rotation, the advance, the advance per degree, the rotation since the advance
+stopped, the rotation and advance at the torque rise). A causal filter bank
+(:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,
+running extremes and the elapsed time) summarises the history, and a small MLP
+(:class:`BeliefNet`) turns what it reads of the bank (:data:`BANK_FEATURES`; by default
+the process features' part) into the class probabilities after every block, so:
 
 - **training** sees every prefix of every training episode at once: the loss is the
   cross-entropy of the label at every block of every episode (each episode weighing 1);
-- **online**, :class:`StreamingScorer` keeps the running sums of the current block and the
-  filters' state, so a new sample costs O(1) work (one filter update and MLP step every
-  ``BLOCK`` samples), and its outputs equal the batch forward's at every prefix (tested);
+- **online**, :class:`StreamingScorer` keeps the running sums of the current block and
+  the filters' and process features' state, so a new sample costs O(1) work (one
+  filter update and MLP step every :data:`BLOCK` samples), and its outputs equal the batch forward's at every prefix (tested);
 - **cross-fitting** (:func:`cross_fit`) trains one model per fold of the training split
   and keeps each episode's beliefs from the model that did not see it (out-of-fold
   beliefs for every training episode), plus a final model on the whole split: the
@@ -31,6 +33,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import torch
@@ -40,7 +43,6 @@ from torch import nn
 
 from classifiers.stream_features import (
     BLOCK,
-    FEATURES_PER_CHANNEL,
     FilterBank,
     block_features,
     filter_bank,
@@ -82,6 +84,7 @@ class TrainSettings:
     :param batch: blocks per gradient step.
     :param seed: torch's seed (weights, batch order).
     :param threads: torch CPU threads while training.
+    :param features: what the network reads of the filter bank (:data:`BANK_FEATURES`).
     """
 
     hidden: int = 32
@@ -92,6 +95,7 @@ class TrainSettings:
     batch: int = 2048
     seed: int = 0
     threads: int = 1
+    features: str = "process"
 
 
 @dataclass
@@ -101,7 +105,7 @@ class StreamingBeliefModel:
     :param net: the per-block network.
     :param inputs: the input set's name (a key of :data:`INPUTS`).
     :param channels: the channel names it reads, in order.
-    :param input_mean: (D,) training mean of the filter bank's outputs.
+    :param input_mean: (D,) training mean of the filter bank's outputs it reads.
     :param input_std: (D,) their training scale.
     :param prior: (3,) training class frequencies: the belief before the first complete block.
     :param settings: how it was trained.
@@ -117,15 +121,24 @@ class StreamingBeliefModel:
 
     def inputs_of(self, signals: np.ndarray) -> np.ndarray:
         """The network's normalised inputs (n_blocks, D) for a raw (T, C) stream of :attr:`channels`."""
-        return _bank_inputs([signals], self.input_mean, self.input_std)[0]
+        return self.normalise(_bank_outputs([signals], self.channels)[0])
+
+    def normalise(self, bank: np.ndarray) -> np.ndarray:
+        """The network's inputs (..., D), float32, from filter-bank outputs (..., width)."""
+        return ((bank[..., self.columns] - self.input_mean) / self.input_std).astype(np.float32)
+
+    @cached_property
+    def columns(self) -> np.ndarray:
+        """The filter-bank outputs the network reads (:meth:`FilterBank.columns`)."""
+        return FilterBank(self.channels, 0).columns(self.settings.features)
 
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
         row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
-        inputs = _bank_inputs(streams, self.input_mean, self.input_std)
-        lengths = [len(x) for x in inputs]
+        outputs = _bank_outputs(streams, self.channels)
+        lengths = [len(x) for x in outputs]
         with torch.no_grad():
-            logits = self.net(torch.from_numpy(np.concatenate(inputs).astype(np.float32)))
+            logits = self.net(torch.from_numpy(self.normalise(np.concatenate(outputs))))
         proba = torch.softmax(logits.double(), dim=-1).numpy()
         bounds = np.cumsum([0] + lengths)
         return [
@@ -138,11 +151,8 @@ class StreamingBeliefModel:
         return StreamingScorer(self)
 
 
-def _bank_inputs(
-    streams: Sequence[np.ndarray], mean: np.ndarray | None, std: np.ndarray | None
-) -> list[np.ndarray]:
-    out = filter_bank([block_features(s) for s in streams])
-    return out if mean is None else [(o - mean) / std for o in out]
+def _bank_outputs(streams: Sequence[np.ndarray], channels: Sequence[str]) -> list[np.ndarray]:
+    return filter_bank([block_features(s) for s in streams], channels)
 
 
 def episode_streams(dataset: Dataset | Sequence[Episode], channels: Sequence[str]) -> list:
@@ -179,7 +189,8 @@ def train_model(
     if len(episodes) == 0:
         raise ValueError("no training episodes")
     labels = np.array([e.label for e in episodes])
-    raw = _bank_inputs(episode_streams(episodes, channels), None, None)
+    columns = FilterBank(channels, 0).columns(settings.features)
+    raw = [o[:, columns] for o in _bank_outputs(episode_streams(episodes, channels), channels)]
     stacked = np.concatenate(raw)
     mean, std = stacked.mean(axis=0), stacked.std(axis=0) + 1e-6
     x = torch.from_numpy(((stacked - mean) / std).astype(np.float32))
@@ -290,7 +301,7 @@ class StreamingScorer:
     def __init__(self, model: StreamingBeliefModel) -> None:
         self.model = model
         c = len(model.channels)
-        self._bank = FilterBank(FEATURES_PER_CHANNEL * c, 1)
+        self._bank = FilterBank(model.channels, 1)
         self._sum = np.zeros(c)
         self._sq = np.zeros(c)
         self.reset()
@@ -329,9 +340,8 @@ class StreamingScorer:
         if self._first is None:
             self._first = mean
         bank = self._bank.push(np.concatenate([mean, std, mean - self._first])[None])[0]
-        x = ((bank - self.model.input_mean) / self.model.input_std).astype(np.float32)
         with torch.no_grad():
-            logits = self.model.net(torch.from_numpy(x))
+            logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
         self.proba = torch.softmax(logits.double(), dim=-1).numpy()
         self._sum[:], self._sq[:], self._filled = 0.0, 0.0, 0
         self.blocks += 1

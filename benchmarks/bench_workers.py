@@ -36,21 +36,24 @@ def _load() -> str:
 
 
 def _matmuls(_: int) -> float:
-    """CPU seconds of a fixed one-thread torch workload."""
+    """Wall seconds of a fixed one-thread torch workload."""
     torch.set_num_threads(1)
     a = torch.randn(256, 256, generator=torch.Generator().manual_seed(0))
     start = time.perf_counter()
-    for _ in range(1500):
+    for _ in range(4000):
         a @ a
     return time.perf_counter() - start
 
 
-def ceiling(n: int) -> float:
-    """The most n processes can speed up a one-thread torch job here: n x alone / together."""
+def ceiling(n: int, repeats: int = 3) -> float:
+    """The most n processes can speed up a one-thread torch job here: n x alone / together.
+
+    Each timing is the best of ``repeats``, so a burst of other load counts once at most.
+    """
     with multiprocessing.get_context("spawn").Pool(n) as pool:
         pool.map(_matmuls, range(n))  # start and warm every process first
-        alone = pool.apply(_matmuls, (0,))
-        together = max(pool.map(_matmuls, range(n)))
+        alone = min(pool.apply(_matmuls, (0,)) for _ in range(repeats))
+        together = min(max(pool.map(_matmuls, range(n))) for _ in range(repeats))
     return n * alone / together
 
 
@@ -62,7 +65,7 @@ def main() -> None:
     settings = SearchSettings(folds=3, epochs=5, preprocessing={"segments": 50}, max_params=100_000)
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
     print(f"{available_cores()} cores; load average (1, 5, 15 min) before: {_load()}")
-    walls = {}
+    walls, searching = {}, {}
     for key, n, threads in (("1", 1, None), (str(args.workers), args.workers, None), ("1x1", 1, 1)):
         with tempfile.TemporaryDirectory() as tmp:
             job = WorkerJob(
@@ -71,6 +74,7 @@ def main() -> None:
             start = time.perf_counter()
             stats = run_workers(job, n, None, processes=True, threads=threads)
             walls[key] = time.perf_counter() - start
+        searching[key] = max(s.wall_seconds for s in stats)  # without the processes' start
         print(f"{n} worker(s), {stats[0].threads} thread(s) each: {walls[key]:.1f} s wall")
         for s in stats:
             print(
@@ -82,6 +86,11 @@ def main() -> None:
     n = str(args.workers)
     print(f"speed-up {n} workers / 1 worker: {walls['1'] / walls[n]:.2f}x (goal >= 1.7x)")
     print(f"speed-up {n} workers / 1 one-thread worker: {walls['1x1'] / walls[n]:.2f}x")
+    print(
+        f"searching only (the workers' own wall time, without starting the processes and "
+        f"loading the data: {walls[n] - searching[n]:.1f} s of the {n}-worker run): "
+        f"{searching['1'] / searching[n]:.2f}x over 1 worker"
+    )
     print(
         f"ceiling: {n} one-thread torch processes at once do {top:.2f}x the work of one "
         f"alone on this machine; the study reached {walls['1'] / walls[n] / top:.0%} of it"

@@ -19,6 +19,7 @@ from agents.common.belief import apply_temperature
 from agents.stopping import WAIT, Rule
 from classifiers.stream_features import BLOCK, FilterBank
 from classifiers.streaming import StreamingBeliefModel
+from collar_gym.data import CLASSES
 from collar_gym.envs.actions import WAIT as WAIT_ACTION
 from collar_gym.envs.actions import verdict_action
 
@@ -72,9 +73,10 @@ def run_pins(
             costs[state["pin"]] -= reward
             if state["first"] and info["attempt_ended"]:
                 first[state["pin"]] = {
-                    "step": state["k"], "verdict": ("mounted", "not_mounted", "jammed").index(info["verdict"]),
+                    "step": state["k"],
+                    "verdict": CLASSES.index(info["verdict"]),
                     "time": info["decision_time"],
-                }  # fmt: skip
+                }
                 state["first"] = False
             state["k"] += 1
             if done or truncated:

@@ -225,8 +225,10 @@ def run_benchmark(
         stage(f"beliefs {inputs}", t0)
         t0 = time.perf_counter()
         fitted_info = {"calibration": calibration}
+        fitted_forms: dict[str, Formulation] = {}  # the formulations with their fitted retry value
         for form, f in formulations.items():
             fitted = fit_rules(oof, f)
+            fitted_forms[form] = fitted.formulation
             fitted_info[form] = {
                 "retry_value": fitted.formulation.retry_value,
                 "threshold": {"threshold": fitted.rules["threshold"].threshold, "k": fitted.rules["threshold"].k},
@@ -261,10 +263,7 @@ def run_benchmark(
                 clf, length = peers.fit_peer(peer, fitting, INPUTS[inputs])
                 for set_name, eps in sets.items():
                     rule = peers.peer_rule(peer, clf, length, eps, INPUTS[inputs])
-                    for form, f in formulations.items():
-                        f_fit = Formulation(
-                            form, f.line, results["fitted"][inputs][form]["retry_value"]
-                        )
+                    for form, f_fit in fitted_forms.items():
                         record(
                             form,
                             set_name,
@@ -279,22 +278,19 @@ def run_benchmark(
             from agents import rl_line
 
             t0 = time.perf_counter()
-            agents = rl_line.train_agents(
-                oof, cf, calibration, fitting, config, out / "rl", progress=progress
-            )
+            agents = rl_line.train_agents(oof, fitting, config, out / "rl", progress=progress)
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
                 for agent_name, agent in agents.items():
                     steps, verdicts, pin_costs = rl_line.evaluate_agent(
                         agent, eps, tr, RETRY_SEEDS[set_name], fitting
                     )
-                    f = Formulation(
-                        "pin",
-                        formulations["pin"].line,
-                        results["fitted"][inputs]["pin"]["retry_value"],
-                    )
                     summary, _ = score(
-                        tr, steps, verdicts, f, retry_positions(tr, RETRY_SEEDS[set_name])
+                        tr,
+                        steps,
+                        verdicts,
+                        fitted_forms["pin"],
+                        retry_positions(tr, RETRY_SEEDS[set_name]),
                     )
                     mean, low, high = mean_ci(pin_costs)
                     summary["mean_cost"], summary["cost_ci95"] = mean, [low, high]

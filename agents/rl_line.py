@@ -21,6 +21,7 @@ TensorBoard logs and ``learning_curve.png``.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -212,9 +213,7 @@ def learning_curve(folder: Path, config: RLConfig) -> Path:
     return path
 
 
-def train_agents(
-    oof: TraceArrays, cf, calibration: dict, fitting, config, out: Path, progress=print
-) -> dict:
+def train_agents(oof: TraceArrays, fitting, config, out: Path, progress=print) -> dict:
     """The benchmark's agents: MaskablePPO for each seed of ``config.rl_seeds``, DQN for the first."""
     episodes = Dataset(list(fitting))
     agents = {}
@@ -244,11 +243,12 @@ def evaluate_agent(
     plan = retry_plan(traces.ids, retry_seed)
     envs = [make_line_env(data, traces, 1.0, mask=True) for _ in range(min(n_envs, len(traces)))]
 
+    # DQN takes no masks: its wrapper (mask=True) turns masked verdicts into waits
+    masked = "action_masks" in inspect.signature(model.predict).parameters
+
     def act(obs: np.ndarray, masks: np.ndarray) -> np.ndarray:
-        try:
-            actions, _ = model.predict(obs, deterministic=True, action_masks=masks)
-        except TypeError:  # DQN takes no masks: the wrapper turns masked verdicts into waits
-            actions, _ = model.predict(obs, deterministic=True)
+        extra = {"action_masks": masks} if masked else {}
+        actions, _ = model.predict(obs, deterministic=True, **extra)
         return np.asarray(actions)
 
     pins = [(eid, plan[i]) for i, eid in enumerate(traces.ids)]

@@ -14,7 +14,7 @@ these arrays; :mod:`agents.batched` plays the same rules through the environment
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -61,21 +61,9 @@ class TraceArrays:
     def __len__(self) -> int:
         return len(self.ids)
 
-    def subset(self, index: Sequence[int] | np.ndarray) -> TraceArrays:
-        """The traces of some episodes (positions)."""
-        i = np.asarray(index, dtype=np.int64)
-        return TraceArrays(
-            [self.ids[j] for j in i], self.labels[i], self.raw[i], self.cal[i], self.times[i],
-            self.ready[i], self.last[i], self.duration[i], self.onset[i],
-        )  # fmt: skip
-
     def recalibrate(self, temperature: float, bias: np.ndarray | None) -> TraceArrays:
         """The same traces with another calibration of :attr:`raw`."""
-        cal = apply_temperature(self.raw, temperature, bias)
-        return TraceArrays(
-            self.ids, self.labels, self.raw, cal, self.times, self.ready, self.last,
-            self.duration, self.onset,
-        )  # fmt: skip
+        return replace(self, cal=apply_temperature(self.raw, temperature, bias))
 
 
 def trace_arrays(

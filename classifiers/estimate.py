@@ -32,6 +32,7 @@ from classifiers.cv import RunSpec, train_and_score
 from classifiers.models import build_model, default_params, search_space
 from classifiers.placement import available_cores, threads_per_worker
 from classifiers.progress import format_seconds
+from classifiers.report_tables import markdown_table
 from classifiers.search import model_input_shape
 from classifiers.slots import slot_sampler
 from classifiers.study import StudyConfig, prepare
@@ -87,16 +88,13 @@ class Estimate:
 
     def table(self, max_workers: int, machines: int) -> str:
         """Wall times, one row per worker count 1..``max_workers``, a column per machine count."""
-        head = (
-            "| workers per machine | "
-            + " | ".join(f"{m} machine{'s' if m > 1 else ''}" for m in range(1, machines + 1))
-            + " |"
+        counts = range(1, machines + 1)
+        header = ["workers per machine"] + [f"{m} machine{'s' if m > 1 else ''}" for m in counts]
+        rows = (
+            [str(w)] + [format_seconds(self.wall(w, m)) for m in counts]
+            for w in range(1, max_workers + 1)
         )
-        rows = [head, "|---|" + "---|" * machines]
-        for w in range(1, max_workers + 1):
-            cells = [format_seconds(self.wall(w, m)) for m in range(1, machines + 1)]
-            rows.append(f"| {w} | " + " | ".join(cells) + " |")
-        return "\n".join(rows)
+        return markdown_table(header, rows)
 
 
 def _first_draw(model: str, config: StudyConfig, channels: tuple[str, ...]) -> dict:
@@ -144,8 +142,8 @@ def time_folds(
     x, y = pipeline.fit_select(fit)
     pipeline.transform(val)
     prep = time.perf_counter() - start
-    base = len(apply_treatment(timed, x, y, config.seed)[1])
-    rows = {t: len(apply_treatment(t, x, y, config.seed)[1]) / base for t in config.treatments}
+    n_rows = {t: len(apply_treatment(t, x, y, config.seed)[1]) for t in config.treatments}
+    rows = {t: n / n_rows[timed] for t, n in n_rows.items()}
     saved = torch.get_num_threads()
     torch.set_num_threads(threads)
     timings = []

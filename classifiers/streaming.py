@@ -119,10 +119,6 @@ class StreamingBeliefModel:
     prior: np.ndarray
     settings: TrainSettings = field(default_factory=TrainSettings)
 
-    def inputs_of(self, signals: np.ndarray) -> np.ndarray:
-        """The network's normalised inputs (n_blocks, D) for a raw (T, C) stream of :attr:`channels`."""
-        return self.normalise(_bank_outputs([signals], self.channels)[0])
-
     def normalise(self, bank: np.ndarray) -> np.ndarray:
         """The network's inputs (..., D), float32, from filter-bank outputs (..., width)."""
         return ((bank[..., self.columns] - self.input_mean) / self.input_std).astype(np.float32)

@@ -149,7 +149,7 @@ class LineCosts:
         labels, verdicts = np.asarray(labels, np.int64), np.asarray(verdicts, np.int64)
         accept = verdicts == MOUNTED
         end = np.where(accept, durations, np.minimum(decision_times, durations))
-        past = np.where(np.isnan(onsets), 0.0, np.maximum(0.0, end - np.nan_to_num(onsets)))
+        past = np.where(np.isnan(onsets), 0.0, np.maximum(0.0, end - onsets))
         return {
             "cost_time": self.time_cost * end,
             "cost_collar": np.full(len(labels), self.collar_cost),

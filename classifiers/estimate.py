@@ -1,7 +1,8 @@
 """How long a study run will take, from one timed fold of each model on the data at hand.
 
 :func:`estimate_run` trains, for each model of the grid, the configuration its studies
-draw first (slot 0, :mod:`classifiers.slots`) on the first cross-validation fold, with
+draw first (slot 0, the model's default configuration: :mod:`classifiers.slots`) on the
+first cross-validation fold, with
 the first treatment and input set of the grid and the torch threads a worker would get,
 and extrapolates:
 
@@ -16,7 +17,8 @@ and extrapolates:
 
 It is an upper estimate where the pruner stops trials early (the timed fold runs to its
 end) and a rough one everywhere: configurations differ in size by orders of magnitude
-and one draw stands for all of a model's; other input sets differ in channels only.
+and the default one, smaller than most of Table 1's, stands for all of a model's; other
+input sets differ in channels only.
 """
 
 from __future__ import annotations

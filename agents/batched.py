@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from agents.common.belief import apply_temperature
-from agents.stopping import WAIT, Rule
+from agents.stopping import WAIT, PinPlay, Rule
 from classifiers.stream_features import BLOCK, FilterBank
 from classifiers.streaming import StreamingBeliefModel
 from collar_gym.data import CLASSES
@@ -28,19 +28,22 @@ def run_pins(
     envs: Sequence,
     pins: Sequence[tuple[str, Sequence[str]]],
     act: Callable[[np.ndarray, np.ndarray], np.ndarray] | BatchActor,
-) -> tuple[list[dict], np.ndarray]:
-    """Play every pin once; return each pin's first-attempt decision and its cost.
+) -> tuple[list[dict], PinPlay]:
+    """Play every pin once; return each pin's first-attempt decision and what the pins gave.
 
     :param envs: environments (``CollarScrewLine-v0``, possibly wrapped, reward scale 1).
     :param pins: ``(first attempt id, retry ids)`` per pin.
     :param act: ``(stacked observations (m, ...), masks (m, 4)) -> actions (m,)`` for the
         m busy environments (in index order), or a :class:`BatchActor`.
-    :return: per pin ``{"step", "verdict", "time"}`` of its first attempt, and (n_pins,) costs.
+    :return: per pin ``{"step", "verdict", "time"}`` of its first attempt, and the pins'
+        costs, attempts and manual rework as played.
     """
     if isinstance(act, BatchActor):
         act.start(len(envs))
     queue = list(range(len(pins)))[::-1]
     costs = np.zeros(len(pins))
+    attempts = np.zeros(len(pins), np.int64)
+    rework = np.zeros(len(pins), bool)
     first: list[dict] = [{} for _ in pins]
     busy: dict[int, dict] = {}  # env index -> the pin it works on
     obs: dict[int, np.ndarray] = {}
@@ -71,6 +74,7 @@ def run_pins(
             obs[e], reward, done, truncated, info = envs[e].step(int(a))
             fresh[e] = info["attempt_ended"]
             costs[state["pin"]] -= reward
+            attempts[state["pin"]] += info["attempt_ended"]
             if state["first"] and info["attempt_ended"]:
                 first[state["pin"]] = {
                     "step": state["k"],
@@ -80,9 +84,10 @@ def run_pins(
                 state["first"] = False
             state["k"] += 1
             if done or truncated:
+                rework[state["pin"]] = info.get("manual_rework", False)
                 del busy[e]
                 start(e)
-    return first, costs
+    return first, PinPlay(costs=costs, attempts=attempts, manual_rework=rework)
 
 
 class BatchActor:

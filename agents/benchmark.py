@@ -36,7 +36,6 @@ import numpy as np
 
 from agents import peers
 from agents.calibration import fit_bias_corrected
-from agents.evaluation import mean_ci
 from agents.scoring import paired, score
 from agents.stopping import Formulation, Oracle, Rule, decide, fit_rules, retry_positions
 from agents.trace_arrays import TraceArrays, trace_arrays
@@ -282,18 +281,19 @@ def run_benchmark(
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
                 for agent_name, agent in agents.items():
-                    steps, verdicts, pin_costs = rl_line.evaluate_agent(
+                    steps, verdicts, played = rl_line.evaluate_agent(
                         agent, eps, tr, RETRY_SEEDS[set_name], fitting
                     )
-                    summary, _ = score(
+                    # every figure of the row from the environment's play: the first
+                    # attempts' decisions and the pins (an agent may decide a retry otherwise)
+                    summary, pin_costs = score(
                         tr,
                         steps,
                         verdicts,
                         fitted_forms["pin"],
                         retry_positions(tr, RETRY_SEEDS[set_name]),
+                        played,
                     )
-                    mean, low, high = mean_ci(pin_costs)
-                    summary["mean_cost"], summary["cost_ci95"] = mean, [low, high]
                     name = f"{agent_name}[{inputs}]"
                     results["sets"][set_name]["policies"][name] = summary
                     costs[("pin", set_name)][name] = pin_costs

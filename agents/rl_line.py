@@ -33,6 +33,7 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from agents.common.rl_config import RLConfig, learn
+from agents.stopping import PinPlay
 from agents.trace_arrays import STRIDE, TraceArrays
 from collar_gym.data import PHASES, Dataset
 from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
@@ -229,13 +230,14 @@ def train_agents(oof: TraceArrays, fitting, config, out: Path, progress=print) -
 
 def evaluate_agent(
     model, episodes, traces: TraceArrays, retry_seed: int, fitting=(), n_envs: int = 64
-):
+) -> tuple[np.ndarray, np.ndarray, PinPlay]:
     """Play every pin of ``episodes`` (pin ``i`` starts with episode ``i``, retries from the
     fixed plan), all envs acting in one batched forward per step.
 
     :param fitting: episodes added to the replayed dataset (its split gives the environment
         its normalisation, which the belief observation does not read).
-    :return: first attempts' decision steps and verdicts, and the per-pin costs.
+    :return: first attempts' decision steps and verdicts, and the pins as played (costs,
+        attempts, manual rework).
     """
     from agents.batched import run_pins
 
@@ -252,7 +254,7 @@ def evaluate_agent(
         return np.asarray(actions)
 
     pins = [(eid, plan[i]) for i, eid in enumerate(traces.ids)]
-    first, costs = run_pins(envs, pins, act)
+    first, played = run_pins(envs, pins, act)
     steps = np.array([first[i]["step"] for i in range(len(pins))])
     verdicts = np.array([first[i]["verdict"] for i in range(len(pins))])
-    return steps, verdicts, costs
+    return steps, verdicts, played

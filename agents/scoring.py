@@ -4,10 +4,12 @@
 :class:`~agents.stopping.Formulation` and summarises them with
 :func:`agents.evaluation.summarise` (mounted precision, jammed recall, every class's
 recall, earliness, harmonic mean, abort rate, jam delay after onset, detection times),
-with ``mean_cost`` and ``cost_ci95`` per pin at the pin level (pin ``i`` starts with
-episode ``i`` and retries with the set's fixed :func:`~collar_gym.envs.retry_plan`) and
-per attempt for the single-attempt costs. Classification figures are over the set's
-episodes (each pin's first attempt).
+with ``mean_cost``, ``cost_ci95``, ``mean_attempts`` and ``manual_rework_rate`` per pin
+at the pin level (pin ``i`` starts with episode ``i`` and retries with the set's fixed
+:func:`~collar_gym.envs.retry_plan`; all four from one play of the pins, the decisions'
+own or an environment's) and ``mean_cost``, ``cost_ci95`` per attempt for the
+single-attempt costs. Classification figures are over the set's episodes (each pin's
+first attempt).
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.evaluation import EpisodeResult, mean_ci, summarise
-from agents.stopping import Formulation, decision_times
+from agents.stopping import Formulation, PinPlay, decision_times
 from agents.trace_arrays import TraceArrays
 from collar_gym.costs import TaskCosts
 
@@ -50,11 +52,18 @@ def score(
     verdicts: np.ndarray,
     formulation: Formulation,
     plan: np.ndarray,
+    played: PinPlay | None = None,
 ) -> tuple[dict, np.ndarray]:
     """The summary of decisions on ``traces`` and the per-pin (or per-attempt) costs.
 
     :param steps: each episode's decision step; ``verdicts``: its verdict.
     :param plan: (N, max_aborts - 1) retry positions (pin level).
+    :param played: the pins as an environment played them (pin level; e.g.
+        :func:`agents.batched.run_pins`'s, with ``steps`` and ``verdicts`` its first
+        attempts'): the source of the pin figures (``mean_cost``, ``cost_ci95``,
+        ``mean_attempts``, ``manual_rework_rate``). None: the pins played from the
+        decisions, each retry decided as its episode's ``verdicts`` entry
+        (:meth:`Formulation.pin_play`).
     """
     times = decision_times(traces, steps)
     results = episode_results(traces, verdicts, times, formulation)
@@ -63,15 +72,13 @@ def score(
         results, TaskCosts(line.single_attempt_matrix(), line.time_cost, line.damage_cost)
     )
     if formulation.name == "pin":
-        costs = formulation.pin_costs(traces, verdicts, times, plan)
-        attempts = np.ones(len(traces))
-        abort = verdicts != 0
-        going = abort.copy()
-        for j in range(plan.shape[1]):
-            attempts += going
-            going = going & abort[plan[:, j]]
-        summary["mean_attempts"] = float(attempts.mean())
-        summary["manual_rework_rate"] = float(going.mean())
+        if played is None:
+            played = formulation.pin_play(traces, verdicts, times, plan)
+        costs = played.costs
+        summary["mean_attempts"] = float(np.mean(played.attempts))
+        summary["manual_rework_rate"] = float(np.mean(played.manual_rework))
+    elif played is not None:
+        raise ValueError("played pins are scored at the pin level: use Formulation('pin')")
     else:
         costs = np.array([r.cost for r in results])
     mean, low, high = mean_ci(costs)

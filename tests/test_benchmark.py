@@ -7,13 +7,20 @@ import json
 import numpy as np
 import pytest
 
-from agents import peers, report_benchmark
-from agents.benchmark import BenchmarkConfig, run_benchmark
+from agents import peers, report_benchmark, rl_line
+from agents.benchmark import RETRY_SEEDS, BenchmarkConfig, run_benchmark
 from agents.common.rl_config import RLConfig
-from agents.rl_line import BeliefTrajectory, evaluate_agent, line_config, make_line_env, train
+from agents.rl_line import (
+    HISTORY,
+    BeliefTrajectory,
+    evaluate_agent,
+    line_config,
+    make_line_env,
+    train,
+)
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
-from collar_gym.data import Dataset
+from collar_gym.data import PHASES, Dataset
 from tests.conftest import make_episode
 
 OUTCOMES = ["mounted"] * 18 + ["not_mounted"] * 8 + ["jammed"] * 4
@@ -54,6 +61,47 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert results["protocol"]["version"] == 1
 
 
+class _AbortFirstAcceptRetries:
+    """An RL-like agent: aborts the pin's first attempt at contact, accepts every retry
+    (its observation tells the attempts aborted so far), so the pins it plays differ from
+    those its first attempts' verdicts give when each retry is decided as a first attempt."""
+
+    def predict(self, obs, deterministic=True, action_masks=None):
+        first = obs[:, 3 * HISTORY + 1 + len(PHASES)] == 0
+        return np.where(first & action_masks[:, 2], 2, 0), None
+
+
+def test_rl_rows_take_every_figure_from_the_environment_play(tmp_path, bench_data, monkeypatch):
+    data, fresh = bench_data
+    played = {}
+
+    def evaluate(agent, episodes, traces, retry_seed, fitting):
+        out = evaluate_agent(agent, episodes, traces, retry_seed, fitting)
+        played[retry_seed] = out[2]
+        return out
+
+    monkeypatch.setattr(
+        rl_line, "train_agents", lambda *a, **k: {"rl_ppo_s0": _AbortFirstAcceptRetries()}
+    )
+    monkeypatch.setattr(rl_line, "evaluate_agent", evaluate)
+    results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None,
+                            overrides={"rl": True, "inputs": ("ft+kin",)})  # fmt: skip
+    for set_name, seed in RETRY_SEEDS.items():
+        row = results["sets"][set_name]["policies"]["rl_ppo_s0[ft+kin]"]
+        assert row["abort_rate"] > 0.5  # it aborted first attempts, which the traces would retry
+        assert row["manual_rework_rate"] == 0.0  # but it accepts every retry
+        assert 1.0 < row["mean_attempts"] <= 2.0
+        play = played[seed]
+        assert not play.manual_rework.any() and play.attempts.max() == 2
+        assert row["mean_attempts"] == pytest.approx(play.attempts.mean())
+        assert row["mean_cost"] == pytest.approx(play.costs.mean())
+        reference = results["sets"][set_name]["policies"]["full_length[ft+kin]"]
+        # paired to the reference's costs on the same pins
+        assert row["paired_cost_difference"][0] == pytest.approx(
+            play.costs.mean() - reference["mean_cost"]
+        )
+
+
 def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, bench_data):
     data, fresh = bench_data
     model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
@@ -72,8 +120,9 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     assert (tmp_path / "ppo" / "learning_curve.png").exists()
     assert any((tmp_path / "ppo" / "tensorboard").iterdir())
     fresh_traces = trace_arrays(list(fresh), model=model)
-    steps, verdicts, costs = evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data))
-    assert len(costs) == len(fresh) and np.all(costs > 0) and np.all(steps >= 0)
+    steps, verdicts, played = evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data))
+    assert len(played.costs) == len(fresh) and np.all(played.costs > 0) and np.all(steps >= 0)
+    assert np.all((played.attempts >= 1) & (played.attempts <= 3))
     assert isinstance(env, BeliefTrajectory)
 
 

@@ -119,12 +119,14 @@ def test_trace_costs_equal_the_environment_costs(small_dataset, traces):
         out = rule.step(None, None, cal, t, obs[:, -2] > 0.5, obs[:, -1] > 0.5)
         return np.where(out < 0, 0, out + 1)
 
-    first, env_costs = run_pins(envs, [(e, plan_ids[i]) for i, e in enumerate(traces.ids)], act)
+    first, played = run_pins(envs, [(e, plan_ids[i]) for i, e in enumerate(traces.ids)], act)
     steps, verdicts = decide(rule, traces)
-    trace_costs = fitted.formulation.pin_costs(
+    traced = fitted.formulation.pin_play(
         traces, verdicts, decision_times(traces, steps), retry_positions(traces, seed)
     )
-    assert np.allclose(env_costs, trace_costs)
+    assert np.allclose(played.costs, traced.costs)
+    assert played.attempts.tolist() == traced.attempts.tolist()
+    assert played.manual_rework.tolist() == traced.manual_rework.tolist()
     assert [f["verdict"] for f in first] == verdicts.tolist()
     assert [f["step"] for f in first] == steps.tolist()
     assert first[0]["time"] == pytest.approx(steps[0] * STRIDE * SAMPLE_PERIOD)
@@ -148,10 +150,10 @@ def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset)
         actor = StreamingRuleActor(
             model, 0.7, None, rule, envs[0].mean, envs[0].std, envs[0].period
         )
-        first, env_costs = run_pins(envs, pins, actor)
+        first, played = run_pins(envs, pins, actor)
         steps, verdicts = decide(rule, traces)
         trace_costs = fitted.formulation.pin_costs(
             traces, verdicts, decision_times(traces, steps), retry_positions(traces, seed)
         )
         assert [f["verdict"] for f in first] == verdicts.tolist(), name
-        assert np.allclose(env_costs, trace_costs), name
+        assert np.allclose(played.costs, trace_costs), name

@@ -10,7 +10,7 @@ objects through ``CollarScrewLine-v0`` (a test checks both charge the same).
 
 Two cost formulations (:class:`Formulation`), both from :class:`~collar_gym.costs.LineCosts`:
 ``"pin"`` (an abort is followed by a fresh attempt, manual rework after ``max_aborts``;
-:meth:`Formulation.pin_costs`) and ``"single"`` (``CollarScrew-v0``'s matrix). A rule's
+:meth:`Formulation.pin_play`) and ``"single"`` (``CollarScrew-v0``'s matrix). A rule's
 verdict is the Bayes verdict under the calibrated belief and the single-attempt matrix
 with the retry priced at ``retry_value``: for the pin level that is the pin's own
 expected cost, found as a fixed point on the fitting traces (:func:`fit_retry_value`).
@@ -55,7 +55,7 @@ from agents.stopping.cost_aware import (
     fit_cost_aware,
 )
 from agents.stopping.fitting import FIT_SEED, FittedRules, fit_retry_value, fit_rules
-from agents.stopping.formulation import Formulation, realised_grid, retry_positions
+from agents.stopping.formulation import Formulation, PinPlay, realised_grid, retry_positions
 from agents.stopping.lsmc import LeastSquaresStopping, fit_lsmc, lsmc_features
 from agents.stopping.rule import WAIT, Rule, decide, decision_times, mean_pin_cost
 from agents.stopping.threshold import KS, THRESHOLDS, Threshold, fit_threshold
@@ -76,6 +76,7 @@ __all__ = [
     "FullLength",
     "LeastSquaresStopping",
     "Oracle",
+    "PinPlay",
     "Rule",
     "Scheduled",
     "Threshold",

@@ -12,6 +12,20 @@ from collar_gym.envs.collar_screw_line import retry_plan
 
 
 @dataclass(frozen=True)
+class PinPlay:
+    """What a play of pins gave, per pin (pin ``i`` starts with attempt ``i``).
+
+    :param costs: (N,) the pin's cost.
+    :param attempts: (N,) the attempts made on it.
+    :param manual_rework: (N,) bools: every attempt was aborted, an operator mounted it.
+    """
+
+    costs: np.ndarray
+    attempts: np.ndarray
+    manual_rework: np.ndarray
+
+
+@dataclass(frozen=True)
 class Formulation:
     """How decisions are charged: ``"pin"`` or ``"single"`` (see the module docstring).
 
@@ -70,21 +84,32 @@ class Formulation:
     def pin_costs(
         self, traces: TraceArrays, verdicts: np.ndarray, times: np.ndarray, plan: np.ndarray
     ) -> np.ndarray:
-        """Per pin: pin ``i`` starts with attempt ``i`` and retries with ``plan[i]`` (positions).
+        """Per pin, the cost of :meth:`pin_play`."""
+        return self.pin_play(traces, verdicts, times, plan).costs
+
+    def pin_play(
+        self, traces: TraceArrays, verdicts: np.ndarray, times: np.ndarray, plan: np.ndarray
+    ) -> PinPlay:
+        """The pins played from per-attempt decisions: pin ``i`` starts with attempt ``i``
+        and retries with ``plan[i]`` (positions).
 
         Attempts are added until one is accepted or ``max_aborts`` are aborted (then the
-        manual rework). The same decisions per attempt as the environment would reach.
+        manual rework). The same decisions per attempt as the environment would reach for
+        a policy that decides on an attempt as it does on its first.
         """
         own = self.attempt_costs(traces, verdicts, times)
         abort = verdicts != MOUNTED
         sequence = np.concatenate([np.arange(len(traces))[:, None], plan], axis=1)
         total = np.zeros(len(traces))
+        attempts = np.zeros(len(traces), np.int64)
         going = np.ones(len(traces), bool)
         for j in range(self.line.max_aborts):
             a = sequence[:, j]
             total += np.where(going, own[a], 0.0)
+            attempts += going
             going &= abort[a]
-        return total + np.where(going, self.line.manual_rework_cost, 0.0)
+        total += np.where(going, self.line.manual_rework_cost, 0.0)
+        return PinPlay(costs=total, attempts=attempts, manual_rework=going)
 
 
 def retry_positions(

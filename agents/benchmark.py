@@ -191,13 +191,14 @@ def run_benchmark(
     costs: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     decisions: dict[tuple[str, str], dict[str, tuple]] = {}
     set_traces: dict[tuple[str, str], TraceArrays] = {}
+    plans: dict[tuple[str, str], np.ndarray] = {}  # retry positions per (inputs, set)
 
     def record(
-        form: str, set_name: str, name: str, rule: Rule, traces: TraceArrays, f: Formulation
+        form: str, inputs: str, set_name: str, name: str, rule: Rule, f: Formulation
     ) -> None:
-        plan = retry_positions(traces, RETRY_SEEDS[set_name])
+        traces = set_traces[(inputs, set_name)]
         steps, verdicts = decide(rule, traces)
-        summary, c = score(traces, steps, verdicts, f, plan)
+        summary, c = score(traces, steps, verdicts, f, plans[(inputs, set_name)])
         results[blocks[form]][set_name]["policies"][name] = summary
         costs.setdefault((form, set_name), {})[name] = c
         decisions.setdefault((form, set_name), {})[name] = (traces, steps, verdicts)
@@ -221,6 +222,7 @@ def run_benchmark(
         }
         for name, tr in tested.items():
             set_traces[(inputs, name)] = tr
+            plans[(inputs, name)] = retry_positions(tr, RETRY_SEEDS[name])
         stage(f"beliefs {inputs}", t0)
         t0 = time.perf_counter()
         fitted_info = {"calibration": calibration}
@@ -240,16 +242,17 @@ def run_benchmark(
                     if shared and inputs != config.inputs[0]:
                         continue
                     name = rule_name if shared else f"{rule_name}[{inputs}]"
-                    record(form, set_name, name, rule, tr, fitted.formulation)
+                    record(form, inputs, set_name, name, rule, fitted.formulation)
                 if inputs == config.inputs[0]:
                     record(
-                        form, set_name, "oracle", Oracle(labels=tr.labels), tr, fitted.formulation
-                    )
+                        form, inputs, set_name, "oracle", Oracle(labels=tr.labels),
+                        fitted.formulation,
+                    )  # fmt: skip
                 results[blocks[form]][set_name]["sweep"] += figures_benchmark.sweep(
                     tr,
                     fitted.formulation,
                     inputs,
-                    retry_positions(tr, RETRY_SEEDS[set_name]),
+                    plans[(inputs, set_name)],
                     fitted.rules["threshold"].k,
                 )
         results["fitted"][inputs] = fitted_info
@@ -263,14 +266,7 @@ def run_benchmark(
                 for set_name, eps in sets.items():
                     rule = peers.peer_rule(peer, clf, length, eps, INPUTS[inputs])
                     for form, f_fit in fitted_forms.items():
-                        record(
-                            form,
-                            set_name,
-                            f"{peer}[{inputs}]",
-                            rule,
-                            set_traces[(inputs, set_name)],
-                            f_fit,
-                        )
+                        record(form, inputs, set_name, f"{peer}[{inputs}]", rule, f_fit)
             stage(f"peers {inputs}", t0)
 
         if config.rl and inputs == config.rl_inputs:
@@ -291,7 +287,7 @@ def run_benchmark(
                         steps,
                         verdicts,
                         fitted_forms["pin"],
-                        retry_positions(tr, RETRY_SEEDS[set_name]),
+                        plans[(inputs, set_name)],
                         played,
                     )
                     name = f"{agent_name}[{inputs}]"

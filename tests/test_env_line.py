@@ -180,3 +180,61 @@ def test_sync_vector_env_steps_each_copy_as_alone(small_dataset):
             pins += done
     assert pins >= 10
     envs.close()
+
+
+def _expected_rewards(env, pin: list[tuple[object, list[int]]], rework: bool) -> list[float]:
+    """A pin's rewards by hand: each wait charges its stride of recording, the step that ends
+    an attempt the rest of the attempt's :meth:`LineCosts.attempt_cost` (and the rework)."""
+    c, dt, rewards = DEFAULT_LINE_COSTS, env.stride * SAMPLE_PERIOD, []
+    for episode, actions in pin:
+        waits = len(actions) - 1
+        rewards += [-env.reward_scale * c.time_cost * dt] * waits
+        verdict = actions[-1] - 1 if actions[-1] else 0
+        onset = episode.events.get("jam_onset")
+        terms = c.attempt_cost(episode.label, verdict, waits * dt, episode.duration, onset)
+        rest = sum(terms.values()) - c.time_cost * waits * dt
+        rewards.append(-env.reward_scale * rest)
+    if rework:
+        rewards[-1] -= env.reward_scale * c.manual_rework_cost
+    return rewards
+
+
+def test_reward_sequence_of_seeded_pins(small_dataset):
+    """Two pins under fixed actions: one with a listed jam, abort, retry and early accept,
+    one drawn by the seed that aborts every attempt into the rework."""
+    by_label = {label: [e for e in small_dataset if e.label == label] for label in (0, 1, 2)}
+    jam, failed, mounted = by_label[2][0], by_label[1][0], by_label[0][2]
+    jam.events["jam_onset"] = 0.2  # before the abort: the jam's attempt pays damage
+    try:
+        env = gym.make(ENV_ID, dataset=small_dataset, split="all", window=8, stride=10,
+                       reward_scale=0.5).unwrapped  # fmt: skip
+        first = [(jam, [0, 0, 0, 3]), (failed, [0, 2]), (mounted, [0, 0, 1])]
+        env.reset(seed=7, options={"episode": jam.id, "retries": [failed.id, mounted.id]})
+        rewards, ended, damage = [], [], []
+        for _, actions in first:
+            for a in actions:
+                _, reward, done, _, info = env.step(a)
+                rewards.append(reward)
+                damage.append(info["cost_damage"])
+        assert done and not info["manual_rework"] and info["attempt"] == 2
+        assert rewards == pytest.approx(_expected_rewards(env, first, False), rel=1e-12)
+        assert damage[3] == pytest.approx(
+            DEFAULT_LINE_COSTS.damage_cost * (3 * env.stride * SAMPLE_PERIOD - 0.2)
+        )
+        assert sum(damage) == damage[3]
+        env.reset(seed=11)
+        actions, rewards, done = [0, 0, 2] * DEFAULT_LINE_COSTS.max_aborts, [], False
+        for a in actions:
+            assert not done
+            _, reward, done, _, info = env.step(a)
+            rewards.append(reward)
+            if info["attempt_ended"]:
+                ended.append(next(e for e in small_dataset if e.id == info["attempt_episode_id"]))
+        assert done and info["manual_rework"]
+        second = [(e, [0, 0, 2]) for e in ended]
+        assert rewards == pytest.approx(_expected_rewards(env, second, True), rel=1e-12)
+        assert -sum(rewards) / env.reward_scale == pytest.approx(
+            sum(a["cost"] for a in info["attempts"]) + DEFAULT_LINE_COSTS.manual_rework_cost
+        )
+    finally:
+        del jam.events["jam_onset"]

@@ -19,6 +19,7 @@ from collar_gym.envs.collar_screw import CollarScrewEnv, Observation
 LINE_COST_TERMS: tuple[str, ...] = (
     "cost_time", "cost_collar", "cost_abort", "cost_defect", "cost_damage", "cost_rework",
 )  # fmt: skip
+_NO_COSTS = dict.fromkeys(LINE_COST_TERMS, 0.0)
 
 
 def retry_plan(
@@ -130,7 +131,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
 
     The keywords go to the inner :class:`~collar_gym.envs.collar_screw.CollarScrewEnv`
     (:attr:`attempt_env`), the one place they are checked; its single-attempt costs
-    (`costs`, `time_cost`, `damage_cost`) are refused: ``line_costs`` prices the pin.
+    (`costs`, `time_cost`, `damage_cost`) are refused: ``line_costs`` prices the pin (the
+    attempt is built with ``line_costs.time_cost``, the rate its waits charge).
 
     ## Vectorized environment
     There is no native vector entry point: ``gym.make_vec("collar_gym:CollarScrewLine-v0",
@@ -163,7 +165,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
         if not np.isfinite(reward_scale) or reward_scale <= 0:
             raise ValueError(f"reward_scale must be a positive number, got {reward_scale!r}")
         self.reward_scale = float(reward_scale)
-        self.attempt_env = CollarScrewEnv(**kwargs)
+        # the attempt charges the line's time_cost for the seconds a wait watches
+        self.attempt_env = CollarScrewEnv(time_cost=self.line_costs.time_cost, **kwargs)
         inner = self.attempt_env
         self.source, self.dataset, self.channels = inner.source, inner.dataset, inner.channels
         self.mean, self.std, self.normaliser = inner.mean, inner.std, inner.normaliser
@@ -179,11 +182,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
             }
         )
         self._over = True
-        self._aborts = 0
         self._retries: list[str] = []
-        self._attempts: list[dict[str, Any]] = []
-        self._charged_time = 0.0
-        self._elapsed = 0.0
+        self._attempts: list[dict[str, Any]] = []  # the pin's ended attempts
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -196,9 +196,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
         if self._retries and self.source != "replay":
             raise ValueError("options['retries'] lists recorded attempts: use source='replay'")
         obs, info = self.attempt_env.reset(seed=seed, options=options or None)
-        self._over, self._aborts, self._attempts = False, 0, []
-        self._charged_time, self._elapsed = 0.0, 0.0
-        return self._observation(obs), info | {"attempt": 0}
+        self._over, self._attempts = False, []
+        return self._observation(obs, 0), info | {"attempt": 0}
 
     def step(
         self, action: int | np.integer
@@ -208,47 +207,51 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
                 "no pin is being worked on (it ended with an accepted attempt or manual rework, "
                 "or reset() was never called): call reset() first"
             )
-        action = action_index(action)
+        if action.__class__ is not int or not 0 <= action < N_ACTIONS:  # fast path: a plain int
+            action = action_index(action)
         inner, costs = self.attempt_env, self.line_costs
-        terms = dict.fromkeys(LINE_COST_TERMS, 0.0)
         if action == WAIT and not inner.at_end:
-            obs, _, _, _, info = inner.step(WAIT)
-            terms["cost_time"] = costs.time_cost * (info["elapsed"] - self._elapsed)
-            self._elapsed = info["elapsed"]
-            self._charged_time += terms["cost_time"]
-            info = {k: v for k, v in info.items() if not k.startswith("cost_")}
-            return self._finish_step(obs, terms, False, info | {"attempt_ended": False})
-        obs, _, _, _, info = inner.step(action)
+            obs, _, _, _, step = inner.step(WAIT)
+            aborts = self.aborts
+            info = {"phase": step["phase"], "episode_id": step["episode_id"],
+                    "elapsed": step["elapsed"], "attempt_ended": False,
+                    **_NO_COSTS, "cost_time": step["cost_time"], "attempt": aborts}  # fmt: skip
+            reward = -self.reward_scale * step["cost_time"]
+            return self._observation(obs, aborts), reward, False, False, info
+        obs, _, _, _, step = inner.step(action)
         episode = inner.played_episode()
-        verdict = CLASSES.index(info["verdict"])
-        t0 = float(episode.time[0])
+        verdict = CLASSES.index(step["verdict"])
         onset = episode.events.get("jam_onset")
         attempt = costs.attempt_cost(
-            episode.label, verdict, float(info["decision_time"]), episode.duration,
-            None if onset is None else onset - t0,
+            episode.label, verdict, float(step["decision_time"]), episode.duration,
+            None if onset is None else onset - float(episode.time[0]),
         )  # fmt: skip
-        attempt["cost_time"] -= self._charged_time  # the seconds watched were charged already
-        terms.update(attempt)
         record = {
             "attempt_episode_id": episode.id,
-            "outcome": info["outcome"],
-            "verdict": info["verdict"],
-            "decision_time": info["decision_time"],
-            "committed": info["committed"],
+            "outcome": step["outcome"],
+            "verdict": step["verdict"],
+            "decision_time": step["decision_time"],
+            "committed": step["committed"],
         }
-        self._attempts.append(record | {"cost": sum(attempt.values()) + self._charged_time})
-        info = {k: v for k, v in info.items() if not k.startswith("cost_")} | record
+        self._attempts.append(record | {"cost": sum(attempt.values())})
+        # the waits charged the seconds watched up to the decision
+        terms = attempt | {"cost_time": attempt["cost_time"] - costs.time_cost * step["elapsed"]}
+        info = {k: v for k, v in step.items() if not k.startswith("cost_")} | record
         info["attempt_ended"] = True
-        self._charged_time, self._elapsed = 0.0, 0.0
-        if verdict == MOUNTED:
-            return self._finish_step(obs, terms, True, info | self._pin_info(False))
-        self._aborts += 1
-        if self._aborts >= costs.max_aborts:
-            terms["cost_rework"] = costs.manual_rework_cost
-            return self._finish_step(obs, terms, True, info | self._pin_info(True))
-        options = {"episode": self._retries.pop(0)} if self._retries else None
-        obs, fresh = inner.reset(options=options)
-        return self._finish_step(obs, terms, False, info | fresh)
+        aborted = verdict != MOUNTED
+        rework = aborted and len(self._attempts) >= costs.max_aborts
+        terms["cost_rework"] = costs.manual_rework_cost if rework else 0.0
+        if not aborted or rework:
+            self._over = True
+            info |= {"attempts": list(self._attempts), "manual_rework": rework}
+        else:
+            options = {"episode": self._retries.pop(0)} if self._retries else None
+            obs, fresh = inner.reset(options=options)
+            info |= fresh
+        aborts = self.aborts
+        info |= terms | {"attempt": aborts}
+        reward = -self.reward_scale * sum(terms.values())
+        return self._observation(obs, aborts), reward, self._over, False, info
 
     def action_masks(self) -> np.ndarray:
         """(4,) bools: waiting always, verdicts only from the attempt's first contact on."""
@@ -279,18 +282,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
     @property
     def aborts(self) -> int:
         """Attempts aborted so far on this pin."""
-        return self._aborts
+        return sum(a["verdict"] != CLASSES[MOUNTED] for a in self._attempts)
 
-    def _pin_info(self, rework: bool) -> dict[str, Any]:
-        self._over = True
-        return {"attempts": list(self._attempts), "manual_rework": rework}
-
-    def _observation(self, obs: Observation) -> Observation:
-        return obs | {"attempt": np.array([self._aborts], dtype=np.float32)}
-
-    def _finish_step(
-        self, obs: Observation, terms: dict[str, float], done: bool, info: dict
-    ) -> tuple[Observation, float, bool, bool, dict[str, Any]]:
-        info = info | terms | {"attempt": self._aborts}
-        reward = -self.reward_scale * sum(terms.values())
-        return self._observation(obs), reward, done, False, info
+    @staticmethod
+    def _observation(obs: Observation, aborts: int) -> Observation:
+        return obs | {"attempt": np.array([aborts], dtype=np.float32)}

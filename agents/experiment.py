@@ -149,7 +149,7 @@ def evaluate(
     results["meta"] = dict(meta or {}) | {"evaluation_seconds": time.perf_counter() - started}
     results["conclusion"] = conclusions(results)
     results |= extra or {}
-    write_report(results, out / "report.md", sections)
+    write_report(results, out / "report.md", sections, costs)
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     progress(f"wrote {out / 'results.json'}, {out / 'report.md'} and figures")
     return results

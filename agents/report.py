@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from agents.evaluation import mean_ci
+from collar_gym.costs import DEFAULT_COSTS, TaskCosts
+from collar_gym.data import SAMPLE_PERIOD
 
 #: The policies that may decide before the end of the recording.
 EARLY: tuple[str, ...] = ("threshold", "cost_aware", "rl")
@@ -124,12 +126,18 @@ def conclusions(results: dict) -> dict[str, dict]:
     }
 
 
-def write_report(results: dict, path: str | Path, sections: Sequence[str] = ()) -> Path:
+def write_report(
+    results: dict,
+    path: str | Path,
+    sections: Sequence[str] = (),
+    costs: TaskCosts = DEFAULT_COSTS,
+) -> Path:
     """Write ``report.md`` from :func:`agents.experiment.evaluate`'s results (left as they are).
 
     :param results: the results, their ``"conclusion"`` included (:func:`conclusions`).
     :param path: the report's path.
     :param sections: Markdown texts appended as they are (e.g. the demo's classifier candidates).
+    :param costs: the costs the results were charged with (the report states them).
     :return: ``path``.
     """
     if "conclusion" not in results:
@@ -151,7 +159,7 @@ def write_report(results: dict, path: str | Path, sections: Sequence[str] = ()) 
         f"alone); NLL {cal['nll_before']:.3f} -> {cal['nll_after']:.3f} ({cal['n_points']} validation steps)",
         f"- threshold policy: threshold {ch['threshold']}, k = {ch['k']} consecutive steps "
         f"(of {len(ch['search'])} pairs tried, least validation mean cost)",
-        f"- every policy decides every {ch['stride']} samples ({ch['stride'] * 0.012:.2f} s)",
+        f"- every policy decides every {ch['stride']} samples ({ch['stride'] * SAMPLE_PERIOD:.2f} s)",
         "",
     ]
     for name, block in results["sets"].items():
@@ -168,8 +176,9 @@ def write_report(results: dict, path: str | Path, sections: Sequence[str] = ()) 
     for name, c in results["conclusion"].items():
         lines += _conclusion_text(name, c, results["sets"][name]["policies"]) + [""]
     lines += [
-        "Costs are the environment's: the cost matrix's entry for the verdict, plus 0.005 per second "
-        "waited and 0.1 per second screwed after a jam's onset (known for simulated jams only). "
+        f"Costs are the environment's: the cost matrix's entry for the verdict, plus "
+        f"{costs.time_cost:g} per second waited and {costs.damage_cost:g} per second screwed "
+        "after a jam's onset (known for simulated jams only). "
         "Earliness is the fraction of the recording seen when deciding; detection times are over "
         "right calls only.",
         "",

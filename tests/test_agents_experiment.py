@@ -21,7 +21,8 @@ from agents.traces import record_traces
 from agents.validation import STRIDE, WINDOW, calibrated_belief, make_eval_env, split_validation
 from classifiers.artifacts import train_artifact
 from classifiers.estimator import TimeSeriesClassifier
-from collar_gym.data import Dataset
+from collar_gym.costs import DEFAULT_COSTS, TaskCosts
+from collar_gym.data import SAMPLE_PERIOD, Dataset
 from collar_gym.envs.collar_screw import CollarScrewEnv
 from collar_gym.preprocessing import Pipeline
 from tests.support.agents import LevelScorer, level_dataset
@@ -234,6 +235,20 @@ def test_the_report_leaves_its_results_as_they_are(trained, tmp_path):
     without = {k: v for k, v in results.items() if k != "conclusion"}
     with pytest.raises(ValueError, match="without a 'conclusion'"):
         write_report(without, tmp_path / "none.md")
+
+
+def test_the_report_states_the_costs_it_was_charged_with(trained, tmp_path):
+    *_, results, _, _ = trained
+    default = write_report(results, tmp_path / "default.md").read_text()
+    assert (
+        f"plus {DEFAULT_COSTS.time_cost:g} per second waited and {DEFAULT_COSTS.damage_cost:g} per second screwed"
+        in default
+    )
+    other = TaskCosts(time_cost=0.02, damage_cost=0.3)
+    text = write_report(results, tmp_path / "other.md", costs=other).read_text()
+    assert "plus 0.02 per second waited and 0.3 per second screwed" in text
+    stride = results["choices"]["stride"]
+    assert f"every {stride} samples ({stride * SAMPLE_PERIOD:.2f} s)" in text
 
 
 def test_the_demo_writes_each_file_once(trained, tmp_path, monkeypatch):

@@ -31,11 +31,11 @@ import optuna
 import torch
 
 from classifiers.cv import RunSpec, train_and_score
-from classifiers.models import build_model, default_params, search_space
+from classifiers.models import default_params, search_space
 from classifiers.placement import available_cores, threads_per_worker
 from classifiers.progress import format_seconds
 from classifiers.report_tables import markdown_table
-from classifiers.search import model_input_shape
+from classifiers.search import model_input_shape, over_budget
 from classifiers.slots import slot_sampler
 from classifiers.study import StudyConfig, prepare
 from classifiers.treatments import apply_treatment
@@ -106,9 +106,7 @@ def _first_draw(model: str, config: StudyConfig, channels: tuple[str, ...]) -> d
         sampler = slot_sampler(config.seed, 0, attempt, default_params(model))
         study = optuna.create_study(sampler=sampler)
         params = search_space(model, study.ask())
-        if config.max_params is None or shape is None:
-            return params
-        if build_model(model, params, shape[1], shape[0]).n_params <= config.max_params:
+        if over_budget(model, params, shape, config.max_params) is None:
             return params
     raise ValueError(
         f"no {model} configuration within {config.max_params} parameters in {MAX_DRAWS} draws"

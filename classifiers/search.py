@@ -228,6 +228,17 @@ def model_input_shape(
     return None if steps is None else (steps, len(resolve_channels(inputs, channels)))
 
 
+def over_budget(
+    model: str, params: dict[str, Any], shape: tuple[int, int] | None, max_params: int | None
+) -> int | None:
+    """The trainable parameters of ``model`` with ``params`` where they exceed ``max_params``;
+    None within the budget, without one (``max_params`` None) or while lengths vary."""
+    if max_params is None or shape is None:
+        return None
+    size = build_model(model, params, shape[1], shape[0]).n_params
+    return size if size > max_params else None
+
+
 def _progress_line(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> str:
     folds = trial.user_attrs.get("fold_scores", [])
     value = f"{trial.value:.4f}" if trial.value is not None else "-"
@@ -309,13 +320,10 @@ def search(
         params = search_space(model, trial)
         # as the model takes them (they may differ from trial.params)
         trial.set_user_attr("params", params)
-        if settings.max_params is not None and shape is not None:
-            size = build_model(model, params, shape[1], shape[0]).n_params
-            if size > settings.max_params:
-                trial.set_user_attr("over_budget", True)
-                raise optuna.TrialPruned(
-                    f"{size} parameters, over the budget of {settings.max_params}"
-                )
+        size = over_budget(model, params, shape, settings.max_params)
+        if size is not None:
+            trial.set_user_attr("over_budget", True)
+            raise optuna.TrialPruned(f"{size} parameters, over the budget of {settings.max_params}")
         spec = RunSpec(
             model,
             treatment,

@@ -61,10 +61,9 @@ from classifiers.search import (
     best_trial,
     n_finished,
     open_storage,
-    study_name,
 )
 from classifiers.treatments import TREATMENTS
-from classifiers.workers import Source, WorkerJob, run_workers
+from classifiers.workers import Source, WorkerJob, grid_studies, run_workers
 from collar_gym.data import CHANNEL_GROUPS, Dataset
 
 INPUT_SETS: tuple[str, ...] = ("ft", "ft+rot")
@@ -274,14 +273,9 @@ def _held_studies(config: StudyConfig, store: Any) -> list[Any]:
 
     :raises ValueError: naming the studies that lack trials (or do not exist).
     """
-    import optuna
-
     studies, missing = [], []
-    for model, treatment, inputs in config.grid:
-        name = study_name(model, treatment, inputs, config.objective)
-        try:
-            study = optuna.load_study(study_name=name, storage=store)
-        except KeyError:
+    for name, study in grid_studies(config.grid, config.objective, store):
+        if study is None:
             missing.append(f"{name} (not in the storage)")
             continue
         if n_finished(study) < config.trials:

@@ -21,7 +21,7 @@ import os
 import queue
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -129,6 +129,20 @@ def _study(name: str, storage: BaseStorage) -> optuna.Study:
     return optuna.load_study(study_name=name, storage=storage)
 
 
+def grid_studies(
+    grid: Sequence[tuple[str, str, str]], objective: str, storage: BaseStorage
+) -> Iterator[tuple[str, optuna.Study | None]]:
+    """Each study of ``grid`` (``(model, treatment, inputs)`` entries) in ``storage``, in
+    grid order: its name and the study, None where it has not been created yet."""
+    for combo in grid:
+        name = study_name(*combo, objective)
+        try:
+            study = _study(name, storage)
+        except KeyError:  # not created yet
+            study = None
+        yield name, study
+
+
 def _fail_stale(study: optuna.Study) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExperimentalWarning)
@@ -184,8 +198,8 @@ def work(
     me = worker_id()
     stats.trials = sum(
         counted(t) and t.user_attrs.get("worker") == me
-        for combo in job.grid
-        for t in _study(names[combo], store).get_trials(deepcopy=False)
+        for _, study in grid_studies(job.grid, job.settings.objective, store)
+        for t in study.get_trials(deepcopy=False)
     )
     stats.cpu_seconds = time.process_time() - cpu
     stats.wall_seconds = time.perf_counter() - started
@@ -200,13 +214,11 @@ def _child(job: WorkerJob, index: int, device: str, threads: int, results: Any) 
 
 def progress_counts(job: WorkerJob, storage: BaseStorage) -> tuple[int, int]:
     """(counted finished trials over the grid, trials the grid should hold)."""
-    done = 0
-    for combo in job.grid:
-        try:
-            study = _study(study_name(*combo, job.settings.objective), storage)
-        except KeyError:  # not created yet
-            continue
-        done += min(job.trials, slot_state(study.get_trials(deepcopy=False), job.trials).finished)
+    done = sum(
+        min(job.trials, slot_state(study.get_trials(deepcopy=False), job.trials).finished)
+        for _, study in grid_studies(job.grid, job.settings.objective, storage)
+        if study is not None
+    )
     return done, job.trials * len(job.grid)
 
 
@@ -222,10 +234,8 @@ def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[str]) 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExperimentalWarning)
         retry = RetryHeartbeatStaleTrialCallback(max_retry=job.heartbeat.max_retry)
-        for combo in job.grid:
-            try:
-                study = _study(study_name(*combo, job.settings.objective), storage)
-            except KeyError:
+        for _, study in grid_studies(job.grid, job.settings.objective, storage):
+            if study is None:
                 continue
             for t in study.get_trials(states=(TrialState.RUNNING,)):
                 if t.user_attrs.get("worker") in dead:

@@ -7,11 +7,13 @@ import pytest
 import torch
 
 from classifiers.estimator import TimeSeriesClassifier
+from classifiers.models import build_model, default_params
 from classifiers.search import (
     SearchSettings,
     best_trial,
     n_finished,
     open_storage,
+    over_budget,
     search,
     study_name,
 )
@@ -140,3 +142,12 @@ def test_configurations_over_the_parameter_budget_are_redrawn_untrained(tmp_path
 
     for t in study.get_trials(states=(optuna.trial.TrialState.COMPLETE,)):
         assert build_model("mlp", t.user_attrs["params"], 6, 8).n_params <= 5_000
+
+
+def test_over_budget_counts_the_parameters_only_against_a_budget():
+    params = default_params("mlp")
+    size = build_model("mlp", params, 3, 20).n_params
+    assert over_budget("mlp", params, (20, 3), size - 1) == size
+    assert over_budget("mlp", params, (20, 3), size) is None
+    assert over_budget("mlp", params, (20, 3), None) is None
+    assert over_budget("mlp", params, None, 1) is None  # lengths vary: no fixed size

@@ -77,7 +77,7 @@ def run_pins(
             attempts[state["pin"]] += info["attempt_ended"]
             if state["first"] and info["attempt_ended"]:
                 first[state["pin"]] = {
-                    "step": state["k"],
+                    "step": info.get("belief_step", state["k"]),  # agents may repeat a wait
                     "verdict": CLASSES.index(info["verdict"]),
                     "time": info["decision_time"],
                 }

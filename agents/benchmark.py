@@ -38,7 +38,7 @@ from agents import peers
 from agents.calibration import fit_bias_corrected
 from agents.scoring import paired, score
 from agents.stopping import Formulation, Oracle, Rule, decide, fit_rules, retry_positions
-from agents.trace_arrays import TraceArrays, trace_arrays
+from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
 from classifiers.streaming import INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
 
@@ -46,6 +46,8 @@ PROTOCOL_VERSION = 1
 FRESH_SEED = 20_250_505
 FRESH_EPISODES = 1000
 TRAIN_SIM_SEED = 31_337
+#: The RL agents' simulated episodes: the first fitting episodes of ``--train-episodes 1000``.
+RL_SIM_SEED = TRAIN_SIM_SEED
 FOLDS = 5
 #: Seeds of the retry attempts of each test set's pins.
 RETRY_SEEDS = {"test": 11, "simulated": 12}
@@ -67,6 +69,10 @@ class BenchmarkConfig:
     :param rl_timesteps: environment steps per agent.
     :param rl_seeds: seeds of the PPO agents (DQN uses the first).
     :param rl_inputs: the input set the RL agents observe.
+    :param rl_episodes: simulated episodes (seed :data:`RL_SIM_SEED`, cached) the RL agents
+        play besides the fitting set when that holds no simulated ones (``train_episodes``
+        0), scored by the final streaming model, which never saw them: an agent learns from
+        many pins, the rules from the fitting set alone.
     """
 
     fresh_episodes: int = FRESH_EPISODES
@@ -76,9 +82,10 @@ class BenchmarkConfig:
     model: TrainSettings = field(default_factory=TrainSettings)
     peers: bool = True
     rl: bool = True
-    rl_timesteps: int = 100_000
+    rl_timesteps: int = 150_000
     rl_seeds: tuple[int, ...] = (0, 1)
     rl_inputs: str = "ft+kin"
+    rl_episodes: int = 1000
 
 
 #: Profiles: ``full`` (the protocol) and ``tiny`` (seconds; the test suite's).
@@ -92,6 +99,7 @@ PROFILES: dict[str, BenchmarkConfig] = {
         rl=False,
         rl_timesteps=300,
         rl_seeds=(0,),
+        rl_episodes=0,
     ),  # fmt: skip
 }
 
@@ -273,7 +281,16 @@ def run_benchmark(
             from agents import rl_line
 
             t0 = time.perf_counter()
-            agents = rl_line.train_agents(oof, fitting, config, out / "rl", progress=progress)
+            rl_eps, rl_traces = list(fitting), oof
+            if config.rl_episodes and not config.train_episodes:
+                progress(f"data: {config.rl_episodes} simulated episodes for the RL agents "
+                         f"(seed {RL_SIM_SEED}; cached)")  # fmt: skip
+                extra = list(_renamed(cached_dataset(config.rl_episodes, RL_SIM_SEED), "simtrain-"))
+                rl_eps += extra
+                rl_traces = concat_traces([oof, trace_arrays(
+                    extra, model=cf.model, temperature=calibration["temperature"],
+                    bias=np.asarray(calibration["bias"]))])  # fmt: skip
+            agents = rl_line.train_agents(rl_traces, rl_eps, config, out / "rl", progress=progress)
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
                 for agent_name, agent in agents.items():

@@ -17,11 +17,25 @@ turns a masked verdict into "wait". Rewards are scaled by ``reward_scale``. Ever
 hyperparameter is in :class:`~agents.common.rl_config.RLConfig` (the pin level's values in
 :data:`LINE_DEFAULTS`, :func:`line_config`), saved as ``rl.json`` beside the model, the
 TensorBoard logs and ``learning_curve.png``.
+
+What keeps the agents from collapsing onto one action (each measured on the benchmark's
+data; see the README): no discount (``gamma`` 1: the task's cost is the pin's undiscounted
+total, and at 0.995 the defect cost of an accept, which comes at the attempt's end, was
+discounted to about a third of an abort's immediate cost); a decision every
+``action_repeat`` belief steps (waiting one decision longer then changes the cost by more
+than the advantage estimates' noise); an initial "wait" logit ``wait_bias`` above the
+verdicts' (a random policy aborts a fraction of attempts at random times instead of
+every attempt at its first contact) and no entropy bonus (over a few hundred steps a pin
+it outweighed the costs); and the model kept is the one of the lowest cost on held-out
+validation pins (:class:`SelectOnValidation`), played deterministically as the benchmark
+plays it.
 """
 
 from __future__ import annotations
 
 import inspect
+import json
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -31,6 +45,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.common.rl_config import RLConfig, learn
 from agents.stopping import PinPlay
@@ -45,7 +60,8 @@ OBS_SIZE = 3 * HISTORY + 1 + len(PHASES) + 1 + 1 + 1
 LINE_DEFAULTS: dict = dict(
     env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory",
     total_timesteps=60_000, n_envs=8, stride=STRIDE, window=STRIDE, reward_scale=0.25,
-    checkpoint_freq=0, gamma=0.995, n_steps=256, batch_size=256, n_epochs=5,
+    action_repeat=10, checkpoint_freq=0, eval_freq=10_000, gamma=1.0, n_steps=256,
+    batch_size=256, n_epochs=5, gae_lambda=0.98, ent_coef=0.0, wait_bias=6.0,
     buffer_size=100_000, learning_starts=1000, exploration_final_eps=0.05,
 )  # fmt: skip
 
@@ -66,10 +82,17 @@ class BeliefTrajectory(gym.Wrapper):
     :param env: a ``CollarScrewLine-v0`` replaying the episodes of ``traces``.
     :param traces: calibrated beliefs on the step grid of the environment's stride.
     :param mask: turn verdicts before the first contact into "wait" (for DQN).
+    :param repeat: environment steps one "wait" covers (it stops early where the attempt
+        ends); ``info["belief_step"]`` is the belief step of the returned observation.
     """
 
-    def __init__(self, env: gym.Env, traces: TraceArrays, mask: bool = False) -> None:
+    def __init__(
+        self, env: gym.Env, traces: TraceArrays, mask: bool = False, repeat: int = 1
+    ) -> None:
         super().__init__(env)
+        if int(repeat) != repeat or repeat < 1:
+            raise ValueError(f"repeat must be a positive integer, got {repeat!r}")
+        self.repeat = int(repeat)
         if env.unwrapped.stride != STRIDE:
             raise ValueError(
                 f"the belief trajectory needs stride {STRIDE}, got {env.unwrapped.stride}"
@@ -110,9 +133,14 @@ class BeliefTrajectory(gym.Wrapper):
         action = int(action)
         if self.mask and action != 0 and not self.action_masks()[action]:
             action = 0
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self._follow(info, info["attempt_ended"])
-        return self._obs(obs), reward, terminated, truncated, info
+        total, n = 0.0, 0
+        while True:
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            total, n = total + float(reward), n + 1
+            info["belief_step"] = self._k  # the step this action was taken at
+            self._follow(info, info["attempt_ended"])
+            if action != 0 or n >= self.repeat or terminated or truncated or info["attempt_ended"]:
+                return self._obs(obs), total, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
         """Aborts only from the first contact on, "mounted" never (MaskablePPO's hook).
@@ -126,11 +154,80 @@ class BeliefTrajectory(gym.Wrapper):
         return masks
 
 
-def make_line_env(episodes: Dataset, traces: TraceArrays, scale: float, mask: bool) -> gym.Env:
+def make_line_env(
+    episodes: Dataset, traces: TraceArrays, scale: float, mask: bool, repeat: int = 1
+) -> gym.Env:
     """A pin-level replay of ``episodes`` (all of them), seen through the belief trajectory."""
     env = CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=STRIDE,
                              channels="ft", reward_scale=scale)  # fmt: skip
-    return BeliefTrajectory(env, traces, mask)
+    return BeliefTrajectory(env, traces, mask, repeat)
+
+
+class SelectOnValidation(BaseCallback):
+    """Every ``eval_freq`` environment steps and at the end, play the validation pins with
+    the deterministic policy and keep the model of the lowest mean pin cost (SB3's
+    ``EvalCallback``, on fixed pins with fixed retries, so evaluations compare).
+
+    :param play: the pins' play by a model (:func:`evaluate_agent` on the validation set).
+    :param eval_freq: environment steps between evaluations.
+    :param path: where the best model is saved.
+    :param progress: receives a line per evaluation.
+    """
+
+    def __init__(
+        self,
+        play: Callable[[BaseAlgorithm], PinPlay],
+        eval_freq: int,
+        path: Path,
+        progress: Callable[[str], None] = print,
+    ) -> None:
+        super().__init__()
+        self.play, self.eval_freq, self.path, self.say = play, eval_freq, Path(path), progress
+        self.history: list[dict] = []
+        self.best = math.inf
+        self._due = eval_freq
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._due:
+            self._due += self.eval_freq
+            self._evaluate()
+        return True
+
+    def _on_training_end(self) -> None:
+        if not self.history or self.history[-1]["step"] != self.num_timesteps:
+            self._evaluate()
+
+    def _evaluate(self) -> None:
+        played = self.play(self.model)
+        cost = float(played.costs.mean())
+        self.history.append(
+            {"step": int(self.num_timesteps), "mean_cost": cost,
+             "first_abort_rate": float(np.mean(played.attempts > 1))}
+        )  # fmt: skip
+        if cost < self.best:
+            self.best = cost
+            self.model.save(self.path)
+        self.say(
+            f"    validation at {self.num_timesteps} steps: mean pin cost {cost:.3f} "
+            f"(best {self.best:.3f})"
+        )
+
+
+def split_validation(episodes: Dataset, fraction: float, seed: int) -> tuple[Dataset, Dataset]:
+    """The fitting episodes without and with the held-out validation pins (seeded, per class,
+    so both keep the class frequencies)."""
+    rng = np.random.default_rng(seed)
+    held: set[str] = set()
+    labels = np.array([e.label for e in episodes])
+    ids = [e.id for e in episodes]
+    for c in np.unique(labels):
+        rows = np.flatnonzero(labels == c)
+        n = int(round(fraction * len(rows)))
+        held.update(ids[j] for j in rng.choice(rows, size=n, replace=False))
+    return (
+        Dataset([e for e in episodes if e.id not in held], episodes.root),
+        Dataset([e for e in episodes if e.id in held], episodes.root),
+    )
 
 
 def train(
@@ -159,11 +256,24 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     mask = config.algo == "dqn"
     env_seed = config.resolved().env_seed
+    callbacks: list[BaseCallback] = []
+    if config.eval_freq:
+        episodes, held = split_validation(episodes, config.validation_fraction, config.seed)
+        rows = [i for i, eid in enumerate(traces.ids) if eid in {e.id for e in held}]
+        held_traces = traces.subset(rows)
+
+        def play(model: BaseAlgorithm) -> PinPlay:
+            return evaluate_agent(model, list(held), held_traces, config.seed, list(episodes),
+                                  repeat=config.action_repeat)[2]  # fmt: skip
+
+        callbacks.append(
+            SelectOnValidation(play, config.eval_freq, out / "best_model.zip", progress)
+        )
 
     def one(i: int):
         def make():
-            env = Monitor(make_line_env(episodes, traces, config.reward_scale, mask),
-                          str(out / f"monitor_{i}"))  # fmt: skip
+            env = Monitor(make_line_env(episodes, traces, config.reward_scale, mask,
+                                        config.action_repeat), str(out / f"monitor_{i}"))  # fmt: skip
             env.reset(seed=env_seed + i)
             return env
 
@@ -176,7 +286,16 @@ def train(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # small networks: one thread is faster on a shared machine
     try:
-        model = learn(config, venv, out)
+        model = learn(config, venv, out, callbacks=callbacks)
+        if callbacks:  # the selected model is the run's model; the last one stays beside it
+            select = callbacks[0]
+            (out / "model.zip").replace(out / "last_model.zip")
+            select.path.replace(out / "model.zip")
+            model = type(model).load(out / "model.zip", device="cpu")
+            (out / "validation.json").write_text(json.dumps(
+                {"pins": len(held), "history": select.history, "best_mean_cost": select.best},
+                indent=2))  # fmt: skip
+            progress(f"  RL: kept the model of validation cost {select.best:.3f}")
     finally:
         torch.set_num_threads(threads)
     venv.close()
@@ -203,7 +322,12 @@ def learning_curve(folder: Path, config: RLConfig) -> Path:
         steps = np.cumsum(data[:, 1])
         window = max(1, len(data) // 30)
         smooth = np.convolve(data[:, 0], np.ones(window) / window, mode="valid")
-        ax.plot(steps[window - 1 :], smooth / config.reward_scale)
+        ax.plot(steps[window - 1 :], smooth / config.reward_scale, label="training pins")
+    if (folder / "validation.json").is_file():
+        history = json.loads((folder / "validation.json").read_text())["history"]
+        ax.plot([h["step"] for h in history], [-h["mean_cost"] for h in history], "o-",
+                label="validation pins, deterministic")  # fmt: skip
+        ax.legend()
     ax.set_xlabel("environment steps")
     ax.set_ylabel("pin return (minus cost), running mean")
     ax.set_title(f"{config.algo}, seed {config.seed}")
@@ -229,13 +353,20 @@ def train_agents(oof: TraceArrays, fitting, config, out: Path, progress=print) -
 
 
 def evaluate_agent(
-    model, episodes, traces: TraceArrays, retry_seed: int, fitting=(), n_envs: int = 64
+    model,
+    episodes,
+    traces: TraceArrays,
+    retry_seed: int,
+    fitting=(),
+    n_envs: int = 64,
+    repeat: int = LINE_DEFAULTS["action_repeat"],
 ) -> tuple[np.ndarray, np.ndarray, PinPlay]:
     """Play every pin of ``episodes`` (pin ``i`` starts with episode ``i``, retries from the
     fixed plan), all envs acting in one batched forward per step.
 
     :param fitting: episodes added to the replayed dataset (its split gives the environment
         its normalisation, which the belief observation does not read).
+    :param repeat: the agent's action repeat (as trained: :class:`RLConfig`'s ``action_repeat``).
     :return: first attempts' decision steps and verdicts, and the pins as played (costs,
         attempts, manual rework).
     """
@@ -243,7 +374,7 @@ def evaluate_agent(
 
     data = Dataset(list(fitting) + list(episodes))
     plan = retry_plan(traces.ids, retry_seed)
-    envs = [make_line_env(data, traces, 1.0, mask=True) for _ in range(min(n_envs, len(traces)))]
+    envs = [make_line_env(data, traces, 1.0, True, repeat) for _ in range(min(n_envs, len(traces)))]
 
     # DQN takes no masks: its wrapper (mask=True) turns masked verdicts into waits
     masked = "action_masks" in inspect.signature(model.predict).parameters

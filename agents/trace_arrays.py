@@ -61,6 +61,14 @@ class TraceArrays:
     def __len__(self) -> int:
         return len(self.ids)
 
+    def subset(self, index: Sequence[int] | np.ndarray) -> TraceArrays:
+        """The traces of some episodes (positions)."""
+        i = np.asarray(index, dtype=np.int64)
+        return TraceArrays(
+            [self.ids[j] for j in i], self.labels[i], self.raw[i], self.cal[i], self.times[i],
+            self.ready[i], self.last[i], self.duration[i], self.onset[i],
+        )  # fmt: skip
+
     def recalibrate(self, temperature: float, bias: np.ndarray | None) -> TraceArrays:
         """The same traces with another calibration of :attr:`raw`."""
         return replace(self, cal=apply_temperature(self.raw, temperature, bias))
@@ -109,4 +117,24 @@ def trace_arrays(
         [e.id for e in episodes], np.array([e.label for e in episodes]), raw,
         apply_temperature(raw, temperature, bias), times, ready, last,
         np.array([e.duration for e in episodes]), onset,
+    )  # fmt: skip
+
+
+def concat_traces(parts: Sequence[TraceArrays]) -> TraceArrays:
+    """Several sets' traces as one, padded to the longest grid as :func:`trace_arrays` pads
+    (each episode's last step repeated)."""
+    s = max(p.raw.shape[1] for p in parts)
+
+    def stacked(name: str) -> np.ndarray:
+        arrays = [getattr(p, name) for p in parts]
+        return np.concatenate([
+            np.pad(a, [(0, 0), (0, s - a.shape[1])] + [(0, 0)] * (a.ndim - 2), mode="edge")
+            for a in arrays
+        ])  # fmt: skip
+
+    return TraceArrays(
+        [i for p in parts for i in p.ids], np.concatenate([p.labels for p in parts]),
+        stacked("raw"), stacked("cal"), stacked("times"), stacked("ready"),
+        np.concatenate([p.last for p in parts]), np.concatenate([p.duration for p in parts]),
+        np.concatenate([p.onset for p in parts]),
     )  # fmt: skip

@@ -116,8 +116,14 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     config = line_config(total_timesteps=64, n_envs=2, n_steps=32, batch_size=32)
     agent = train(config, data, traces, tmp_path / "ppo", progress=lambda _: None)
     assert RLConfig.load(tmp_path / "ppo") == config.resolved()
-    assert (agent.n_steps, agent.batch_size, agent.n_epochs, agent.gamma) == (32, 32, 5, 0.995)
+    assert (agent.n_steps, agent.batch_size, agent.n_epochs, agent.gamma) == (32, 32, 5, 1.0)
     assert (tmp_path / "ppo" / "learning_curve.png").exists()
+    # the model kept is the one of the best validation cost, the last one beside it
+    validation = json.loads((tmp_path / "ppo" / "validation.json").read_text())
+    assert validation["pins"] == 7 and validation["history"][-1]["step"] >= 64  # 20 % per class
+    best = min(h["mean_cost"] for h in validation["history"])
+    assert validation["best_mean_cost"] == best
+    assert (tmp_path / "ppo" / "last_model.zip").exists()
     assert any((tmp_path / "ppo" / "tensorboard").iterdir())
     fresh_traces = trace_arrays(list(fresh), model=model)
     steps, verdicts, played = evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data))
@@ -152,3 +158,36 @@ def test_targets_count_the_rl_agents_as_early_policies():
     assert out["best_early"]["policy"] == "rl_ppo_s0[ft]"
     assert out["beat_peers"]["early_not_below_every_peer"] == ["lsmc[ft]"]
     assert out["rl"]["agents"]["rl_ppo_s0[ft]"]["met"]
+
+
+def test_action_repeat_waits_several_steps_and_reports_the_decision_step(bench_data):
+    data, _ = bench_data
+    model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    traces = trace_arrays(list(data), model=model)
+    one = make_line_env(data, traces, 1.0, mask=False)
+    four = make_line_env(data, traces, 1.0, mask=False, repeat=4)
+    obs1, _ = one.reset(seed=3)
+    obs4, _ = four.reset(seed=3)
+    total, steps = 0.0, 0
+    for _ in range(4):  # four single waits are one repeated wait
+        obs1, reward, *_ = one.step(0)
+        total, steps = total + reward, steps + 1
+    obs4, reward4, _, _, info4 = four.step(0)
+    assert np.array_equal(obs1, obs4) and reward4 == pytest.approx(total)
+    assert info4["belief_step"] == 3  # the last of the four steps it covered
+    while not four.action_masks()[2]:
+        four.step(0)
+    k = four._k
+    _, _, _, _, info = four.step(3)  # a verdict is never repeated
+    assert info["attempt_ended"] and info["belief_step"] == k
+
+
+def test_validation_split_keeps_the_classes_and_is_seeded(bench_data):
+    data, _ = bench_data
+    kept, held = rl_line.split_validation(data, 0.25, seed=0)
+    assert len(kept) + len(held) == len(data)
+    assert not {e.id for e in kept} & {e.id for e in held}
+    assert sorted(e.label for e in held) == [0] * 4 + [1] * 2 + [2] * 1  # 25 % of 18 / 8 / 4
+    again = rl_line.split_validation(data, 0.25, seed=0)[1]
+    assert [e.id for e in again] == [e.id for e in held]
+    assert [e.id for e in rl_line.split_validation(data, 0.25, seed=1)[1]] != [e.id for e in held]

@@ -140,6 +140,13 @@ def test_bad_configuration_is_refused():
         rl.RLConfig(algo="maskable_ppo")
     with pytest.raises(ValueError, match="reward_scale 0.25: CollarScrew-v0"):
         rl.RLConfig(reward_scale=0.25)
+    with pytest.raises(ValueError, match="action_repeat 4, eval_freq 0: CollarScrew-v0"):
+        rl.RLConfig(action_repeat=4)
+    with pytest.raises(ValueError, match="action_repeat must be a positive integer"):
+        rl.RLConfig(env_id="CollarScrewLine-v0", algo="dqn", observation="trajectory",
+                    action_repeat=0)  # fmt: skip
+    with pytest.raises(ValueError, match="validation_fraction"):
+        rl.RLConfig(validation_fraction=1.0)
     with pytest.raises(ValueError, match="belief"):
         rl.make_env(level_dataset(), config(), belief=None)
 

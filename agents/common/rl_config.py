@@ -23,7 +23,7 @@ from pathlib import Path
 import torch
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv
 
 #: The algorithms each environment's agents train with.
@@ -60,7 +60,14 @@ class RLConfig:
     :param stride: samples per environment step (25 = 0.3 s: about 200 steps per minute of recording).
     :param window: samples per observation window (at least ``stride``).
     :param reward_scale: multiplies the reward (``CollarScrewLine-v0`` only; 1 elsewhere).
+    :param action_repeat: environment steps one "wait" of the agent covers (``CollarScrewLine-v0``
+        only; 1 elsewhere): the agent decides every ``action_repeat`` belief steps, so that
+        waiting one decision longer changes the pin's cost enough to be learnt.
     :param checkpoint_freq: environment steps between checkpoints (0: none).
+    :param eval_freq: environment steps between evaluations of the deterministic policy on
+        held-out validation pins, keeping the best model (``CollarScrewLine-v0`` only; 0:
+        none, the last model is kept).
+    :param validation_fraction: the fitting episodes held out for those evaluations.
     :param learning_rate: the optimiser's step size.
     :param gamma: discount; close to 1, since the verdict's cost comes at the end.
     :param net_arch: hidden layers of the policy and value (or Q) networks.
@@ -97,7 +104,10 @@ class RLConfig:
     stride: int = 25
     window: int = 64
     reward_scale: float = 1.0
+    action_repeat: int = 1
     checkpoint_freq: int = 10_000
+    eval_freq: int = 0
+    validation_fraction: float = 0.2
     # shared by the algorithms
     learning_rate: float = 3e-4
     gamma: float = 0.999
@@ -153,6 +163,20 @@ class RLConfig:
             )
         if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
             raise ValueError(f"reward_scale must be a positive number, got {self.reward_scale!r}")
+        if int(self.action_repeat) != self.action_repeat or self.action_repeat < 1:
+            raise ValueError(
+                f"action_repeat must be a positive integer, got {self.action_repeat!r}"
+            )
+        if self.eval_freq < 0 or not 0.0 < self.validation_fraction < 1.0:
+            raise ValueError(
+                f"eval_freq ({self.eval_freq}) must be at least 0 and validation_fraction "
+                f"({self.validation_fraction}) between 0 and 1"
+            )
+        if self.env_id == "CollarScrew-v0" and (self.action_repeat != 1 or self.eval_freq):
+            raise ValueError(
+                f"action_repeat {self.action_repeat}, eval_freq {self.eval_freq}: CollarScrew-v0's "
+                "agents decide every step (1) and keep their last model (0)"
+            )
         if self.env_id == "CollarScrew-v0" and self.reward_scale != 1.0:
             raise ValueError(
                 f"reward_scale {self.reward_scale}: CollarScrew-v0 pays its costs unscaled (1)"
@@ -260,7 +284,11 @@ def make_model(config: RLConfig, env: VecEnv, tensorboard_log: str | None = None
 
 
 def learn(
-    config: RLConfig, env: VecEnv, out: str | Path, progress_bar: bool = False
+    config: RLConfig,
+    env: VecEnv,
+    out: str | Path,
+    progress_bar: bool = False,
+    callbacks: list[BaseCallback] = (),
 ) -> BaseAlgorithm:
     """Train ``config``'s model on ``env``; write ``rl.json`` (first), ``model.zip``,
     ``tensorboard/`` and, every ``checkpoint_freq`` steps, ``checkpoints/`` into ``out``.
@@ -269,22 +297,25 @@ def learn(
     :param env: the vectorised environment, built for ``config``.
     :param out: the run's folder (created).
     :param progress_bar: show SB3's progress bar.
+    :param callbacks: more SB3 callbacks (e.g. :class:`agents.rl_line.SelectOnValidation`).
     :return: the trained model.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     config.save(out)
     model = make_model(config, env, str(out / "tensorboard"))
-    callback = None
+    chain = list(callbacks)
     if config.checkpoint_freq:
-        callback = CheckpointCallback(
-            save_freq=max(1, config.checkpoint_freq // config.n_envs),
-            save_path=str(out / "checkpoints"),
-            name_prefix=config.algo,
+        chain.append(
+            CheckpointCallback(
+                save_freq=max(1, config.checkpoint_freq // config.n_envs),
+                save_path=str(out / "checkpoints"),
+                name_prefix=config.algo,
+            )
         )
     model.learn(
         config.total_timesteps,
-        callback=callback,
+        callback=CallbackList(chain),
         progress_bar=progress_bar,
         tb_log_name=config.algo,
     )

@@ -25,8 +25,8 @@ discounted to about a third of an abort's immediate cost); a decision every
 ``action_repeat`` belief steps (waiting one decision longer then changes the cost by more
 than the advantage estimates' noise); an initial "wait" logit ``wait_bias`` above the
 verdicts' (a random policy aborts a fraction of attempts at random times instead of
-every attempt at its first contact) and no entropy bonus (over a few hundred steps a pin
-it outweighed the costs); and the model kept is the one of the lowest cost on held-out
+every attempt at its first contact) and no entropy bonus (summed over the few hundred
+steps of a pin it outweighed the costs); and the model kept is the one of the lowest cost on held-out
 validation pins (:class:`SelectOnValidation`), played deterministically as the benchmark
 plays it.
 """
@@ -50,7 +50,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.common.rl_config import RLConfig, learn
 from agents.stopping import PinPlay
 from agents.trace_arrays import STRIDE, TraceArrays
+from collar_gym.costs import JAMMED, NOT_MOUNTED
 from collar_gym.data import PHASES, Dataset
+from collar_gym.envs.actions import verdict_action
 from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
 
 #: Belief steps in the observation.
@@ -58,7 +60,7 @@ HISTORY = 8
 OBS_SIZE = 3 * HISTORY + 1 + len(PHASES) + 1 + 1 + 1
 #: The pin level's hyperparameters, where they differ from :class:`RLConfig`'s defaults.
 LINE_DEFAULTS: dict = dict(
-    env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory",
+    env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory", actions="verdict",
     total_timesteps=60_000, n_envs=8, stride=STRIDE, window=STRIDE, reward_scale=0.25,
     action_repeat=10, checkpoint_freq=0, eval_freq=10_000, gamma=1.0, n_steps=256,
     batch_size=256, n_epochs=5, gae_lambda=0.98, ent_coef=0.0, wait_bias=6.0,
@@ -83,16 +85,29 @@ class BeliefTrajectory(gym.Wrapper):
     :param traces: calibrated beliefs on the step grid of the environment's stride.
     :param mask: turn verdicts before the first contact into "wait" (for DQN).
     :param repeat: environment steps one "wait" covers (it stops early where the attempt
-        ends); ``info["belief_step"]`` is the belief step of the returned observation.
+        ends); ``info["belief_step"]`` is the belief step of the last step it covered.
+    :param halt: two actions, wait or abort, the abort taking the procedure of the lower
+        expected cost under the belief now (:meth:`abort_verdict`); else the
+        environment's four.
     """
 
     def __init__(
-        self, env: gym.Env, traces: TraceArrays, mask: bool = False, repeat: int = 1
+        self,
+        env: gym.Env,
+        traces: TraceArrays,
+        mask: bool = False,
+        repeat: int = 1,
+        halt: bool = False,
     ) -> None:
         super().__init__(env)
         if int(repeat) != repeat or repeat < 1:
             raise ValueError(f"repeat must be a positive integer, got {repeat!r}")
         self.repeat = int(repeat)
+        self.halt = halt
+        if halt:
+            self.action_space = spaces.Discrete(2)
+            # each abort procedure's cost on each true outcome (columns: not mounted, jammed)
+            self._abort = env.unwrapped.line_costs.abort_cost()[:, [NOT_MOUNTED, JAMMED]]
         if env.unwrapped.stride != STRIDE:
             raise ValueError(
                 f"the belief trajectory needs stride {STRIDE}, got {env.unwrapped.stride}"
@@ -129,10 +144,18 @@ class BeliefTrajectory(gym.Wrapper):
         self._follow(info, True)
         return self._obs(obs), info
 
+    def abort_verdict(self) -> int:
+        """The environment's action of the abort procedure of the lower expected cost under
+        the calibrated belief now ("not mounted" or "jammed")."""
+        belief = self.traces.cal[self._row, min(self._k, self.traces.last[self._row])]
+        return verdict_action((NOT_MOUNTED, JAMMED)[int(np.argmin(belief @ self._abort))])
+
     def step(self, action):
         action = int(action)
         if self.mask and action != 0 and not self.action_masks()[action]:
             action = 0
+        if self.halt and action:
+            action = self.abort_verdict()
         total, n = 0.0, 0
         while True:
             obs, reward, terminated, truncated, info = self.env.step(action)
@@ -151,16 +174,23 @@ class BeliefTrajectory(gym.Wrapper):
         """
         masks = self.env.unwrapped.action_masks()
         masks[1] = False
+        if self.halt:
+            return np.array([True, masks[2] or masks[3]])
         return masks
 
 
 def make_line_env(
-    episodes: Dataset, traces: TraceArrays, scale: float, mask: bool, repeat: int = 1
+    episodes: Dataset,
+    traces: TraceArrays,
+    scale: float,
+    mask: bool,
+    repeat: int = 1,
+    halt: bool = False,
 ) -> gym.Env:
     """A pin-level replay of ``episodes`` (all of them), seen through the belief trajectory."""
     env = CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=STRIDE,
                              channels="ft", reward_scale=scale)  # fmt: skip
-    return BeliefTrajectory(env, traces, mask, repeat)
+    return BeliefTrajectory(env, traces, mask, repeat, halt)
 
 
 class SelectOnValidation(BaseCallback):
@@ -264,7 +294,7 @@ def train(
 
         def play(model: BaseAlgorithm) -> PinPlay:
             return evaluate_agent(model, list(held), held_traces, config.seed, list(episodes),
-                                  repeat=config.action_repeat)[2]  # fmt: skip
+                                  config=config)[2]  # fmt: skip
 
         callbacks.append(
             SelectOnValidation(play, config.eval_freq, out / "best_model.zip", progress)
@@ -273,7 +303,8 @@ def train(
     def one(i: int):
         def make():
             env = Monitor(make_line_env(episodes, traces, config.reward_scale, mask,
-                                        config.action_repeat), str(out / f"monitor_{i}"))  # fmt: skip
+                                        config.action_repeat, config.actions == "halt"),
+                          str(out / f"monitor_{i}"))  # fmt: skip
             env.reset(seed=env_seed + i)
             return env
 
@@ -359,14 +390,14 @@ def evaluate_agent(
     retry_seed: int,
     fitting=(),
     n_envs: int = 64,
-    repeat: int = LINE_DEFAULTS["action_repeat"],
+    config: RLConfig | None = None,
 ) -> tuple[np.ndarray, np.ndarray, PinPlay]:
     """Play every pin of ``episodes`` (pin ``i`` starts with episode ``i``, retries from the
     fixed plan), all envs acting in one batched forward per step.
 
     :param fitting: episodes added to the replayed dataset (its split gives the environment
         its normalisation, which the belief observation does not read).
-    :param repeat: the agent's action repeat (as trained: :class:`RLConfig`'s ``action_repeat``).
+    :param config: the agent's run, for its action repeat and actions (None: :func:`line_config`'s).
     :return: first attempts' decision steps and verdicts, and the pins as played (costs,
         attempts, manual rework).
     """
@@ -374,7 +405,11 @@ def evaluate_agent(
 
     data = Dataset(list(fitting) + list(episodes))
     plan = retry_plan(traces.ids, retry_seed)
-    envs = [make_line_env(data, traces, 1.0, True, repeat) for _ in range(min(n_envs, len(traces)))]
+    config = config or line_config()
+    envs = [
+        make_line_env(data, traces, 1.0, True, config.action_repeat, config.actions == "halt")
+        for _ in range(min(n_envs, len(traces)))
+    ]
 
     # DQN takes no masks: its wrapper (mask=True) turns masked verdicts into waits
     masked = "action_masks" in inspect.signature(model.predict).parameters

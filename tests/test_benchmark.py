@@ -20,7 +20,7 @@ from agents.rl_line import (
 )
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
-from collar_gym.data import PHASES, Dataset
+from collar_gym.data import CLASSES, PHASES, Dataset
 from tests.conftest import make_episode
 
 OUTCOMES = ["mounted"] * 18 + ["not_mounted"] * 8 + ["jammed"] * 4
@@ -191,3 +191,20 @@ def test_validation_split_keeps_the_classes_and_is_seeded(bench_data):
     again = rl_line.split_validation(data, 0.25, seed=0)[1]
     assert [e.id for e in again] == [e.id for e in held]
     assert [e.id for e in rl_line.split_validation(data, 0.25, seed=1)[1]] != [e.id for e in held]
+
+
+def test_halt_actions_abort_with_the_cheaper_procedure_under_the_belief(bench_data):
+    data, _ = bench_data
+    model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    traces = trace_arrays(list(data), model=model)
+    env = make_line_env(data, traces, 1.0, mask=False, halt=True)
+    assert env.action_space.n == 2
+    env.reset(seed=1)
+    assert env.action_masks().tolist() == [True, False]  # no abort before the first contact
+    while not env.action_masks()[1]:
+        env.step(0)
+    belief = traces.cal[env._row, env._k]
+    costs = env.unwrapped.line_costs.abort_cost()
+    cheaper = 1 if belief @ costs[:, 1] <= belief @ costs[:, 2] else 2  # class index
+    _, _, _, _, info = env.step(1)
+    assert info["attempt_ended"] and info["verdict"] == CLASSES[cheaper]

@@ -49,9 +49,10 @@ class RLConfig:
         ``"dqn"`` on ``CollarScrewLine-v0``.
     :param observation: ``"belief"`` or ``"window"`` (``CollarScrew-v0``, see
         :mod:`agents.rl`); ``"trajectory"`` (``CollarScrewLine-v0``, see :mod:`agents.rl_line`).
-    :param actions: ``"halt"`` (wait / commit the belief's verdict; belief observation only)
-        or ``"verdict"`` (the environment's four actions); any other observation than the
-        belief sets ``"verdict"``.
+    :param actions: ``"halt"`` (wait / commit the belief's verdict; on ``CollarScrewLine-v0``
+        wait / abort with the belief's cheaper abort procedure) or ``"verdict"`` (the
+        environment's actions); the ``"window"`` observation, which has no belief, sets
+        ``"verdict"``.
     :param total_timesteps: environment steps in all.
     :param n_envs: vectorised environments.
     :param seed: seeds SB3 and the weights.
@@ -148,7 +149,7 @@ class RLConfig:
                 f"unknown observation {self.observation!r} for {self.env_id}: expected one of "
                 f"{list(OBSERVATIONS[self.env_id])}"
             )
-        if self.observation != "belief":
+        if self.observation == "window":
             self.actions = "verdict"  # no belief to take a verdict from
         if self.actions not in ("halt", "verdict"):
             raise ValueError(f"unknown actions {self.actions!r}: expected 'halt' or 'verdict'")

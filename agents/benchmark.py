@@ -14,7 +14,8 @@ Protocol :data:`PROTOCOL_VERSION`:
 3. **Rules** fitted on the out-of-fold traces, per cost formulation (``pin``: abort ->
    fresh attempt, the benchmark's headline; ``single``: CollarScrew-v0's matrix):
    threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the
-   baselines; RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early
+   baselines; RL agents (:mod:`agents.rl_line`) on the pin level, playing the fitting set
+   and ``rl_episodes`` more simulated episodes (seed :data:`RL_SIM_SEED`); aeon's peer early
    classifiers (:mod:`agents.peers`) fitted on the fitting set.
 4. **Scores** on both test sets with the environment's costs (:mod:`agents.scoring`;
    pin ``i`` retries with the set's fixed :func:`~collar_gym.envs.retry_plan`):

@@ -106,6 +106,52 @@ def table(policies: dict) -> list[str]:
     return lines
 
 
+def tried(results: dict) -> list[str]:
+    """What the run tried against the best-early targets: every early policy's figure for
+    each of them, and the closest one to each target that no policy met."""
+    sim = results["sets"]["simulated"]["policies"]
+    early = {n: s for n, s in sim.items() if _early(n)}
+    if not early:
+        return []
+    rows = {
+        n: {"ratio": s["mean_cost"] / sim[s["paired_to"]]["mean_cost"],
+            "precision_gap": s["mounted_precision"] - sim[s["paired_to"]]["mounted_precision"],
+            "jammed_recall": s["jammed_recall"], "delay": s["jam_onset_delay"]["median"]}
+        for n, s in early.items()
+    }  # fmt: skip
+    lines = [
+        "## What this run tried (every early policy, fresh simulated set)", "",
+        "| policy | cost / its full_length (target <= 0.7) | mounted precision minus its full_length's "
+        "(target >= 0) | jammed recall (target >= 0.95) | median jam delay, s (target <= 2) |",
+        "|---|---|---|---|---|",
+    ]  # fmt: skip
+    for n, r in sorted(rows.items(), key=lambda kv: kv[1]["ratio"]):
+        lines.append(f"| {n} | {r['ratio']:.2f} | {r['precision_gap']:+.3f} | "
+                     f"{r['jammed_recall']:.2f} | {_f(r['delay'], 1)} |")  # fmt: skip
+    delays = {n: r["delay"] for n, r in rows.items() if r["delay"] is not None}
+    closest = {
+        "cost ratio": min(rows, key=lambda n: rows[n]["ratio"]),
+        "mounted precision": max(rows, key=lambda n: rows[n]["precision_gap"]),
+        "jammed recall": max(rows, key=lambda n: rows[n]["jammed_recall"]),
+    }
+    if delays:
+        closest["jam delay"] = min(delays, key=delays.get)
+    met = {
+        "cost ratio": rows[closest["cost ratio"]]["ratio"] <= 0.7,
+        "mounted precision": rows[closest["mounted precision"]]["precision_gap"] >= 0,
+        "jammed recall": rows[closest["jammed recall"]]["jammed_recall"] >= 0.95,
+        "jam delay": bool(delays) and min(delays.values()) <= 2.0,
+    }
+    lines += ["", "Each target on its own, reached by some early policy (the targets ask all of "
+              "them of the cheapest one): " + ", ".join(
+        f"{k} {'yes' if met[k] else 'no'} (closest: {closest[k]})" if k in closest else f"{k} no"
+        for k in met
+    ) + ". The RL agents' settings are in `rl/<agent>/rl.json`, their validation evaluations in "
+        "`rl/<agent>/validation.json`; what earlier versions tried is in the README's benchmark "
+        "section.", ""]  # fmt: skip
+    return lines
+
+
 def write(results: dict, path: str | Path) -> Path:
     """Write ``report.md``."""
     p = results["protocol"]
@@ -160,5 +206,6 @@ def write(results: dict, path: str | Path) -> Path:
         lines.append(f"- test split: best early {ts['policy']} {ts['mean_cost']:.3f} vs full_length "
                      f"{ts['full_length']:.3f}: {'met' if ts['met'] else 'MISSED'}")  # fmt: skip
     lines.append("")
+    lines += tried(results)
     Path(path).write_text("\n".join(lines))
     return Path(path)

@@ -158,6 +158,11 @@ def test_targets_count_the_rl_agents_as_early_policies():
     assert out["best_early"]["policy"] == "rl_ppo_s0[ft]"
     assert out["beat_peers"]["early_not_below_every_peer"] == ["lsmc[ft]"]
     assert out["rl"]["agents"]["rl_ppo_s0[ft]"]["met"]
+    lines = report_benchmark.tried(results)
+    assert "| rl_ppo_s0[ft] | 0.67 | +0.000 | 0.50 | 1.0 |" in lines  # 2.0 / 3.0, sorted first
+    assert lines[4].startswith("| rl_ppo_s0[ft] |") and lines[5].startswith("| lsmc[ft] | 0.93 |")
+    assert "cost ratio yes (closest: rl_ppo_s0[ft])" in lines[-2]
+    assert "jammed recall no (closest: lsmc[ft])" in lines[-2]
 
 
 def test_action_repeat_waits_several_steps_and_reports_the_decision_step(bench_data):

@@ -289,6 +289,11 @@ def train(
     callbacks: list[BaseCallback] = []
     if config.eval_freq:
         episodes, held = split_validation(episodes, config.validation_fraction, config.seed)
+        if not len(held):
+            raise ValueError(
+                f"validation_fraction {config.validation_fraction} of {len(episodes)} episodes "
+                "holds no pin out: give more episodes, a larger fraction, or eval_freq 0"
+            )
         rows = [i for i, eid in enumerate(traces.ids) if eid in {e.id for e in held}]
         held_traces = traces.subset(rows)
 

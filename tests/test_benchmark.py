@@ -213,3 +213,13 @@ def test_halt_actions_abort_with_the_cheaper_procedure_under_the_belief(bench_da
     cheaper = 1 if belief @ costs[:, 1] <= belief @ costs[:, 2] else 2  # class index
     _, _, _, _, info = env.step(1)
     assert info["attempt_ended"] and info["verdict"] == CLASSES[cheaper]
+
+
+def test_validation_needs_a_held_out_pin(tmp_path, bench_data):
+    data, _ = bench_data
+    small = Dataset(list(data)[:2])
+    model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    traces = trace_arrays(list(small), model=model)
+    with pytest.raises(ValueError, match="holds no pin out"):
+        train(line_config(total_timesteps=64, n_envs=1, n_steps=32, batch_size=32), small, traces,
+              tmp_path / "ppo", progress=lambda _: None)  # fmt: skip

@@ -1,12 +1,13 @@
 """RL on the pin level: MaskablePPO and DQN over the calibrated belief trajectory.
 
 The agents play ``CollarScrewLine-v0`` (an abort is followed by a fresh attempt) by
-replaying the fitting episodes, vectorised. :class:`BeliefTrajectory` replaces the
+replaying the episodes it is given, vectorised. :class:`BeliefTrajectory` replaces the
 observation by the calibrated belief of the streaming model at the last
 :data:`HISTORY` steps, the elapsed time, the process phase (one-hot), the attempts
-aborted so far and whether the first contact has been seen. While training, the beliefs
-are the **out-of-fold** ones (each fitting episode scored by a model that did not see
-it, as a new attempt would be); at evaluation, the final model's on the test sets. The
+aborted so far and whether the first contact has been seen. While training, the fitting
+episodes' beliefs are the **out-of-fold** ones (each scored by a model that did not see
+it, as a new attempt would be) and those of any extra simulated episodes the final
+model's, which never saw them either; at evaluation, the final model's on the test sets. The
 beliefs are looked up per episode and step, precomputed by the batch forward, which
 equals the streaming scorer's output at every step (tested in ``tests/test_streaming.py``).
 
@@ -232,7 +233,7 @@ class SelectOnValidation(BaseCallback):
         cost = float(played.costs.mean())
         self.history.append(
             {"step": int(self.num_timesteps), "mean_cost": cost,
-             "first_abort_rate": float(np.mean(played.attempts > 1))}
+             "first_abort_rate": float(np.mean((played.attempts > 1) | played.manual_rework))}
         )  # fmt: skip
         if cost < self.best:
             self.best = cost
@@ -294,7 +295,8 @@ def train(
                 f"validation_fraction {config.validation_fraction} of {len(episodes)} episodes "
                 "holds no pin out: give more episodes, a larger fraction, or eval_freq 0"
             )
-        rows = [i for i, eid in enumerate(traces.ids) if eid in {e.id for e in held}]
+        held_ids = {e.id for e in held}
+        rows = [i for i, eid in enumerate(traces.ids) if eid in held_ids]
         held_traces = traces.subset(rows)
 
         def play(model: BaseAlgorithm) -> PinPlay:

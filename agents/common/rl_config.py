@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
@@ -289,7 +290,7 @@ def learn(
     env: VecEnv,
     out: str | Path,
     progress_bar: bool = False,
-    callbacks: list[BaseCallback] = (),
+    callbacks: Sequence[BaseCallback] = (),
 ) -> BaseAlgorithm:
     """Train ``config``'s model on ``env``; write ``rl.json`` (first), ``model.zip``,
     ``tensorboard/`` and, every ``checkpoint_freq`` steps, ``checkpoints/`` into ``out``.

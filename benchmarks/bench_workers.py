@@ -2,10 +2,12 @@
 
 A fixed small study (MLP and CNN, original, F/T, 8 trials of 3 folds, 5 epochs, PAA to 50
 segments, 100 k parameter budget) on the default simulated data, searched on fresh journal
-files: by 1 worker process with all the cores' torch threads, by 2 with half each, and by
-1 with one thread (the per-process reference: what 2 one-thread workers should double).
-All start their processes and load the data the same way; the figures are ratios of the
-wall times. The load average before and after says what else ran.
+files, as ``collar-screw study`` runs them: by 1 worker in this process with all the cores'
+torch threads (``--workers 1``), by 2 worker processes with half each (forked: one thread
+each, :func:`classifiers.workers.start_method`), and by 1 forked one-thread worker process
+(the per-process reference: what 2 one-thread workers should double). Each loads the data
+itself; the figures are ratios of the wall times. The load average before and after says
+what else ran.
 
 The machine's own ceiling is measured in the same run: a fixed one-thread torch workload
 (matrix products of the size a fold's layers multiply) timed alone and in N processes at
@@ -66,16 +68,18 @@ def main() -> None:
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
     print(f"{available_cores()} cores; load average (1, 5, 15 min) before: {_load()}")
     walls, searching = {}, {}
-    for key, n, threads in (("1", 1, None), (str(args.workers), args.workers, None), ("1x1", 1, 1)):
+    runs = (("1", 1, None, False), (str(args.workers), args.workers, None, True), ("1x1", 1, 1, True))
+    for key, n, threads, processes in runs:
         with tempfile.TemporaryDirectory() as tmp:
             job = WorkerJob(
                 "default", grid, args.trials, settings, f"journal:{Path(tmp) / 'j.log'}", tmp
             )
             start = time.perf_counter()
-            stats = run_workers(job, n, None, processes=True, threads=threads)
+            stats = run_workers(job, n, None, processes=processes, threads=threads)
             walls[key] = time.perf_counter() - start
         searching[key] = max(s.wall_seconds for s in stats)  # without the processes' start
-        print(f"{n} worker(s), {stats[0].threads} thread(s) each: {walls[key]:.1f} s wall")
+        where = "process(es)" if processes else "in this process"
+        print(f"{n} worker(s) {where}, {stats[0].threads} thread(s) each: {walls[key]:.1f} s wall")
         for s in stats:
             print(
                 f"  w{s.index}: {s.threads} threads, {s.trials} trials, {s.cpu_seconds:.1f} CPU s in "
@@ -87,8 +91,8 @@ def main() -> None:
     print(f"speed-up {n} workers / 1 worker: {walls['1'] / walls[n]:.2f}x (goal >= 1.7x)")
     print(f"speed-up {n} workers / 1 one-thread worker: {walls['1x1'] / walls[n]:.2f}x")
     print(
-        f"searching only (the workers' own wall time, without starting the processes and "
-        f"loading the data: {walls[n] - searching[n]:.1f} s of the {n}-worker run): "
+        f"the workers' own wall time (loading the data and searching, without starting the "
+        f"processes: {walls[n] - searching[n]:.1f} s of the {n}-worker run): "
         f"{searching['1'] / searching[n]:.2f}x over 1 worker"
     )
     print(

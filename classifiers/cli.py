@@ -150,7 +150,7 @@ def study_command(
     import torch
 
     from classifiers.placement import worker_device
-    from classifiers.search import Heartbeat
+    from classifiers.storage import Heartbeat
     from classifiers.study import parse_list, profile_config, run_study
     from classifiers.workers import check_parallel_storage
     from collar_gym.sources import resolve_dataset

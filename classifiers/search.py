@@ -14,16 +14,7 @@ rewards catching jams either (the paper's Original rows reach 0.95 precision wit
 jammed recall). The task cost prices every kind of error at once (a jam passed as mounted
 10, a failed mount passed 5, a false alarm 2), so neither degenerate answer pays off.
 
-Storage
--------
-``storage=None`` keeps the studies in ``<out>/optuna.db`` (SQLite). Any Optuna storage URL
-works as well: ``sqlite:///path.db``, ``postgresql://user:pw@host/db``,
-``mysql+pymysql://user:pw@host/db`` (with the database's driver installed) for RDB storage
-with heartbeats (:class:`Heartbeat`), so a trial of a killed worker is failed and retried;
-or ``journal:PATH`` for an append-only journal file (:class:`optuna.storages.JournalStorage`),
-which several processes on one file system can share without a database server (no
-heartbeats there). Several processes or machines running the same command on one storage
-work on the same studies (:mod:`classifiers.slots`, :mod:`classifiers.workers`).
+Storage: :mod:`classifiers.storage`.
 
 Resuming
 --------
@@ -43,22 +34,13 @@ import hashlib
 import os
 import socket
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import optuna
-from optuna.exceptions import ExperimentalWarning
-from optuna.storages import (
-    BaseStorage,
-    JournalStorage,
-    RDBStorage,
-    RetryHeartbeatStaleTrialCallback,
-)
-from optuna.storages.journal import JournalFileBackend
+from optuna.storages import BaseStorage
 from optuna.trial import TrialState
 
 from classifiers.cv import RunSpec, cross_validate
@@ -88,73 +70,10 @@ OBJECTIVES: dict[str, tuple[str, str]] = {
 #: Trial states that count as finished work: kept on resume, counted towards ``n_trials``.
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 
-#: Default SQLite file of a study run, inside its output folder.
-DEFAULT_DB = "optuna.db"
-
-JOURNAL_PREFIX = "journal:"
-
 
 def study_name(model: str, treatment: str, inputs: str, objective: str) -> str:
     """The deterministic name of the study of one (model, treatment, inputs, objective)."""
     return f"{model}-{treatment}-{inputs}-{objective}"
-
-
-@dataclass(frozen=True)
-class Heartbeat:
-    """Heartbeats of RDB storages: how a dead worker's trial is found and retried.
-
-    A running trial's worker records a beat every ``interval`` seconds; a trial without one
-    for ``grace`` seconds is failed by the next worker that looks
-    (:func:`optuna.storages.fail_stale_trials`) and queued once more, same configuration, by
-    :class:`optuna.storages.RetryHeartbeatStaleTrialCallback` (at most ``max_retry`` times).
-
-    :param interval: seconds between beats.
-    :param grace: seconds without a beat after which a trial is stale.
-    :param max_retry: retries of one configuration.
-    """
-
-    interval: int = 60
-    grace: int = 180
-    max_retry: int = 3
-
-
-def open_storage(
-    storage: str | None, out: str | Path, heartbeat: Heartbeat = Heartbeat()
-) -> BaseStorage:
-    """The Optuna storage a study run uses.
-
-    :param storage: None (a SQLite file ``optuna.db`` in ``out``), an RDB URL
-        (``sqlite:///``, ``postgresql://``, ``mysql://``...) or ``journal:PATH``.
-    :param out: the output folder, for the default SQLite file.
-    :param heartbeat: heartbeat settings of RDB storages.
-    :raises ValueError: for a string that is neither.
-    """
-    if storage is None:
-        Path(out).mkdir(parents=True, exist_ok=True)
-        storage = f"sqlite:///{Path(out).resolve() / DEFAULT_DB}"
-    if storage.startswith(JOURNAL_PREFIX):
-        path = Path(storage[len(JOURNAL_PREFIX) :]).expanduser()
-        if not path.name:
-            raise ValueError(f"storage {storage!r}: expected journal:PATH with a file path")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(str(path)))
-    if "://" not in storage:
-        raise ValueError(
-            f"storage {storage!r}: expected an Optuna storage URL (sqlite:///FILE, "
-            "postgresql://..., mysql://...) or journal:PATH"
-        )
-    # heartbeats let another run retry a trial whose worker died mid-trial (an
-    # "experimental" Optuna feature, stable in use: its warnings are silenced)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", ExperimentalWarning)
-        return RDBStorage(
-            storage,
-            heartbeat_interval=heartbeat.interval,
-            grace_period=heartbeat.grace,
-            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
-                max_retry=heartbeat.max_retry
-            ),
-        )
 
 
 def data_fingerprint(dataset: Dataset) -> str:
@@ -278,7 +197,7 @@ def search(
     :param treatment: imbalance treatment.
     :param inputs: channel group.
     :param n_trials: finished trials the study should hold (see the module's "Resuming").
-    :param storage: from :func:`open_storage`.
+    :param storage: from :func:`classifiers.storage.open_storage`.
     :param settings: folds, epochs, pre-processing, seed and objective.
     :param progress: called with one line per finished trial (None: silent).
     :param estimator_cls: the estimator class.

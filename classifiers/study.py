@@ -54,14 +54,8 @@ from classifiers.preprocess import ConfigError, Preprocessing, resolve_preproces
 from classifiers.report import write_report
 from classifiers.report_findings import too_easy
 from classifiers.report_runs import run_key
-from classifiers.search import (
-    OBJECTIVES,
-    Heartbeat,
-    SearchSettings,
-    best_trial,
-    n_finished,
-    open_storage,
-)
+from classifiers.search import OBJECTIVES, SearchSettings, best_trial, n_finished
+from classifiers.storage import Heartbeat, open_storage
 from classifiers.treatments import TREATMENTS
 from classifiers.workers import Source, WorkerJob, grid_studies, run_workers
 from collar_gym.data import CHANNEL_GROUPS, Dataset

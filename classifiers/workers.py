@@ -3,12 +3,13 @@
 :func:`work` is one worker: it goes through the grid, fills each study's free slots
 (:mod:`classifiers.slots`), and, on a storage with heartbeats, waits for the trials other
 workers are running until every study holds its target, failing and retrying those of
-dead workers (:class:`~classifiers.search.Heartbeat`). :func:`run_workers` starts N of
+dead workers (:class:`~classifiers.storage.Heartbeat`). :func:`run_workers` starts N of
 them as processes on this machine, each on its own device and share of the CPU cores
 (:mod:`classifiers.placement`), prints the progress of the whole grid as it goes
 (:mod:`classifiers.progress`), and, once they are gone, fails and queues again the trials
 a crashed worker left running. Several machines running
-:func:`run_workers` on one PostgreSQL database work on the same studies.
+:func:`run_workers` on one PostgreSQL database work on the same studies. One-thread CPU
+workers are forked, the others spawned (:func:`start_method`).
 
 SQLite is refused for more than one worker (its writes lock the whole file and it has no
 heartbeats); use ``journal:PATH`` on one machine or a PostgreSQL URL anywhere.
@@ -35,15 +36,9 @@ from optuna.trial import TrialState
 
 from classifiers.placement import threads_per_worker, worker_device
 from classifiers.progress import progress_line
-from classifiers.search import (
-    Heartbeat,
-    SearchSettings,
-    open_storage,
-    search,
-    study_name,
-    worker_id,
-)
+from classifiers.search import SearchSettings, search, study_name, worker_id
 from classifiers.slots import counted, slot_state
+from classifiers.storage import Heartbeat, open_storage
 from collar_gym.data import Dataset
 
 #: Where a worker process takes its episodes: a dataset, a folder, or ``default``
@@ -206,6 +201,24 @@ def work(
     return stats
 
 
+def start_method(devices: Sequence[str], threads: int) -> str:
+    """How :func:`run_workers` starts its processes: ``fork`` for one-thread CPU workers where
+    the platform has it, ``spawn`` (a fresh interpreter) otherwise.
+
+    A forked worker starts with this process's imports at once, where a spawned one first
+    imports torch, Optuna and scikit-learn again (seconds each: the bulk of a small study's
+    start-up). Forking is safe only there: torch's OpenMP thread pool does not survive a
+    fork, so a forked worker that runs several threads after this process has used torch's
+    pool waits forever (seen with torch 2.13's CPU build), a one-thread worker never starts a
+    pool; and CUDA cannot be used in a forked child of a process that has initialised it.
+
+    :param devices: every worker's device.
+    :param threads: torch threads of each worker.
+    """
+    one_thread_cpu = threads == 1 and all(d == "cpu" for d in devices)
+    return "fork" if one_thread_cpu and "fork" in mp.get_all_start_methods() else "spawn"
+
+
 def _child(job: WorkerJob, index: int, device: str, threads: int, results: Any) -> None:
     torch.set_num_threads(threads)
     stats = work(job, index, device, lambda text: print(f"[w{index}] {text}", flush=True))
@@ -295,7 +308,7 @@ def run_workers(
         return [work(job, 0, devices[0], with_progress if say else None)]
 
     threads = threads or threads_per_worker(workers)
-    ctx = mp.get_context("spawn")  # a fresh interpreter: no forked torch or database state
+    ctx = mp.get_context(start_method(devices, threads))
     results = ctx.Queue()
     procs = [
         ctx.Process(
@@ -307,8 +320,14 @@ def run_workers(
     saved = {k: os.environ.get(k) for k in env}
     os.environ.update(env)  # read by the children's OpenMP at start-up
     try:
-        for p in procs:
-            p.start()
+        with warnings.catch_warnings():
+            # Python >= 3.12 warns of any other thread at a fork; here those are the BLAS
+            # libraries' pools, which reset themselves in the child (see start_method)
+            warnings.filterwarnings(
+                "ignore", "This process .* is multi-threaded", DeprecationWarning
+            )
+            for p in procs:
+                p.start()
     finally:
         for k, v in saved.items():
             if v is None:

@@ -12,11 +12,11 @@ from classifiers.search import (
     SearchSettings,
     best_trial,
     n_finished,
-    open_storage,
     over_budget,
     search,
     study_name,
 )
+from classifiers.storage import open_storage
 from tests.support.learnable import learnable_dataset
 
 torch.set_num_threads(1)

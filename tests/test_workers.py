@@ -17,21 +17,16 @@ from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import MODELS
 from classifiers.placement import threads_per_worker, worker_device
 from classifiers.progress import format_seconds, progress_line
-from classifiers.search import (
-    Heartbeat,
-    SearchSettings,
-    n_finished,
-    open_storage,
-    search,
-    worker_id,
-)
+from classifiers.search import SearchSettings, n_finished, search, worker_id
 from classifiers.slots import counted
+from classifiers.storage import Heartbeat, open_storage
 from classifiers.study import StudyConfig, prepare, run_study
 from classifiers.workers import (
     WorkerJob,
     check_parallel_storage,
     fail_dead_trials,
     run_workers,
+    start_method,
     work,
 )
 from tests.support.learnable import learnable_dataset
@@ -190,6 +185,34 @@ def test_two_workers_share_a_journal_file_without_a_server(dataset, tmp_path):
             study_name=f"{model}-original-ft-mounted_precision", storage=storage
         )
         assert n_finished(study) == 3 and len(set(_numbers(study))) == len(study.trials)
+
+
+def test_only_one_thread_cpu_workers_are_forked():
+    fork = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    assert start_method(["cpu", "cpu"], 1) == fork
+    assert start_method(["cpu", "cpu"], 2) == "spawn"  # torch's OpenMP pool does not survive a fork
+    assert start_method(["cpu", "cuda:0"], 1) == "spawn"
+
+
+@pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="no fork here")
+def test_a_forked_worker_leaves_its_parents_database_connections_alone(tmp_path):
+    storage = open_storage(f"sqlite:///{tmp_path / 'x.db'}", tmp_path)
+    optuna.create_study(study_name=NAME, storage=storage)
+    parent_pool = id(storage.engine.pool)
+    ctx = mp.get_context("fork")
+    answers = ctx.Queue()
+
+    def child() -> None:  # the parent's engine as the child inherited it, and used there
+        answers.put((id(storage.engine.pool), [s.study_name for s in storage.get_all_studies()]))
+
+    proc = ctx.Process(target=child)
+    proc.start()
+    proc.join(timeout=60)
+    assert proc.exitcode == 0
+    child_pool, names = answers.get(timeout=5)
+    assert child_pool != parent_pool and names == [NAME]  # a pool of its own, connected anew
+    assert id(storage.engine.pool) == parent_pool
+    assert [s.study_name for s in storage.get_all_studies()] == [NAME]  # still usable here
 
 
 def test_sqlite_is_refused_for_several_workers(dataset, tmp_path):

@@ -68,7 +68,11 @@ def main() -> None:
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
     print(f"{available_cores()} cores; load average (1, 5, 15 min) before: {_load()}")
     walls, searching = {}, {}
-    runs = (("1", 1, None, False), (str(args.workers), args.workers, None, True), ("1x1", 1, 1, True))
+    runs = (
+        ("1", 1, None, False),
+        (str(args.workers), args.workers, None, True),
+        ("1x1", 1, 1, True),
+    )
     for key, n, threads, processes in runs:
         with tempfile.TemporaryDirectory() as tmp:
             job = WorkerJob(

@@ -136,6 +136,8 @@ class LiveEpisode:
         d.mocap_pos[self._structure] = (0.0, 0.0, p.thread_start - 2.0 * p.pitch - _COLLAR_Z0)
         mujoco.mj_forward(m, d)
         self._error -= d.sensordata[:6]  # the robot tares the sensor before the approach
+        self._error_rows = self._error.tolist()  # a Python float sum is numpy's float64 sum
+        self._views(m, d)
 
         # protocol state
         self._stage = _ALIGN
@@ -167,6 +169,20 @@ class LiveEpisode:
             g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
         ]
 
+    def _views(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """Views of the MjData arrays read or written every cycle: each ``d.<array>`` access
+        builds a new numpy view, a cost the 12 ms cycle pays a dozen times otherwise."""
+        self._sensordata = d.sensordata[:6]
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._site_xmat = d.site_xmat[self._site]
+        self._crest_xpos = d.geom_xpos[self._crest]
+        self._structure_pos = d.mocap_pos[self._structure]
+        self._flank_pos = d.mocap_pos[self._flank]
+        self._collar_xfrc = d.xfrc_applied[self._collar, 2:]
+        self._mj_step = mujoco.mj_step
+        self._substeps = self.params.substeps
+        self._origin = self.params.work_origin
+
     # --- public state ------------------------------------------------------------------
     @property
     def t(self) -> float:
@@ -189,33 +205,37 @@ class LiveEpisode:
         """Record the current sample, run one 12 ms control cycle, return the sample (18,)."""
         if self.done:
             raise RuntimeError(f"episode {self.id} is over: call finish() for the episode")
-        p, d, k = self.params, self.data, self._k_step
+        k = self._k_step
+        self._cycle()
+        return self._signals[k].copy()
+
+    def _cycle(self) -> None:
+        """Record the current sample and run one 12 ms control cycle (the episode runs on)."""
+        k = self._k_step
         t = k * self._dt
-        ft = d.sensordata[:6] + self._error[k]
-        x, y, z, theta, slip = d.qpos.tolist()
-        vx, vy, vz, omega, _ = d.qvel.tolist()
-        ox, oy, oz = p.work_origin
-        f = ft.tolist()
-        row = self._signals[k]
-        row[:] = (
+        s, e = self._sensordata.tolist(), self._error_rows[k]
+        f0, f1, f2 = s[0] + e[0], s[1] + e[1], s[2] + e[2]
+        x, y, z, theta, slip = self._qpos.tolist()
+        vx, vy, vz, omega, _ = self._qvel.tolist()
+        ox, oy, oz = self._origin
+        self._signals[k] = (
             ox + 1000.0 * x, oy + 1000.0 * y, oz + 1000.0 * (z + _COLLAR_Z0),
             0.0, 0.0, math.degrees(theta),
-            f[0], f[1], f[2], f[3], f[4], f[5],
+            f0, f1, f2, s[3] + e[3], s[4] + e[4], s[5] + e[5],
             1000.0 * vx, 1000.0 * vy, 1000.0 * vz,
             0.0, 0.0, math.degrees(omega),
         )  # fmt: skip
         self._phases[k] = self._stage
-        if d.ncon > 0 and "first_contact" not in self.events:
+        if "first_contact" not in self.events and self.data.ncon > 0:
             self.events["first_contact"] = t
 
-        self._protocol(t, f[2])
-        self._admittance(f)
+        self._protocol(t, f2)
+        self._admittance(f0, f1, f2)
         self._thread_forces(t, theta + slip)
-        mujoco.mj_step(self.model, d, p.substeps)
+        self._mj_step(self.model, self.data, self._substeps)
         self._k_step = k + 1
-        if t >= self._screw_end + p.settle - 1e-9 or self._k_step >= self._n_max:
+        if t >= self._screw_end + self.params.settle - 1e-9 or self._k_step >= self._n_max:
             self._close()
-        return row.copy()
 
     def _protocol(self, t: float, axial: float) -> None:
         """Phase transitions and the wrist command."""
@@ -241,7 +261,7 @@ class LiveEpisode:
         else:
             turned = min(p.screw_angle, p.screw_speed * (t - self._t_stage))
             self._theta_cmd = self._theta_stage + math.radians(turned)
-        self.data.ctrl[3] = self._theta_cmd
+        self._ctrl[3] = self._theta_cmd
 
     def _paused(self) -> bool:
         return hasattr(self, "_pause_end")
@@ -257,11 +277,10 @@ class LiveEpisode:
         level = sum(hist[-n - 3 : -3]) / n
         return recent < level - p.backspin_drop
 
-    def _admittance(self, ft: list[float]) -> None:
+    def _admittance(self, f0: float, f1: float, f2: float) -> None:
         """M a + B v + K x = F_env on the measured force, semi-implicit Euler at 12 ms."""
-        p, d = self.params, self.data
-        r = d.site_xmat[self._site].tolist()
-        f0, f1, f2 = ft[0], ft[1], ft[2]
+        p = self.params
+        r = self._site_xmat.tolist()
         # the sensor reads the flange's push on the tool: the environment's force is opposite
         env = (
             -(r[0] * f0 + r[1] * f1 + r[2] * f2),
@@ -274,21 +293,25 @@ class LiveEpisode:
             a = (env[i] - b[i] * va[i] - k[i] * xa[i]) / mass
             va[i] += a * dt
             xa[i] += va[i] * dt
-        c = self.conditions
+        offset = self.conditions.offset
         z_ref = max(self._z_final, self._z_start - p.approach_speed * self._k_step * dt)
-        ctrl = d.ctrl
-        ctrl[0] = c.offset[0] + xa[0]
-        ctrl[1] = c.offset[1] + xa[1]
+        ctrl = self._ctrl
+        ctrl[0] = offset[0] + xa[0]
+        ctrl[1] = offset[1] + xa[1]
         ctrl[2] = z_ref + xa[2]
 
     def _thread_forces(self, t: float, theta: float) -> None:
         """Thread state and torques from the collar's rotation ``theta`` (wrist + grip slip)."""
-        d, th = self.data, self.thread
-        cx, cy, cz = d.geom_xpos[self._crest].tolist()
+        th = self.thread
+        cx, cy, cz = self._crest_xpos.tolist()
         gap = cz - CREST_RADIUS - th.height
         was_engaged = th.engaged
-        near = cz - _CREST_Z - d.mocap_pos[self._structure, 2] < 1e-3  # else no contact can be
-        if th.engaged and not th.seated and near and self._touches_structure():
+        if (
+            th.engaged
+            and not th.seated
+            and cz - _CREST_Z - self._structure_pos[2] < 1e-3  # else no contact can be
+            and self._touches_structure()
+        ):
             th.seat(theta)
             self.events["seated"] = t
         out = th.update(theta, math.hypot(cx, cy), gap)
@@ -299,23 +322,22 @@ class LiveEpisode:
             # (the pin's protrusion through the stack, counted in degrees of thread)
             face = cz - _CREST_Z
             seat = self.conditions.seat_angle / 360.0 * self.params.pitch * th.advance
-            d.mocap_pos[self._structure, 2] = face - seat
+            self._structure_pos[2] = face - seat
         if th.engaged and "jam_onset" not in self.events:
             if th.binding(theta - th.theta_e) > self.params.stuck_bind * self.capacity:
                 self.events["jam_onset"] = t
-        d.mocap_pos[self._flank, 2] = out.flank_height
+        self._flank_pos[2] = out.flank_height
         # about +z: against screwing (screwing turns about -z)
-        d.xfrc_applied[self._collar, 2:] = (
-            out.lift,
-            out.bend * self._bend_axis[0],
-            out.bend * self._bend_axis[1],
-            out.torque,
-        )
+        xfrc, (bx, by) = self._collar_xfrc, self._bend_axis
+        xfrc[0] = out.lift
+        xfrc[1] = out.bend * bx
+        xfrc[2] = out.bend * by
+        xfrc[3] = out.torque
 
     def _touches_structure(self) -> bool:
         """Whether a MuJoCo contact involves the structure (only the collar's face can)."""
-        n = self.data.ncon
-        return bool(n) and bool(np.any(self.data.contact.geom[:n] == self._structure_geom))
+        # a list search: numpy's compare-and-any costs several times more on the few contacts
+        return self._structure_geom in self.data.contact.geom.ravel().tolist()
 
     # --- the end ----------------------------------------------------------------------
     def outcome_rule(self) -> tuple[Outcome, dict[str, float]]:
@@ -385,7 +407,7 @@ class LiveEpisode:
     def finish(self) -> Episode:
         """Simulate the rest of the protocol (as if nobody intervened) and return the episode."""
         while not self.done:
-            self.step()
+            self._cycle()
         assert self._episode is not None
         return self._episode
 

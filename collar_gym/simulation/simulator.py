@@ -86,6 +86,12 @@ class LiveEpisode:
         m = self.model = copy.copy(simulator.model)  # per-episode settings stay local
         self.data = d = mujoco.MjData(m)
         self._ids(m)
+        # views of the MjData arrays each cycle reads or writes: each `d.<array>` builds one
+        self._sensordata, self._qpos, self._qvel, self._ctrl = d.sensordata, d.qpos, d.qvel, d.ctrl
+        self._site_xmat, self._crest_xpos = d.site_xmat[self._site], d.geom_xpos[self._crest]
+        self._structure_pos = d.mocap_pos[self._structure]
+        self._flank_pos = d.mocap_pos[self._flank]
+        self._collar_xfrc = d.xfrc_applied[self._collar, 2:]
         self.thread = Thread(p, c)
 
         # this episode's physical factors
@@ -135,9 +141,8 @@ class LiveEpisode:
         # surface is placed at engagement (see _thread_forces)
         d.mocap_pos[self._structure] = (0.0, 0.0, p.thread_start - 2.0 * p.pitch - _COLLAR_Z0)
         mujoco.mj_forward(m, d)
-        self._error -= d.sensordata[:6]  # the robot tares the sensor before the approach
-        self._error_rows = self._error.tolist()  # a Python float sum is numpy's float64 sum
-        self._views(m, d)
+        # tared before the approach; Python float rows: the same sums as numpy's, cheaper
+        self._error = (self._error - d.sensordata[:6]).tolist()
 
         # protocol state
         self._stage = _ALIGN
@@ -169,20 +174,6 @@ class LiveEpisode:
             g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
         ]
 
-    def _views(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        """Views of the MjData arrays read or written every cycle: each ``d.<array>`` access
-        builds a new numpy view, a cost the 12 ms cycle pays a dozen times otherwise."""
-        self._sensordata = d.sensordata[:6]
-        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
-        self._site_xmat = d.site_xmat[self._site]
-        self._crest_xpos = d.geom_xpos[self._crest]
-        self._structure_pos = d.mocap_pos[self._structure]
-        self._flank_pos = d.mocap_pos[self._flank]
-        self._collar_xfrc = d.xfrc_applied[self._collar, 2:]
-        self._mj_step = mujoco.mj_step
-        self._substeps = self.params.substeps
-        self._origin = self.params.work_origin
-
     # --- public state ------------------------------------------------------------------
     @property
     def t(self) -> float:
@@ -206,18 +197,12 @@ class LiveEpisode:
         if self.done:
             raise RuntimeError(f"episode {self.id} is over: call finish() for the episode")
         k = self._k_step
-        self._cycle()
-        return self._signals[k].copy()
-
-    def _cycle(self) -> None:
-        """Record the current sample and run one 12 ms control cycle (the episode runs on)."""
-        k = self._k_step
         t = k * self._dt
-        s, e = self._sensordata.tolist(), self._error_rows[k]
+        s, e = self._sensordata.tolist(), self._error[k]
         f0, f1, f2 = s[0] + e[0], s[1] + e[1], s[2] + e[2]
         x, y, z, theta, slip = self._qpos.tolist()
         vx, vy, vz, omega, _ = self._qvel.tolist()
-        ox, oy, oz = self._origin
+        ox, oy, oz = self.params.work_origin
         self._signals[k] = (
             ox + 1000.0 * x, oy + 1000.0 * y, oz + 1000.0 * (z + _COLLAR_Z0),
             0.0, 0.0, math.degrees(theta),
@@ -232,10 +217,11 @@ class LiveEpisode:
         self._protocol(t, f2)
         self._admittance(f0, f1, f2)
         self._thread_forces(t, theta + slip)
-        self._mj_step(self.model, self.data, self._substeps)
+        mujoco.mj_step(self.model, self.data, self.params.substeps)
         self._k_step = k + 1
         if t >= self._screw_end + self.params.settle - 1e-9 or self._k_step >= self._n_max:
             self._close()
+        return self._signals[k].copy()
 
     def _protocol(self, t: float, axial: float) -> None:
         """Phase transitions and the wrist command."""
@@ -306,12 +292,7 @@ class LiveEpisode:
         cx, cy, cz = self._crest_xpos.tolist()
         gap = cz - CREST_RADIUS - th.height
         was_engaged = th.engaged
-        if (
-            th.engaged
-            and not th.seated
-            and cz - _CREST_Z - self._structure_pos[2] < 1e-3  # else no contact can be
-            and self._touches_structure()
-        ):
+        if th.engaged and not th.seated and self._touches_structure(cz):
             th.seat(theta)
             self.events["seated"] = t
         out = th.update(theta, math.hypot(cx, cy), gap)
@@ -334,10 +315,11 @@ class LiveEpisode:
         xfrc[2] = out.bend * by
         xfrc[3] = out.torque
 
-    def _touches_structure(self) -> bool:
-        """Whether a MuJoCo contact involves the structure (only the collar's face can)."""
-        # a list search: numpy's compare-and-any costs several times more on the few contacts
-        return self._structure_geom in self.data.contact.geom.ravel().tolist()
+    def _touches_structure(self, crest_z: float) -> bool:
+        """Whether a contact involves the structure (only the face can, within 1 mm of it)."""
+        near = crest_z - _CREST_Z - self._structure_pos[2] < 1e-3
+        # a list search: numpy's compare-and-any costs several times more on a few contacts
+        return bool(near) and self._structure_geom in self.data.contact.geom.ravel().tolist()
 
     # --- the end ----------------------------------------------------------------------
     def outcome_rule(self) -> tuple[Outcome, dict[str, float]]:
@@ -407,7 +389,7 @@ class LiveEpisode:
     def finish(self) -> Episode:
         """Simulate the rest of the protocol (as if nobody intervened) and return the episode."""
         while not self.done:
-            self._cycle()
+            self.step()
         assert self._episode is not None
         return self._episode
 

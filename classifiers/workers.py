@@ -336,7 +336,8 @@ def run_workers(
                 os.environ[k] = v
     collected: dict[int, dict[str, Any]] = {}
     last, shown = time.perf_counter(), -1
-    while any(p.is_alive() for p in procs) or not results.empty():
+    # until every worker has reported, or the silent ones are gone
+    while len(collected) < len(procs) and (any(p.is_alive() for p in procs) or not results.empty()):
         try:
             row = results.get(timeout=1.0)
             collected[row["index"]] = row

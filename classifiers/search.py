@@ -113,12 +113,23 @@ class SearchSettings:
             )
 
 
-def _check_settings(study: optuna.Study, recorded: dict[str, Any]) -> None:
+#: Seconds a worker waits for the settings of a study that another one has just created.
+SETTINGS_WAIT = 10.0
+
+
+def _check_settings(
+    study: optuna.Study, recorded: dict[str, Any], wait: float = SETTINGS_WAIT
+) -> None:
     attrs = study.user_attrs
     if not attrs:
         for key, value in recorded.items():
             study.set_user_attr(key, value)
         return
+    # the worker that created the study writes its settings one key at a time: wait for them
+    deadline = time.monotonic() + wait
+    while not recorded.keys() <= attrs.keys() and time.monotonic() < deadline:
+        time.sleep(0.05)
+        attrs = study.user_attrs
     differ = {k: (attrs.get(k), v) for k, v in recorded.items() if attrs.get(k) != v}
     if differ:
         detail = ", ".join(f"{k}: stored {a!r}, asked {b!r}" for k, (a, b) in differ.items())

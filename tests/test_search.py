@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import optuna
 import pytest
 import torch
@@ -10,6 +13,7 @@ from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import build_model, default_params
 from classifiers.search import (
     SearchSettings,
+    _check_settings,
     best_trial,
     n_finished,
     over_budget,
@@ -151,3 +155,27 @@ def test_over_budget_counts_the_parameters_only_against_a_budget():
     assert over_budget("mlp", params, (20, 3), size) is None
     assert over_budget("mlp", params, (20, 3), None) is None
     assert over_budget("mlp", params, None, 1) is None  # lengths vary: no fixed size
+
+
+def test_a_worker_waits_for_the_settings_another_one_is_writing(tmp_path):
+    storage = open_storage(f"sqlite:///{tmp_path / 'x.db'}", tmp_path)
+    recorded = {"model": "mlp", "folds": 3, "seed": 0}
+    study = optuna.create_study(study_name="s", storage=storage)
+    study.set_user_attr("model", "mlp")  # the creating worker is half-way through them
+
+    def finish() -> None:
+        time.sleep(0.3)
+        study.set_user_attr("folds", 3)
+        study.set_user_attr("seed", 0)
+
+    writer = threading.Thread(target=finish)
+    writer.start()
+    _check_settings(optuna.load_study(study_name="s", storage=storage), recorded)
+    writer.join()
+    # a record that stays incomplete, or differs, is refused after the wait, naming the field
+    half = optuna.create_study(study_name="half", storage=storage)
+    half.set_user_attr("model", "mlp")
+    with pytest.raises(ValueError, match="folds: stored None, asked 3"):
+        _check_settings(half, recorded, wait=0.2)
+    with pytest.raises(ValueError, match="seed: stored 0, asked 1"):
+        _check_settings(study, {**recorded, "seed": 1}, wait=0.2)

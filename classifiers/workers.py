@@ -321,8 +321,8 @@ def run_workers(
     os.environ.update(env)  # read by the children's OpenMP at start-up
     try:
         with warnings.catch_warnings():
-            # Python >= 3.12 warns of any other thread at a fork; here those are the BLAS
-            # libraries' pools, which reset themselves in the child (see start_method)
+            # Python >= 3.12 warns of any other thread at a fork; here those are pools that
+            # OpenBLAS restarts in a child and torch's, which one-thread workers never enter
             warnings.filterwarnings(
                 "ignore", "This process .* is multi-threaded", DeprecationWarning
             )

@@ -20,6 +20,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
+import sys
 import time
 import warnings
 from collections.abc import Callable, Iterator, Sequence
@@ -202,8 +203,9 @@ def work(
 
 
 def start_method(devices: Sequence[str], threads: int) -> str:
-    """How :func:`run_workers` starts its processes: ``fork`` for one-thread CPU workers where
-    the platform has it, ``spawn`` (a fresh interpreter) otherwise.
+    """How :func:`run_workers` starts its processes: ``fork`` for one-thread CPU workers on
+    Linux, ``spawn`` (a fresh interpreter) otherwise (macOS's system libraries are not safe
+    to fork, which is why Python spawns there by default).
 
     A forked worker starts with this process's imports at once, where a spawned one first
     imports torch, Optuna and scikit-learn again (seconds each: the bulk of a small study's
@@ -216,7 +218,7 @@ def start_method(devices: Sequence[str], threads: int) -> str:
     :param threads: torch threads of each worker.
     """
     one_thread_cpu = threads == 1 and all(d == "cpu" for d in devices)
-    return "fork" if one_thread_cpu and "fork" in mp.get_all_start_methods() else "spawn"
+    return "fork" if one_thread_cpu and sys.platform.startswith("linux") else "spawn"
 
 
 def _child(job: WorkerJob, index: int, device: str, threads: int, results: Any) -> None:

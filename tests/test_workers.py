@@ -6,6 +6,7 @@ import json
 import multiprocessing as mp
 import os
 import signal
+import sys
 import time
 
 import optuna
@@ -188,7 +189,7 @@ def test_two_workers_share_a_journal_file_without_a_server(dataset, tmp_path):
 
 
 def test_only_one_thread_cpu_workers_are_forked():
-    fork = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    fork = "fork" if sys.platform.startswith("linux") else "spawn"
     assert start_method(["cpu", "cpu"], 1) == fork
     assert start_method(["cpu", "cpu"], 2) == "spawn"  # torch's OpenMP pool does not survive a fork
     assert start_method(["cpu", "cuda:0"], 1) == "spawn"

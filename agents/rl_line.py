@@ -244,23 +244,6 @@ class SelectOnValidation(BaseCallback):
         )
 
 
-def split_validation(episodes: Dataset, fraction: float, seed: int) -> tuple[Dataset, Dataset]:
-    """The fitting episodes without and with the held-out validation pins (seeded, per class,
-    so both keep the class frequencies)."""
-    rng = np.random.default_rng(seed)
-    held: set[str] = set()
-    labels = np.array([e.label for e in episodes])
-    ids = [e.id for e in episodes]
-    for c in np.unique(labels):
-        rows = np.flatnonzero(labels == c)
-        n = int(round(fraction * len(rows)))
-        held.update(ids[j] for j in rng.choice(rows, size=n, replace=False))
-    return (
-        Dataset([e for e in episodes if e.id not in held], episodes.root),
-        Dataset([e for e in episodes if e.id in held], episodes.root),
-    )
-
-
 def train(
     config: RLConfig,
     episodes: Dataset,
@@ -289,12 +272,14 @@ def train(
     env_seed = config.resolved().env_seed
     callbacks: list[BaseCallback] = []
     if config.eval_freq:
-        episodes, held = split_validation(episodes, config.validation_fraction, config.seed)
-        if not len(held):
+        try:  # the same stratified split as the dataset's train/test split, seeded by the run
+            episodes, held = episodes.train_test_split(config.seed, config.validation_fraction)
+        except ValueError as why:
             raise ValueError(
                 f"validation_fraction {config.validation_fraction} of {len(episodes)} episodes "
-                "holds no pin out: give more episodes, a larger fraction, or eval_freq 0"
-            )
+                f"holds no pin out of every class ({why}): give more episodes, a larger "
+                "fraction, or eval_freq 0"
+            ) from why
         held_ids = {e.id for e in held}
         rows = [i for i, eid in enumerate(traces.ids) if eid in held_ids]
         held_traces = traces.subset(rows)

@@ -120,7 +120,9 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     assert (tmp_path / "ppo" / "learning_curve.png").exists()
     # the model kept is the one of the best validation cost, the last one beside it
     validation = json.loads((tmp_path / "ppo" / "validation.json").read_text())
-    assert validation["pins"] == 7 and validation["history"][-1]["step"] >= 64  # 20 % per class
+    assert (
+        validation["pins"] == 6 and validation["history"][-1]["step"] >= 64
+    )  # 20 % of 30, stratified
     best = min(h["mean_cost"] for h in validation["history"])
     assert validation["best_mean_cost"] == best
     assert (tmp_path / "ppo" / "last_model.zip").exists()
@@ -187,17 +189,6 @@ def test_action_repeat_waits_several_steps_and_reports_the_decision_step(bench_d
     assert info["attempt_ended"] and info["belief_step"] == k
 
 
-def test_validation_split_keeps_the_classes_and_is_seeded(bench_data):
-    data, _ = bench_data
-    kept, held = rl_line.split_validation(data, 0.25, seed=0)
-    assert len(kept) + len(held) == len(data)
-    assert not {e.id for e in kept} & {e.id for e in held}
-    assert sorted(e.label for e in held) == [0] * 4 + [1] * 2 + [2] * 1  # 25 % of 18 / 8 / 4
-    again = rl_line.split_validation(data, 0.25, seed=0)[1]
-    assert [e.id for e in again] == [e.id for e in held]
-    assert [e.id for e in rl_line.split_validation(data, 0.25, seed=1)[1]] != [e.id for e in held]
-
-
 def test_halt_actions_abort_with_the_cheaper_procedure_under_the_belief(bench_data):
     data, _ = bench_data
     model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
@@ -217,7 +208,8 @@ def test_halt_actions_abort_with_the_cheaper_procedure_under_the_belief(bench_da
 
 def test_validation_needs_a_held_out_pin(tmp_path, bench_data):
     data, _ = bench_data
-    small = Dataset(list(data)[:2])
+    jam = next(e for e in data if e.label == 2)
+    small = Dataset([*[e for e in data if e.label == 0][:2], jam])  # one jam: no stratified cut
     model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
     traces = trace_arrays(list(small), model=model)
     with pytest.raises(ValueError, match="holds no pin out"):

@@ -69,7 +69,8 @@ class RLConfig:
     :param eval_freq: environment steps between evaluations of the deterministic policy on
         held-out validation pins, keeping the best model (``CollarScrewLine-v0`` only; 0:
         none, the last model is kept).
-    :param validation_fraction: the fitting episodes held out for those evaluations.
+    :param validation_fraction: the fitting episodes held out for those evaluations (the
+        stratified part of ``Dataset.train_test_split(seed, validation_fraction)``).
     :param learning_rate: the optimiser's step size.
     :param gamma: discount; close to 1, since the verdict's cost comes at the end.
     :param net_arch: hidden layers of the policy and value (or Q) networks.

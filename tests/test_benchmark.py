@@ -120,9 +120,8 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     assert (tmp_path / "ppo" / "learning_curve.png").exists()
     # the model kept is the one of the best validation cost, the last one beside it
     validation = json.loads((tmp_path / "ppo" / "validation.json").read_text())
-    assert (
-        validation["pins"] == 6 and validation["history"][-1]["step"] >= 64
-    )  # 20 % of 30, stratified
+    # the stratified 20 % of the 30 episodes
+    assert validation["pins"] == 6 and validation["history"][-1]["step"] >= 64
     best = min(h["mean_cost"] for h in validation["history"])
     assert validation["best_mean_cost"] == best
     assert (tmp_path / "ppo" / "last_model.zip").exists()

@@ -64,7 +64,7 @@ LINE_DEFAULTS: dict = dict(
     env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory", actions="verdict",
     total_timesteps=60_000, n_envs=8, stride=STRIDE, window=STRIDE, reward_scale=0.25,
     action_repeat=10, checkpoint_freq=0, eval_freq=10_000, gamma=1.0, n_steps=256,
-    batch_size=256, n_epochs=5, gae_lambda=0.98, ent_coef=0.0, wait_bias=6.0,
+    batch_size=256, n_epochs=5, gae_lambda=0.98, ent_coef=0.0, wait_bias=4.0,
     buffer_size=100_000, learning_starts=1000, exploration_final_eps=0.05,
 )  # fmt: skip
 

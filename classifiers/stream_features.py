@@ -214,6 +214,10 @@ class FilterBank:
                   for j in range(3 + len(TIMESCALES))]  # fmt: skip
         return np.concatenate(groups + [np.array([self.width - 1])])
 
+    def column(self, name: str) -> int:
+        """The output index of the current block's process feature ``name``."""
+        return self.n_features - self.process.n_features + self.process.names.index(name)
+
     def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
         """Forget the history of some streams (all by default)."""
         self.k[rows] = 0

@@ -11,10 +11,13 @@ stopped, the rotation and advance at the torque rise). A causal filter bank
 (:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,
 running extremes and the elapsed time) summarises the history, and a small MLP
 (:class:`BeliefNet`) turns what it reads of the bank (:data:`BANK_FEATURES`; by default
-the process features' part) into the class probabilities after every block, so:
+the process features' part), standardised and clipped (the bank's outputs have heavy
+tails), into the class probabilities after every block, so:
 
 - **training** sees every prefix of every training episode at once: the loss is the
-  cross-entropy of the label at every block of every episode (each episode weighing 1);
+  cross-entropy of the label at every block of every episode (each episode weighing 1,
+  within it a block after the torque rise weighing ``1 + risen_weight`` times one before:
+  before the rise a jam and a good mount look alike, see :func:`block_weights`);
 - **online**, :class:`StreamingScorer` keeps the running sums of the current block and
   the filters' and process features' state, so a new sample costs O(1) work (one
   filter update and MLP step every :data:`BLOCK` samples), and its outputs equal the batch forward's at every prefix (tested);
@@ -58,12 +61,14 @@ class BeliefNet(nn.Module):
 
     :param n_inputs: the bank's outputs per block.
     :param hidden: the width of its two hidden layers.
+    :param dropout: the dropout rate after each hidden layer while training.
     """
 
-    def __init__(self, n_inputs: int, hidden: int = 64) -> None:
+    def __init__(self, n_inputs: int, hidden: int = 64, dropout: float = 0.0) -> None:
         super().__init__()
         self.layers = nn.Sequential(
-            nn.Linear(n_inputs, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+            nn.Linear(n_inputs, hidden), nn.ReLU(), nn.Dropout(dropout),
+            nn.Linear(hidden, hidden), nn.ReLU(), nn.Dropout(dropout),
             nn.Linear(hidden, len(CLASSES)),
         )  # fmt: skip
 
@@ -85,6 +90,13 @@ class TrainSettings:
     :param seed: torch's seed (weights, batch order).
     :param threads: torch CPU threads while training.
     :param features: what the network reads of the filter bank (:data:`BANK_FEATURES`).
+    :param dropout: the network's dropout rate while training.
+    :param clip: the standardised inputs are clipped to ``[-clip, clip]``.
+    :param risen_weight: a block after the torque rise weighs ``1 + risen_weight`` times a
+        block before it (:func:`block_weights`).
+
+    The defaults of ``dropout``, ``clip`` and ``risen_weight`` were chosen on the
+    out-of-fold beliefs of the default data's training split, never on a test set.
     """
 
     hidden: int = 32
@@ -96,6 +108,9 @@ class TrainSettings:
     seed: int = 0
     threads: int = 1
     features: str = "process"
+    dropout: float = 0.3
+    clip: float = 3.0
+    risen_weight: float = 4.0
 
 
 @dataclass
@@ -120,8 +135,10 @@ class StreamingBeliefModel:
     settings: TrainSettings = field(default_factory=TrainSettings)
 
     def normalise(self, bank: np.ndarray) -> np.ndarray:
-        """The network's inputs (..., D), float32, from filter-bank outputs (..., width)."""
-        return ((bank[..., self.columns] - self.input_mean) / self.input_std).astype(np.float32)
+        """The network's inputs (..., D), float32, from filter-bank outputs (..., width):
+        standardised, clipped to ``[-clip, clip]`` (:class:`TrainSettings`)."""
+        z = (bank[..., self.columns] - self.input_mean) / self.input_std
+        return np.clip(z, -self.settings.clip, self.settings.clip).astype(np.float32)
 
     @cached_property
     def columns(self) -> np.ndarray:
@@ -151,6 +168,20 @@ def _bank_outputs(streams: Sequence[np.ndarray], channels: Sequence[str]) -> lis
     return filter_bank([block_features(s) for s in streams], channels)
 
 
+def block_weights(risen: Sequence[np.ndarray], risen_weight: float) -> list[np.ndarray]:
+    """Each episode's block weights, summing to 1: ``1 + risen_weight`` after the torque
+    rise, 1 before it, normalised.
+
+    :param risen: per episode, (n_blocks,) whether the torque had risen by each block.
+    :param risen_weight: the extra weight of a block after the rise.
+    """
+    out = []
+    for r in risen:
+        w = 1.0 + risen_weight * np.asarray(r, dtype=np.float64)
+        out.append(w / max(w.sum(), 1e-12))
+    return out
+
+
 def episode_streams(dataset: Dataset | Sequence[Episode], channels: Sequence[str]) -> list:
     """The raw (T, C) streams of ``channels`` of each episode."""
     out = []
@@ -170,7 +201,7 @@ def train_model(
 
     Each block of each episode is one training example labelled with the episode's
     outcome (its input summarises the prefix up to that block); an episode weighs 1 in
-    all, times its class weight.
+    all, times its class weight, split over its blocks by :func:`block_weights`.
 
     :param episodes: the training episodes.
     :param inputs: ``"ft"`` or ``"ft+kin"``.
@@ -185,11 +216,14 @@ def train_model(
     if len(episodes) == 0:
         raise ValueError("no training episodes")
     labels = np.array([e.label for e in episodes])
-    columns = FilterBank(channels, 0).columns(settings.features)
-    raw = [o[:, columns] for o in _bank_outputs(episode_streams(episodes, channels), channels)]
+    bank = FilterBank(channels, 0)
+    columns = bank.columns(settings.features)
+    outputs = _bank_outputs(episode_streams(episodes, channels), channels)
+    raw = [o[:, columns] for o in outputs]
     stacked = np.concatenate(raw)
     mean, std = stacked.mean(axis=0), stacked.std(axis=0) + 1e-6
-    x = torch.from_numpy(((stacked - mean) / std).astype(np.float32))
+    z = np.clip((stacked - mean) / std, -settings.clip, settings.clip)
+    x = torch.from_numpy(z.astype(np.float32))
     y = torch.from_numpy(np.repeat(labels, [len(r) for r in raw])).long()
     counts = np.bincount(labels, minlength=len(CLASSES)).astype(np.float64)
     prior = counts / counts.sum()
@@ -198,13 +232,18 @@ def train_model(
         if settings.class_weight == "balanced"
         else np.ones(len(CLASSES))
     )
-    w = np.repeat(class_w[labels] / np.maximum([len(r) for r in raw], 1), [len(r) for r in raw])
+    risen = [
+        o[:, bank.column("risen")] if "risen" in bank.process.names else np.zeros(len(o))
+        for o in outputs
+    ]  # fmt: skip
+    split = block_weights(risen, settings.risen_weight)
+    w = np.concatenate([class_w[y_i] * b for y_i, b in zip(labels, split, strict=True)])
     w = torch.from_numpy((w / w.mean()).astype(np.float32))
     threads = torch.get_num_threads()
     torch.set_num_threads(settings.threads)
     try:
         torch.manual_seed(settings.seed)
-        net = BeliefNet(x.shape[1], settings.hidden)
+        net = BeliefNet(x.shape[1], settings.hidden, settings.dropout)
         optimiser = torch.optim.Adam(
             net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay
         )

@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from classifiers.stream_features import BLOCK
-from classifiers.streaming import INPUTS, TrainSettings, cross_fit, episode_streams, train_model
+from classifiers.stream_features import BLOCK, FilterBank, block_features, filter_bank
+from classifiers.streaming import (
+    INPUTS,
+    TrainSettings,
+    block_weights,
+    cross_fit,
+    episode_streams,
+    train_model,
+)
 
 FAST = TrainSettings(epochs=2, hidden=8, batch=64)
 
@@ -61,3 +68,32 @@ def test_training_is_deterministic_for_a_seed(small_dataset):
     a = train_model(small_dataset, "ft", FAST).proba_blocks(streams)
     b = train_model(small_dataset, "ft", FAST).proba_blocks(streams)
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_block_weights_favour_the_blocks_after_the_torque_rise():
+    risen = [np.array([0, 0, 1, 1]), np.zeros(3)]
+    after, never = block_weights(risen, 4.0)
+    assert np.isclose(after.sum(), 1.0) and np.isclose(never.sum(), 1.0)  # each episode weighs 1
+    assert np.allclose(after, [1, 1, 5, 5] / np.float64(12))
+    assert np.allclose(never, 1 / 3)
+    assert np.allclose(block_weights(risen, 0.0)[0], 0.25)  # uniform without the extra weight
+
+
+def test_inputs_are_clipped(small_dataset):
+    model = train_model(small_dataset, "ft", FAST)
+    width = FilterBank(model.channels, 0).width
+    far = model.input_mean.max() + 1e6 * model.input_std.max()
+    z = model.normalise(np.full((2, width), far))
+    assert z.max() == np.float32(model.settings.clip)
+    assert np.array_equal(model.normalise(np.full((2, width), -far)), -z)
+
+
+def test_the_risen_column_is_the_latched_torque_rise(small_dataset):
+    channels = INPUTS["ft+kin"]
+    bank = FilterBank(channels, 0)
+    outputs = filter_bank(
+        [block_features(s) for s in episode_streams(small_dataset, channels)], channels
+    )
+    risen = [o[:, bank.column("risen")] for o in outputs]
+    assert all(set(np.unique(r)) <= {0.0, 1.0} and np.all(np.diff(r) >= 0) for r in risen)
+    assert any(r.max() == 1.0 for r in risen) and any(r[0] == 0.0 for r in risen)

@@ -71,8 +71,10 @@ TIMESCALES: tuple[float, ...] = (3.33, 10.0, 33.3)
 TIME_SCALE = 200.0
 #: What the network reads of the bank (:meth:`FilterBank.columns`). ``"process"`` is the
 #: default: on the simulator-v2 data, trained on the training split and scored on the fresh
-#: set, the network reading ``"all"`` overfits (its log loss at the recording's end, 1.31
-#: for ``ft+kin``, grows with more epochs) where the process part generalises (0.67).
+#: set, the network reading ``"all"`` overfitted (its log loss at the recording's end, 1.31
+#: for ``ft+kin``, grew with more epochs) where the process part generalised (0.67), measured
+#: before the inputs were clipped; reading ``"all"`` out of fold on the training split with
+#: the clipping, the calibration's temperature was still about 9 (over-confident).
 BANK_FEATURES = ("process", "all")
 
 
@@ -213,6 +215,10 @@ class FilterBank:
         groups = [np.arange(j * self.n_features + first, (j + 1) * self.n_features)
                   for j in range(3 + len(TIMESCALES))]  # fmt: skip
         return np.concatenate(groups + [np.array([self.width - 1])])
+
+    def column(self, name: str) -> int:
+        """The output index of the current block's process feature ``name``."""
+        return self.n_features - self.process.n_features + self.process.names.index(name)
 
     def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
         """Forget the history of some streams (all by default)."""

@@ -294,9 +294,9 @@ def run_benchmark(
             agents = rl_line.train_agents(rl_traces, rl_eps, config, out / "rl", progress=progress)
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
-                for agent_name, agent in agents.items():
+                for agent_name, (agent, run) in agents.items():
                     steps, verdicts, played = rl_line.evaluate_agent(
-                        agent, eps, tr, RETRY_SEEDS[set_name], fitting
+                        agent, eps, tr, RETRY_SEEDS[set_name], fitting, config=run
                     )
                     # every figure of the row from the environment's play: the first
                     # attempts' decisions and the pins (an agent may decide a retry otherwise)

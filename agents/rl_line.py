@@ -14,7 +14,10 @@ equals the streaming scorer's output at every step (tested in ``tests/test_strea
 Aborts are masked before the first contact and "mounted" always (waiting to the last
 sample accepts, at the same cost as an early "mounted"): MaskablePPO (sb3-contrib) reads
 :meth:`BeliefTrajectory.action_masks`; for DQN, which takes no masks, ``mask=True``
-turns a masked verdict into "wait". Rewards are scaled by ``reward_scale``. Every
+turns a masked verdict into "wait". With ``actions="halt"`` (MaskablePPO's default here)
+the agent has two actions, wait or abort, and an abort takes the procedure of the lower
+expected cost under the belief (:meth:`BeliefTrajectory.abort_verdict`); DQN keeps the
+environment's four. Rewards are scaled by ``reward_scale``. Every
 hyperparameter is in :class:`~agents.common.rl_config.RLConfig` (the pin level's values in
 :data:`LINE_DEFAULTS`, :func:`line_config`), saved as ``rl.json`` beside the model, the
 TensorBoard logs and ``learning_curve.png``.
@@ -61,7 +64,7 @@ HISTORY = 8
 OBS_SIZE = 3 * HISTORY + 1 + len(PHASES) + 1 + 1 + 1
 #: The pin level's hyperparameters, where they differ from :class:`RLConfig`'s defaults.
 LINE_DEFAULTS: dict = dict(
-    env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory", actions="verdict",
+    env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory", actions="halt",
     total_timesteps=60_000, n_envs=8, stride=STRIDE, window=STRIDE, reward_scale=0.25,
     action_repeat=10, checkpoint_freq=0, eval_freq=10_000, gamma=1.0, n_steps=256,
     batch_size=256, n_epochs=5, gae_lambda=0.98, ent_coef=0.0, wait_bias=4.0,
@@ -361,18 +364,21 @@ def learning_curve(folder: Path, config: RLConfig) -> Path:
     return path
 
 
-def train_agents(oof: TraceArrays, fitting, config, out: Path, progress=print) -> dict:
-    """The benchmark's agents: MaskablePPO for each seed of ``config.rl_seeds``, DQN for the first."""
+def train_agents(
+    oof: TraceArrays, fitting, config, out: Path, progress=print
+) -> dict[str, tuple[BaseAlgorithm, RLConfig]]:
+    """The benchmark's agents, each with its run: MaskablePPO for each seed of
+    ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), DQN for the first."""
     episodes = Dataset(list(fitting))
-    agents = {}
-    for seed in config.rl_seeds:
-        s = line_config(total_timesteps=config.rl_timesteps, seed=seed)
-        agents[f"rl_ppo_s{seed}"] = train(s, episodes, oof, out / f"ppo_s{seed}", progress)
-    s = line_config(algo="dqn", total_timesteps=config.rl_timesteps, seed=config.rl_seeds[0])
-    agents[f"rl_dqn_s{config.rl_seeds[0]}"] = train(
-        s, episodes, oof, out / f"dqn_s{config.rl_seeds[0]}", progress
-    )
-    return agents
+    runs = {f"rl_ppo_s{seed}": (line_config(total_timesteps=config.rl_timesteps, seed=seed),
+                                f"ppo_s{seed}") for seed in config.rl_seeds}  # fmt: skip
+    # the environment's four actions: with wait / abort DQN was no better on its validation pins
+    first = config.rl_seeds[0]
+    runs[f"rl_dqn_s{first}"] = (line_config(algo="dqn", actions="verdict",
+                                            total_timesteps=config.rl_timesteps, seed=first),
+                                f"dqn_s{first}")  # fmt: skip
+    return {name: (train(run, episodes, oof, out / folder, progress), run)
+            for name, (run, folder) in runs.items()}  # fmt: skip
 
 
 def evaluate_agent(

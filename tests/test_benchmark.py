@@ -75,14 +75,16 @@ def test_rl_rows_take_every_figure_from_the_environment_play(tmp_path, bench_dat
     data, fresh = bench_data
     played = {}
 
-    def evaluate(agent, episodes, traces, retry_seed, fitting):
-        out = evaluate_agent(agent, episodes, traces, retry_seed, fitting)
+    def evaluate(agent, episodes, traces, retry_seed, fitting, config):
+        out = evaluate_agent(agent, episodes, traces, retry_seed, fitting, config=config)
         played[retry_seed] = out[2]
         return out
 
+    four_actions = line_config(actions="verdict")
     monkeypatch.setattr(
-        rl_line, "train_agents", lambda *a, **k: {"rl_ppo_s0": _AbortFirstAcceptRetries()}
-    )
+        rl_line, "train_agents",
+        lambda *a, **k: {"rl_ppo_s0": (_AbortFirstAcceptRetries(), four_actions)},
+    )  # fmt: skip
     monkeypatch.setattr(rl_line, "evaluate_agent", evaluate)
     results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None,
                             overrides={"rl": True, "inputs": ("ft+kin",)})  # fmt: skip

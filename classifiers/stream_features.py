@@ -72,9 +72,8 @@ TIME_SCALE = 200.0
 #: What the network reads of the bank (:meth:`FilterBank.columns`). ``"process"`` is the
 #: default: on the simulator-v2 data, trained on the training split and scored on the fresh
 #: set, the network reading ``"all"`` overfitted (its log loss at the recording's end, 1.31
-#: for ``ft+kin``, grew with more epochs) where the process part generalised (0.67), measured
-#: before the inputs were clipped; reading ``"all"`` out of fold on the training split with
-#: the clipping, the calibration's temperature was still about 9 (over-confident).
+#: for ``ft+kin``, grew with more epochs) where the process part generalised (0.67); measured
+#: before the inputs were clipped (:class:`~classifiers.streaming.TrainSettings`).
 BANK_FEATURES = ("process", "all")
 
 

@@ -236,11 +236,7 @@ def train_model(
         if settings.class_weight == "balanced"
         else np.ones(len(CLASSES))
     )
-    risen = [
-        o[:, bank.column("risen")] if "risen" in bank.process.names else np.zeros(len(o))
-        for o in outputs
-    ]  # fmt: skip
-    split = block_weights(risen, settings.risen_weight)
+    split = block_weights([o[:, bank.column("risen")] for o in outputs], settings.risen_weight)
     w = np.concatenate([class_w[y_i] * b for y_i, b in zip(labels, split, strict=True)])
     w = torch.from_numpy((w / w.mean()).astype(np.float32))
     threads = torch.get_num_threads()

@@ -11,12 +11,14 @@ Protocol :data:`PROTOCOL_VERSION`:
    cross-fitted over :data:`FOLDS` folds of the fitting set (out-of-fold beliefs of every
    fitting episode) and trained on all of it; calibration (bias-corrected temperature
    scaling) on the out-of-fold beliefs.
-3. **Rules** fitted on the out-of-fold traces, per cost formulation (``pin``: abort ->
+3. **Decisions**, every one fitted on the same episodes: the fitting set's out-of-fold
+   traces and, beside them, ``policy_episodes`` more simulated episodes (seed
+   :data:`POLICY_SIM_SEED`; when the fitting set holds no simulated ones) scored by the
+   final belief model, which never saw them. Rules per cost formulation (``pin``: abort ->
    fresh attempt, the benchmark's headline; ``single``: CollarScrew-v0's matrix):
    threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the
-   baselines; RL agents (:mod:`agents.rl_line`) on the pin level, playing the fitting set
-   and ``rl_episodes`` more simulated episodes (seed :data:`RL_SIM_SEED`); aeon's peer early
-   classifiers (:mod:`agents.peers`) fitted on the fitting set.
+   baselines; RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early
+   classifiers (:mod:`agents.peers`).
 4. **Scores** on both test sets with the environment's costs (:mod:`agents.scoring`;
    pin ``i`` retries with the set's fixed :func:`~collar_gym.envs.retry_plan`):
    ``results.json``, ``report.md`` with the targets checked from the numbers, PNGs.
@@ -31,6 +33,7 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -43,12 +46,12 @@ from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
 from classifiers.streaming import INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 FRESH_SEED = 20_250_505
 FRESH_EPISODES = 1000
 TRAIN_SIM_SEED = 31_337
-#: The RL agents' simulated episodes: the first fitting episodes of ``--train-episodes 1000``.
-RL_SIM_SEED = TRAIN_SIM_SEED
+#: The policies' simulated episodes: the first fitting episodes of ``--train-episodes 1000``.
+POLICY_SIM_SEED = TRAIN_SIM_SEED
 FOLDS = 5
 #: Seeds of the retry attempts of each test set's pins.
 RETRY_SEEDS = {"test": 11, "simulated": 12}
@@ -70,10 +73,11 @@ class BenchmarkConfig:
     :param rl_timesteps: environment steps per agent.
     :param rl_seeds: seeds of the PPO agents (DQN uses the first).
     :param rl_inputs: the input set the RL agents observe.
-    :param rl_episodes: simulated episodes (seed :data:`RL_SIM_SEED`, cached) the RL agents
-        play besides the fitting set when that holds no simulated ones (``train_episodes``
-        0), scored by the final streaming model, which never saw them: an agent learns from
-        many pins, the rules from the fitting set alone.
+    :param policy_episodes: simulated episodes (seed :data:`POLICY_SIM_SEED`, cached) that
+        the rules, the peers and the RL agents are fitted on besides the fitting set when
+        that holds no simulated ones (``train_episodes`` 0), scored by the final streaming
+        model, which never saw them; the belief itself learns from the fitting set alone
+        (the paper-size setting). Protocol 1 gave them to the RL agents only.
     """
 
     fresh_episodes: int = FRESH_EPISODES
@@ -86,7 +90,7 @@ class BenchmarkConfig:
     rl_timesteps: int = 150_000
     rl_seeds: tuple[int, ...] = (0, 1)
     rl_inputs: str = "ft+kin"
-    rl_episodes: int = 1000
+    policy_episodes: int = 1000
 
 
 #: Profiles: ``full`` (the protocol) and ``tiny`` (seconds; the test suite's).
@@ -100,7 +104,7 @@ PROFILES: dict[str, BenchmarkConfig] = {
         rl=False,
         rl_timesteps=300,
         rl_seeds=(0,),
-        rl_episodes=0,
+        policy_episodes=0,
     ),  # fmt: skip
 }
 
@@ -180,6 +184,12 @@ def run_benchmark(
         )
         fresh = cached_dataset(config.fresh_episodes, FRESH_SEED)
     fresh = _renamed(fresh, "fresh-")
+    extra: list = []  # the policies' simulated episodes
+    if config.policy_episodes and not config.train_episodes:
+        progress(f"data: {config.policy_episodes} simulated episodes for the decisions "
+                 f"(seed {POLICY_SIM_SEED}; cached)")  # fmt: skip
+        extra = list(_renamed(cached_dataset(config.policy_episodes, POLICY_SIM_SEED), "simtrain-"))
+    deciding = fitting + extra  # what every decision is fitted on
     sets = {"test": list(test), "simulated": list(fresh)}
     progress(
         f"data: {len(fitting)} fitting episodes, {len(test)} test, {len(fresh)} fresh simulated "
@@ -190,7 +200,8 @@ def run_benchmark(
     formulations = {"pin": Formulation("pin"), "single": Formulation("single")}
     results: dict = {
         "protocol": {"version": PROTOCOL_VERSION, "profile": profile, "config": asdict(config),
-                     "fresh_seed": FRESH_SEED, "retry_seeds": RETRY_SEEDS},  # fmt: skip
+                     "fresh_seed": FRESH_SEED, "retry_seeds": RETRY_SEEDS,
+                     "n_fitting": len(fitting), "n_deciding": len(deciding)},  # fmt: skip
         "sets": {}, "sets_single_attempt": {}, "fitted": {},
     }  # fmt: skip
     blocks = {"pin": "sets", "single": "sets_single_attempt"}
@@ -220,15 +231,14 @@ def run_benchmark(
         cf = cross_fit(fitting, inputs, config.folds, config.model, progress=progress)
         oof, calibration = calibrate_traces(trace_arrays(fitting, [cf.oof[e.id] for e in fitting]))
         progress(f"  calibration ({inputs}): temperature {calibration['temperature']:.2f}")
-        tested = {
-            name: trace_arrays(
-                eps,
-                model=cf.model,
-                temperature=calibration["temperature"],
-                bias=np.asarray(calibration["bias"]),
-            )  # fmt: skip
-            for name, eps in sets.items()
-        }
+        scored = partial(  # episodes -> the final model's calibrated beliefs
+            trace_arrays,
+            model=cf.model,
+            temperature=calibration["temperature"],
+            bias=np.asarray(calibration["bias"]),
+        )
+        tested = {name: scored(eps) for name, eps in sets.items()}
+        fit_traces = concat_traces([oof, scored(extra)]) if extra else oof
         for name, tr in tested.items():
             set_traces[(inputs, name)] = tr
             plans[(inputs, name)] = retry_positions(tr, RETRY_SEEDS[name])
@@ -237,7 +247,7 @@ def run_benchmark(
         fitted_info = {"calibration": calibration}
         fitted_forms: dict[str, Formulation] = {}  # the formulations with their fitted retry value
         for form, f in formulations.items():
-            fitted = fit_rules(oof, f)
+            fitted = fit_rules(fit_traces, f)
             fitted_forms[form] = fitted.formulation
             fitted_info[form] = {
                 "retry_value": fitted.formulation.retry_value,
@@ -270,8 +280,8 @@ def run_benchmark(
         if config.peers and peers.available():
             t0 = time.perf_counter()
             for peer in peers.PEERS:
-                progress(f"peers ({inputs}): fitting {peer} on {len(fitting)} episodes")
-                clf, length = peers.fit_peer(peer, fitting, INPUTS[inputs])
+                progress(f"peers ({inputs}): fitting {peer} on {len(deciding)} episodes")
+                clf, length = peers.fit_peer(peer, deciding, INPUTS[inputs])
                 for set_name, eps in sets.items():
                     rule = peers.peer_rule(peer, clf, length, eps, INPUTS[inputs])
                     for form, f_fit in fitted_forms.items():
@@ -282,16 +292,9 @@ def run_benchmark(
             from agents import rl_line
 
             t0 = time.perf_counter()
-            rl_eps, rl_traces = list(fitting), oof
-            if config.rl_episodes and not config.train_episodes:
-                progress(f"data: {config.rl_episodes} simulated episodes for the RL agents "
-                         f"(seed {RL_SIM_SEED}; cached)")  # fmt: skip
-                extra = list(_renamed(cached_dataset(config.rl_episodes, RL_SIM_SEED), "simtrain-"))
-                rl_eps += extra
-                rl_traces = concat_traces([oof, trace_arrays(
-                    extra, model=cf.model, temperature=calibration["temperature"],
-                    bias=np.asarray(calibration["bias"]))])  # fmt: skip
-            agents = rl_line.train_agents(rl_traces, rl_eps, config, out / "rl", progress=progress)
+            agents = rl_line.train_agents(
+                fit_traces, deciding, config, out / "rl", progress=progress
+            )
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
                 for agent_name, (agent, run) in agents.items():

@@ -58,7 +58,23 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert "## Targets" in report and "not run (this profile)" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000
-    assert results["protocol"]["version"] == 1
+    assert results["protocol"]["version"] == 2
+    assert results["protocol"]["n_deciding"] == results["protocol"]["n_fitting"] == 24
+
+
+def test_policy_episodes_join_the_fitting_set_for_every_decision(tmp_path, bench_data):
+    """The simulated policy episodes (real simulations, into the suite's temporary cache)
+    are fitted on by the rules beside the fitting set; the belief learns from the split."""
+    data, fresh = bench_data
+    base = run_benchmark(tmp_path / "a", data, "tiny", fresh=fresh, progress=lambda _: None)
+    more = run_benchmark(tmp_path / "b", data, "tiny", fresh=fresh, progress=lambda _: None,
+                         overrides={"policy_episodes": 3})  # fmt: skip
+    assert more["protocol"]["n_deciding"] == more["protocol"]["n_fitting"] + 3 == 27
+    # the same belief on the test sets, rules fitted on other traces
+    for name in ("full_length[ft]", "always_mounted", "oracle"):
+        assert (more["sets"]["simulated"]["policies"][name]["mean_cost"]
+                == base["sets"]["simulated"]["policies"][name]["mean_cost"])  # fmt: skip
+    assert more["fitted"]["ft"]["pin"]["retry_value"] != base["fitted"]["ft"]["pin"]["retry_value"]
 
 
 class _AbortFirstAcceptRetries:

@@ -1,4 +1,4 @@
-"""Stopping rules on calibrated belief traces, fitted on out-of-fold traces, and their costs.
+"""Stopping rules on calibrated belief traces, fitted on held-out traces, and their costs.
 
 A rule sees, at every step of every episode at once (vectorised over episodes), what an
 environment and the streaming belief give a policy: the model's and the calibrated

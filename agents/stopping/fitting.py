@@ -1,4 +1,4 @@
-"""Every stopping rule of one formulation fitted on out-of-fold traces (:func:`fit_rules`)."""
+"""Every stopping rule of one formulation fitted on held-out traces (:func:`fit_rules`)."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def fit_retry_value(
 
 @dataclass
 class FittedRules:
-    """Every rule of one formulation, fitted on out-of-fold traces.
+    """Every rule of one formulation, fitted on held-out traces.
 
     :param formulation: the formulation (the pin level's retry value fitted).
     :param rules: the rules, by name.
@@ -51,7 +51,8 @@ class FittedRules:
 
 
 def fit_rules(traces: TraceArrays, formulation: Formulation, seed: int = FIT_SEED) -> FittedRules:
-    """Fit every rule on ``traces`` (out-of-fold beliefs of the training episodes)."""
+    """Fit every rule on ``traces`` (beliefs from models that never saw the episodes: the
+    training episodes' out-of-fold ones, the final model's on more episodes)."""
     plan = retry_positions(traces, seed, formulation.line)
     formulation, cost_aware = fit_retry_value(
         traces, formulation, plan, lambda f: fit_cost_aware(traces, f)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -26,6 +27,7 @@ from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv
+from tqdm import TqdmExperimentalWarning
 
 #: The algorithms each environment's agents train with.
 ALGORITHMS: dict[str, tuple[str, ...]] = {
@@ -316,12 +318,15 @@ def learn(
                 name_prefix=config.algo,
             )
         )
-    model.learn(
-        config.total_timesteps,
-        callback=CallbackList(chain),
-        progress_bar=progress_bar,
-        tb_log_name=config.algo,
-    )
+    with warnings.catch_warnings():
+        # SB3's bar is tqdm.rich's, which warns on every run that it is experimental
+        warnings.simplefilter("ignore", TqdmExperimentalWarning)
+        model.learn(
+            config.total_timesteps,
+            callback=CallbackList(chain),
+            progress_bar=progress_bar,
+            tb_log_name=config.algo,
+        )
     model.save(out / "model.zip")
     return model
 

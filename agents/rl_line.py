@@ -365,11 +365,15 @@ def learning_curve(folder: Path, config: RLConfig) -> Path:
 
 
 def train_agents(
-    oof: TraceArrays, fitting, config, out: Path, progress=print
+    traces: TraceArrays, episodes, config, out: Path, progress=print
 ) -> dict[str, tuple[BaseAlgorithm, RLConfig]]:
     """The benchmark's agents, each with its run: MaskablePPO for each seed of
-    ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), DQN for the first."""
-    episodes = Dataset(list(fitting))
+    ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), DQN for the first.
+
+    :param traces: the held-out beliefs of ``episodes`` (out-of-fold for fitting episodes).
+    :param episodes: the episodes the agents play (the benchmark's decision episodes).
+    """
+    episodes = Dataset(list(episodes))
     runs = {f"rl_ppo_s{seed}": (line_config(total_timesteps=config.rl_timesteps, seed=seed),
                                 f"ppo_s{seed}") for seed in config.rl_seeds}  # fmt: skip
     # the environment's four actions: with wait / abort DQN was no better on its validation pins
@@ -377,7 +381,7 @@ def train_agents(
     runs[f"rl_dqn_s{first}"] = (line_config(algo="dqn", actions="verdict",
                                             total_timesteps=config.rl_timesteps, seed=first),
                                 f"dqn_s{first}")  # fmt: skip
-    return {name: (train(run, episodes, oof, out / folder, progress), run)
+    return {name: (train(run, episodes, traces, out / folder, progress), run)
             for name, (run, folder) in runs.items()}  # fmt: skip
 
 

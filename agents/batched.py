@@ -17,6 +17,7 @@ import torch
 
 from agents.common.belief import apply_temperature
 from agents.stopping import WAIT, PinPlay, Rule
+from classifiers.placement import torch_threads
 from classifiers.stream_features import BLOCK, FilterBank
 from classifiers.streaming import StreamingBeliefModel
 from collar_gym.data import CLASSES
@@ -28,6 +29,7 @@ def run_pins(
     envs: Sequence,
     pins: Sequence[tuple[str, Sequence[str]]],
     act: Callable[[np.ndarray, np.ndarray], np.ndarray] | BatchActor,
+    threads: int = 1,
 ) -> tuple[list[dict], PinPlay]:
     """Play every pin once; return each pin's first-attempt decision and what the pins gave.
 
@@ -35,6 +37,8 @@ def run_pins(
     :param pins: ``(first attempt id, retry ids)`` per pin.
     :param act: ``(stacked observations (m, ...), masks (m, 4)) -> actions (m,)`` for the
         m busy environments (in index order), or a :class:`BatchActor`.
+    :param threads: torch threads while playing: one, since each step's forward is of at
+        most ``len(envs)`` rows (:func:`~classifiers.placement.torch_threads`).
     :return: per pin ``{"step", "verdict", "time"}`` of its first attempt, and the pins'
         costs, attempts and manual rework as played.
     """
@@ -60,33 +64,34 @@ def run_pins(
 
     for e in range(len(envs)):
         start(e)
-    while busy:
-        order = sorted(busy)
-        masks = np.stack([envs[e].action_masks() for e in order])
-        if isinstance(act, BatchActor):
-            ends = np.array([envs[e].unwrapped.at_end for e in order])
-            actions = act(np.array(order), [obs[e] for e in order], masks, fresh[order], ends)
-        else:
-            actions = np.asarray(act(np.stack([obs[e] for e in order]), masks)).reshape(-1)
-        fresh[:] = False
-        for e, a in zip(order, np.asarray(actions).tolist(), strict=True):
-            state = busy[e]
-            obs[e], reward, done, truncated, info = envs[e].step(int(a))
-            fresh[e] = info["attempt_ended"]
-            costs[state["pin"]] -= reward
-            attempts[state["pin"]] += info["attempt_ended"]
-            if state["first"] and info["attempt_ended"]:
-                first[state["pin"]] = {
-                    "step": info.get("belief_step", state["k"]),  # agents may repeat a wait
-                    "verdict": CLASSES.index(info["verdict"]),
-                    "time": info["decision_time"],
-                }
-                state["first"] = False
-            state["k"] += 1
-            if done or truncated:
-                rework[state["pin"]] = info.get("manual_rework", False)
-                del busy[e]
-                start(e)
+    with torch_threads(threads):
+        while busy:
+            order = sorted(busy)
+            masks = np.stack([envs[e].action_masks() for e in order])
+            if isinstance(act, BatchActor):
+                ends = np.array([envs[e].unwrapped.at_end for e in order])
+                actions = act(np.array(order), [obs[e] for e in order], masks, fresh[order], ends)
+            else:
+                actions = np.asarray(act(np.stack([obs[e] for e in order]), masks)).reshape(-1)
+            fresh[:] = False
+            for e, a in zip(order, np.asarray(actions).tolist(), strict=True):
+                state = busy[e]
+                obs[e], reward, done, truncated, info = envs[e].step(int(a))
+                fresh[e] = info["attempt_ended"]
+                costs[state["pin"]] -= reward
+                attempts[state["pin"]] += info["attempt_ended"]
+                if state["first"] and info["attempt_ended"]:
+                    first[state["pin"]] = {
+                        "step": info.get("belief_step", state["k"]),  # agents may repeat a wait
+                        "verdict": CLASSES.index(info["verdict"]),
+                        "time": info["decision_time"],
+                    }
+                    state["first"] = False
+                state["k"] += 1
+                if done or truncated:
+                    rework[state["pin"]] = info.get("manual_rework", False)
+                    del busy[e]
+                    start(e)
     return first, PinPlay(costs=costs, attempts=attempts, manual_rework=rework)
 
 
@@ -154,31 +159,33 @@ class StreamingRuleActor(BatchActor):
             cleared = np.zeros(n_all, bool)
             cleared[new] = True
             self.rule.clear(cleared)
-        done_rows, done_feats = [], []
-        for e, obs in zip(envs.tolist(), observations, strict=True):
-            n_now = int(round(float(obs["elapsed"][0]) / self.period)) + 1
-            rows = (
-                obs["signals"][len(obs["signals"]) - (n_now - self.seen[e]) :] * self.std
-                + self.mean
-            )
-            self.seen[e] = n_now
-            need = BLOCK - self.filled[e]  # at most one block completes per step (stride <= BLOCK)
-            head, tail = (rows[:need], rows[need:]) if len(rows) >= need else (rows, rows[:0])
-            self.sums[e] += head.sum(axis=0)
-            self.squares[e] += (head * head).sum(axis=0)
-            self.filled[e] += len(head)
-            if self.filled[e] == BLOCK:
-                m = self.sums[e] / BLOCK
-                sd = np.sqrt(np.maximum(self.squares[e] / BLOCK - m * m, 0.0))
-                if self.bank.k[e] == 0:
-                    self.first[e] = m
-                done_rows.append(e)
-                done_feats.append(np.concatenate([m, sd, m - self.first[e]]))
-                self.sums[e], self.squares[e] = tail.sum(axis=0), (tail * tail).sum(axis=0)
-                self.filled[e] = len(tail)
-        if done_rows:
-            rows = np.array(done_rows)
-            bank = self.bank.push(np.array(done_feats), rows)
+        elapsed = np.array([float(o["elapsed"][0]) for o in observations])
+        n_now = np.rint(elapsed / self.period).astype(np.int64) + 1
+        n_new = n_now - self.seen[envs]
+        window = int(n_new.max())  # the windows' last samples, which hold every new one
+        signals = np.stack([o["signals"][len(o["signals"]) - window :] for o in observations])
+        # each position's index among the samples new at this step (< 0: seen before); at
+        # most one block completes per step (stride <= BLOCK): its rest starts the next
+        new_at = np.arange(window)[None, :] - (window - n_new)[:, None]
+        need = (BLOCK - self.filled[envs])[:, None]
+        head, tail = (new_at >= 0) & (new_at < need), new_at >= need
+        self.seen[envs] = n_now
+        values = signals * self.std + self.mean
+        part = np.where(head[..., None], values, 0.0)
+        self.sums[envs] += part.sum(axis=1)
+        self.squares[envs] += (part * part).sum(axis=1)
+        self.filled[envs] += head.sum(axis=1)
+        done = self.filled[envs] == BLOCK
+        if done.any():
+            rows = envs[done]
+            m = self.sums[rows] / BLOCK
+            sd = np.sqrt(np.maximum(self.squares[rows] / BLOCK - m * m, 0.0))
+            starts = self.bank.k[rows] == 0
+            self.first[rows[starts]] = m[starts]
+            bank = self.bank.push(np.concatenate([m, sd, m - self.first[rows]], axis=1), rows)
+            part = np.where(tail[done][..., None], values[done], 0.0)
+            self.sums[rows], self.squares[rows] = part.sum(axis=1), (part * part).sum(axis=1)
+            self.filled[rows] = tail[done].sum(axis=1)
             with torch.no_grad():  # one forward pass for every environment with a new block
                 logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
             self.proba[rows] = torch.softmax(logits.double(), dim=-1).numpy()
@@ -187,7 +194,7 @@ class StreamingRuleActor(BatchActor):
         t = np.zeros(n_all)
         ready = np.zeros(n_all, bool)
         at_end = np.zeros(n_all, bool)
-        t[envs] = [float(o["elapsed"][0]) for o in observations]
+        t[envs] = elapsed
         ready[envs] = masks[:, 1]
         at_end[envs] = ends
         out = self.rule.step(self.steps, raw, cal, t, ready, at_end)

@@ -40,7 +40,7 @@ import numpy as np
 
 from agents import peers
 from agents.calibration import fit_bias_corrected
-from agents.scoring import paired, score
+from agents.scoring import VISIBILITY_LEVELS, jam_visibility, paired, score
 from agents.stopping import Formulation, Oracle, Rule, decide, fit_rules, retry_positions
 from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
 from classifiers.streaming import INPUTS, TrainSettings, cross_fit
@@ -242,6 +242,9 @@ def run_benchmark(
         for name, tr in tested.items():
             set_traces[(inputs, name)] = tr
             plans[(inputs, name)] = retry_positions(tr, RETRY_SEEDS[name])
+            results["sets"][name].setdefault("jam_visibility", {})[inputs] = [
+                jam_visibility(tr, level) for level in VISIBILITY_LEVELS
+            ]
         stage(f"beliefs {inputs}", t0)
         t0 = time.perf_counter()
         fitted_info = {"calibration": calibration}

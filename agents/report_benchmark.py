@@ -106,6 +106,29 @@ def table(policies: dict) -> list[str]:
     return lines
 
 
+def visibility(by_inputs: dict) -> list[str]:
+    """How soon the belief itself shows the set's jams (:func:`agents.scoring.jam_visibility`)."""
+    if not by_inputs:
+        return []
+    first = next(iter(by_inputs.values()))[0]
+    after = " / ".join(f"{s} s" for s in first["shown_after_onset"])
+    lines = [
+        f"Jam visibility ({first['n_jams']} jams): the share of jams whose calibrated jam "
+        "probability has reached the level since the first contact, by the onset plus "
+        f"{after} and by the recording's end, and the share of mounted attempts that reach "
+        "it (false alarms at that level). A rule that calls \"jammed\" only at or above a "
+        "level catches no more jams by a time than the share shown at that level.", "",
+        f"| inputs | level | jams shown by onset + {after} | by the end | mounted attempts shown |",
+        "|---|---|---|---|---|",
+    ]  # fmt: skip
+    for inputs, rows in by_inputs.items():
+        for v in rows:
+            shown = " / ".join(_f(x, 2) for x in v["shown_after_onset"].values())
+            lines.append(f"| {inputs} | {v['level']:g} | {shown} | {_f(v['shown_by_end'], 2)} "
+                         f"| {_f(v['mounted_shown'], 2)} |")  # fmt: skip
+    return lines + [""]
+
+
 def tried(results: dict) -> list[str]:
     """What the run tried against the best-early targets: every early policy's figure for
     each of them, and the closest one to each target that no policy met."""
@@ -174,6 +197,7 @@ def write(results: dict, path: str | Path) -> Path:
             if key == "sets":
                 lines += [f"![cost vs earliness](cost_vs_earliness_{name}.png)",
                           f"![detection CDFs](detection_cdf_{name}.png)", ""]  # fmt: skip
+                lines += visibility(block.get("jam_visibility", {}))
     lines += ["## Targets (fresh simulated set, pin level; computed from the tables)", ""]
     t = results["targets"]
     if "best_early" in t:

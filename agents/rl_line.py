@@ -46,7 +46,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
@@ -54,6 +53,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from agents.common.rl_config import RLConfig, learn
 from agents.stopping import PinPlay
 from agents.trace_arrays import STRIDE, TraceArrays
+from classifiers.placement import torch_threads
 from collar_gym.costs import JAMMED, NOT_MOUNTED
 from collar_gym.data import PHASES, Dataset
 from collar_gym.envs.actions import verdict_action
@@ -309,9 +309,7 @@ def train(
     progress(
         f"  RL: {config.algo} seed {config.seed}, {config.total_timesteps} steps, {config.n_envs} envs"
     )
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # small networks: one thread is faster on a shared machine
-    try:
+    with torch_threads(1):  # small networks: one thread is faster
         model = learn(config, venv, out, callbacks=callbacks)
         if callbacks:  # the selected model is the run's model; the last one stays beside it
             select = callbacks[0]
@@ -322,8 +320,6 @@ def train(
                 {"pins": len(held), "history": select.history, "best_mean_cost": select.best},
                 indent=2))  # fmt: skip
             progress(f"  RL: kept the model of validation cost {select.best:.3f}")
-    finally:
-        torch.set_num_threads(threads)
     venv.close()
     learning_curve(out, config)
     return model

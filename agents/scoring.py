@@ -9,7 +9,8 @@ at the pin level (pin ``i`` starts with episode ``i`` and retries with the set's
 :func:`~collar_gym.envs.retry_plan`; all four from one play of the pins, the decisions'
 own or an environment's) and ``mean_cost``, ``cost_ci95`` per attempt for the
 single-attempt costs. Classification figures are over the set's episodes (each pin's
-first attempt).
+first attempt). :func:`jam_visibility` says how soon after a jam's onset the belief itself
+shows it, which bounds what any rule on that belief can reach.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from agents.evaluation import EpisodeResult, mean_ci, summarise
 from agents.stopping import Formulation, PinPlay, decision_times
 from agents.trace_arrays import TraceArrays
-from collar_gym.costs import TaskCosts
+from collar_gym.costs import JAMMED, MOUNTED, TaskCosts
 
 
 def episode_results(
@@ -89,3 +90,48 @@ def score(
 def paired(costs: np.ndarray, reference: np.ndarray) -> list[float]:
     """Mean paired cost difference to ``reference`` and its 95 % t interval."""
     return list(mean_ci(np.asarray(costs) - np.asarray(reference)))
+
+
+#: Seconds after a jam's onset at which :func:`jam_visibility` looks, and its jam probabilities.
+VISIBILITY_AFTER_S: tuple[float, ...] = (0.0, 2.0, 8.0)
+VISIBILITY_LEVELS: tuple[float, ...] = (0.3, 0.5)
+
+
+def jam_visibility(
+    traces: TraceArrays, level: float = 0.5, after_s: tuple[float, ...] = VISIBILITY_AFTER_S
+) -> dict:
+    """How visible the jams are to the calibrated belief: a bound on every rule that reads it.
+
+    A jam is *shown* by a step when the calibrated jam probability has reached ``level`` at
+    some step from the first contact to it; a rule that calls "jammed" only on such
+    evidence cannot catch a jam sooner.
+
+    :param level: the jam probability that counts as showing a jam.
+    :param after_s: seconds after the onset (each jam's last step where its recording ends
+        sooner).
+    :return: ``n_jams`` (with a known onset), ``shown_after_onset`` (the share shown by the
+        onset plus each of ``after_s``, keyed by the seconds), ``shown_by_end`` and, for
+        comparison, ``mounted_shown`` (the share of mounted attempts whose jam probability
+        reaches ``level`` after their first contact: false alarms at that level).
+    """
+    n, s = traces.cal.shape[:2]
+    live = traces.ready & (np.arange(s)[None, :] <= traces.last[:, None])
+    reached = np.maximum.accumulate(np.where(live, traces.cal[..., JAMMED], 0.0), axis=1) >= level
+    rows = np.arange(n)
+    jams = np.flatnonzero((traces.labels == JAMMED) & ~np.isnan(traces.onset))
+    shown = {}
+    for delay in after_s:
+        # the last step whose newest sample is at most onset + delay
+        step = (traces.times[jams] <= (traces.onset[jams] + delay)[:, None]).sum(axis=1) - 1
+        step = np.clip(step, 0, traces.last[jams])
+        shown[f"{delay:g}"] = float(reached[jams, step].mean()) if len(jams) else None
+    mounted = traces.labels == MOUNTED
+    return {
+        "level": level,
+        "n_jams": int(len(jams)),
+        "shown_after_onset": shown,
+        "shown_by_end": float(reached[jams, traces.last[jams]].mean()) if len(jams) else None,
+        "mounted_shown": (
+            float(reached[rows[mounted], traces.last[mounted]].mean()) if mounted.any() else None
+        ),
+    }

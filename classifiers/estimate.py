@@ -28,11 +28,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import optuna
-import torch
 
 from classifiers.cv import RunSpec, train_and_score
 from classifiers.models import default_params, search_space
-from classifiers.placement import available_cores, threads_per_worker
+from classifiers.placement import available_cores, threads_per_worker, torch_threads
 from classifiers.progress import format_seconds
 from classifiers.report_tables import markdown_table
 from classifiers.search import model_input_shape, over_budget
@@ -144,10 +143,9 @@ def time_folds(
     prep = time.perf_counter() - start
     n_rows = {t: len(apply_treatment(t, x, y, config.seed)[1]) for t in config.treatments}
     rows = {t: n / n_rows[timed] for t, n in n_rows.items()}
-    saved = torch.get_num_threads()
-    torch.set_num_threads(threads)
     timings = []
-    try:  # torch's first training in a process pays for its set-up: not part of a fold
+    with torch_threads(threads):
+        # torch's first training in a process pays for its set-up: not part of a fold
         train_and_score(
             fit,
             val,
@@ -177,8 +175,6 @@ def time_folds(
                     f"[estimate] {model}: one fold of {len(fit)} episodes in {t.seconds:.1f}s "
                     f"({t.epochs} epochs, {t.n_params} parameters, {threads} threads)"
                 )
-    finally:
-        torch.set_num_threads(saved)
     return tuple(timings), rows, prep
 
 

@@ -1,4 +1,5 @@
-"""Where each search worker runs: its share of the CPU cores and its device.
+"""Where work runs: each search worker's share of the CPU cores and its device, and torch's
+threads for a piece of work.
 
 :mod:`classifiers.workers` starts the workers on what these functions choose, and
 :mod:`classifiers.estimate` reckons the wall time of a run from the same shares.
@@ -7,6 +8,10 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import torch
 
 
 def available_cores() -> int:
@@ -46,3 +51,20 @@ def worker_device(requested: str, index: int, n_cuda: int) -> str:
             raise ValueError(f"--device {requested}: {n_cuda} CUDA device(s) visible")
         return requested
     raise ValueError(f"unknown device {requested!r}: expected auto, cpu, cuda or cuda:N")
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """Run the block with ``threads`` torch (intra-op) threads, then restore the previous number.
+
+    :param threads: at least 1. Small networks run faster on one: the forward of a few
+        dozen rows costs less than waking a second thread, and on a busy machine far less.
+    """
+    if threads < 1:
+        raise ValueError(f"need at least one thread, got {threads}")
+    saved = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(saved)

@@ -44,6 +44,7 @@ import torch.nn.functional as F
 from sklearn.model_selection import StratifiedKFold
 from torch import nn
 
+from classifiers.placement import torch_threads
 from classifiers.stream_features import (
     BLOCK,
     FilterBank,
@@ -239,9 +240,7 @@ def train_model(
     split = block_weights([o[:, bank.column("risen")] for o in outputs], settings.risen_weight)
     w = np.concatenate([class_w[y_i] * b for y_i, b in zip(labels, split, strict=True)])
     w = torch.from_numpy((w / w.mean()).astype(np.float32))
-    threads = torch.get_num_threads()
-    torch.set_num_threads(settings.threads)
-    try:
+    with torch_threads(settings.threads):
         torch.manual_seed(settings.seed)
         net = BeliefNet(x.shape[1], settings.hidden, settings.dropout)
         optimiser = torch.optim.Adam(
@@ -263,8 +262,6 @@ def train_model(
                     f"    streaming model ({inputs}): epoch {epoch + 1}/{settings.epochs}, "
                     f"loss {loss.item():.3f}"
                 )
-    finally:
-        torch.set_num_threads(threads)
     net.eval()
     return StreamingBeliefModel(net, inputs, channels, mean, std, prior, copy.copy(settings))
 

@@ -16,11 +16,14 @@ def _temporary_cache(tmp_path_factory):
 
     Session-scoped, so what is expensive to build there (the default simulated dataset)
     is built at most once per run; tests that need a cache of their own still set one.
-    Subprocesses inherit it through the environment.
+    Subprocesses inherit it through the environment. Stable-Baselines3's logger, which
+    makes a folder in the system's temporary directory for a model without a log folder,
+    makes it there too (``SB3_LOGDIR``).
     """
     folder = tmp_path_factory.mktemp("collar-gym-cache")
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv(CACHE_ENV, str(folder))
+        patch.setenv("SB3_LOGDIR", str(folder / "sb3-logs"))
         yield folder
 
 

@@ -18,6 +18,7 @@ from agents.rl_line import (
     make_line_env,
     train,
 )
+from agents.scoring import VISIBILITY_LEVELS
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
 from collar_gym.data import CLASSES, PHASES, Dataset
@@ -54,8 +55,13 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     # abort_at_contact never mounts a pin: at the pin level it pays the manual rework
     assert on_disk["sets"]["test"]["policies"]["abort_at_contact"]["mean_cost"] > 8.0
     assert on_disk["targets"]["beat_peers"]["met"] is None  # the tiny profile fits no peers
+    for name in ("test", "simulated"):  # how soon each set's jams show in each belief
+        visibility = on_disk["sets"][name]["jam_visibility"]
+        assert set(visibility) == {"ft", "ft+kin"}
+        assert [v["level"] for v in visibility["ft"]] == list(VISIBILITY_LEVELS)
     report = (tmp_path / "report.md").read_text()
     assert "## Targets" in report and "not run (this profile)" in report
+    assert "Jam visibility" in report and "| ft+kin | 0.5 |" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000
     assert results["protocol"]["version"] == 2

@@ -158,10 +158,11 @@ def test_sb3_ppo_learns_on_it():
     contact: an agent that beats every constant action (at best about -1.3 here) reads
     the signals; one that learns nothing stays at or below it.
     """
-    torch = pytest.importorskip("torch")
+    pytest.importorskip("torch")
     from stable_baselines3 import PPO
 
-    torch.set_num_threads(1)
+    from classifiers.placement import torch_threads
+
     env = gym.make(ENV_ID, dataset=learnable_dataset(), split="all", window=16, stride=40)
     model = PPO("MultiInputPolicy", env, n_steps=256, batch_size=64, n_epochs=4,
                 learning_rate=3e-3, seed=0, device="cpu")  # fmt: skip
@@ -170,8 +171,9 @@ def test_sb3_ppo_learns_on_it():
         return int(model.predict(obs, deterministic=True)[0])
 
     constant = max(_mean_return(env, lambda obs, a=a: a) for a in range(env.action_space.n))
-    before = _mean_return(env, greedy)
-    model.learn(total_timesteps=2048)
-    after = _mean_return(env, greedy)
+    with torch_threads(1):
+        before = _mean_return(env, greedy)
+        model.learn(total_timesteps=2048)
+        after = _mean_return(env, greedy)
     assert after > before + 0.5, (before, after)
     assert after > constant + 0.3, (constant, after)

@@ -132,6 +132,27 @@ def test_trace_costs_equal_the_environment_costs(small_dataset, traces):
     assert first[0]["time"] == pytest.approx(steps[0] * STRIDE * SAMPLE_PERIOD)
 
 
+def test_pins_are_played_on_one_torch_thread_and_the_threads_restored(small_dataset, traces):
+    """Each step's forward is of a few rows: run_pins plays on one thread, then gives them back."""
+    import torch
+
+    envs = [make_line_env(small_dataset, traces, 1.0, mask=False) for _ in range(2)]
+    during = set()
+
+    def act(obs, masks):
+        during.add(torch.get_num_threads())
+        return np.zeros(len(obs), np.int64)  # wait: every attempt is accepted at its end
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        _, played = run_pins(envs, [(e, []) for e in traces.ids[:3]], act)
+        assert during == {1} and torch.get_num_threads() == 2
+        assert played.attempts.tolist() == [1, 1, 1]
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset):
     """Online (one forward for all envs per step) and batch beliefs give the same costs."""
     from agents.batched import StreamingRuleActor
@@ -157,3 +178,43 @@ def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset)
         )
         assert [f["verdict"] for f in first] == verdicts.tolist(), name
         assert np.allclose(played.costs, trace_costs), name
+
+
+def test_jam_visibility_counts_a_jam_from_the_step_its_belief_reaches_the_level():
+    """Onset at 1.0 s, steps 0.5 s apart: jam 0 shows at 1.5 s, jam 1 never, and the mounted
+    attempt's spike before its first contact is no alarm but its later one is."""
+    from agents.scoring import jam_visibility
+    from agents.trace_arrays import TraceArrays
+
+    jam_prob = np.array([
+        [0.1, 0.1, 0.2, 0.6, 0.3, 0.3],  # jam, shown at step 3 (1.5 s) and remembered after
+        [0.1, 0.1, 0.2, 0.2, 0.2, 0.2],  # jam, never shown
+        [0.9, 0.1, 0.1, 0.1, 0.1, 0.1],  # mounted, spike before contact only
+        [0.1, 0.1, 0.1, 0.1, 0.7, 0.1],  # mounted, a false alarm after contact
+    ])  # fmt: skip
+    cal = np.stack([(1 - jam_prob) / 2, (1 - jam_prob) / 2, jam_prob], axis=-1)
+    times = np.tile(np.arange(6) * 0.5, (4, 1))
+    ready = times >= 0.5
+    traces = TraceArrays(
+        ["j0", "j1", "m0", "m1"], np.array([2, 2, 0, 0]), cal, cal, times, ready,
+        np.full(4, 5), np.full(4, 2.5), np.array([1.0, 1.0, np.nan, np.nan]),
+    )  # fmt: skip
+    v = jam_visibility(traces, 0.5, after_s=(0.0, 0.5, 2.0))
+    assert v["n_jams"] == 2
+    assert v["shown_after_onset"] == {"0": 0.0, "0.5": 0.5, "2": 0.5}
+    assert v["shown_by_end"] == 0.5 and v["mounted_shown"] == 0.5
+    low = jam_visibility(traces, 0.15)  # both jams reach 0.2 at the onset's own step
+    assert low["shown_after_onset"]["0"] == 1.0 and low["shown_by_end"] == 1.0
+
+
+def test_lsmc_features_have_the_width_of_the_rules_coefficients():
+    from agents.stopping import LeastSquaresStopping, lsmc_features
+    from agents.stopping.lsmc import N_FEATURES
+    from agents.stopping.rule import WAIT
+
+    cal = np.full((2, 3), 1 / 3)
+    t = np.array([1.0, 30.0])
+    assert lsmc_features(cal, t).shape == (2, N_FEATURES)
+    rule = LeastSquaresStopping()  # all-zero coefficients: stopping costs what waiting does
+    out = rule.step(np.zeros(2, np.int64), cal, cal, t, np.array([True, False]), np.zeros(2, bool))
+    assert out[0] != WAIT and out[1] == WAIT  # the first may stop, the second has no contact yet

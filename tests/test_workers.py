@@ -16,7 +16,7 @@ from optuna.trial import TrialState
 
 from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import MODELS
-from classifiers.placement import threads_per_worker, worker_device
+from classifiers.placement import threads_per_worker, torch_threads, worker_device
 from classifiers.progress import format_seconds, progress_line
 from classifiers.search import SearchSettings, n_finished, search, worker_id
 from classifiers.slots import counted
@@ -239,6 +239,24 @@ def test_each_worker_gets_a_device_and_a_share_of_the_cores():
         worker_device("tpu", 0, 1)
     assert threads_per_worker(1, 2) == 2 and threads_per_worker(2, 2) == 1
     assert threads_per_worker(3, 2) == 1 and threads_per_worker(4, 16) == 4
+
+
+def test_torch_threads_holds_for_the_block_and_restores_after_it_even_on_an_error():
+    before = torch.get_num_threads()
+    outer = before + 1
+    torch.set_num_threads(outer)
+    try:
+        with torch_threads(1):
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == outer
+        with pytest.raises(KeyError), torch_threads(1):
+            raise KeyError("inside")
+        assert torch.get_num_threads() == outer
+        with pytest.raises(ValueError, match="at least one thread, got 0"), torch_threads(0):
+            pass
+        assert torch.get_num_threads() == outer
+    finally:
+        torch.set_num_threads(before)
 
 
 @pytest.mark.parametrize("model", list(MODELS))

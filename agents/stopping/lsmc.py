@@ -15,9 +15,13 @@ from agents.stopping.formulation import Formulation, realised_grid
 from agents.stopping.rule import WAIT, Rule
 from agents.trace_arrays import TraceArrays
 
+#: Columns of :func:`lsmc_features`: a constant, the three probabilities, their squares and
+#: their products with the time, and three functions of the time.
+N_FEATURES = 13
+
 
 def lsmc_features(cal: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """The regression features of the least-squares rule: (n, 12)."""
+    """The regression features of the least-squares rule: (n, :data:`N_FEATURES`)."""
     tau = t[:, None] / 60.0
     return np.concatenate(
         [np.ones_like(tau), cal, cal**2, cal * tau, tau, tau**2, np.sqrt(tau)], axis=1
@@ -28,13 +32,13 @@ def lsmc_features(cal: np.ndarray, t: np.ndarray) -> np.ndarray:
 class LeastSquaresStopping(Rule):
     """Stop where the regressed cost of stopping is below the regressed cost-to-go.
 
-    :param stop_coef: (S, 12) per step, coefficients of the cost of stopping now.
-    :param wait_coef: (S, 12) per step, coefficients of the cost-to-go.
+    :param stop_coef: (S, :data:`N_FEATURES`) per step, coefficients of the cost of stopping now.
+    :param wait_coef: (S, :data:`N_FEATURES`) per step, coefficients of the cost-to-go.
     """
 
     formulation: Formulation = field(default_factory=Formulation)
-    stop_coef: np.ndarray = field(default_factory=lambda: np.zeros((1, 12)))
-    wait_coef: np.ndarray = field(default_factory=lambda: np.zeros((1, 12)))
+    stop_coef: np.ndarray = field(default_factory=lambda: np.zeros((1, N_FEATURES)))
+    wait_coef: np.ndarray = field(default_factory=lambda: np.zeros((1, N_FEATURES)))
     name: str = "lsmc"
 
     def step(self, k, raw, cal, t, ready, at_end):
@@ -54,7 +58,7 @@ def fit_lsmc(
     n, s = realised.shape
     rows = np.arange(n)
     to_go = realised[rows, traces.last].copy()  # cost-to-go under the rule so far
-    d = lsmc_features(traces.cal[:, 0], traces.times[:, 0]).shape[1]
+    d = N_FEATURES
     stop_coef, wait_coef = np.zeros((s, d)), np.zeros((s, d))
     penalty = ridge * np.eye(d)
     penalty[0, 0] = 0.0

@@ -21,7 +21,8 @@ Protocol :data:`PROTOCOL_VERSION`:
    classifiers (:mod:`agents.peers`).
 4. **Scores** on both test sets with the environment's costs (:mod:`agents.scoring`;
    pin ``i`` retries with the set's fixed :func:`~collar_gym.envs.retry_plan`):
-   ``results.json``, ``report.md`` with the targets checked from the numbers, PNGs.
+   ``results.json``, ``report.md`` with the targets checked from the numbers and how soon
+   each belief shows each set's jams (:func:`~agents.scoring.jam_visibility`), PNGs.
 
 Rows are named ``<policy>[<inputs>]``; ``full_length[...]`` is the same model's verdict at
 the end of the recording, so an early policy's gain comes from deciding early.

@@ -10,7 +10,8 @@ at the pin level (pin ``i`` starts with episode ``i`` and retries with the set's
 own or an environment's) and ``mean_cost``, ``cost_ci95`` per attempt for the
 single-attempt costs. Classification figures are over the set's episodes (each pin's
 first attempt). :func:`jam_visibility` says how soon after a jam's onset the belief itself
-shows it, which bounds what any rule on that belief can reach.
+shows it at a level of the jam probability: no rule that calls "jammed" only at or above
+that level catches more jams by then.
 """
 
 from __future__ import annotations
@@ -100,7 +101,7 @@ VISIBILITY_LEVELS: tuple[float, ...] = (0.3, 0.5)
 def jam_visibility(
     traces: TraceArrays, level: float = 0.5, after_s: tuple[float, ...] = VISIBILITY_AFTER_S
 ) -> dict:
-    """How visible the jams are to the calibrated belief: a bound on every rule that reads it.
+    """How soon the calibrated belief shows the jams at ``level`` of the jam probability.
 
     A jam is *shown* by a step when the calibrated jam probability has reached ``level`` at
     some step from the first contact to it; a rule that calls "jammed" only on such

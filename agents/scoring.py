@@ -115,24 +115,24 @@ def jam_visibility(
         comparison, ``mounted_shown`` (the share of mounted attempts whose jam probability
         reaches ``level`` after their first contact: false alarms at that level).
     """
-    n, s = traces.cal.shape[:2]
+    s = traces.cal.shape[1]
     live = traces.ready & (np.arange(s)[None, :] <= traces.last[:, None])
     reached = np.maximum.accumulate(np.where(live, traces.cal[..., JAMMED], 0.0), axis=1) >= level
-    rows = np.arange(n)
+
+    def share(rows: np.ndarray, steps: np.ndarray) -> float | None:
+        return float(reached[rows, steps].mean()) if len(rows) else None
+
     jams = np.flatnonzero((traces.labels == JAMMED) & ~np.isnan(traces.onset))
+    mounted = np.flatnonzero(traces.labels == MOUNTED)
     shown = {}
     for delay in after_s:
         # the last step whose newest sample is at most onset + delay
         step = (traces.times[jams] <= (traces.onset[jams] + delay)[:, None]).sum(axis=1) - 1
-        step = np.clip(step, 0, traces.last[jams])
-        shown[f"{delay:g}"] = float(reached[jams, step].mean()) if len(jams) else None
-    mounted = traces.labels == MOUNTED
+        shown[f"{delay:g}"] = share(jams, np.clip(step, 0, traces.last[jams]))
     return {
         "level": level,
         "n_jams": int(len(jams)),
         "shown_after_onset": shown,
-        "shown_by_end": float(reached[jams, traces.last[jams]].mean()) if len(jams) else None,
-        "mounted_shown": (
-            float(reached[rows[mounted], traces.last[mounted]].mean()) if mounted.any() else None
-        ),
+        "shown_by_end": share(jams, traces.last[jams]),
+        "mounted_shown": share(mounted, traces.last[mounted]),
     }

@@ -14,10 +14,13 @@ On the same episodes, with the same streaming belief model and threshold rule:
 3. **batched traces** (what the benchmark does, :mod:`agents.stopping`): the model's batch
    forward over every episode, then every rule vectorised over the episodes.
 
-Prints episodes per second of each and the ratios to the first; and the seconds every
-policy of the benchmark would take on 1000 episodes along paths 2 and 3 (goal: 5 minutes).
+The three paths take turns, ``--repeats`` times (the shared machine's speed drifts by tens
+of percent within minutes). Prints each repeat's rates, then the medians (and ranges) of
+episodes per second of each path, of the ratios to the first taken within each repeat, and
+of the seconds every policy of the benchmark would take on 1000 episodes along each path
+(goal: 5 minutes).
 
-Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--envs 64] [--data DIR]
+Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--envs 64] [--repeats 3] [--data DIR]
 [--episodes-from DIR]`` (default: the default dataset's training split trains the model; the
 benchmark's fresh simulated set, generated and cached on first use, is evaluated).
 """
@@ -45,6 +48,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--envs", type=int, default=64)
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="timings of every path, taking turns (the machine's speed drifts)")  # fmt: skip
     parser.add_argument("--one-at-a-time", type=int, default=100,
                         help="episodes timed on the one-at-a-time path (it is slow)")  # fmt: skip
     parser.add_argument("--data", help="dataset folder whose training split trains the model "
@@ -70,49 +75,57 @@ def main() -> None:
     formulation = Formulation("pin")
     threshold, k = 0.9, 2
 
-    # 1. one at a time, the present path
     env = gym.make("CollarScrew-v0", dataset=episodes, split="all", stride=STRIDE, window=64)
-    policy = ThresholdPolicy(Belief(model.scorer), threshold, k)
     n1 = min(args.one_at_a_time, len(episodes))
-    t0 = time.perf_counter()
-    run_policy(env, policy, episodes.ids[:n1])
-    one_rate = n1 / (time.perf_counter() - t0)
-
-    # 2. batched online through CollarScrewLine-v0
     envs = [CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=64)
             for _ in range(args.envs)]  # fmt: skip
     plan = retry_plan(episodes.ids, 1)
     pins = [(e, plan[i]) for i, e in enumerate(episodes.ids)]
     actor = StreamingRuleActor(model, 1.0, None, Threshold(formulation, threshold, k),
                                envs[0].mean, envs[0].std, envs[0].period)  # fmt: skip
-    t0 = time.perf_counter()
-    run_pins(envs, pins, actor)
-    online_s = time.perf_counter() - t0
-    online_rate = len(pins) / online_s
-
-    # 3. batched traces
-    t0 = time.perf_counter()
-    traces = trace_arrays(list(episodes), model=model)
-    belief_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    steps, verdicts = decide(Threshold(formulation, threshold, k), traces)
-    formulation.pin_costs(traces, verdicts, traces.times[np.arange(len(traces)), steps],
-                          retry_positions(traces, 1))  # fmt: skip
-    rule_s = time.perf_counter() - t0
-    trace_rate = len(traces) / (belief_s + rule_s)
-
-    print(
-        f"one at a time (CollarScrew-v0, run_policy): {one_rate:8.1f} episodes/s  (1.00x; {n1} episodes)"
-    )
-    print(f"batched online ({args.envs} envs, pins with retries): {online_rate:8.1f} pins/s  "
-          f"({online_rate / one_rate:.1f}x)")  # fmt: skip
-    print(f"batched traces (beliefs {belief_s:.1f} s once, rule {rule_s:.2f} s): {trace_rate:8.1f} "
-          f"episodes/s  ({trace_rate / one_rate:.1f}x)")  # fmt: skip
     n_policies = 10
     per_1000 = 1000 / len(episodes)
-    print(f"every policy ({n_policies}) on 1000 episodes: batched online {n_policies * online_s * per_1000:.0f} s; "
-          f"batched traces {(belief_s + n_policies * rule_s) * per_1000:.0f} s; one at a time "
-          f"{n_policies * 1000 / one_rate:.0f} s (goal: 300 s)")  # fmt: skip
+    rows = []  # per repeat: one-at-a-time rate, online seconds, belief seconds, rule seconds
+    # the paths take turns, so a drift in the machine's speed reaches each of them alike
+    for r in range(args.repeats):
+        policy = ThresholdPolicy(Belief(model.scorer), threshold, k)  # its cache starts empty
+        t0 = time.perf_counter()  # 1. one at a time, the present path
+        run_policy(env, policy, episodes.ids[:n1])
+        one_rate = n1 / (time.perf_counter() - t0)
+
+        t0 = time.perf_counter()  # 2. batched online through CollarScrewLine-v0
+        run_pins(envs, pins, actor)
+        online_s = time.perf_counter() - t0
+
+        t0 = time.perf_counter()  # 3. batched traces
+        traces = trace_arrays(list(episodes), model=model)
+        belief_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        steps, verdicts = decide(Threshold(formulation, threshold, k), traces)
+        formulation.pin_costs(traces, verdicts, traces.times[np.arange(len(traces)), steps],
+                              retry_positions(traces, 1))  # fmt: skip
+        rule_s = time.perf_counter() - t0
+        rows.append((one_rate, online_s, belief_s, rule_s))
+        print(f"repeat {r + 1}/{args.repeats}: one at a time {one_rate:.1f} episodes/s, batched "
+              f"online {len(pins) / online_s:.1f} pins/s ({len(pins) / online_s / one_rate:.1f}x), "
+              f"traces {len(traces) / (belief_s + rule_s):.1f} episodes/s", flush=True)  # fmt: skip
+
+    one, online, belief, rule = (np.array(c) for c in zip(*rows, strict=True))
+    online_rate, trace_rate = len(pins) / online, len(episodes) / (belief + rule)
+
+    def spread(x: np.ndarray, unit: str, digits: int = 1) -> str:
+        return f"{np.median(x):8.{digits}f} {unit} (median; {x.min():.{digits}f} to {x.max():.{digits}f})"
+
+    print(f"median of {args.repeats} repeats, ratios taken within each repeat:")
+    print(f"one at a time (CollarScrew-v0, run_policy, {n1} episodes): {spread(one, 'episodes/s')}")
+    print(f"batched online ({args.envs} envs, pins with retries): {spread(online_rate, 'pins/s')}, "
+          f"{spread(online_rate / one, 'x')}")  # fmt: skip
+    print(f"batched traces (beliefs {np.median(belief):.1f} s once, rule {np.median(rule):.2f} s): "
+          f"{spread(trace_rate, 'episodes/s')}, {spread(trace_rate / one, 'x')}")  # fmt: skip
+    print(f"every policy ({n_policies}) on 1000 episodes (goal: 300 s): batched online "
+          f"{spread(n_policies * online * per_1000, 's', 0)}; batched traces "
+          f"{spread((belief + n_policies * rule) * per_1000, 's', 0)}; one at a time "
+          f"{spread(n_policies * 1000 / one, 's', 0)}")  # fmt: skip
 
 
 if __name__ == "__main__":

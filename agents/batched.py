@@ -45,9 +45,10 @@ def run_pins(
     if isinstance(act, BatchActor):
         act.start(len(envs))
     queue = list(range(len(pins)))[::-1]
-    costs = np.zeros(len(pins))
-    attempts = np.zeros(len(pins), np.int64)
-    rework = np.zeros(len(pins), bool)
+    # plain lists: a numpy item read and write per step costs more than the step's arithmetic
+    costs = [0.0] * len(pins)
+    attempts = [0] * len(pins)
+    rework = [False] * len(pins)
     first: list[dict] = [{} for _ in pins]
     busy: dict[int, dict] = {}  # env index -> the pin it works on
     obs: dict[int, np.ndarray] = {}
@@ -64,12 +65,13 @@ def run_pins(
 
     for e in range(len(envs)):
         start(e)
+    bare = [env.unwrapped for env in envs]
     with torch_threads(threads):
         while busy:
             order = sorted(busy)
             masks = np.stack([envs[e].action_masks() for e in order])
             if isinstance(act, BatchActor):
-                ends = np.array([envs[e].unwrapped.at_end for e in order])
+                ends = np.array([bare[e].at_end for e in order])
                 actions = act(np.array(order), [obs[e] for e in order], masks, fresh[order], ends)
             else:
                 actions = np.asarray(act(np.stack([obs[e] for e in order]), masks)).reshape(-1)
@@ -77,10 +79,11 @@ def run_pins(
             for e, a in zip(order, np.asarray(actions).tolist(), strict=True):
                 state = busy[e]
                 obs[e], reward, done, truncated, info = envs[e].step(int(a))
-                fresh[e] = info["attempt_ended"]
+                ended = info["attempt_ended"]
+                fresh[e] = ended
                 costs[state["pin"]] -= reward
-                attempts[state["pin"]] += info["attempt_ended"]
-                if state["first"] and info["attempt_ended"]:
+                attempts[state["pin"]] += ended
+                if state["first"] and ended:
                     first[state["pin"]] = {
                         "step": info.get("belief_step", state["k"]),  # agents may repeat a wait
                         "verdict": CLASSES.index(info["verdict"]),
@@ -92,7 +95,9 @@ def run_pins(
                     rework[state["pin"]] = info.get("manual_rework", False)
                     del busy[e]
                     start(e)
-    return first, PinPlay(costs=costs, attempts=attempts, manual_rework=rework)
+    return first, PinPlay(
+        costs=np.array(costs), attempts=np.array(attempts, np.int64), manual_rework=np.array(rework)
+    )
 
 
 class BatchActor:
@@ -146,6 +151,7 @@ class StreamingRuleActor(BatchActor):
         self.seen = np.zeros(n_envs, np.int64)
         self.steps = np.zeros(n_envs, np.int64)
         self.proba = np.tile(self.model.prior, (n_envs, 1))
+        self.cal = apply_temperature(self.proba, self.temperature, self.bias)
         self.rule.reset(n_envs)
 
     def __call__(self, envs, observations, masks, fresh, ends):
@@ -156,10 +162,11 @@ class StreamingRuleActor(BatchActor):
             self.sums[new], self.squares[new], self.filled[new], self.seen[new] = 0.0, 0.0, 0, 0
             self.steps[new] = 0
             self.proba[new] = self.model.prior
+            self.cal[new] = apply_temperature(self.proba[new], self.temperature, self.bias)
             cleared = np.zeros(n_all, bool)
             cleared[new] = True
             self.rule.clear(cleared)
-        elapsed = np.array([float(o["elapsed"][0]) for o in observations])
+        elapsed = np.concatenate([o["elapsed"] for o in observations]).astype(np.float64)
         n_now = np.rint(elapsed / self.period).astype(np.int64) + 1
         n_new = n_now - self.seen[envs]
         window = int(n_new.max())  # the windows' last samples, which hold every new one
@@ -189,14 +196,13 @@ class StreamingRuleActor(BatchActor):
             with torch.no_grad():  # one forward pass for every environment with a new block
                 logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
             self.proba[rows] = torch.softmax(logits.double(), dim=-1).numpy()
-        raw = self.proba
-        cal = apply_temperature(raw, self.temperature, self.bias)
+            self.cal[rows] = apply_temperature(self.proba[rows], self.temperature, self.bias)
         t = np.zeros(n_all)
         ready = np.zeros(n_all, bool)
         at_end = np.zeros(n_all, bool)
         t[envs] = elapsed
         ready[envs] = masks[:, 1]
         at_end[envs] = ends
-        out = self.rule.step(self.steps, raw, cal, t, ready, at_end)
+        out = self.rule.step(self.steps, self.proba, self.cal, t, ready, at_end)
         self.steps[envs] += 1
         return np.where(out[envs] == WAIT, WAIT_ACTION, verdict_action(out[envs]))

@@ -212,7 +212,7 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
         inner, costs = self.attempt_env, self.line_costs
         if action == WAIT and not inner.at_end:
             obs, _, _, _, step = inner.step(WAIT)
-            aborts = self.aborts
+            aborts = len(self._attempts)  # = self.aborts while the pin runs: an accept ends it
             info = {"phase": step["phase"], "episode_id": step["episode_id"],
                     "elapsed": step["elapsed"], "attempt_ended": False,
                     **_NO_COSTS, "cost_time": step["cost_time"], "attempt": aborts}  # fmt: skip

@@ -107,6 +107,7 @@ class ReplayedEpisode:
     :param start: the table row of its first sample.
     :param label: its true class index.
     :param jam_onset: its ``jam_onset`` event (s, its own clock), None if it has none.
+    :param first_contact: its ``first_contact`` event (s, its own clock), None if it has none.
     """
 
     episode: Episode
@@ -117,6 +118,7 @@ class ReplayedEpisode:
     start: int
     label: int
     jam_onset: float | None
+    first_contact: float | None
 
 
 class ReplaySource(AttemptSource):
@@ -152,6 +154,7 @@ class ReplaySource(AttemptSource):
             ReplayedEpisode(
                 e, e.time, float(e.time[0]), None if e.phases is None else e.phases.tobytes(),
                 len(e), int(self.table.starts[i]), e.label, e.events.get("jam_onset"),
+                e.events.get("first_contact"),
             )
             for i, e in zip(positions, self.dataset, strict=True)
         ]  # fmt: skip
@@ -193,7 +196,7 @@ class ReplaySource(AttemptSource):
         return self.current.label, self.current.jam_onset
 
     def in_contact(self) -> bool:
-        contact = self.current.episode.events.get("first_contact")
+        contact = self.current.first_contact
         return contact is None or self.t0 + self.elapsed >= contact
 
     def current_episode(self) -> Episode | None:

@@ -69,7 +69,7 @@ def run_pins(
     with torch_threads(threads):
         while busy:
             order = sorted(busy)
-            masks = np.stack([envs[e].action_masks() for e in order])
+            masks = np.array([envs[e].action_masks() for e in order])  # np.stack: 2.5x slower
             if isinstance(act, BatchActor):
                 ends = np.array([bare[e].at_end for e in order])
                 actions = act(np.array(order), [obs[e] for e in order], masks, fresh[order], ends)
@@ -170,7 +170,7 @@ class StreamingRuleActor(BatchActor):
         n_now = np.rint(elapsed / self.period).astype(np.int64) + 1
         n_new = n_now - self.seen[envs]
         window = int(n_new.max())  # the windows' last samples, which hold every new one
-        signals = np.stack([o["signals"][len(o["signals"]) - window :] for o in observations])
+        signals = np.array([o["signals"][len(o["signals"]) - window :] for o in observations])
         # each position's index among the samples new at this step (< 0: seen before); at
         # most one block completes per step (stride <= BLOCK): its rest starts the next
         new_at = np.arange(window)[None, :] - (window - n_new)[:, None]
@@ -193,7 +193,7 @@ class StreamingRuleActor(BatchActor):
             part = np.where(tail[done][..., None], values[done], 0.0)
             self.sums[rows], self.squares[rows] = part.sum(axis=1), (part * part).sum(axis=1)
             self.filled[rows] = tail[done].sum(axis=1)
-            with torch.no_grad():  # one forward pass for every environment with a new block
+            with torch.inference_mode():  # one forward for every environment with a new block
                 logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
             self.proba[rows] = torch.softmax(logits.double(), dim=-1).numpy()
             self.cal[rows] = apply_temperature(self.proba[rows], self.temperature, self.bias)

@@ -67,6 +67,7 @@ def block_features(signals: np.ndarray, block: int = BLOCK) -> np.ndarray:
 
 #: Time constants (in blocks: 1, 3 and 10 s) of the causal exponential filters.
 TIMESCALES: tuple[float, ...] = (3.33, 10.0, 33.3)
+_TAUS = np.array(TIMESCALES)[:, None]  # (filters, 1): one update of every filter at once
 #: Blocks by which the elapsed-time input is divided (200 blocks = 60 s).
 TIME_SCALE = 200.0
 #: What the network reads of the bank (:meth:`FilterBank.columns`). ``"process"`` is the
@@ -235,8 +236,8 @@ class FilterBank:
         fresh = self.k[rows] == 0
         ema = self.ema[rows]
         ema[fresh] = f[fresh, None, :]
-        for j, tau in enumerate(TIMESCALES):
-            ema[~fresh, j] += (f[~fresh] - ema[~fresh, j]) / tau
+        old = ~fresh
+        ema[old] += (f[old, None, :] - ema[old]) / _TAUS
         self.ema[rows] = ema
         self.high[rows] = np.maximum(self.high[rows], f)
         self.low[rows] = np.minimum(self.low[rows], f)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -43,7 +44,7 @@ class Formulation:
         if self.name not in ("pin", "single"):
             raise ValueError(f"unknown formulation {self.name!r}: expected 'pin' or 'single'")
 
-    @property
+    @cached_property  # read at every step of a batched play
     def matrix(self) -> np.ndarray:
         """The single-attempt matrix with the retry priced at :attr:`retry_value`."""
         return LineCosts(

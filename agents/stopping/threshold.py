@@ -37,7 +37,10 @@ class Threshold(Rule):
         self._run = np.where(high & (top == self._top), self._run + 1, high.astype(np.int64))
         self._top = top
         commit = ready & (self._run >= self.k)
-        return np.where(commit, top, np.where(at_end, self.formulation.bayes(cal), WAIT))
+        out = np.where(commit, top, WAIT)
+        late = at_end & ~commit  # the Bayes verdict only where the recording ends undecided
+        out[late] = self.formulation.bayes(cal[late])
+        return out
 
 
 def fit_threshold(

@@ -69,7 +69,7 @@ def run_pins(
     with torch_threads(threads):
         while busy:
             order = sorted(busy)
-            masks = np.array([envs[e].action_masks() for e in order])  # 2.7x faster than np.stack
+            masks = np.array([envs[e].action_masks() for e in order])  # faster than np.stack
             if isinstance(act, BatchActor):
                 ends = np.array([bare[e].at_end for e in order])
                 actions = act(np.array(order), [obs[e] for e in order], masks, fresh[order], ends)

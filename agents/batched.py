@@ -18,7 +18,7 @@ import torch
 from agents.common.belief import apply_temperature
 from agents.stopping import WAIT, PinPlay, Rule
 from classifiers.placement import torch_threads
-from classifiers.stream_features import BLOCK, FilterBank
+from classifiers.stream_features import BLOCK
 from classifiers.streaming import StreamingBeliefModel
 from collar_gym.data import CLASSES
 from collar_gym.envs.actions import WAIT as WAIT_ACTION
@@ -143,7 +143,7 @@ class StreamingRuleActor(BatchActor):
 
     def start(self, n_envs: int) -> None:
         c = len(self.model.channels)
-        self.bank = FilterBank(self.model.channels, n_envs)
+        self.bank = self.model.bank(n_envs)
         self.sums = np.zeros((n_envs, c))
         self.squares = np.zeros((n_envs, c))
         self.filled = np.zeros(n_envs, np.int64)

@@ -44,7 +44,7 @@ from agents.calibration import fit_bias_corrected
 from agents.scoring import VISIBILITY_LEVELS, jam_visibility, paired, score
 from agents.stopping import Formulation, Oracle, Rule, decide, fit_rules, retry_positions
 from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
-from classifiers.streaming import INPUTS, TrainSettings, cross_fit
+from classifiers.streaming import DEFAULT_SETTINGS, INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
 
 PROTOCOL_VERSION = 2
@@ -68,7 +68,7 @@ class BenchmarkConfig:
     :param train_episodes: extra simulated fitting episodes (0: the training split only).
     :param folds: cross-fitting folds.
     :param inputs: the input sets compared.
-    :param model: the streaming model's training settings.
+    :param models: each input set's streaming-model training settings.
     :param peers: fit aeon's peers when aeon is installed.
     :param rl: train the RL agents (:mod:`agents.rl_line`).
     :param rl_timesteps: environment steps per agent.
@@ -85,7 +85,7 @@ class BenchmarkConfig:
     train_episodes: int = 0
     folds: int = FOLDS
     inputs: tuple[str, ...] = ("ft", "ft+kin")
-    model: TrainSettings = field(default_factory=TrainSettings)
+    models: dict[str, TrainSettings] = field(default_factory=lambda: dict(DEFAULT_SETTINGS))
     peers: bool = True
     rl: bool = True
     rl_timesteps: int = 150_000
@@ -100,7 +100,10 @@ PROFILES: dict[str, BenchmarkConfig] = {
     "tiny": BenchmarkConfig(
         fresh_episodes=6,
         folds=3,
-        model=TrainSettings(epochs=2, hidden=8),
+        models={
+            "ft": TrainSettings(epochs=2, hidden=8),
+            "ft+kin": TrainSettings(epochs=2, hidden=8, kernels=16),
+        },
         peers=False,
         rl=False,
         rl_timesteps=300,
@@ -229,7 +232,7 @@ def run_benchmark(
         progress(
             f"beliefs ({inputs}): cross-fitting over {config.folds} folds of {len(fitting)} episodes"
         )
-        cf = cross_fit(fitting, inputs, config.folds, config.model, progress=progress)
+        cf = cross_fit(fitting, inputs, config.folds, config.models[inputs], progress=progress)
         oof, calibration = calibrate_traces(trace_arrays(fitting, [cf.oof[e.id] for e in fitting]))
         progress(f"  calibration ({inputs}): temperature {calibration['temperature']:.2f}")
         scored = partial(  # episodes -> the final model's calibrated beliefs

@@ -20,7 +20,7 @@ episodes per second of each path, of the ratios to the first taken within each r
 of the seconds every policy of the benchmark would take on 1000 episodes along each path
 (goal: 5 minutes).
 
-Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--envs 64] [--repeats 3] [--data DIR]
+Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--inputs ft+kin] [--envs 64] [--repeats 3] [--data DIR]
 [--episodes-from DIR]`` (default: the default dataset's training split trains the model; the
 benchmark's fresh simulated set, generated and cached on first use, is evaluated).
 """
@@ -39,7 +39,7 @@ from agents.evaluation import run_policy
 from agents.policies import ThresholdPolicy
 from agents.stopping import Formulation, Threshold, decide, retry_positions
 from agents.trace_arrays import STRIDE, trace_arrays
-from classifiers.streaming import TrainSettings, train_model
+from classifiers.streaming import INPUTS, train_model
 from collar_gym.data import Dataset
 from collar_gym.envs import CollarScrewLineEnv, retry_plan
 
@@ -47,6 +47,13 @@ from collar_gym.envs import CollarScrewLineEnv, retry_plan
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument(
+        "--inputs",
+        choices=sorted(INPUTS),
+        default="ft+kin",
+        help="the belief's inputs, with their default settings (ft+kin: the "
+        "heavier model, with the random convolutions)",
+    )
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=3,
                         help="timings of every path, taking turns (the machine's speed drifts)")  # fmt: skip
@@ -70,15 +77,22 @@ def main() -> None:
         else cached_dataset(max(args.episodes, FRESH_EPISODES), FRESH_SEED)
     )  # fmt: skip
     episodes = Dataset(list(fresh)[: args.episodes])
-    print(f"{len(episodes)} episodes; model trained on {len(train)}")
-    model = train_model(train, "ft", TrainSettings())
+    print(f"{len(episodes)} episodes; {args.inputs} model trained on {len(train)}")
+    model = train_model(train, args.inputs)
     formulation = Formulation("pin")
     threshold, k = 0.9, 2
 
-    env = gym.make("CollarScrew-v0", dataset=episodes, split="all", stride=STRIDE, window=64)
+    env = gym.make(
+        "CollarScrew-v0",
+        dataset=episodes,
+        split="all",
+        stride=STRIDE,
+        window=64,
+        channels=model.channels,
+    )
     n1 = min(args.one_at_a_time, len(episodes))
-    envs = [CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=64)
-            for _ in range(args.envs)]  # fmt: skip
+    envs = [CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=64,
+                               channels=model.channels) for _ in range(args.envs)]  # fmt: skip
     plan = retry_plan(episodes.ids, 1)
     pins = [(e, plan[i]) for i, e in enumerate(episodes.ids)]
     actor = StreamingRuleActor(model, 1.0, None, Threshold(formulation, threshold, k),

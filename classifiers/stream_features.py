@@ -27,6 +27,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from classifiers.random_convolutions import ConvolutionState, RandomConvolutions, side_by_side
+
 #: N m above the first block's ``mz`` that counts as the torque rise (seating or binding).
 RISE = 0.3
 #: mm the advance must grow by to count as still advancing.
@@ -183,14 +185,22 @@ class FilterBank:
     bank outputs ``[g_k, e_1, e_2, e_3, max_k, min_k, k / TIME_SCALE]``: exponential moving
     averages ``e_j = e_j + (g_k - e_j) / tau_j`` (temporal convolutions with exponential
     kernels of :data:`TIMESCALES`, started at ``g_0``), and the running maximum and minimum
-    since the first block. The same arithmetic serves the batch (:func:`filter_bank`), the
-    streaming and the batched (many environments) paths.
+    since the first block; with ``convolutions``, then their PPVs
+    (:class:`~classifiers.random_convolutions.ConvolutionState`). The same arithmetic
+    serves the batch (:func:`filter_bank`), the streaming and the batched (many
+    environments) paths.
 
     :param channels: the streams' channel names.
     :param n_streams: streams filtered side by side.
+    :param convolutions: fitted random convolutions of the block means, or None.
     """
 
-    def __init__(self, channels: Sequence[str], n_streams: int = 1) -> None:
+    def __init__(
+        self,
+        channels: Sequence[str],
+        n_streams: int = 1,
+        convolutions: RandomConvolutions | None = None,
+    ) -> None:
         self.channels = tuple(channels)
         self.process = ProcessFeatures(self.channels, n_streams)
         self.n_features = FEATURES_PER_CHANNEL * len(self.channels) + self.process.n_features
@@ -198,15 +208,27 @@ class FilterBank:
         self.ema = np.zeros((n_streams, len(TIMESCALES), self.n_features))
         self.high = np.full((n_streams, self.n_features), -np.inf)
         self.low = np.full((n_streams, self.n_features), np.inf)
+        self.convolutions = (
+            None if convolutions is None else ConvolutionState(convolutions, n_streams)
+        )
 
     @property
     def width(self) -> int:
         """Outputs per block."""
+        return self._filtered_width + self._n_kernels
+
+    @property
+    def _filtered_width(self) -> int:
         return self.n_features * (3 + len(TIMESCALES)) + 1
+
+    @property
+    def _n_kernels(self) -> int:
+        return 0 if self.convolutions is None else self.convolutions.convolutions.n_kernels
 
     def columns(self, features: str) -> np.ndarray:
         """Indices of the outputs a model reads: ``"all"``, or ``"process"`` (the process
-        features, their filters and extremes, and the time: see :data:`BANK_FEATURES`)."""
+        features, their filters and extremes, the time and the convolutions' PPVs: see
+        :data:`BANK_FEATURES`)."""
         if features not in BANK_FEATURES:
             raise ValueError(f"unknown features {features!r}: expected one of {BANK_FEATURES}")
         if features == "all":
@@ -214,7 +236,7 @@ class FilterBank:
         first = self.n_features - self.process.n_features
         groups = [np.arange(j * self.n_features + first, (j + 1) * self.n_features)
                   for j in range(3 + len(TIMESCALES))]  # fmt: skip
-        return np.concatenate(groups + [np.array([self.width - 1])])
+        return np.concatenate(groups + [np.arange(self._filtered_width - 1, self.width)])
 
     def column(self, name: str) -> int:
         """The output index of the current block's process feature ``name``."""
@@ -227,6 +249,8 @@ class FilterBank:
         self.high[rows] = -np.inf
         self.low[rows] = np.inf
         self.process.reset(rows)
+        if self.convolutions is not None:
+            self.convolutions.reset(rows)
 
     def push(self, f: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         """The bank's outputs (m, D) for the next block's features ``f`` (m, 3 C) of ``rows``."""
@@ -242,21 +266,19 @@ class FilterBank:
         self.high[rows] = np.maximum(self.high[rows], f)
         self.low[rows] = np.minimum(self.low[rows], f)
         self.k[rows] += 1
-        return np.concatenate(
-            [f, ema.reshape(len(f), -1), self.high[rows], self.low[rows],
-             self.k[rows][:, None] / TIME_SCALE], axis=1,
-        )  # fmt: skip
+        parts = [f, ema.reshape(len(f), -1), self.high[rows], self.low[rows],
+                 self.k[rows][:, None] / TIME_SCALE]  # fmt: skip
+        if self.convolutions is not None:
+            parts.append(self.convolutions.push(f[:, 2 * c : 3 * c], rows))
+        return np.concatenate(parts, axis=1)
 
 
-def filter_bank(features: Sequence[np.ndarray], channels: Sequence[str]) -> list[np.ndarray]:
+def filter_bank(
+    features: Sequence[np.ndarray],
+    channels: Sequence[str],
+    convolutions: RandomConvolutions | None = None,
+) -> list[np.ndarray]:
     """:class:`FilterBank`'s outputs (n_blocks_i, D) for every block of each stream's
     (n_blocks_i, 3 C) features, all streams filtered side by side (one update per block index)."""
-    lengths = np.array([len(f) for f in features])
-    bank = FilterBank(channels, len(features))
-    out = [np.empty((n, bank.width)) for n in lengths]
-    for k in range(int(lengths.max(initial=0))):
-        rows = np.flatnonzero(lengths > k)
-        pushed = bank.push(np.array([features[i][k] for i in rows]), rows)
-        for i, row in zip(rows.tolist(), pushed, strict=True):
-            out[i][k] = row
-    return out
+    bank = FilterBank(channels, len(features), convolutions)
+    return side_by_side(bank.push, features, bank.width)

@@ -7,7 +7,9 @@ each complete block into causal features: per channel the block's mean, its stan
 deviation and its mean minus the first block's, and the block's process features
 (:mod:`classifiers.stream_features`: the torque rise and, with the kinematics, the
 forward rotation, the advance, the advance per degree, the rotation since the advance
-stopped, the rotation and advance at the torque rise). A causal filter bank
+stopped, the rotation and advance at the torque rise) and, where the settings ask for them
+(:data:`DEFAULT_SETTINGS`: with the kinematics), random causal convolutions of the block
+means (:mod:`classifiers.random_convolutions`, MiniRocket's kernels made causal). A causal filter bank
 (:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,
 running extremes and the elapsed time) summarises the history, and a small MLP
 (:class:`BeliefNet`) turns what it reads of the bank (:data:`BANK_FEATURES`; by default
@@ -45,6 +47,7 @@ from sklearn.model_selection import StratifiedKFold
 from torch import nn
 
 from classifiers.placement import torch_threads
+from classifiers.random_convolutions import RandomConvolutions
 from classifiers.stream_features import (
     BLOCK,
     FilterBank,
@@ -95,9 +98,13 @@ class TrainSettings:
     :param clip: the standardised inputs are clipped to ``[-clip, clip]``.
     :param risen_weight: a block after the torque rise weighs ``1 + risen_weight`` times a
         block before it (:func:`block_weights`).
+    :param kernels: random causal convolutions of the block means the network also reads
+        (:class:`~classifiers.random_convolutions.RandomConvolutions`; 0: none).
+    :param kernel_seed: the convolutions' draws.
 
     The defaults of ``dropout``, ``clip`` and ``risen_weight`` were chosen on the
-    out-of-fold beliefs of the default data's training split, never on a test set.
+    out-of-fold beliefs of the default data's training split, never on a test set; each
+    input set's defaults are :data:`DEFAULT_SETTINGS`'s.
     """
 
     hidden: int = 32
@@ -112,6 +119,19 @@ class TrainSettings:
     dropout: float = 0.3
     clip: float = 3.0
     risen_weight: float = 4.0
+    kernels: int = 0
+    kernel_seed: int = 0
+
+
+#: Each input set's default settings. With the kinematics the network also reads 400 random
+#: convolutions of the block means, with a stronger weight decay (their PPVs see the
+#: advance's pattern); the F/T channels alone gain nothing from them. Chosen on the
+#: out-of-fold beliefs of the default data's training split and on 500 held-out simulated
+#: pins (seed 777), never on a test set.
+DEFAULT_SETTINGS: dict[str, TrainSettings] = {
+    "ft": TrainSettings(),
+    "ft+kin": TrainSettings(kernels=400, weight_decay=0.03),
+}
 
 
 @dataclass
@@ -125,6 +145,7 @@ class StreamingBeliefModel:
     :param input_std: (D,) their training scale.
     :param prior: (3,) training class frequencies: the belief before the first complete block.
     :param settings: how it was trained.
+    :param convolutions: the fitted random convolutions it reads (None: ``settings.kernels`` 0).
     """
 
     net: BeliefNet
@@ -134,6 +155,7 @@ class StreamingBeliefModel:
     input_std: np.ndarray
     prior: np.ndarray
     settings: TrainSettings = field(default_factory=TrainSettings)
+    convolutions: RandomConvolutions | None = None
 
     def normalise(self, bank: np.ndarray) -> np.ndarray:
         """The network's inputs (..., D), float32, from filter-bank outputs (..., width):
@@ -144,12 +166,16 @@ class StreamingBeliefModel:
     @cached_property
     def columns(self) -> np.ndarray:
         """The filter-bank outputs the network reads (:meth:`FilterBank.columns`)."""
-        return FilterBank(self.channels, 0).columns(self.settings.features)
+        return self.bank(0).columns(self.settings.features)
+
+    def bank(self, n_streams: int) -> FilterBank:
+        """A fresh filter bank of this model's inputs for ``n_streams`` streams."""
+        return FilterBank(self.channels, n_streams, self.convolutions)
 
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
         row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
-        outputs = _bank_outputs(streams, self.channels)
+        outputs = _bank_outputs(streams, self.channels, self.convolutions)
         lengths = [len(x) for x in outputs]
         with torch.no_grad():
             logits = self.net(torch.from_numpy(self.normalise(np.concatenate(outputs))))
@@ -170,8 +196,12 @@ def _standardise(x: np.ndarray, mean: np.ndarray, std: np.ndarray, clip: float) 
     return np.clip((x - mean) / std, -clip, clip).astype(np.float32)
 
 
-def _bank_outputs(streams: Sequence[np.ndarray], channels: Sequence[str]) -> list[np.ndarray]:
-    return filter_bank([block_features(s) for s in streams], channels)
+def _bank_outputs(
+    streams: Sequence[np.ndarray],
+    channels: Sequence[str],
+    convolutions: RandomConvolutions | None,
+) -> list[np.ndarray]:
+    return filter_bank([block_features(s) for s in streams], channels, convolutions)
 
 
 def block_weights(risen: Sequence[np.ndarray], risen_weight: float) -> list[np.ndarray]:
@@ -211,20 +241,27 @@ def train_model(
 
     :param episodes: the training episodes.
     :param inputs: ``"ft"`` or ``"ft+kin"``.
-    :param settings: hyperparameters (default :class:`TrainSettings`).
+    :param settings: hyperparameters (default: :data:`DEFAULT_SETTINGS`'s for ``inputs``).
     :param progress: receives a line every 10 epochs.
     """
     if inputs not in INPUTS:
         raise ValueError(f"unknown inputs {inputs!r}: expected one of {sorted(INPUTS)}")
-    settings = settings or TrainSettings()
+    settings = settings or DEFAULT_SETTINGS[inputs]
     channels = INPUTS[inputs]
     episodes = list(episodes)
     if len(episodes) == 0:
         raise ValueError("no training episodes")
     labels = np.array([e.label for e in episodes])
-    bank = FilterBank(channels, 0)
+    features = [block_features(s) for s in episode_streams(episodes, channels)]
+    c = len(channels)
+    convolutions = (
+        RandomConvolutions.fit([f[:, 2 * c : 3 * c] for f in features], settings.kernels,
+                               settings.kernel_seed)
+        if settings.kernels else None
+    )  # fmt: skip
+    bank = FilterBank(channels, 0, convolutions)
     columns = bank.columns(settings.features)
-    outputs = _bank_outputs(episode_streams(episodes, channels), channels)
+    outputs = filter_bank(features, channels, convolutions)
     raw = [o[:, columns] for o in outputs]
     stacked = np.concatenate(raw)
     mean, std = stacked.mean(axis=0), stacked.std(axis=0) + 1e-6
@@ -263,7 +300,9 @@ def train_model(
                     f"loss {loss.item():.3f}"
                 )
     net.eval()
-    return StreamingBeliefModel(net, inputs, channels, mean, std, prior, copy.copy(settings))
+    return StreamingBeliefModel(
+        net, inputs, channels, mean, std, prior, copy.copy(settings), convolutions
+    )
 
 
 @dataclass
@@ -333,7 +372,7 @@ class StreamingScorer:
     def __init__(self, model: StreamingBeliefModel) -> None:
         self.model = model
         c = len(model.channels)
-        self._bank = FilterBank(model.channels, 1)
+        self._bank = model.bank(1)
         self._sum = np.zeros(c)
         self._sq = np.zeros(c)
         self.reset()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -153,12 +155,13 @@ def test_pins_are_played_on_one_torch_thread_and_the_threads_restored(small_data
         torch.set_num_threads(before)
 
 
-def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset):
+@pytest.mark.parametrize(("inputs", "kernels"), [("ft", 0), ("ft+kin", 24)])
+def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset, inputs, kernels):
     """Online (one forward for all envs per step) and batch beliefs give the same costs."""
     from agents.batched import StreamingRuleActor
     from collar_gym.envs import CollarScrewLineEnv
 
-    model = train_model(small_dataset, "ft", FAST)
+    model = train_model(small_dataset, inputs, replace(FAST, kernels=kernels))
     traces = trace_arrays(list(small_dataset), model=model, temperature=0.7)
     fitted = fit_rules(traces, Formulation("pin"))
     seed = 2
@@ -166,8 +169,8 @@ def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset)
     pins = [(e, plan_ids[i]) for i, e in enumerate(traces.ids)]
     for name in ("threshold", "lsmc", "full_length"):
         rule = fitted.rules[name]
-        envs = [CollarScrewLineEnv(dataset=small_dataset, split="all", stride=STRIDE, window=32)
-                for _ in range(5)]  # fmt: skip
+        envs = [CollarScrewLineEnv(dataset=small_dataset, split="all", stride=STRIDE, window=32,
+                                   channels=model.channels) for _ in range(5)]  # fmt: skip
         actor = StreamingRuleActor(
             model, 0.7, None, rule, envs[0].mean, envs[0].std, envs[0].period
         )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -18,10 +20,11 @@ from classifiers.streaming import (
 FAST = TrainSettings(epochs=2, hidden=8, batch=64)
 
 
-@pytest.mark.parametrize("inputs", ["ft", "ft+kin"])
-def test_streaming_equals_batch_at_every_block(small_dataset, inputs):
-    model = train_model(small_dataset, inputs, FAST)
+@pytest.mark.parametrize(("inputs", "kernels"), [("ft", 0), ("ft+kin", 0), ("ft+kin", 24)])
+def test_streaming_equals_batch_at_every_block(small_dataset, inputs, kernels):
+    model = train_model(small_dataset, inputs, replace(FAST, kernels=kernels))
     assert model.channels == INPUTS[inputs]
+    assert (model.convolutions is None) == (kernels == 0)
     stream = episode_streams([small_dataset[3]], model.channels)[0]
     batch = model.proba_blocks([stream])[0]
     assert batch.shape == (len(stream) // BLOCK + 1, 3)
@@ -81,7 +84,7 @@ def test_block_weights_favour_the_blocks_after_the_torque_rise():
 
 def test_inputs_are_clipped(small_dataset):
     model = train_model(small_dataset, "ft", FAST)
-    width = FilterBank(model.channels, 0).width
+    width = model.bank(0).width
     far = model.input_mean.max() + 1e6 * model.input_std.max()
     z = model.normalise(np.full((2, width), far))
     assert z.max() == np.float32(model.settings.clip)

@@ -25,9 +25,10 @@ import numpy as np
 KERNEL_LENGTH = 9
 #: MiniRocket's 84 kernels: weight 2 on three of the nine taps, -1 on the other six (each
 #: sums to 0, so a constant series gives 0).
-KERNEL_WEIGHTS = np.full((84, KERNEL_LENGTH), -1.0)
-for _row, _taps in enumerate(combinations(range(KERNEL_LENGTH), 3)):
-    KERNEL_WEIGHTS[_row, list(_taps)] = 2.0
+KERNEL_WEIGHTS = np.array(
+    [[2.0 if t in taps else -1.0 for t in range(KERNEL_LENGTH)]
+     for taps in combinations(range(KERNEL_LENGTH), 3)]
+)  # fmt: skip
 #: Dilations, in blocks of 0.3 s: a kernel spans 2.4 s to 38 s.
 DILATIONS: tuple[int, ...] = (1, 2, 4, 8, 16)
 #: Blocks of each PPV's exponential average (3 s).

@@ -9,7 +9,8 @@ deviation and its mean minus the first block's, and the block's process features
 forward rotation, the advance, the advance per degree, the rotation since the advance
 stopped, the rotation and advance at the torque rise) and, where the settings ask for them
 (:data:`DEFAULT_SETTINGS`: with the kinematics), random causal convolutions of the block
-means (:mod:`classifiers.random_convolutions`, MiniRocket's kernels made causal). A causal filter bank
+means (:mod:`classifiers.random_convolutions`, MiniRocket's kernels made causal). A causal
+filter bank
 (:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,
 running extremes and the elapsed time) summarises the history, and a small MLP
 (:class:`BeliefNet`) turns what it reads of the bank (:data:`BANK_FEATURES`; by default

@@ -107,16 +107,17 @@ class ConvolutionState:
 
     def __init__(self, convolutions: RandomConvolutions, n_streams: int) -> None:
         self.convolutions = convolutions
-        c = len(convolutions.center)
+        # kernels that sum the same channels share one input series: the ring keeps each
+        # distinct sum once (U of them), and all the kernels' taps are one gather from it
+        sums, sum_of = np.unique(convolutions.mixing.T, axis=0, return_inverse=True)
+        self._sums = sums.T  # (C, U)
         self.k = np.zeros(n_streams, np.int64)
-        self.history = np.zeros((n_streams, HISTORY, c))
+        self.history = np.zeros((n_streams, HISTORY * len(sums)))  # block-major (HISTORY, U)
         self.share = np.zeros((n_streams, convolutions.n_kernels))
-        # kernels grouped by dilation: one gather of the history per group
-        self._groups = [
-            (np.flatnonzero(convolutions.dilations == d),
-             (KERNEL_LENGTH - 1 - np.arange(KERNEL_LENGTH)) * d)
-            for d in np.unique(convolutions.dilations)
-        ]  # fmt: skip
+        lags = (KERNEL_LENGTH - 1 - np.arange(KERNEL_LENGTH))[:, None] * convolutions.dilations
+        # per ring position of the newest block: each (tap, kernel)'s index in a stream's row
+        ring = (np.arange(HISTORY)[:, None, None] - lags) % HISTORY
+        self._taps = ring * len(sums) + sum_of  # (HISTORY, 9, K)
 
     def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
         """Forget the history of some streams (all by default)."""
@@ -131,20 +132,20 @@ class ConvolutionState:
         if isinstance(rows, slice):
             rows = np.arange(len(self.k))[rows]
         x = (relative - conv.center) / conv.scale
+        summed = np.zeros((len(rows), self._sums.shape[1]))
+        for c in range(x.shape[1]):  # an explicit order: equal bits for any number of rows
+            summed += x[:, c, None] * self._sums[c]
         k = self.k[rows]
-        fresh = k == 0
-        self.history[rows[fresh]] = x[fresh, None, :]  # the past before the stream: its first block
-        self.history[rows, k % HISTORY] = x
-        out = np.empty((len(rows), conv.n_kernels))
-        for kernels, lags in self._groups:
-            taps = self.history[rows[:, None], (k[:, None] - lags[None, :]) % HISTORY]  # (m, 9, C)
-            summed = np.zeros(taps.shape[:2] + (len(kernels),))
-            for c in range(taps.shape[2]):  # an explicit order: equal bits for any m
-                summed += taps[:, :, c, None] * conv.mixing[c, kernels]
-            response = np.zeros((len(rows), len(kernels)))
-            for t in range(KERNEL_LENGTH):
-                response += conv.weights[kernels, t] * summed[:, t]
-            out[:, kernels] = response
+        fresh = k == 0  # the past before the stream: its first block
+        self.history[rows[fresh]] = np.tile(summed[fresh], HISTORY)
+        u = summed.shape[1]
+        self.history[rows[:, None], (k % HISTORY)[:, None] * u + np.arange(u)] = summed
+        # one flat gather is several times faster than indexing the 2-D ring
+        flat = (rows * self.history.shape[1])[:, None, None] + self._taps[k % HISTORY]
+        taps = np.take(self.history.ravel(), flat)  # (m, 9, K)
+        out = np.zeros((len(rows), conv.n_kernels))
+        for t in range(KERNEL_LENGTH):
+            out += conv.weights[:, t] * taps[:, t]
         self.k[rows] = k + 1
         return out
 

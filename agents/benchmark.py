@@ -256,6 +256,8 @@ def run_benchmark(
         for form, f in formulations.items():
             fitted = fit_rules(fit_traces, f)
             fitted_forms[form] = fitted.formulation
+            if form == "pin":
+                advice = fitted.rules["lsmc"]  # the RL agents' advice (agents.rl_line)
             fitted_info[form] = {
                 "retry_value": fitted.formulation.retry_value,
                 "threshold": {"threshold": fitted.rules["threshold"].threshold, "k": fitted.rules["threshold"].k},
@@ -300,13 +302,13 @@ def run_benchmark(
 
             t0 = time.perf_counter()
             agents = rl_line.train_agents(
-                fit_traces, deciding, config, out / "rl", progress=progress
+                fit_traces, deciding, config, out / "rl", progress=progress, advice=advice
             )
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
                 for agent_name, (agent, run) in agents.items():
                     steps, verdicts, played = rl_line.evaluate_agent(
-                        agent, eps, tr, RETRY_SEEDS[set_name], fitting, config=run
+                        agent, eps, tr, RETRY_SEEDS[set_name], fitting, config=run, advice=advice
                     )
                     # every figure of the row from the environment's play: the first
                     # attempts' decisions and the pins (an agent may decide a retry otherwise)

@@ -4,12 +4,18 @@ The agents play ``CollarScrewLine-v0`` (an abort is followed by a fresh attempt)
 replaying the episodes it is given, vectorised. :class:`BeliefTrajectory` replaces the
 observation by the calibrated belief of the streaming model at the last
 :data:`HISTORY` steps, the elapsed time, the process phase (one-hot), the attempts
-aborted so far and whether the first contact has been seen. While training, the fitting
-episodes' beliefs are the **out-of-fold** ones (each scored by a model that did not see
-it, as a new attempt would be) and those of any extra simulated episodes the final
-model's, which never saw them either; at evaluation, the final model's on the test sets. The
-beliefs are looked up per episode and step, precomputed by the batch forward, which
-equals the streaming scorer's output at every step (tested in ``tests/test_streaming.py``).
+aborted so far and whether the first contact has been seen; with the ``"trajectory+lsmc"``
+observation (:data:`LINE_DEFAULTS`) also the advice of the least-squares stopping rule
+fitted on the same traces (:func:`fit_advice`): its regressed cost of stopping now minus
+its regressed cost-to-go, and the first. The agent still learns when to abort; the advice
+is a summary of the belief it would otherwise have to regress from its own noisy returns
+(with it, PPO seed 0 left the poor optimum it had kept on the benchmark's data). While
+training, the fitting episodes' beliefs are the **out-of-fold** ones (each scored by a
+model that did not see it, as a new attempt would be) and those of any extra simulated
+episodes the final model's, which never saw them either; at evaluation, the final model's
+on the test sets. The beliefs are looked up per episode and step, precomputed by the batch
+forward, which equals the streaming scorer's output at every step (tested in
+``tests/test_streaming.py``).
 
 Aborts are masked before the first contact and "mounted" always (waiting to the last
 sample accepts, at the same cost as an early "mounted"): MaskablePPO (sb3-contrib) reads
@@ -51,7 +57,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.common.rl_config import RLConfig, learn
-from agents.stopping import PinPlay
+from agents.stopping import Formulation, LeastSquaresStopping, PinPlay, fit_rules
 from agents.trace_arrays import STRIDE, TraceArrays
 from classifiers.placement import torch_threads
 from collar_gym.costs import JAMMED, NOT_MOUNTED
@@ -62,9 +68,13 @@ from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
 #: Belief steps in the observation.
 HISTORY = 8
 OBS_SIZE = 3 * HISTORY + 1 + len(PHASES) + 1 + 1 + 1
+#: Inputs the least-squares rule's advice adds to it (observation ``"trajectory+lsmc"``).
+ADVICE_SIZE = 2
+#: The unit of the regressed cost of stopping in the observation (pin costs run to about 10).
+STOP_COST_UNIT = 4.0
 #: The pin level's hyperparameters, where they differ from :class:`RLConfig`'s defaults.
 LINE_DEFAULTS: dict = dict(
-    env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory", actions="halt",
+    env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory+lsmc", actions="halt",
     total_timesteps=60_000, n_envs=8, stride=STRIDE, window=STRIDE, reward_scale=0.25,
     action_repeat=10, checkpoint_freq=0, eval_freq=10_000, gamma=1.0, n_steps=256,
     batch_size=256, n_epochs=5, gae_lambda=0.98, ent_coef=0.0, wait_bias=4.0,
@@ -93,6 +103,10 @@ class BeliefTrajectory(gym.Wrapper):
     :param halt: two actions, wait or abort, the abort taking the procedure of the lower
         expected cost under the belief now (:meth:`abort_verdict`); else the
         environment's four.
+    :param advice: a least-squares stopping rule fitted on the agent's fitting traces: the
+        observation then ends with its regressed cost of stopping now minus its regressed
+        cost-to-go, and the first in units of :data:`STOP_COST_UNIT` (both 0 before the
+        first contact).
     """
 
     def __init__(
@@ -102,6 +116,7 @@ class BeliefTrajectory(gym.Wrapper):
         mask: bool = False,
         repeat: int = 1,
         halt: bool = False,
+        advice: LeastSquaresStopping | None = None,
     ) -> None:
         super().__init__(env)
         if int(repeat) != repeat or repeat < 1:
@@ -119,7 +134,9 @@ class BeliefTrajectory(gym.Wrapper):
         self.where = {eid: i for i, eid in enumerate(traces.ids)}
         self.traces = traces
         self.mask = mask
-        self.observation_space = spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+        self.advice = advice
+        size = OBS_SIZE + (ADVICE_SIZE if advice is not None else 0)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (size,), np.float32)
         self._row, self._k, self._phase = 0, 0, "alignment"
 
     def _obs(self, obs: dict) -> np.ndarray:
@@ -131,14 +148,25 @@ class BeliefTrajectory(gym.Wrapper):
             phase[PHASES.index(self._phase)] = 1.0
         contact = float(self.env.unwrapped.attempt_env.in_contact)
         k_max = float(self.env.unwrapped.line_costs.max_aborts)
-        return np.concatenate(
-            [cal[idx].reshape(-1), [obs["elapsed"][0] / 60.0], phase, [obs["attempt"][0] / k_max],
-             [contact], [float(self.env.unwrapped.at_end)]],
-        ).astype(np.float32)  # fmt: skip
+        parts = [cal[idx].reshape(-1), [obs["elapsed"][0] / 60.0], phase,
+                 [obs["attempt"][0] / k_max], [contact], [float(self.env.unwrapped.at_end)]]  # fmt: skip
+        if self.advice is not None:
+            parts.append(self._advised[k])
+        return np.concatenate(parts).astype(np.float32)
+
+    def _advise(self, row: int) -> np.ndarray:
+        """The advice (S, :data:`ADVICE_SIZE`) at every step of episode ``row``: one call
+        per attempt, not per step."""
+        steps = np.arange(self.traces.cal.shape[1])
+        stop, wait = self.advice.regressed(steps, self.traces.cal[row], self.traces.times[row])
+        ready = self.traces.ready[row].astype(np.float64)
+        return np.stack([ready * (stop - wait), ready * stop / STOP_COST_UNIT], axis=1)
 
     def _follow(self, info: dict, new_attempt: bool) -> None:
         if new_attempt:
             self._row, self._k = self.where[info["episode_id"]], 0
+            if self.advice is not None:
+                self._advised = self._advise(self._row)
         else:
             self._k += 1
         self._phase = info.get("phase", self._phase)
@@ -190,11 +218,12 @@ def make_line_env(
     mask: bool,
     repeat: int = 1,
     halt: bool = False,
+    advice: LeastSquaresStopping | None = None,
 ) -> gym.Env:
     """A pin-level replay of ``episodes`` (all of them), seen through the belief trajectory."""
     env = CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=STRIDE,
                              channels="ft", reward_scale=scale)  # fmt: skip
-    return BeliefTrajectory(env, traces, mask, repeat, halt)
+    return BeliefTrajectory(env, traces, mask, repeat, halt, advice)
 
 
 class SelectOnValidation(BaseCallback):
@@ -247,19 +276,41 @@ class SelectOnValidation(BaseCallback):
         )
 
 
+def fit_advice(traces: TraceArrays) -> LeastSquaresStopping:
+    """The least-squares rule of the pin level fitted on ``traces``, as the benchmark fits it
+    (:func:`~agents.stopping.fit_rules`): the advice of the ``"trajectory+lsmc"`` observation."""
+    return fit_rules(traces, Formulation("pin")).rules["lsmc"]
+
+
+def _advice(config: RLConfig, advice: LeastSquaresStopping | None) -> LeastSquaresStopping | None:
+    """The advice the run's observation reads (None for ``"trajectory"``)."""
+    if config.observation != "trajectory+lsmc":
+        return None
+    if advice is None:
+        raise ValueError(
+            "the 'trajectory+lsmc' observation reads the least-squares rule the agent was "
+            "trained with: pass it as advice (fit_advice(fitting traces))"
+        )
+    return advice
+
+
 def train(
     config: RLConfig,
     episodes: Dataset,
     traces: TraceArrays,
     out: str | Path,
     progress: Callable[[str], None] = print,
+    advice: LeastSquaresStopping | None = None,
 ) -> BaseAlgorithm:
-    """Train one agent; write ``rl.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``.
+    """Train one agent; write ``rl.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``
+    (and, for the ``"trajectory+lsmc"`` observation, ``advice.npz``: its rule's coefficients).
 
     :param config: the run (``env_id`` ``"CollarScrewLine-v0"``: see :func:`line_config`).
     :param episodes: the episodes replayed; ``traces``: their beliefs.
     :param out: the run's folder.
     :param progress: receives a line.
+    :param advice: the ``"trajectory+lsmc"`` observation's rule (None: :func:`fit_advice`
+        on ``traces``); play the agent with the same one (:func:`evaluate_agent`).
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -271,6 +322,12 @@ def train(
         )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    if config.observation != "trajectory+lsmc":
+        advice = None
+    elif advice is None:
+        advice = fit_advice(traces)
+    if advice is not None:
+        np.savez(out / "advice.npz", stop_coef=advice.stop_coef, wait_coef=advice.wait_coef)
     mask = config.algo == "dqn"
     env_seed = config.resolved().env_seed
     callbacks: list[BaseCallback] = []
@@ -289,7 +346,7 @@ def train(
 
         def play(model: BaseAlgorithm) -> PinPlay:
             return evaluate_agent(model, list(held), held_traces, config.seed, list(episodes),
-                                  config=config)[2]  # fmt: skip
+                                  config=config, advice=advice)[2]  # fmt: skip
 
         callbacks.append(
             SelectOnValidation(play, config.eval_freq, out / "best_model.zip", progress)
@@ -298,7 +355,7 @@ def train(
     def one(i: int):
         def make():
             env = Monitor(make_line_env(episodes, traces, config.reward_scale, mask,
-                                        config.action_repeat, config.actions == "halt"),
+                                        config.action_repeat, config.actions == "halt", advice),
                           str(out / f"monitor_{i}"))  # fmt: skip
             env.reset(seed=env_seed + i)
             return env
@@ -361,14 +418,21 @@ def learning_curve(folder: Path, config: RLConfig) -> Path:
 
 
 def train_agents(
-    traces: TraceArrays, episodes, config, out: Path, progress=print
+    traces: TraceArrays,
+    episodes,
+    config,
+    out: Path,
+    progress=print,
+    advice: LeastSquaresStopping | None = None,
 ) -> dict[str, tuple[BaseAlgorithm, RLConfig]]:
     """The benchmark's agents, each with its run: MaskablePPO for each seed of
     ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), DQN for the first.
 
     :param traces: the held-out beliefs of ``episodes`` (out-of-fold for fitting episodes).
     :param episodes: the episodes the agents play (the benchmark's decision episodes).
+    :param advice: the least-squares rule fitted on ``traces`` (None: :func:`fit_advice`).
     """
+    advice = advice if advice is not None else fit_advice(traces)
     episodes = Dataset(list(episodes))
     runs = {f"rl_ppo_s{seed}": (line_config(total_timesteps=config.rl_timesteps, seed=seed),
                                 f"ppo_s{seed}") for seed in config.rl_seeds}  # fmt: skip
@@ -377,7 +441,7 @@ def train_agents(
     runs[f"rl_dqn_s{first}"] = (line_config(algo="dqn", actions="verdict",
                                             total_timesteps=config.rl_timesteps, seed=first),
                                 f"dqn_s{first}")  # fmt: skip
-    return {name: (train(run, episodes, traces, out / folder, progress), run)
+    return {name: (train(run, episodes, traces, out / folder, progress, advice), run)
             for name, (run, folder) in runs.items()}  # fmt: skip
 
 
@@ -389,13 +453,17 @@ def evaluate_agent(
     fitting=(),
     n_envs: int = 64,
     config: RLConfig | None = None,
+    advice: LeastSquaresStopping | None = None,
 ) -> tuple[np.ndarray, np.ndarray, PinPlay]:
     """Play every pin of ``episodes`` (pin ``i`` starts with episode ``i``, retries from the
     fixed plan), all envs acting in one batched forward per step.
 
     :param fitting: episodes added to the replayed dataset (its split gives the environment
         its normalisation, which the belief observation does not read).
-    :param config: the agent's run, for its action repeat and actions (None: :func:`line_config`'s).
+    :param config: the agent's run, for its action repeat, actions and observation (None:
+        :func:`line_config`'s).
+    :param advice: the rule the agent was trained with, for the ``"trajectory+lsmc"``
+        observation.
     :return: first attempts' decision steps and verdicts, and the pins as played (costs,
         attempts, manual rework).
     """
@@ -404,10 +472,12 @@ def evaluate_agent(
     data = Dataset(list(fitting) + list(episodes))
     plan = retry_plan(traces.ids, retry_seed)
     config = config or line_config()
+    advice = _advice(config, advice)
     envs = [
-        make_line_env(data, traces, 1.0, True, config.action_repeat, config.actions == "halt")
+        make_line_env(data, traces, 1.0, True, config.action_repeat, config.actions == "halt",
+                      advice)
         for _ in range(min(n_envs, len(traces)))
-    ]
+    ]  # fmt: skip
 
     # DQN takes no masks: its wrapper (mask=True) turns masked verdicts into waits
     masked = "action_masks" in inspect.signature(model.predict).parameters

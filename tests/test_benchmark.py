@@ -11,14 +11,20 @@ from agents import peers, report_benchmark, rl_line
 from agents.benchmark import RETRY_SEEDS, BenchmarkConfig, run_benchmark
 from agents.common.rl_config import RLConfig
 from agents.rl_line import (
+    ADVICE_SIZE,
     HISTORY,
+    OBS_SIZE,
+    STOP_COST_UNIT,
     BeliefTrajectory,
     evaluate_agent,
+    fit_advice,
     line_config,
     make_line_env,
     train,
 )
 from agents.scoring import VISIBILITY_LEVELS
+from agents.stopping import Formulation, LeastSquaresStopping
+from agents.stopping.lsmc import N_FEATURES
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
 from collar_gym.data import CLASSES, PHASES, Dataset
@@ -97,8 +103,9 @@ def test_rl_rows_take_every_figure_from_the_environment_play(tmp_path, bench_dat
     data, fresh = bench_data
     played = {}
 
-    def evaluate(agent, episodes, traces, retry_seed, fitting, config):
-        out = evaluate_agent(agent, episodes, traces, retry_seed, fitting, config=config)
+    def evaluate(agent, episodes, traces, retry_seed, fitting, config, advice):
+        out = evaluate_agent(agent, episodes, traces, retry_seed, fitting, config=config,
+                             advice=advice)  # fmt: skip
         played[retry_seed] = out[2]
         return out
 
@@ -150,11 +157,53 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     assert validation["best_mean_cost"] == best
     assert (tmp_path / "ppo" / "last_model.zip").exists()
     assert any((tmp_path / "ppo" / "tensorboard").iterdir())
+    # the default observation reads the least-squares rule fitted on the training traces
+    advice = fit_advice(traces)
+    saved = np.load(tmp_path / "ppo" / "advice.npz")
+    assert np.array_equal(saved["stop_coef"], advice.stop_coef)
+    assert np.array_equal(saved["wait_coef"], advice.wait_coef)
     fresh_traces = trace_arrays(list(fresh), model=model)
-    steps, verdicts, played = evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data))
+    with pytest.raises(ValueError, match="trained with"):
+        evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data), config=config)
+    steps, verdicts, played = evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data),
+                                             config=config, advice=advice)  # fmt: skip
     assert len(played.costs) == len(fresh) and np.all(played.costs > 0) and np.all(steps >= 0)
     assert np.all((played.attempts >= 1) & (played.attempts <= 3))
     assert isinstance(env, BeliefTrajectory)
+
+
+def test_advice_ends_the_observation_with_the_least_squares_rules_costs(bench_data):
+    data, _ = bench_data
+    model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    traces = trace_arrays(list(data), model=model)
+    rng = np.random.default_rng(0)  # any coefficients: the small set fits only zeros
+    shape = (traces.cal.shape[1], N_FEATURES)
+    advice = LeastSquaresStopping(
+        Formulation("pin"), rng.normal(size=shape), rng.normal(size=shape)
+    )
+    plain = make_line_env(data, traces, 1.0, mask=False)
+    advised = make_line_env(data, traces, 1.0, mask=False, advice=advice)
+    assert advised.observation_space.shape == (OBS_SIZE + ADVICE_SIZE,)
+    obs_plain, _ = plain.reset(seed=2)
+    obs, _ = advised.reset(seed=2)
+    seen_contact = False
+    while True:
+        assert np.array_equal(obs[:OBS_SIZE], obs_plain)  # the trajectory itself unchanged
+        row, k = advised._row, min(advised._k, traces.last[advised._row])
+        if traces.ready[row, k]:
+            stop, wait = advice.regressed(np.array([k]), traces.cal[row, k][None],
+                                          traces.times[row, k][None])  # fmt: skip
+            expected = np.array([stop[0] - wait[0], stop[0] / STOP_COST_UNIT], np.float32)
+            assert np.array_equal(obs[OBS_SIZE:], expected) and np.any(expected != 0)
+            seen_contact = True
+        else:
+            assert not obs[OBS_SIZE:].any()  # nothing to advise before the first contact
+        obs_plain, _, done, _, info = plain.step(0)
+        obs, _, done_advised, _, _ = advised.step(0)
+        assert done == done_advised
+        if done or info["attempt_ended"]:
+            break
+    assert seen_contact
 
 
 @pytest.mark.skipif(not peers.available(), reason="aeon is not installed (collar-gym[peers])")

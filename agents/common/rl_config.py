@@ -37,7 +37,7 @@ ALGORITHMS: dict[str, tuple[str, ...]] = {
 #: What each environment's agents observe (see :mod:`agents.rl` and :mod:`agents.rl_line`).
 OBSERVATIONS: dict[str, tuple[str, ...]] = {
     "CollarScrew-v0": ("belief", "window"),
-    "CollarScrewLine-v0": ("trajectory",),
+    "CollarScrewLine-v0": ("trajectory", "trajectory+lsmc"),
 }
 #: The run's config, beside ``model.zip``.
 CONFIG_FILE = "rl.json"
@@ -51,7 +51,8 @@ class RLConfig:
     :param algo: ``"ppo"`` or ``"dqn"`` on ``CollarScrew-v0``; ``"maskable_ppo"`` or
         ``"dqn"`` on ``CollarScrewLine-v0``.
     :param observation: ``"belief"`` or ``"window"`` (``CollarScrew-v0``, see
-        :mod:`agents.rl`); ``"trajectory"`` (``CollarScrewLine-v0``, see :mod:`agents.rl_line`).
+        :mod:`agents.rl`); ``"trajectory"`` or ``"trajectory+lsmc"`` (``CollarScrewLine-v0``,
+        the second with the least-squares rule's advice; see :mod:`agents.rl_line`).
     :param actions: ``"halt"`` (wait / commit the belief's verdict; on ``CollarScrewLine-v0``
         wait / abort with the belief's cheaper abort procedure) or ``"verdict"`` (the
         environment's actions); the ``"window"`` observation, which has no belief, sets

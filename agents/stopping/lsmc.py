@@ -41,11 +41,19 @@ class LeastSquaresStopping(Rule):
     wait_coef: np.ndarray = field(default_factory=lambda: np.zeros((1, N_FEATURES)))
     name: str = "lsmc"
 
-    def step(self, k, raw, cal, t, ready, at_end):
+    def regressed(
+        self, k: np.ndarray, cal: np.ndarray, t: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The regressed cost of stopping now and cost-to-go, each (n,), at steps ``k``
+        (past the last fitted step, the last's coefficients) with beliefs ``cal`` (n, 3) at
+        times ``t`` (n,)."""
         kk = np.minimum(k, len(self.stop_coef) - 1)
         phi = lsmc_features(cal, t)
-        stop = np.einsum("nd,nd->n", phi, self.stop_coef[kk])
-        wait = np.einsum("nd,nd->n", phi, self.wait_coef[kk])
+        return (np.einsum("nd,nd->n", phi, self.stop_coef[kk]),
+                np.einsum("nd,nd->n", phi, self.wait_coef[kk]))  # fmt: skip
+
+    def step(self, k, raw, cal, t, ready, at_end):
+        stop, wait = self.regressed(k, cal, t)
         commit = (ready & (stop <= wait)) | at_end
         return np.where(commit, self.formulation.bayes(cal), WAIT)
 

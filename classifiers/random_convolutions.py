@@ -111,13 +111,18 @@ class ConvolutionState:
         # distinct sum once (U of them), and all the kernels' taps are one gather from it
         sums, sum_of = np.unique(convolutions.mixing.T, axis=0, return_inverse=True)
         self._sums = sums.T  # (C, U)
+        width = HISTORY * len(sums)
         self.k = np.zeros(n_streams, np.int64)
-        self.history = np.zeros((n_streams, HISTORY * len(sums)))  # block-major (HISTORY, U)
+        self.history = np.zeros((n_streams, width))  # each row block-major: (HISTORY, U)
         self.share = np.zeros((n_streams, convolutions.n_kernels))
         lags = (KERNEL_LENGTH - 1 - np.arange(KERNEL_LENGTH))[:, None] * convolutions.dilations
-        # per ring position of the newest block: each (tap, kernel)'s index in a stream's row
+        # per ring position of the newest block: each (tap, kernel)'s index in a stream's row;
+        # int32 where the flat index fits (half the index arithmetic's memory traffic)
+        index = np.int32 if n_streams * width < np.iinfo(np.int32).max else np.int64
         ring = (np.arange(HISTORY)[:, None, None] - lags) % HISTORY
-        self._taps = ring * len(sums) + sum_of  # (HISTORY, 9, K)
+        self._taps = (ring * len(sums) + sum_of).astype(index)  # (HISTORY, 9, K)
+        self._row_starts = np.arange(n_streams, dtype=index) * index(width)
+        self._weights = np.ascontiguousarray(convolutions.weights.T)  # (9, K)
 
     def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
         """Forget the history of some streams (all by default)."""
@@ -137,15 +142,16 @@ class ConvolutionState:
             summed += x[:, c, None] * self._sums[c]
         k = self.k[rows]
         fresh = k == 0  # the past before the stream: its first block
-        self.history[rows[fresh]] = np.tile(summed[fresh], HISTORY)
+        if fresh.any():
+            self.history[rows[fresh]] = np.tile(summed[fresh], HISTORY)
         u = summed.shape[1]
         self.history[rows[:, None], (k % HISTORY)[:, None] * u + np.arange(u)] = summed
         # one flat gather is several times faster than indexing the 2-D ring
-        flat = (rows * self.history.shape[1])[:, None, None] + self._taps[k % HISTORY]
-        taps = np.take(self.history.ravel(), flat)  # (m, 9, K)
-        out = np.zeros((len(rows), conv.n_kernels))
-        for t in range(KERNEL_LENGTH):
-            out += conv.weights[:, t] * taps[:, t]
+        flat = self._row_starts[rows][:, None, None] + self._taps[k % HISTORY]
+        taps = np.take(self.history.ravel(), flat)  # (m, 9, K), C-contiguous
+        # the taps are summed in their order for each kernel (the kernel axis innermost): the
+        # same additions for any number of rows, which tests/test_random_convolutions.py checks
+        out = np.einsum("mtk,tk->mk", taps, self._weights)
         self.k[rows] = k + 1
         return out
 

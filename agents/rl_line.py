@@ -432,7 +432,7 @@ def train_agents(
     :param episodes: the episodes the agents play (the benchmark's decision episodes).
     :param advice: the least-squares rule fitted on ``traces`` (None: :func:`fit_advice`).
     """
-    advice = advice if advice is not None else fit_advice(traces)
+    advice = advice if advice is not None else fit_advice(traces)  # once for every agent
     episodes = Dataset(list(episodes))
     runs = {f"rl_ppo_s{seed}": (line_config(total_timesteps=config.rl_timesteps, seed=seed),
                                 f"ppo_s{seed}") for seed in config.rl_seeds}  # fmt: skip

@@ -20,9 +20,10 @@ episodes per second of each path, of the ratios to the first taken within each r
 of the seconds every policy of the benchmark would take on 1000 episodes along each path
 (goal: 5 minutes).
 
-Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--inputs ft+kin] [--envs 64] [--repeats 3] [--data DIR]
-[--episodes-from DIR]`` (default: the default dataset's training split trains the model; the
-benchmark's fresh simulated set, generated and cached on first use, is evaluated).
+Run: ``python benchmarks/bench_eval.py [--episodes 1000] [--inputs ft+kin] [--envs 64]
+[--repeats 3] [--data DIR] [--episodes-from DIR]`` (default: the default dataset's training split
+trains the model; the benchmark's fresh simulated set, generated and cached on first use, is
+evaluated).
 """
 
 from __future__ import annotations

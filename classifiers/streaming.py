@@ -176,7 +176,8 @@ class StreamingBeliefModel:
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
         row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
-        outputs = _bank_outputs(streams, self.channels, self.convolutions)
+        outputs = filter_bank([block_features(s) for s in streams], self.channels,
+                              self.convolutions)  # fmt: skip
         lengths = [len(x) for x in outputs]
         with torch.no_grad():
             logits = self.net(torch.from_numpy(self.normalise(np.concatenate(outputs))))
@@ -195,14 +196,6 @@ class StreamingBeliefModel:
 def _standardise(x: np.ndarray, mean: np.ndarray, std: np.ndarray, clip: float) -> np.ndarray:
     """The network's float32 inputs: ``x`` standardised, clipped to ``[-clip, clip]``."""
     return np.clip((x - mean) / std, -clip, clip).astype(np.float32)
-
-
-def _bank_outputs(
-    streams: Sequence[np.ndarray],
-    channels: Sequence[str],
-    convolutions: RandomConvolutions | None,
-) -> list[np.ndarray]:
-    return filter_bank([block_features(s) for s in streams], channels, convolutions)
 
 
 def block_weights(risen: Sequence[np.ndarray], risen_weight: float) -> list[np.ndarray]:

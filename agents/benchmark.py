@@ -25,7 +25,10 @@ Protocol :data:`PROTOCOL_VERSION`:
    each belief shows each set's jams (:func:`~agents.scoring.jam_visibility`), PNGs.
 
 Rows are named ``<policy>[<inputs>]``; ``full_length[...]`` is the same model's verdict at
-the end of the recording, so an early policy's gain comes from deciding early.
+the end of the recording, so an early policy's gain comes from deciding early. Rows that
+need no belief carry no inputs: ``always_mounted``, ``abort_at_contact`` and the true
+outcome committed at the first contact (``oracle``) and at the end (``oracle_at_end``),
+which together price what the timing alone is worth.
 """
 
 from __future__ import annotations
@@ -42,7 +45,15 @@ import numpy as np
 from agents import peers
 from agents.calibration import fit_bias_corrected
 from agents.scoring import VISIBILITY_LEVELS, jam_visibility, paired, score
-from agents.stopping import Formulation, Oracle, Rule, decide, fit_rules, retry_positions
+from agents.stopping import (
+    Formulation,
+    Oracle,
+    OracleAtEnd,
+    Rule,
+    decide,
+    fit_rules,
+    retry_positions,
+)
 from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
 from classifiers.streaming import DEFAULT_SETTINGS, INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
@@ -271,11 +282,9 @@ def run_benchmark(
                         continue
                     name = rule_name if shared else f"{rule_name}[{inputs}]"
                     record(form, inputs, set_name, name, rule, fitted.formulation)
-                if inputs == config.inputs[0]:
-                    record(
-                        form, inputs, set_name, "oracle", Oracle(labels=tr.labels),
-                        fitted.formulation,
-                    )  # fmt: skip
+                if inputs == config.inputs[0]:  # the true outcome, at contact and at the end
+                    for oracle in (Oracle(tr.labels), OracleAtEnd(tr.labels)):
+                        record(form, inputs, set_name, oracle.name, oracle, fitted.formulation)
                 results[blocks[form]][set_name]["sweep"] += figures_benchmark.sweep(
                     tr,
                     fitted.formulation,

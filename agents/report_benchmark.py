@@ -45,6 +45,11 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
             "jammed_recall": s["jammed_recall"], "median_jam_delay": delay,
             "checks": checks, "met": all(checks.values()),
         }  # fmt: skip
+        if "oracle" in sim and "oracle_at_end" in sim:  # what the timing alone is worth
+            out["best_early"]["true_outcome"] = {
+                "at_contact": sim["oracle"]["mean_cost"],
+                "at_end": sim["oracle_at_end"]["mean_cost"],
+            }
     rl = {n: s for n, s in sim.items() if _base(n).startswith("rl_ppo")}
     if rl:
         failure = results["failure_rate"]["simulated"]
@@ -175,6 +180,25 @@ def tried(results: dict) -> list[str]:
     return lines
 
 
+def _timing(best: dict) -> str:
+    """What deciding early is worth by its timing alone, beside what the cost target asks."""
+    contact, end = best["true_outcome"]["at_contact"], best["true_outcome"]["at_end"]
+    full, asked = best["full_length"], 0.3 * best["full_length"]
+    rest = asked - (end - contact)
+    where = (
+        "the timing alone could give it" if rest <= 0 else
+        f"so about {rest:.3f} of it has to come from avoiding the errors full_length makes at "
+        f"the end (they cost it {full - end:.3f})"
+    )  # fmt: skip
+    return (
+        f"- the timing alone: the true outcome costs {contact:.3f} committed at the first contact "
+        f"(`oracle`) and {end:.3f} at the recording's end (`oracle_at_end`, a perfect full_length), "
+        f"{contact / end:.2f}x: watching every attempt to its end costs {end - contact:.3f} per pin "
+        f"with no error at all. The 0.7x target asks a saving of {asked:.3f} on full_length's "
+        f"{full:.3f}, {where}; **{best['policy']}** saves {full - best['mean_cost']:.3f} in all."
+    )
+
+
 def write(results: dict, path: str | Path) -> Path:
     """Write ``report.md``."""
     p = results["protocol"]
@@ -209,6 +233,8 @@ def write(results: dict, path: str | Path) -> Path:
             f"jammed recall {b['jammed_recall']:.3f}; median jam delay {_f(b['median_jam_delay'], 1)} s. "
             + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in b["checks"].items())
         )
+        if "true_outcome" in b:
+            lines.append(_timing(b))
     if "rl" in t:
         for n, r in t["rl"]["agents"].items():
             lines.append(

@@ -51,7 +51,7 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
             block = on_disk[key][name]
             assert block["n_episodes"] == n
             for policy in ("full_length[ft]", "cost_aware[ft+kin]", "lsmc[ft]", "threshold[ft]",
-                           "always_mounted", "abort_at_contact", "oracle"):  # fmt: skip
+                           "always_mounted", "abort_at_contact", "oracle", "oracle_at_end"):  # fmt: skip
                 s = block["policies"][policy]
                 for field in ("mean_cost", "cost_ci95", "paired_cost_difference", "mounted_precision",
                               "jammed_recall", "abort_rate", "earliness"):  # fmt: skip
@@ -67,6 +67,13 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
         assert [v["level"] for v in visibility["ft"]] == list(VISIBILITY_LEVELS)
     report = (tmp_path / "report.md").read_text()
     assert "## Targets" in report and "not run (this profile)" in report
+    # the timing alone: the true outcome at the first contact and at the end, from their rows
+    sim = on_disk["sets"]["simulated"]["policies"]
+    assert on_disk["targets"]["best_early"]["true_outcome"] == {
+        "at_contact": sim["oracle"]["mean_cost"],
+        "at_end": sim["oracle_at_end"]["mean_cost"],
+    }
+    assert "(`oracle_at_end`, a perfect full_length)" in report
     assert "Jam visibility" in report and "| ft+kin | 0.5 |" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000

@@ -16,6 +16,7 @@ from agents.stopping import (
     CostAware,
     Formulation,
     Oracle,
+    OracleAtEnd,
     Threshold,
     decide,
     decision_times,
@@ -57,6 +58,10 @@ def test_rules_decide_where_they_should(traces):
     assert (steps == traces.last).all() and (verdicts == 0).all()
     steps, verdicts = decide(Oracle(labels=traces.labels), traces)
     assert (verdicts == traces.labels).all()
+    at_contact = steps
+    steps, verdicts = decide(OracleAtEnd(traces.labels), traces)
+    assert (steps == traces.last).all() and (verdicts == traces.labels).all()
+    assert (at_contact < steps).all()
     # a threshold nobody reaches: the Bayes verdict at the end
     steps, _ = decide(Threshold(Formulation(), 1.0, 1), traces)
     assert (steps == traces.last).all()
@@ -85,6 +90,21 @@ def test_pin_costs_by_hand(traces):
     assert np.allclose(costs, line.time_cost * traces.duration + line.collar_cost + defect)
     summary, _ = score(traces, steps, verdicts, f, plan)
     assert summary["abort_rate"] == 0.0 and summary["mean_attempts"] == 1.0
+
+
+def test_the_true_outcome_costs_more_at_the_end(traces):
+    f = Formulation("pin")
+    plan = retry_positions(traces, 3)
+    per_pin = {}
+    for rule in (Oracle(traces.labels), OracleAtEnd(traces.labels)):
+        steps, verdicts = decide(rule, traces)
+        per_pin[rule.name] = score(traces, steps, verdicts, f, plan)[1]
+    # the same verdicts, later: an accepted attempt runs to its end either way, an aborted
+    # one pays its time (and a jam its damage) up to the end
+    later = per_pin["oracle_at_end"] - per_pin["oracle"]
+    failed = traces.labels != 0  # the pin's first attempt is aborted
+    np.testing.assert_allclose(later[~failed], 0.0, atol=1e-12)
+    assert (later[failed] > 0).all()
 
 
 def test_fitted_rules_and_the_abort_everything_baseline(traces):

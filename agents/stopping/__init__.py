@@ -33,7 +33,8 @@ at the recording's end if still waiting), one module per family:
   at the recording's end, or the Bayes verdict there), :class:`AlwaysMounted`,
   :class:`AbortAtContact` (the better abort verdict at the first contact, chosen on the
   fitting traces), :class:`Scheduled` (decisions made elsewhere, e.g. by the aeon peers)
-  and :class:`Oracle` (the true outcome, scheduled at the first contact).
+  :class:`Oracle` (the true outcome, scheduled at the first contact) and
+  :class:`OracleAtEnd` (the true outcome at the recording's end).
 
 The interface and its play are in :mod:`~agents.stopping.rule`, the costs in
 :mod:`~agents.stopping.formulation`, fitting every rule in :mod:`~agents.stopping.fitting`.
@@ -44,6 +45,7 @@ from agents.stopping.baselines import (
     AlwaysMounted,
     FullLength,
     Oracle,
+    OracleAtEnd,
     Scheduled,
     fit_abort_at_contact,
 )
@@ -76,6 +78,7 @@ __all__ = [
     "FullLength",
     "LeastSquaresStopping",
     "Oracle",
+    "OracleAtEnd",
     "PinPlay",
     "Rule",
     "Scheduled",

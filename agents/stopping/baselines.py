@@ -1,4 +1,5 @@
-"""Baseline stopping rules: the end of the recording, never abort, abort at contact, schedules."""
+"""Baseline stopping rules: the end of the recording, never abort, abort at contact, schedules,
+the true outcome at the first contact and at the end."""
 
 from __future__ import annotations
 
@@ -76,6 +77,23 @@ class Oracle(Scheduled):
     def labels(self) -> np.ndarray:
         """Each episode's true class index (the verdicts it commits)."""
         return self.verdicts
+
+
+class OracleAtEnd(Oracle):
+    """Commit the true outcome at the recording's end: a perfect ``full_length``.
+
+    Against :class:`Oracle` it prices what deciding early gains by its timing alone (the
+    time and the jam damage of watching every attempt to its end), with no error to
+    avoid; against ``full_length`` it prices that model's errors at the end.
+
+    :param labels: (n,) each episode's true class index.
+    """
+
+    def __init__(self, labels: np.ndarray, name: str = "oracle_at_end") -> None:
+        super().__init__(labels, name)
+
+    def step(self, k, raw, cal, t, ready, at_end):
+        return np.where(at_end, self.verdicts, WAIT)
 
 
 def fit_abort_at_contact(

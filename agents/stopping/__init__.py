@@ -32,7 +32,7 @@ at the recording's end if still waiting), one module per family:
 - baselines (:mod:`~agents.stopping.baselines`): :class:`FullLength` (the model's verdict
   at the recording's end, or the Bayes verdict there), :class:`AlwaysMounted`,
   :class:`AbortAtContact` (the better abort verdict at the first contact, chosen on the
-  fitting traces), :class:`Scheduled` (decisions made elsewhere, e.g. by the aeon peers)
+  fitting traces), :class:`Scheduled` (decisions made elsewhere, e.g. by the aeon peers),
   :class:`Oracle` (the true outcome, scheduled at the first contact) and
   :class:`OracleAtEnd` (the true outcome at the recording's end).
 

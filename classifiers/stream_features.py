@@ -67,6 +67,11 @@ def block_features(signals: np.ndarray, block: int = BLOCK) -> np.ndarray:
     return np.concatenate([mean, std, mean - mean[:1]], axis=1)
 
 
+def relative_means(features: np.ndarray) -> np.ndarray:
+    """The (..., C) block means minus the first block's, of :func:`block_features`' (..., 3 C)."""
+    return features[..., 2 * (features.shape[-1] // FEATURES_PER_CHANNEL) :]
+
+
 #: Time constants (in blocks: 1, 3 and 10 s) of the causal exponential filters.
 TIMESCALES: tuple[float, ...] = (3.33, 10.0, 33.3)
 _TAUS = np.array(TIMESCALES)[:, None]  # (filters, 1): one update of every filter at once
@@ -255,8 +260,8 @@ class FilterBank:
     def push(self, f: np.ndarray, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
         """The bank's outputs (m, D) for the next block's features ``f`` (m, 3 C) of ``rows``."""
         c = len(self.channels)
-        mean = f[:, :c]
-        f = np.concatenate([f, self.process.push(mean, mean - f[:, 2 * c :], rows)], axis=1)
+        mean, relative = f[:, :c], relative_means(f)
+        f = np.concatenate([f, self.process.push(mean, mean - relative, rows)], axis=1)
         fresh = self.k[rows] == 0
         ema = self.ema[rows]
         ema[fresh] = f[fresh, None, :]
@@ -269,7 +274,7 @@ class FilterBank:
         parts = [f, ema.reshape(len(f), -1), self.high[rows], self.low[rows],
                  self.k[rows][:, None] / TIME_SCALE]  # fmt: skip
         if self.convolutions is not None:
-            parts.append(self.convolutions.push(f[:, 2 * c : 3 * c], rows))
+            parts.append(self.convolutions.push(relative, rows))
         return np.concatenate(parts, axis=1)
 
 

@@ -54,6 +54,7 @@ from classifiers.stream_features import (
     FilterBank,
     block_features,
     filter_bank,
+    relative_means,
 )
 from collar_gym.data import CLASSES, FT_CHANNELS, Dataset, Episode
 
@@ -247,9 +248,8 @@ def train_model(
         raise ValueError("no training episodes")
     labels = np.array([e.label for e in episodes])
     features = [block_features(s) for s in episode_streams(episodes, channels)]
-    c = len(channels)
     convolutions = (
-        RandomConvolutions.fit([f[:, 2 * c : 3 * c] for f in features], settings.kernels,
+        RandomConvolutions.fit([relative_means(f) for f in features], settings.kernels,
                                settings.kernel_seed)
         if settings.kernels else None
     )  # fmt: skip

@@ -14,7 +14,7 @@ from classifiers.random_convolutions import (
     RandomConvolutions,
     side_by_side,
 )
-from classifiers.stream_features import FilterBank, block_features, filter_bank
+from classifiers.stream_features import FilterBank, block_features, filter_bank, relative_means
 from classifiers.streaming import INPUTS, episode_streams
 
 
@@ -105,9 +105,8 @@ def test_fit_is_seeded_read_only_and_puts_biases_inside_the_responses():
 
 def test_the_bank_appends_the_ppvs_and_the_process_columns_read_them(small_dataset):
     channels = INPUTS["ft+kin"]
-    c = len(channels)
     features = [block_features(s) for s in episode_streams(small_dataset, channels)][:4]
-    conv = RandomConvolutions.fit([f[:, 2 * c : 3 * c] for f in features], 12, seed=0)
+    conv = RandomConvolutions.fit([relative_means(f) for f in features], 12, seed=0)
     plain, with_conv = FilterBank(channels, 0), FilterBank(channels, 0, conv)
     assert with_conv.width == plain.width + 12
     extra = with_conv.columns("process")
@@ -115,6 +114,6 @@ def test_the_bank_appends_the_ppvs_and_the_process_columns_read_them(small_datas
     assert extra[-12:].tolist() == list(range(plain.width, plain.width + 12))
     out = filter_bank(features, channels, conv)
     base = filter_bank(features, channels)
-    ppv = side_by_side(ConvolutionState(conv, 4).push, [f[:, 2 * c : 3 * c] for f in features], 12)
+    ppv = side_by_side(ConvolutionState(conv, 4).push, [relative_means(f) for f in features], 12)
     for o, b, p in zip(out, base, ppv, strict=True):
         assert np.array_equal(o[:, : plain.width], b) and np.array_equal(o[:, plain.width :], p)

@@ -175,8 +175,8 @@ def tried(results: dict) -> list[str]:
         f"{k} {'yes' if met[k] else 'no'} (closest: {closest[k]})" if k in closest else f"{k} no"
         for k in met
     ) + ". The RL agents' settings are in `rl/<agent>/rl.json`, their validation evaluations in "
-        "`rl/<agent>/validation.json`; what earlier versions tried is in the README's benchmark "
-        "section.", ""]  # fmt: skip
+        "`rl/<agent>/validation.json`; what earlier versions tried is in the project's "
+        "`docs/benchmark-notes.md`.", ""]  # fmt: skip
     return lines
 
 

@@ -1,4 +1,4 @@
-"""The README's and docs/architecture.md's examples still name what the code has.
+"""The examples in the README and in docs/ still name what the code has.
 
 Cheap, no training: every ```python block compiles, every name it imports exists, and every
 call of an imported name, of its attribute (``Pipeline.load``) or of a method of a variable
@@ -28,7 +28,7 @@ import pytest
 import typer
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = ("README.md", "docs/architecture.md")
+DOCS = ("README.md", "docs/architecture.md", "docs/benchmark-notes.md")
 #: A fenced block, also one indented in a list item (its indent, language, text).
 FENCE = re.compile(r"^([ \t]*)```(\w*)\n(.*?)^\1```", re.S | re.M)
 #: Where a shell line's command ends.

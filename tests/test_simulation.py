@@ -43,6 +43,17 @@ def test_same_seed_same_episodes_whatever_the_workers():
     assert not np.array_equal(other[0].signals[:100], one[0].signals[:100])
 
 
+def test_progress_in_a_log_is_a_line_per_share_of_the_episodes(capsys):
+    simulate_dataset(3, seed=5, workers=1, progress=True, params=FAST)
+    lines = capsys.readouterr().out.splitlines()  # captured: not a terminal
+    assert [line.split(",")[0] for line in lines] == [
+        f"simulating: {k}/3 episodes" for k in (1, 2, 3)
+    ], lines
+    assert lines[-1].endswith("about 0 s left")
+    simulate_dataset(1, seed=5, workers=1, progress=False, params=FAST)
+    assert capsys.readouterr().out == ""
+
+
 def test_episode_conditions_do_not_depend_on_count():
     assert episode_conditions(2, 3)[1] == episode_conditions(5, 3)[1]
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import fcntl
+import math
 import multiprocessing
 import os
 import shutil
@@ -17,6 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from collar_gym.data import Dataset, Episode
@@ -27,6 +29,8 @@ from collar_gym.simulation.simulator import SIM_VERSION, Simulator
 #: The default dataset: as many episodes as the public one, from seed 0.
 DEFAULT_EPISODES = 479
 DEFAULT_SEED = 0
+#: In a log (output not a terminal) the progress is a line per this share of the episodes.
+LOG_SHARE = 0.1
 
 _worker_sim: Simulator | None = None
 
@@ -95,6 +99,38 @@ def _init_worker(params: SimParams, parent: int | None = None) -> None:
     _worker_sim = Simulator(params)
 
 
+class _EpisodeProgress:
+    """A bar on a terminal; in a log, where a bar shows only once it is full, a line per
+    :data:`LOG_SHARE` of the episodes with the time taken and the time left."""
+
+    def __init__(self, n: int, enabled: bool) -> None:
+        console = Console()
+        self.n, self.done, self.start = n, 0, time.monotonic()
+        self.lines = enabled and not console.is_terminal
+        self.every = max(1, math.ceil(n * LOG_SHARE))
+        self.bar = Progress(
+            TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+            console=console, disable=not enabled or self.lines,
+        )  # fmt: skip
+        self.task = self.bar.add_task("episodes", total=n)
+
+    def __enter__(self) -> _EpisodeProgress:
+        self.bar.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.bar.stop()
+
+    def advance(self) -> None:
+        self.done += 1
+        self.bar.advance(self.task)
+        if self.lines and (self.done % self.every == 0 or self.done == self.n):
+            taken = time.monotonic() - self.start
+            left = taken / self.done * (self.n - self.done)
+            print(f"simulating: {self.done}/{self.n} episodes, {taken:.0f} s, "
+                  f"about {left:.0f} s left", flush=True)  # fmt: skip
+
+
 def _simulate_one(job: tuple[Conditions, str]) -> Episode:
     assert _worker_sim is not None
     return _worker_sim.run(*job)
@@ -114,7 +150,7 @@ def simulate_dataset(
     :param workers: processes to use (default: the available cores; 1 runs in this process).
         They end with this process: at once on an exception or Ctrl-C, and on their own
         when it is killed (no orphans); a worker that dies is an error, never a hang.
-    :param progress: show a progress bar.
+    :param progress: show the progress: a bar on a terminal, else a line per tenth.
     :param params: simulator parameters (default :class:`SimParams`).
     :return: the episodes in index order.
     """
@@ -123,18 +159,13 @@ def simulate_dataset(
     params = params or SimParams()
     jobs = [(c, episode_id(seed, i)) for i, c in enumerate(episode_conditions(n, seed, params))]
     workers = min(n, workers or len(os.sched_getaffinity(0)))
-    bar = Progress(
-        TextColumn("simulating"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
-        disable=not progress,
-    )  # fmt: skip
     episodes: list[Episode] = []
-    with bar:
-        task = bar.add_task("episodes", total=n)
+    with _EpisodeProgress(n, progress) as bar:
         if workers <= 1:
             _init_worker(params)
             for job in jobs:
                 episodes.append(_simulate_one(job))
-                bar.advance(task)
+                bar.advance()
         else:
             # fork: workers need no re-import of the caller's script (no __main__ guard needed)
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
@@ -144,7 +175,7 @@ def simulate_dataset(
                 chunk = max(1, n // (8 * workers))
                 for episode in pool.map(_simulate_one, jobs, chunksize=chunk):
                     episodes.append(episode)
-                    bar.advance(task)
+                    bar.advance()
             except BaseException:  # Ctrl-C included: stop the workers now, not after their queue
                 _terminate(pool)
                 raise

@@ -15,7 +15,7 @@ stream costs O(1) work per block (:class:`ConvolutionState`: a ring buffer of th
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from itertools import combinations
 
@@ -39,6 +39,9 @@ HISTORY = (KERNEL_LENGTH - 1) * max(DILATIONS) + 1
 MAX_CHANNELS = 3
 #: The biases' quantile levels are drawn uniformly from this range of the training responses.
 BIAS_LEVELS = (0.1, 0.9)
+#: Streams run side by side at once by :func:`in_groups`: their states and their outputs
+#: are what is held (with the filter bank's 629 outputs, about 1 MB a 60 s stream).
+STREAMS_AT_ONCE = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,8 +91,12 @@ class RandomConvolutions:
             mixing[rng.choice(c, size=size, replace=False), j] = 1.0
         unbiased = cls(KERNEL_WEIGHTS[rows], dilations, mixing, stacked.mean(axis=0),
                        stacked.std(axis=0) + 1e-9, np.zeros(n_kernels))  # fmt: skip
-        state = ConvolutionState(unbiased, len(relative))
-        responses = np.concatenate(side_by_side(state.respond, relative, n_kernels))
+        responses, start = np.empty((len(stacked), n_kernels)), 0
+        for response in in_groups(
+            lambda n: ConvolutionState(unbiased, n).respond, relative, n_kernels
+        ):
+            responses[start : start + len(response)] = response
+            start += len(response)
         levels = rng.uniform(*BIAS_LEVELS, n_kernels)
         biases = np.array([np.quantile(responses[:, j], levels[j]) for j in range(n_kernels)])
         fitted = replace(unbiased, biases=biases)
@@ -183,3 +190,17 @@ def side_by_side(
         for i, row in zip(rows.tolist(), pushed, strict=True):
             out[i][k] = row
     return out
+
+
+def in_groups(
+    make_push: Callable[[int], Callable[[np.ndarray, np.ndarray], np.ndarray]],
+    features: Sequence[np.ndarray],
+    width: int,
+) -> Iterator[np.ndarray]:
+    """:func:`side_by_side`'s outputs, stream by stream, run :data:`STREAMS_AT_ONCE` streams
+    at a time, each group with a fresh state ``make_push(n_streams)``: memory holds one
+    group's states and outputs, whatever the number of streams (a stream's outputs do not
+    depend on the streams beside it)."""
+    for start in range(0, len(features), STREAMS_AT_ONCE):
+        group = features[start : start + STREAMS_AT_ONCE]
+        yield from side_by_side(make_push(len(group)), group, width)

@@ -23,11 +23,11 @@ updated once per block, the same arithmetic for the batch, streaming and batched
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from classifiers.random_convolutions import ConvolutionState, RandomConvolutions, side_by_side
+from classifiers.random_convolutions import ConvolutionState, RandomConvolutions, in_groups
 
 #: N m above the first block's ``mz`` that counts as the torque rise (seating or binding).
 RISE = 0.3
@@ -278,12 +278,23 @@ class FilterBank:
         return np.concatenate(parts, axis=1)
 
 
+def filter_bank_outputs(
+    features: Sequence[np.ndarray],
+    channels: Sequence[str],
+    convolutions: RandomConvolutions | None = None,
+) -> Iterator[np.ndarray]:
+    """:class:`FilterBank`'s outputs (n_blocks_i, D) for every block of each stream's
+    (n_blocks_i, 3 C) features, stream by stream, the streams filtered side by side (one
+    update per block index) a group at a time (:func:`~classifiers.random_convolutions.in_groups`)."""
+    width = FilterBank(channels, 0, convolutions).width
+    make = lambda n: FilterBank(channels, n, convolutions).push  # noqa: E731
+    return in_groups(make, features, width)
+
+
 def filter_bank(
     features: Sequence[np.ndarray],
     channels: Sequence[str],
     convolutions: RandomConvolutions | None = None,
 ) -> list[np.ndarray]:
-    """:class:`FilterBank`'s outputs (n_blocks_i, D) for every block of each stream's
-    (n_blocks_i, 3 C) features, all streams filtered side by side (one update per block index)."""
-    bank = FilterBank(channels, len(features), convolutions)
-    return side_by_side(bank.push, features, bank.width)
+    """:func:`filter_bank_outputs` as a list."""
+    return list(filter_bank_outputs(features, channels, convolutions))

@@ -53,11 +53,13 @@ from classifiers.stream_features import (
     BLOCK,
     FilterBank,
     block_features,
-    filter_bank,
+    filter_bank_outputs,
     relative_means,
 )
 from collar_gym.data import CLASSES, FT_CHANNELS, Dataset, Episode
 
+#: Rows standardised at a time when the training inputs are built.
+STANDARDISE_ROWS = 65_536
 #: The selectable inputs: channel names of each.
 INPUTS: dict[str, tuple[str, ...]] = {"ft": FT_CHANNELS, "ft+kin": FT_CHANNELS + ("z", "rotz")}
 
@@ -177,11 +179,17 @@ class StreamingBeliefModel:
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
         row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
-        outputs = filter_bank([block_features(s) for s in streams], self.channels,
-                              self.convolutions)  # fmt: skip
-        lengths = [len(x) for x in outputs]
+        features = [block_features(s) for s in streams]
+        lengths = [len(f) for f in features]
+        # column-major, the layout the network's inputs have always had (a layout of its own
+        # would move the forward's last bits)
+        x = np.empty((sum(lengths), len(self.columns)), np.float32, order="F")
+        start = 0
+        for output in filter_bank_outputs(features, self.channels, self.convolutions):
+            x[start : start + len(output)] = self.normalise(output)
+            start += len(output)
         with torch.no_grad():
-            logits = self.net(torch.from_numpy(self.normalise(np.concatenate(outputs))))
+            logits = self.net(torch.from_numpy(x))
         proba = torch.softmax(logits.double(), dim=-1).numpy()
         bounds = np.cumsum([0] + lengths)
         return [
@@ -254,13 +262,26 @@ def train_model(
         if settings.kernels else None
     )  # fmt: skip
     bank = FilterBank(channels, 0, convolutions)
-    columns = bank.columns(settings.features)
-    outputs = filter_bank(features, channels, convolutions)
-    raw = [o[:, columns] for o in outputs]
-    stacked = np.concatenate(raw)
-    mean, std = stacked.mean(axis=0), stacked.std(axis=0) + 1e-6
-    x = torch.from_numpy(_standardise(stacked, mean, std, settings.clip))
-    y = torch.from_numpy(np.repeat(labels, [len(r) for r in raw])).long()
+    columns, risen = bank.columns(settings.features), bank.column("risen")
+    lengths = [len(f) for f in features]
+    # the columns read, every block of every episode, filled a few streams at a time; column-
+    # major like the inputs have always been, so their mean, scale and batches keep every bit
+    stacked = np.empty((sum(lengths), len(columns)), order="F")
+    risen_flags, start = [], 0
+    for output in filter_bank_outputs(features, channels, convolutions):
+        stacked[start : start + len(output)] = output[:, columns]
+        risen_flags.append(output[:, risen])
+        start += len(output)
+    mean = stacked.mean(axis=0)
+    # column by column (each column is contiguous): no full-size temporary
+    std = np.concatenate([stacked[:, j : j + 1].std(axis=0) for j in range(len(columns))]) + 1e-6
+    x = np.empty(stacked.shape, np.float32, order="F")
+    for start in range(0, len(x), STANDARDISE_ROWS):  # no full-size float64 temporaries
+        rows = slice(start, start + STANDARDISE_ROWS)
+        x[rows] = _standardise(stacked[rows], mean, std, settings.clip)
+    del stacked  # the float32 inputs are what training holds
+    x = torch.from_numpy(x)
+    y = torch.from_numpy(np.repeat(labels, lengths)).long()
     counts = np.bincount(labels, minlength=len(CLASSES)).astype(np.float64)
     prior = counts / counts.sum()
     class_w = (
@@ -268,7 +289,7 @@ def train_model(
         if settings.class_weight == "balanced"
         else np.ones(len(CLASSES))
     )
-    split = block_weights([o[:, bank.column("risen")] for o in outputs], settings.risen_weight)
+    split = block_weights(risen_flags, settings.risen_weight)
     w = np.concatenate([class_w[y_i] * b for y_i, b in zip(labels, split, strict=True)])
     w = torch.from_numpy((w / w.mean()).astype(np.float32))
     with torch_threads(settings.threads):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from classifiers import random_convolutions
 from classifiers.random_convolutions import (
     BIAS_LEVELS,
     KERNEL_LENGTH,
@@ -117,3 +118,17 @@ def test_the_bank_appends_the_ppvs_and_the_process_columns_read_them(small_datas
     ppv = side_by_side(ConvolutionState(conv, 4).push, [relative_means(f) for f in features], 12)
     for o, b, p in zip(out, base, ppv, strict=True):
         assert np.array_equal(o[:, : plain.width], b) and np.array_equal(o[:, plain.width :], p)
+
+
+def test_streams_run_in_groups_give_what_one_state_for_all_gives(small_dataset, monkeypatch):
+    channels = INPUTS["ft+kin"]
+    features = [block_features(s) for s in episode_streams(small_dataset, channels)][:5]
+    relative = [relative_means(f) for f in features]
+    whole = RandomConvolutions.fit(relative, 12, seed=0)
+    bank = FilterBank(channels, len(features), whole)
+    together = side_by_side(bank.push, features, bank.width)  # one state for all five
+    monkeypatch.setattr(random_convolutions, "STREAMS_AT_ONCE", 2)  # groups of 2, 2 and 1
+    grouped = RandomConvolutions.fit(relative, 12, seed=0)
+    assert np.array_equal(grouped.biases, whole.biases)  # its responses came in groups too
+    for a, b in zip(filter_bank(features, channels, whole), together, strict=True):
+        assert np.array_equal(a, b)

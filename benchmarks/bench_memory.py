@@ -1,0 +1,91 @@
+"""Peak memory of training the streaming belief model, against the data's own in the same run.
+
+Two fresh processes, one after the other, on the same episodes (the default dataset's
+training split plus ``--extra`` simulated episodes of the benchmark's seed 31337, simulated
+into the cache on first use):
+
+1. *data*: loads the episodes and computes their block features (what any training
+   starts from);
+2. *train*: the same, then :func:`classifiers.streaming.train_model` for ``--inputs``.
+
+Each reports its peak resident memory (``ru_maxrss``). Printed: both peaks, the float32
+inputs the network is trained on (blocks x inputs read x 4 bytes: what training must
+hold), and training's extra memory (train peak minus data peak) as a multiple of them.
+
+    python benchmarks/bench_memory.py [--extra 1000] [--inputs ft+kin]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+#: The simulated episodes' seed: the benchmark's extra fitting episodes.
+EXTRA_SEED = 31337
+
+
+def episodes(extra: int) -> list:
+    from collar_gym.simulation.dataset import cached_dataset
+    from collar_gym.sources import resolve_dataset
+
+    train = list(resolve_dataset().split("train"))
+    if extra:
+        # the first episodes of a seed do not depend on how many are drawn: reuse the
+        # benchmark's cached 1000 where they suffice
+        train += list(cached_dataset(max(extra, 1000), EXTRA_SEED))[:extra]
+    return train
+
+
+def worker(role: str, extra: int, inputs: str) -> dict:
+    """One measurement in this process: its figures as a dict."""
+    from classifiers.stream_features import BLOCK, block_features
+    from classifiers.streaming import INPUTS, episode_streams, train_model
+
+    data = episodes(extra)
+    features = [block_features(s) for s in episode_streams(data, INPUTS[inputs])]
+    out = {"episodes": len(data), "blocks": sum(len(f) for f in features), "block": BLOCK}
+    if role == "train":
+        start = time.perf_counter()
+        model = train_model(data, inputs)
+        out |= {"seconds": time.perf_counter() - start, "inputs_read": len(model.columns)}
+    return out | {"peak_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+
+
+def measure(role: str, extra: int, inputs: str) -> dict:
+    """:func:`worker` in a fresh interpreter (a peak is per process)."""
+    flags = ["--worker", role, "--extra", str(extra), "--inputs", inputs]
+    done = subprocess.run(
+        [sys.executable, __file__, *flags], check=True, capture_output=True, text=True
+    )
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--extra", type=int, default=1000, help="simulated episodes added")
+    parser.add_argument("--inputs", default="ft+kin", help="the belief's input set")
+    parser.add_argument("--worker", choices=("data", "train"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.worker:
+        print(json.dumps(worker(args.worker, args.extra, args.inputs)))
+        return
+    print(f"loading {args.extra} extra episodes and their features (data) ...", flush=True)
+    data = measure("data", args.extra, args.inputs)
+    print(f"training the {args.inputs} streaming model (train) ...", flush=True)
+    train = measure("train", args.extra, args.inputs)
+    gib = 2.0**30
+    inputs_bytes = train["blocks"] * train["inputs_read"] * 4
+    extra_bytes = train["peak_bytes"] - data["peak_bytes"]
+    print(f"{train['episodes']} episodes, {train['blocks']} blocks, {train['inputs_read']} inputs")
+    print(f"  data peak   {data['peak_bytes'] / gib:6.2f} GiB")
+    print(f"  train peak  {train['peak_bytes'] / gib:6.2f} GiB (training {train['seconds']:.0f} s)")
+    print(f"  float32 inputs {inputs_bytes / gib:6.2f} GiB; training's extra memory "
+          f"{extra_bytes / gib:.2f} GiB = {extra_bytes / inputs_bytes:.1f}x the inputs")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

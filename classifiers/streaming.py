@@ -270,7 +270,7 @@ def train_model(
     risen_flags, start = [], 0
     for output in filter_bank_outputs(features, channels, convolutions):
         stacked[start : start + len(output)] = output[:, columns]
-        risen_flags.append(output[:, risen])
+        risen_flags.append(output[:, risen].copy())  # a view would keep the whole output
         start += len(output)
     mean = stacked.mean(axis=0)
     # column by column (each column is contiguous): no full-size temporary

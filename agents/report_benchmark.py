@@ -6,6 +6,13 @@ from pathlib import Path
 
 from agents.benchmark import EARLY, BenchmarkConfig
 
+#: The best early policy's targets: its cost at most this share of its full_length's, ...
+COST_RATIO = 0.7
+#: ... its jammed recall at least this, ...
+JAMMED_RECALL = 0.95
+#: ... and its median jam decision at most these seconds after the onset.
+JAM_DELAY_S = 2.0
+
 
 def _base(name: str) -> str:
     return name.split("[")[0]
@@ -31,12 +38,14 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
         s, ref = early[best], sim[early[best]["paired_to"]]
         delay = s["jam_onset_delay"]["median"]
         checks = {
-            "cost_at_most_0.7x_full_length": not _below(0.7 * ref["mean_cost"], s["mean_cost"]),
+            "cost_at_most_0.7x_full_length": not _below(
+                COST_RATIO * ref["mean_cost"], s["mean_cost"]
+            ),
             "paired_ci_below_0": s["paired_cost_difference"][2] < 0,
             "mounted_precision_at_least_full_length": s["mounted_precision"]
             >= ref["mounted_precision"],
-            "jammed_recall_at_least_0.95": s["jammed_recall"] >= 0.95,
-            "median_jam_decision_within_2s_of_onset": delay is not None and delay <= 2.0,
+            "jammed_recall_at_least_0.95": s["jammed_recall"] >= JAMMED_RECALL,
+            "median_jam_decision_within_2s_of_onset": delay is not None and delay <= JAM_DELAY_S,
         }
         out["best_early"] = {
             "policy": best, "mean_cost": s["mean_cost"], "full_length": ref["mean_cost"],
@@ -149,8 +158,9 @@ def tried(results: dict) -> list[str]:
     }  # fmt: skip
     lines = [
         "## What this run tried (every early policy, fresh simulated set)", "",
-        "| policy | cost / its full_length (target <= 0.7) | mounted precision minus its full_length's "
-        "(target >= 0) | jammed recall (target >= 0.95) | median jam delay, s (target <= 2) |",
+        f"| policy | cost / its full_length (target <= {COST_RATIO}) | mounted precision minus its "
+        f"full_length's (target >= 0) | jammed recall (target >= {JAMMED_RECALL}) | median jam "
+        f"delay, s (target <= {JAM_DELAY_S:g}) |",
         "|---|---|---|---|---|",
     ]  # fmt: skip
     for n, r in sorted(rows.items(), key=lambda kv: kv[1]["ratio"]):
@@ -165,10 +175,10 @@ def tried(results: dict) -> list[str]:
     if delays:
         closest["jam delay"] = min(delays, key=delays.get)
     met = {
-        "cost ratio": rows[closest["cost ratio"]]["ratio"] <= 0.7,
+        "cost ratio": rows[closest["cost ratio"]]["ratio"] <= COST_RATIO,
         "mounted precision": rows[closest["mounted precision"]]["precision_gap"] >= 0,
-        "jammed recall": rows[closest["jammed recall"]]["jammed_recall"] >= 0.95,
-        "jam delay": bool(delays) and min(delays.values()) <= 2.0,
+        "jammed recall": rows[closest["jammed recall"]]["jammed_recall"] >= JAMMED_RECALL,
+        "jam delay": bool(delays) and min(delays.values()) <= JAM_DELAY_S,
     }
     lines += ["", "Each target on its own, reached by some early policy (the targets ask all of "
               "them of the cheapest one): " + ", ".join(
@@ -183,7 +193,7 @@ def tried(results: dict) -> list[str]:
 def _timing(best: dict) -> str:
     """What deciding early is worth by its timing alone, beside what the cost target asks."""
     contact, end = best["true_outcome"]["at_contact"], best["true_outcome"]["at_end"]
-    full, asked = best["full_length"], 0.3 * best["full_length"]
+    full, asked = best["full_length"], (1 - COST_RATIO) * best["full_length"]
     rest = asked - (end - contact)
     where = (
         "the timing alone could give it" if rest <= 0 else
@@ -194,7 +204,7 @@ def _timing(best: dict) -> str:
         f"- the timing alone: the true outcome costs {contact:.3f} committed at the first contact "
         f"(`oracle`) and {end:.3f} at the recording's end (`oracle_at_end`, a perfect full_length), "
         f"{contact / end:.2f}x: watching every attempt to its end costs {end - contact:.3f} per pin "
-        f"with no error at all. The 0.7x target asks a saving of {asked:.3f} on full_length's "
+        f"with no error at all. The {COST_RATIO}x target asks a saving of {asked:.3f} on full_length's "
         f"{full:.3f}, {where}; **{best['policy']}** saves {full - best['mean_cost']:.3f} in all."
     )
 

@@ -30,8 +30,8 @@ TensorBoard logs and ``learning_curve.png``.
 
 What keeps the agents from collapsing onto one action (each measured on the benchmark's
 data; see ``docs/benchmark-notes.md``): no discount (``gamma`` 1: the task's cost is the
-pin's undiscounted total, and at 0.995 the defect cost of an accept, which comes at the attempt's end, was
-discounted to about a third of an abort's immediate cost); a decision every
+pin's undiscounted total, and at 0.995 the defect cost of an accept, which comes at the
+attempt's end, was discounted to about a third of an abort's immediate cost); a decision every
 ``action_repeat`` belief steps (waiting one decision longer then changes the cost by more
 than the advantage estimates' noise); an initial "wait" logit ``wait_bias`` above the
 verdicts' (a random policy aborts a fraction of attempts at random times instead of

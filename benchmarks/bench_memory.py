@@ -42,12 +42,12 @@ def episodes(extra: int) -> list:
 
 def worker(role: str, extra: int, inputs: str) -> dict:
     """One measurement in this process: its figures as a dict."""
-    from classifiers.stream_features import BLOCK, block_features
+    from classifiers.stream_features import block_features
     from classifiers.streaming import INPUTS, episode_streams, train_model
 
     data = episodes(extra)
     features = [block_features(s) for s in episode_streams(data, INPUTS[inputs])]
-    out = {"episodes": len(data), "blocks": sum(len(f) for f in features), "block": BLOCK}
+    out = {"episodes": len(data), "blocks": sum(len(f) for f in features)}
     if role == "train":
         start = time.perf_counter()
         model = train_model(data, inputs)

@@ -40,7 +40,7 @@ MAX_CHANNELS = 3
 #: The biases' quantile levels are drawn uniformly from this range of the training responses.
 BIAS_LEVELS = (0.1, 0.9)
 #: Streams run side by side at once by :func:`in_groups`: their states and their outputs
-#: are what is held (with the filter bank's 629 outputs, about 1 MB a 60 s stream).
+#: are what is held (a 60 s stream's filter-bank outputs with 400 convolutions: about 1 MB).
 STREAMS_AT_ONCE = 256
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from agents.evaluation import mean_ci
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
-from collar_gym.data import SAMPLE_PERIOD
+from collar_gym.data import CLASSES, SAMPLE_PERIOD
 
 #: The policies that may decide before the end of the recording.
 EARLY: tuple[str, ...] = ("threshold", "cost_aware", "rl")
@@ -58,8 +58,11 @@ def conclusion(summaries: dict[str, dict], episodes: dict[str, list[dict]] | Non
     precision and jammed recall, deciding on jams well before the end?
 
     :param summaries: policy summaries of one evaluation set.
-    :param episodes: per-episode results by policy, for the paired cost difference.
-    :return: ``achieved`` and, per early policy, each criterion and the paired difference.
+    :param episodes: per-episode results by policy, for the paired cost difference and
+        ``one_verdict``.
+    :return: ``achieved`` and, per early policy, each criterion, the paired difference and
+        ``one_verdict``: the class it gave every episode (a policy collapsed onto one
+        verdict), else None.
     """
     base = summaries["full_length"]
     rows = {}
@@ -83,6 +86,8 @@ def conclusion(summaries: dict[str, dict], episodes: dict[str, list[dict]] | Non
             )
             mean, low, high = mean_ci(diff)
             row["paired_cost_difference"] = [mean, low, high]
+            verdicts = {e["verdict"] for e in episodes[name]}
+            row["one_verdict"] = CLASSES[verdicts.pop()] if len(verdicts) == 1 else None
         row["all"] = all(row[k] for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early"))
         rows[name] = row
     return {"achieved": any(r["all"] for r in rows.values()), "policies": rows}
@@ -113,6 +118,8 @@ def _conclusion_text(name: str, c: dict, summaries: dict[str, dict]) -> list[str
         if "paired_cost_difference" in row:
             m, lo, hi = row["paired_cost_difference"]
             text += f"; paired cost difference {m:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+        if row.get("one_verdict"):
+            text += f"; **one verdict for every episode** ({row['one_verdict']}): collapsed"
         lines.append(text)
     return lines
 

@@ -16,7 +16,7 @@ from agents import demo, rl
 from agents.common import Belief
 from agents.experiment import evaluate, scorer_factory
 from agents.policies import WaitingCost
-from agents.report import write_report
+from agents.report import _conclusion_text, conclusion, write_report
 from agents.traces import record_traces
 from agents.validation import STRIDE, WINDOW, calibrated_belief, make_eval_env, split_validation
 from classifiers.artifacts import train_artifact
@@ -224,6 +224,25 @@ def test_evaluate_writes_results_figures_and_report(trained):
     assert "Conclusion" in (tmp_path / "report.md").read_text()
     assert isinstance(results["conclusion"]["test"]["achieved"], bool)
     assert saved == json.loads(json.dumps(results, default=float))
+
+
+def test_the_conclusion_names_a_policy_that_gives_every_episode_one_verdict():
+    def summary(cost):
+        return {"mean_cost": cost, "mounted_precision": 0.7, "jammed_recall": 0.0,
+                "earliness_jammed": None}  # fmt: skip
+
+    def played(verdicts):
+        return [{"verdict": v, "cost": 1.0 + v} for v in verdicts]
+
+    summaries = {p: summary(c) for p, c in (("full_length", 2.0), ("rl", 2.9), ("cost_aware", 1.4))}
+    episodes = {"full_length": played([0, 1, 2]), "rl": played([0, 0, 0]),
+                "cost_aware": played([2, 2, 1])}  # fmt: skip
+    c = conclusion(summaries, episodes)
+    assert c["policies"]["rl"]["one_verdict"] == "mounted"
+    assert c["policies"]["cost_aware"]["one_verdict"] is None  # two abort verdicts: not one
+    text = "\n".join(_conclusion_text("test", c, summaries))
+    assert "rl: mean cost 2.900" in text and "one verdict for every episode** (mounted)" in text
+    assert text.count("one verdict for every episode") == 1
 
 
 def test_the_report_leaves_its_results_as_they_are(trained, tmp_path):

@@ -46,22 +46,22 @@ def wait_for(condition, timeout: float) -> bool:
     return condition()
 
 
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
-@pytest.mark.parametrize(
-    "how",
-    [
-        signal.SIGKILL,
-        pytest.param(
-            signal.SIGINT,
-            # passes alone; inside the whole suite of a fresh clone the parent did not exit
-            # within 60 s in 2 of 2 runs: a known open fault, not hidden (issue 11's note)
-            marks=pytest.mark.xfail(reason="SIGINT exit hangs inside the full suite", strict=False),
-        ),
-    ],
+#: Runs its arguments (``os.execv``, so the pid stays) with SIGINT at its default, as a
+#: terminal starts a command. A suite run as a background job of a script, or under nohup,
+#: ignores SIGINT; a child inherits that, Python then installs no KeyboardInterrupt handler
+#: and Ctrl-C is ignored, as a Unix program started that way should ignore it.
+AS_FROM_A_TERMINAL = (
+    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+    "os.execv(sys.argv[1], sys.argv[1:])"
 )
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGINT])
 def test_workers_end_with_the_parent(tmp_path, how):
     parent = subprocess.Popen(
-        [COMMAND, "simulate", "--out", tmp_path / "sim", "--episodes", "400", "--workers", "2"],
+        [sys.executable, "-c", AS_FROM_A_TERMINAL, COMMAND, "simulate",
+         "--out", tmp_path / "sim", "--episodes", "400", "--workers", "2"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         env={**os.environ, "COLLAR_GYM_CACHE": str(tmp_path / "cache")},
     )  # fmt: skip

@@ -187,7 +187,9 @@ def write_report(
         f"{costs.time_cost:g} per second waited and {costs.damage_cost:g} per second screwed "
         "after a jam's onset (known for simulated jams only). "
         "Earliness is the fraction of the recording seen when deciding; detection times are over "
-        "right calls only.",
+        "right calls only. These are single-attempt costs: an abort ends the matter, so aborting "
+        "every attempt can look cheap; `collar-screw benchmark` also prices each pin, where an "
+        "abort is followed by a fresh attempt (`CollarScrewLine-v0`).",
         "",
     ]
     Path(path).write_text("\n".join(lines) + "".join(sections))

@@ -222,6 +222,7 @@ def test_evaluate_writes_results_figures_and_report(trained):
     for name in ("cost_vs_earliness_test.png", "detection_times_test.png", "report.md"):
         assert (tmp_path / name).stat().st_size > 0
     assert "Conclusion" in (tmp_path / "report.md").read_text()
+    assert "`collar-screw benchmark` also prices each pin" in (tmp_path / "report.md").read_text()
     assert isinstance(results["conclusion"]["test"]["achieved"], bool)
     assert saved == json.loads(json.dumps(results, default=float))
 

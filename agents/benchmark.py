@@ -18,7 +18,9 @@ Protocol :data:`PROTOCOL_VERSION`:
    fresh attempt, the benchmark's headline; ``single``: CollarScrew-v0's matrix):
    threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the
    baselines; RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early
-   classifiers (:mod:`agents.peers`).
+   classifiers (:mod:`agents.peers`). Beside them, not a row: a new user's PPO
+   (:mod:`agents.new_user`, SB3's defaults straight on ``CollarScrewLine-v0``, the README's
+   example), trained on the dataset's training split and played on its test split.
 4. **Scores** on both test sets with the environment's costs (:mod:`agents.scoring`;
    pin ``i`` retries with the set's fixed :func:`~collar_gym.envs.retry_plan`):
    ``results.json``, ``report.md`` with the targets checked from the numbers and how soon
@@ -44,6 +46,8 @@ import numpy as np
 
 from agents import peers
 from agents.calibration import fit_bias_corrected
+from agents.new_user import TIMESTEPS as NEW_USER_TIMESTEPS
+from agents.new_user import train_and_score as new_user_ppo
 from agents.scoring import VISIBILITY_LEVELS, jam_visibility, paired, score
 from agents.stopping import (
     Formulation,
@@ -85,6 +89,11 @@ class BenchmarkConfig:
     :param rl_timesteps: environment steps per agent.
     :param rl_seeds: seeds of the PPO agents (DQN uses the first).
     :param rl_inputs: the input set the RL agents observe.
+    :param new_user: train and score a new user's PPO (:mod:`agents.new_user`: SB3's
+        defaults and ``MultiInputPolicy`` straight on ``CollarScrewLine-v0``, the README's
+        example), one per seed of ``rl_seeds``, on the dataset's training split; scored on
+        its test split.
+    :param new_user_timesteps: its environment steps (the example's).
     :param policy_episodes: simulated episodes (seed :data:`POLICY_SIM_SEED`, cached) that
         the rules, the peers and the RL agents are fitted on besides the fitting set when
         that holds no simulated ones (``train_episodes`` 0), scored by the final streaming
@@ -102,6 +111,8 @@ class BenchmarkConfig:
     rl_timesteps: int = 150_000
     rl_seeds: tuple[int, ...] = (0, 1)
     rl_inputs: str = "ft+kin"
+    new_user: bool = True
+    new_user_timesteps: int = NEW_USER_TIMESTEPS
     policy_episodes: int = 1000
 
 
@@ -119,6 +130,8 @@ PROFILES: dict[str, BenchmarkConfig] = {
         rl=False,
         rl_timesteps=300,
         rl_seeds=(0,),
+        new_user=False,
+        new_user_timesteps=64,
         policy_episodes=0,
     ),  # fmt: skip
 }
@@ -334,6 +347,17 @@ def run_benchmark(
                     costs[("pin", set_name)][name] = pin_costs
                     decisions[("pin", set_name)][name] = (tr, steps, verdicts)
             stage("rl", t0)
+
+    if config.new_user:
+        t0 = time.perf_counter()
+        results["new_user_ppo"] = {}
+        for seed in config.rl_seeds:
+            progress(f"a new user's PPO (SB3's defaults, MultiInputPolicy, CollarScrewLine-v0): "
+                     f"seed {seed}, {config.new_user_timesteps} steps")  # fmt: skip
+            results["new_user_ppo"][f"s{seed}"] = new_user_ppo(
+                dataset, seed, config.new_user_timesteps, out=out / "new_user_ppo" / f"s{seed}"
+            )
+        stage("new user's PPO", t0)
 
     if config.peers and not peers.available():
         progress("peers: aeon is not installed (pip install 'collar-gym[peers]'): no peer rows")

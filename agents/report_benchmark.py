@@ -87,6 +87,16 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
         }
     else:
         out["beat_peers"] = {"met": None, "note": results["peers_status"]}
+    if results.get("new_user_ppo"):
+        rows = {}
+        for seed, r in results["new_user_ppo"].items():
+            checks = {"not_one_verdict": r["one_verdict"] is None,
+                      "below_always_mounted": r["pays"]}  # fmt: skip
+            rows[seed] = {"first_verdicts": r["first_verdicts"], "mean_cost": r["mean_cost"],
+                          "always_mounted_cost": r["always_mounted_cost"],
+                          "median_first_decision_s": r["median_first_decision_s"],
+                          "checks": checks, "met": all(checks.values())}  # fmt: skip
+        out["new_user_ppo"] = {"seeds": rows, "met": all(r["met"] for r in rows.values())}
     test = results["sets"]["test"]["policies"]
     test_early = {n: s for n, s in test.items() if _early(n)}
     if test_early:
@@ -209,6 +219,32 @@ def _timing(best: dict) -> str:
     )
 
 
+def new_user_line(results: dict) -> str:
+    """The new user's PPO target: per seed, the test pins' first verdicts and the checks.
+
+    Not collapsing onto one verdict is what the target names; costing less than accepting
+    every attempt on the same pins is asked too, since a verdict that varies without
+    following the outcome is no policy learned either.
+    """
+    t = results["targets"]["new_user_ppo"]
+    first = next(iter(results["new_user_ppo"].values()))
+    seeds = []
+    for seed, r in t["seeds"].items():
+        counts = " / ".join(f"{c} {n}" for c, n in r["first_verdicts"].items())
+        seeds.append(
+            f"{seed}: first verdicts {counts}, median first decision "
+            f"{r['median_first_decision_s']:.1f} s, cost {r['mean_cost']:.3f} against "
+            f"{r['always_mounted_cost']:.3f} accepting every attempt; "
+            + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in r["checks"].items())
+        )
+    return (
+        f"- a new user's PPO (SB3's defaults and `MultiInputPolicy` on `CollarScrewLine-v0`, "
+        f"stride {first['stride']}, {first['timesteps']} steps; the test split's "
+        f"{first['n_pins']} pins, first attempts): {'met' if t['met'] else 'MISSED'}. "
+        + "; ".join(seeds)
+    )
+
+
 def write(results: dict, path: str | Path) -> Path:
     """Write ``report.md``."""
     p = results["protocol"]
@@ -265,6 +301,8 @@ def write(results: dict, path: str | Path) -> Path:
         ts = t["test_split"]
         lines.append(f"- test split: best early {ts['policy']} {ts['mean_cost']:.3f} vs full_length "
                      f"{ts['full_length']:.3f}: {'met' if ts['met'] else 'MISSED'}")  # fmt: skip
+    if "new_user_ppo" in t:
+        lines.append(new_user_line(results))
     lines.append("")
     lines += tried(results)
     Path(path).write_text("\n".join(lines))

@@ -294,3 +294,32 @@ def test_validation_needs_a_held_out_pin(tmp_path, bench_data):
     with pytest.raises(ValueError, match="holds no pin out"):
         train(line_config(total_timesteps=64, n_envs=1, n_steps=32, batch_size=32), small, traces,
               tmp_path / "ppo", progress=lambda _: None)  # fmt: skip
+
+
+def test_the_new_users_ppo_is_trained_scored_and_its_target_computed(tmp_path, bench_data):
+    data, fresh = bench_data
+    results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None,
+                            overrides={"new_user": True, "inputs": ("ft",)})  # fmt: skip
+    r = results["new_user_ppo"]["s0"]
+    assert (tmp_path / "new_user_ppo" / "s0" / "model.zip").is_file()
+    n_test = results["sets"]["test"]["n_episodes"]
+    assert r["n_pins"] == n_test == sum(r["first_verdicts"].values())
+    assert set(r["first_verdicts"]) == set(CLASSES)
+    by_outcome = r["first_verdicts_by_outcome"]
+    assert sum(sum(v.values()) for v in by_outcome.values()) == n_test
+    given = [c for c, n in r["first_verdicts"].items() if n]
+    assert r["one_verdict"] == (given[0] if len(given) == 1 else None)
+    assert r["pays"] == (r["mean_cost"] < r["always_mounted_cost"])
+    # accepting every attempt runs each test pin's one attempt to its end: the pin level's
+    # always_mounted row on the same pins
+    assert r["always_mounted_cost"] == pytest.approx(
+        results["sets"]["test"]["policies"]["always_mounted"]["mean_cost"]
+    )
+    target = results["targets"]["new_user_ppo"]
+    checks = target["seeds"]["s0"]["checks"]
+    assert checks == {"not_one_verdict": r["one_verdict"] is None,
+                      "below_always_mounted": r["pays"]}  # fmt: skip
+    assert target["met"] == all(checks.values())
+    report = (tmp_path / "report.md").read_text()
+    assert "- a new user's PPO (SB3's defaults" in report
+    assert ("met." if target["met"] else "MISSED.") in report

@@ -148,7 +148,9 @@ def benchmark_command(
         int, typer.Option(min=0, help="Extra simulated fitting episodes (never in the test sets).")
     ] = 0,
     profile: Annotated[str, typer.Option(help="full (the protocol) or tiny (seconds).")] = "full",
-    no_rl: Annotated[bool, typer.Option("--no-rl", help="Skip the RL agents.")] = False,
+    no_rl: Annotated[
+        bool, typer.Option("--no-rl", help="Skip the RL agents and the new user's PPO.")
+    ] = False,
 ) -> None:
     """The fixed early-decision protocol: every policy on the test split and a fresh simulated set."""
     from agents.benchmark import run_benchmark
@@ -159,7 +161,7 @@ def benchmark_command(
         profile,
         train_episodes,
         progress=_say,
-        overrides={"rl": False} if no_rl else None,
+        overrides={"rl": False, "new_user": False} if no_rl else None,
     )
 
 

@@ -324,3 +324,15 @@ def test_benchmark_line_names_a_script_and_its_options(where, script, args):
     for token in args:
         if token.startswith("-"):
             assert token.split("=", 1)[0] in declared, f"{where}: {script} has no option {token}"
+
+
+def test_the_new_users_example_has_the_settings_the_benchmark_runs():
+    """The benchmark runs the README's new-user example (:mod:`agents.new_user`): the same
+    environment, stride and steps, so the report's figure is the example's."""
+    from agents import new_user
+
+    ((where, block),) = [(w, b) for w, b in _blocks("python") if 'PPO("MultiInputPolicy"' in b]
+    assert f"stride={new_user.STRIDE})" in block, where
+    assert f".learn({new_user.TIMESTEPS:_})" in block, where
+    assert 'gym.make("collar_gym:CollarScrewLine-v0"' in block, where
+    assert 'test.reset(seed=i, options={"episode": i})' in block, where

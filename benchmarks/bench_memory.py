@@ -1,8 +1,8 @@
 """Peak memory of training the streaming belief model, against the data's own in the same run.
 
 Two fresh processes, one after the other, on the same episodes (the default dataset's
-training split plus ``--extra`` simulated episodes of the benchmark's seed 31337, simulated
-into the cache on first use):
+training split plus ``--extra`` simulated episodes of the benchmark's extra fitting seed,
+:data:`agents.benchmark.TRAIN_SIM_SEED`, simulated into the cache on first use):
 
 1. *data*: loads the episodes and computes their block features (what any training
    starts from);
@@ -24,28 +24,25 @@ import subprocess
 import sys
 import time
 
-#: The simulated episodes' seed: the benchmark's extra fitting episodes.
-EXTRA_SEED = 31337
 
-
-def episodes(extra: int) -> list:
+def episodes(extra: int, seed: int, cached: int) -> list:
     from collar_gym.simulation.dataset import cached_dataset
     from collar_gym.sources import resolve_dataset
 
     train = list(resolve_dataset().split("train"))
     if extra:
         # the first episodes of a seed do not depend on how many are drawn: reuse the
-        # benchmark's cached 1000 where they suffice
-        train += list(cached_dataset(max(extra, 1000), EXTRA_SEED))[:extra]
+        # benchmark's cached ``cached`` where they suffice
+        train += list(cached_dataset(max(extra, cached), seed))[:extra]
     return train
 
 
-def worker(role: str, extra: int, inputs: str) -> dict:
+def worker(role: str, extra: int, inputs: str, seed: int, cached: int) -> dict:
     """One measurement in this process: its figures as a dict."""
     from classifiers.stream_features import block_features
     from classifiers.streaming import INPUTS, episode_streams, train_model
 
-    data = episodes(extra)
+    data = episodes(extra, seed, cached)
     features = [block_features(s) for s in episode_streams(data, INPUTS[inputs])]
     out = {"episodes": len(data), "blocks": sum(len(f) for f in features)}
     if role == "train":
@@ -56,8 +53,13 @@ def worker(role: str, extra: int, inputs: str) -> dict:
 
 
 def measure(role: str, extra: int, inputs: str) -> dict:
-    """:func:`worker` in a fresh interpreter (a peak is per process)."""
-    flags = ["--worker", role, "--extra", str(extra), "--inputs", inputs]
+    """:func:`worker` in a fresh interpreter (a peak is per process); the benchmark's seed
+    and cached size are read here, so the measured processes import only what they use."""
+    from agents.benchmark import TRAIN_SIM_SEED, BenchmarkConfig
+
+    cached = BenchmarkConfig().policy_episodes  # the default run caches this many of the seed
+    flags = ["--worker", role, "--extra", str(extra), "--inputs", inputs,
+             "--seed", str(TRAIN_SIM_SEED), "--cached", str(cached)]  # fmt: skip
     done = subprocess.run(
         [sys.executable, __file__, *flags], check=True, capture_output=True, text=True
     )
@@ -69,9 +71,11 @@ def main() -> None:
     parser.add_argument("--extra", type=int, default=1000, help="simulated episodes added")
     parser.add_argument("--inputs", default="ft+kin", help="the belief's input set")
     parser.add_argument("--worker", choices=("data", "train"), help=argparse.SUPPRESS)
+    parser.add_argument("--seed", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--cached", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        print(json.dumps(worker(args.worker, args.extra, args.inputs)))
+        print(json.dumps(worker(args.worker, args.extra, args.inputs, args.seed, args.cached)))
         return
     print(f"loading {args.extra} extra episodes and their features (data) ...", flush=True)
     data = measure("data", args.extra, args.inputs)

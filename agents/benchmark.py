@@ -88,6 +88,7 @@ class BenchmarkConfig:
     :param rl: train the RL agents (:mod:`agents.rl_line`).
     :param rl_timesteps: environment steps per agent.
     :param rl_seeds: seeds of the PPO agents (DQN uses the first).
+    :param dqn: train the DQN agent beside them.
     :param rl_inputs: the input set the RL agents observe.
     :param new_user: train and score a new user's PPO (:mod:`agents.new_user`: SB3's
         defaults and ``MultiInputPolicy`` straight on ``CollarScrewLine-v0``, the README's
@@ -110,15 +111,21 @@ class BenchmarkConfig:
     rl: bool = True
     rl_timesteps: int = 150_000
     rl_seeds: tuple[int, ...] = (0, 1)
+    dqn: bool = True
     rl_inputs: str = "ft+kin"
     new_user: bool = True
     new_user_timesteps: int = NEW_USER_TIMESTEPS
     policy_episodes: int = 1000
 
 
-#: Profiles: ``full`` (the protocol) and ``tiny`` (seconds; the test suite's).
+#: Profiles: ``full`` (the protocol), ``demo`` (the pin-level stage of ``collar-screw demo``:
+#: the ``ft+kin`` belief, its rules and one PPO agent, fitted on the training split alone; a
+#: few minutes) and ``tiny`` (seconds; the test suite's).
 PROFILES: dict[str, BenchmarkConfig] = {
     "full": BenchmarkConfig(),
+    "demo": BenchmarkConfig(
+        inputs=("ft+kin",), peers=False, rl_seeds=(0,), dqn=False, new_user=False, policy_episodes=0
+    ),
     "tiny": BenchmarkConfig(
         fresh_episodes=6,
         folds=3,

@@ -6,9 +6,14 @@
 3. every policy fitted on the validation part (:mod:`agents.validation`) for each candidate;
    the candidate whose cost-aware policy has the least validation mean cost is kept;
 4. a PPO agent on the classifier's belief, trained briefly on the validation episodes;
-5. every policy evaluated on the test split and on a freshly simulated set (a seed the
+5. the pin level (``pin_level/``): the benchmark's protocol at its ``demo`` profile
+   (:func:`agents.benchmark.run_benchmark`: the streaming ``ft+kin`` belief, its rules and one
+   PPO agent, fitted on the training split, played on the same test split and fresh set as
+   the rest), since under the single-attempt costs aborting everything looks cheap;
+6. every policy evaluated on the test split and on a freshly simulated set (a seed the
    default dataset does not use), with ``report.md``, ``results.json`` and figures, each
-   written once by :func:`agents.experiment.evaluate` (the demo hands it its candidates).
+   written once by :func:`agents.experiment.evaluate` (the demo hands it its candidates and
+   the pin level's table).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from agents.experiment import evaluate, scorer_factory
 from agents.validation import STRIDE, WINDOW, FittedPolicies, fit_policies, split_validation
 from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
+from collar_gym.costs import DEFAULT_LINE_COSTS
 from collar_gym.data import Dataset
 from collar_gym.preprocessing import Pipeline
 
@@ -72,6 +78,8 @@ DEMO_CLASSIFIER: dict = DEMO_CANDIDATES["cnn"]
 DEMO_SEGMENTS = 100
 #: Seed of the fresh simulated evaluation set (the default dataset uses others).
 FRESH_SEED = 20_250_505
+#: The benchmark profile of the demo's pin-level stage (:data:`agents.benchmark.PROFILES`).
+PIN_LEVEL_PROFILE = "demo"
 
 
 def train_classifier(
@@ -130,6 +138,50 @@ def candidates_section(chosen: str, scores: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def pin_level_section(results: dict) -> str:
+    """The report's pin-level table (:func:`agents.benchmark.run_benchmark`'s results), each
+    set's best early policy against ``full_length`` in a sentence computed from the numbers."""
+    from agents.report_benchmark import is_early, table
+
+    config = results["protocol"]["config"]
+    n_agents = len(config["rl_seeds"]) if config["rl"] else 0
+    agents = {0: "no RL agent", 1: "one PPO agent"}.get(n_agents, f"{n_agents} PPO agents")
+    lines = [
+        "",
+        "## At the level of a pin (`pin_level/`)",
+        "",
+        "The line's economics (`CollarScrewLine-v0`): an abort is followed by a fresh attempt on the "
+        f"same pin, and the pin goes to manual rework after {DEFAULT_LINE_COSTS.max_aborts} aborts, so "
+        "aborting everything never finishes the job. Priced by `collar-screw benchmark`'s protocol at "
+        f"its `{results['protocol']['profile']}` profile: the streaming belief on "
+        + " and ".join(f"`{i}`" for i in config["inputs"])
+        + f", its rules and {agents}, fitted on the {results['protocol']['n_fitting']} training "
+        "episodes alone (no peers, no extra simulated episodes). The same test split and fresh set "
+        "as above; every table, figure and target in `pin_level/report.md`.",
+    ]
+    failure = results["failure_rate"]
+    for name, block in results["sets"].items():
+        pols = block["policies"]
+        early = {n: p for n, p in pols.items() if is_early(n)}
+        lines += ["", f"### {name.capitalize()} set ({block['n_episodes']} pins)", ""]
+        lines += table(pols)
+        if early:
+            best = min(early, key=lambda n: early[n]["mean_cost"])
+            b, ref = early[best], pols[early[best]["paired_to"]]
+            d = b["paired_cost_difference"]
+            verdict = (
+                "entirely below 0: deciding early pays here"
+                if d[2] < 0
+                else f"which includes 0: on {block['n_episodes']} pins this does not show a difference "
+                "(the benchmark plays 1000)"
+            )
+            lines += ["", f"Best early policy **{best}**: {b['mean_cost']:.3f} per pin against "
+                      f"{early[best]['paired_to']}'s {ref['mean_cost']:.3f} ({b['mean_cost'] / ref['mean_cost']:.2f}x); "
+                      f"paired difference {d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}], {verdict}. Its abort "
+                      f"rate {b['abort_rate']:.3f} against a failure rate of {failure[name]:.3f}."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def fresh_simulated_set(n: int, seed: int = FRESH_SEED) -> Dataset:
     """``n`` newly simulated episodes for evaluation only."""
     from collar_gym.simulation import simulate_dataset
@@ -145,6 +197,7 @@ def run_demo(
     epochs: int | None = None,
     seed: int = 0,
     progress: Callable[[str], None] = print,
+    pin_level: str | None = PIN_LEVEL_PROFILE,
 ) -> dict:
     """Run the demo end to end (see the module docstring) and return its results.
 
@@ -155,7 +208,10 @@ def run_demo(
     :param epochs: the classifier's most epochs (None: :data:`DEMO_CLASSIFIER`'s).
     :param seed: seed of the classifier and the agent.
     :param progress: receives progress lines.
+    :param pin_level: the benchmark profile of the pin-level stage (None: skip it); it needs
+        the fresh simulated set (``sim_episodes`` > 0).
     """
+    from agents.benchmark import run_benchmark
     from collar_gym.sources import resolve_dataset
 
     out = Path(out)
@@ -215,6 +271,19 @@ def run_demo(
         simulated = fresh_simulated_set(sim_episodes)
         stage("fresh simulation", t0)
 
+    sections = []
+    pin_results = None
+    if pin_level and simulated is None:
+        progress("pin level: skipped (it plays the fresh simulated set: sim_episodes is 0)")
+    elif pin_level:
+        t0 = time.perf_counter()
+        progress(f"pin level: the benchmark's {pin_level} profile into {out / 'pin_level'}")
+        pin_results = run_benchmark(
+            out / "pin_level", dataset, pin_level, fresh=simulated, progress=progress
+        )
+        sections.append(pin_level_section(pin_results))
+        stage("pin level", t0)
+
     t0 = time.perf_counter()
     meta = {
         "data": str(data) if data is not None else "embedded default (simulated)",
@@ -222,12 +291,15 @@ def run_demo(
         "classifier": f"{chosen} ({artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments)",
         "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",
         "fresh simulated episodes": sim_episodes,
+        "pin level": f"benchmark profile {pin_level} (pin_level/)" if pin_results else "not run",
         "timings_s": dict(timings),  # the stages before; evaluate adds evaluation_seconds
     }
     results = evaluate(
         artifact, dataset, out, out / "rl", simulated, progress=progress, meta=meta, fitted=fitted,
-        extra={"candidates": {"chosen": chosen, "validation": candidate_scores}},
-        sections=[candidates_section(chosen, candidate_scores)],
+        extra={"candidates": {"chosen": chosen, "validation": candidate_scores}}
+        | ({"pin_level": {"sets": pin_results["sets"], "targets": pin_results["targets"]}}
+           if pin_results else {}),
+        sections=sections + [candidates_section(chosen, candidate_scores)],
     )  # fmt: skip
     stage("evaluation", t0)
     timings["total"] = round(time.perf_counter() - started, 1)

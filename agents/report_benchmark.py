@@ -23,7 +23,7 @@ def _below(a: float, b: float) -> bool:
     return a < b - 1e-9
 
 
-def _early(name: str) -> bool:
+def is_early(name: str) -> bool:
     """Whether a row is an early policy of the project (RL rows carry their seed: rl_ppo_s0)."""
     return _base(name).rsplit("_s", 1)[0] in EARLY
 
@@ -32,7 +32,7 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
     """The issue's "done when" targets, each with the numbers that decide it."""
     out: dict = {}
     sim = results["sets"]["simulated"]["policies"]
-    early = {n: s for n, s in sim.items() if _early(n)}
+    early = {n: s for n, s in sim.items() if is_early(n)}
     if early:
         best = min(early, key=lambda n: early[n]["mean_cost"])
         s, ref = early[best], sim[early[best]["paired_to"]]
@@ -98,7 +98,7 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
                           "checks": checks, "met": all(checks.values())}  # fmt: skip
         out["new_user_ppo"] = {"seeds": rows, "met": all(r["met"] for r in rows.values())}
     test = results["sets"]["test"]["policies"]
-    test_early = {n: s for n, s in test.items() if _early(n)}
+    test_early = {n: s for n, s in test.items() if is_early(n)}
     if test_early:
         best = min(test_early, key=lambda n: test_early[n]["mean_cost"])
         ref = test[test_early[best]["paired_to"]]
@@ -157,7 +157,7 @@ def tried(results: dict) -> list[str]:
     """What the run tried against the best-early targets: every early policy's figure for
     each of them, and the closest one to each target that no policy met."""
     sim = results["sets"]["simulated"]["policies"]
-    early = {n: s for n, s in sim.items() if _early(n)}
+    early = {n: s for n, s in sim.items() if is_early(n)}
     if not early:
         return []
     rows = {
@@ -292,7 +292,7 @@ def write(results: dict, path: str | Path) -> Path:
     lines.append(
         "- every early policy below both aeon peers: "
         + (
-            "no peers (aeon absent)"
+            f"no peer rows ({bp['note']})"
             if bp["met"] is None
             else ("met" if bp["met"] else f"MISSED by {bp['early_not_below_every_peer']}")
         )

@@ -426,7 +426,7 @@ def train_agents(
     advice: LeastSquaresStopping | None = None,
 ) -> dict[str, tuple[BaseAlgorithm, RLConfig]]:
     """The benchmark's agents, each with its run: MaskablePPO for each seed of
-    ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), DQN for the first.
+    ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), DQN for the first (when ``config.dqn``).
 
     :param traces: the held-out beliefs of ``episodes`` (out-of-fold for fitting episodes).
     :param episodes: the episodes the agents play (the benchmark's decision episodes).
@@ -437,10 +437,11 @@ def train_agents(
     runs = {f"rl_ppo_s{seed}": (line_config(total_timesteps=config.rl_timesteps, seed=seed),
                                 f"ppo_s{seed}") for seed in config.rl_seeds}  # fmt: skip
     # the environment's four actions: with wait / abort DQN was no better on its validation pins
-    first = config.rl_seeds[0]
-    runs[f"rl_dqn_s{first}"] = (line_config(algo="dqn", actions="verdict",
-                                            total_timesteps=config.rl_timesteps, seed=first),
-                                f"dqn_s{first}")  # fmt: skip
+    if config.dqn:
+        first = config.rl_seeds[0]
+        runs[f"rl_dqn_s{first}"] = (line_config(algo="dqn", actions="verdict",
+                                                total_timesteps=config.rl_timesteps, seed=first),
+                                    f"dqn_s{first}")  # fmt: skip
     return {name: (train(run, episodes, traces, out / folder, progress, advice), run)
             for name, (run, folder) in runs.items()}  # fmt: skip
 

@@ -25,6 +25,7 @@ from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import SAMPLE_PERIOD, Dataset
 from collar_gym.envs.collar_screw import CollarScrewEnv
 from collar_gym.preprocessing import Pipeline
+from tests.conftest import make_episode
 from tests.support.agents import LevelScorer, level_dataset
 
 
@@ -285,8 +286,22 @@ def test_the_demo_writes_each_file_once(trained, tmp_path, monkeypatch):
         return results
 
     monkeypatch.setattr(demo, "evaluate", spied)
-    results = demo.run_demo(tmp_path, rl_timesteps=64, sim_episodes=0, progress=lambda _: None)
+    fresh = Dataset([make_episode(f"y{i}", o, length=300, seed=100 + i)
+                     for i, o in enumerate(["mounted", "jammed", "not_mounted"])])  # fmt: skip
+    monkeypatch.setattr(demo, "fresh_simulated_set", lambda n: fresh)
+    lines: list[str] = []
+    results = demo.run_demo(
+        tmp_path, rl_timesteps=64, sim_episodes=3, progress=lines.append, pin_level="tiny"
+    )
     assert {"results.json", "report.md", "rl/rl.json", "rl/model.zip"} <= set(after_evaluate)
+    # the pin level ran before the evaluation, into its own folder, on the same sets
+    assert {"pin_level/results.json", "pin_level/report.md"} <= set(after_evaluate)
+    pin = json.loads((tmp_path / "pin_level" / "results.json").read_text())
+    assert pin["protocol"]["profile"] == "tiny"
+    assert pin["sets"]["simulated"]["n_episodes"] == 3
+    assert pin["sets"]["test"]["n_episodes"] == results["sets"]["test"]["n_episodes"]
+    assert results["pin_level"]["sets"] == pin["sets"]
+    assert results["meta"]["pin level"] == "benchmark profile tiny (pin_level/)"
     assert any(name.startswith("classifier/") for name in after_evaluate)
     # nothing the demo or evaluate wrote is written again by the demo's later steps
     assert _files(tmp_path) == after_evaluate
@@ -297,6 +312,25 @@ def test_the_demo_writes_each_file_once(trained, tmp_path, monkeypatch):
     assert "## Conclusion" in report and report.endswith(
         demo.candidates_section("tiny", results["candidates"]["validation"])
     )
+    assert demo.pin_level_section(pin) in report
+    assert "## At the level of a pin (`pin_level/`)" in report
+    for name in ("Test", "Simulated"):
+        assert f"### {name} set" in report
+    assert "Best early policy **" in report
+
+
+def test_the_demo_skips_the_pin_level_without_a_fresh_set(trained, tmp_path, monkeypatch):
+    dataset, artifact, *_ = trained
+    monkeypatch.setattr("collar_gym.sources.resolve_dataset", lambda data: dataset)
+    monkeypatch.setattr(demo, "DEMO_CANDIDATES", {"tiny": {}})
+    monkeypatch.setattr(demo, "train_classifier", lambda *args, **kwargs: artifact)
+    lines: list[str] = []
+    results = demo.run_demo(
+        tmp_path, rl_timesteps=64, sim_episodes=0, progress=lines.append, pin_level="tiny"
+    )
+    assert any(line.startswith("pin level: skipped") for line in lines)
+    assert "pin_level" not in results and not (tmp_path / "pin_level").exists()
+    assert results["meta"]["pin level"] == "not run"
 
 
 def test_demo_keeps_the_candidate_of_least_validation_cost():

@@ -323,3 +323,27 @@ def test_the_new_users_ppo_is_trained_scored_and_its_target_computed(tmp_path, b
     report = (tmp_path / "report.md").read_text()
     assert "- a new user's PPO (SB3's defaults" in report
     assert ("met." if target["met"] else "MISSED.") in report
+
+
+def test_the_demo_profile_trains_one_ppo_agent_and_no_dqn(tmp_path, bench_data, monkeypatch):
+    from agents.benchmark import PROFILES
+
+    data, _ = bench_data
+    traces = trace_arrays(
+        list(data), model=train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    )
+    trained = []
+    monkeypatch.setattr(rl_line, "train", lambda run, *a, **k: trained.append(run) or run)
+    demo = PROFILES["demo"]
+    agents = rl_line.train_agents(traces, list(data), demo, tmp_path, progress=lambda _: None)
+    assert list(agents) == ["rl_ppo_s0"] and [r.algo for r in trained] == ["maskable_ppo"]
+    assert (demo.inputs, demo.peers, demo.new_user, demo.policy_episodes) == (
+        ("ft+kin",),
+        False,
+        False,
+        0,
+    )
+    full = rl_line.train_agents(
+        traces, list(data), PROFILES["full"], tmp_path, progress=lambda _: None
+    )
+    assert list(full) == ["rl_ppo_s0", "rl_ppo_s1", "rl_dqn_s0"]

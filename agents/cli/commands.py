@@ -132,11 +132,20 @@ def demo_command(
     sim_episodes: SimEpisodesOption = 60,
     epochs: EpochsOption = None,
     seed: Annotated[int, seed_option("Seed of the classifier and the agent.")] = 0,
+    pin_level: Annotated[
+        bool,
+        typer.Option(
+            help="Also price the pin level with the benchmark's demo profile (pin_level/; a few minutes)."
+        ),
+    ] = True,
 ) -> None:
     """The whole task: data, a classifier, every policy, an RL agent, evaluation and report."""
-    from agents.demo import run_demo
+    from agents.demo import PIN_LEVEL_PROFILE, run_demo
 
-    run_demo(out, data, rl_timesteps, sim_episodes, epochs, seed, progress=_say)
+    run_demo(
+        out, data, rl_timesteps, sim_episodes, epochs, seed, progress=_say,
+        pin_level=PIN_LEVEL_PROFILE if pin_level else None,
+    )  # fmt: skip
 
 
 def benchmark_command(
@@ -147,7 +156,12 @@ def benchmark_command(
     train_episodes: Annotated[
         int, typer.Option(min=0, help="Extra simulated fitting episodes (never in the test sets).")
     ] = 0,
-    profile: Annotated[str, typer.Option(help="full (the protocol) or tiny (seconds).")] = "full",
+    profile: Annotated[
+        str,
+        typer.Option(
+            help="full (the protocol), demo (the demo's pin-level stage) or tiny (seconds)."
+        ),
+    ] = "full",
     no_rl: Annotated[
         bool, typer.Option("--no-rl", help="Skip the RL agents and the new user's PPO.")
     ] = False,

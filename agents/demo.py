@@ -141,11 +141,16 @@ def candidates_section(chosen: str, scores: dict[str, dict]) -> str:
 def pin_level_section(results: dict) -> str:
     """The report's pin-level table (:func:`agents.benchmark.run_benchmark`'s results), each
     set's best early policy against ``full_length`` in a sentence computed from the numbers."""
+    from agents.benchmark import FRESH_EPISODES
     from agents.report_benchmark import is_early, table
 
-    config = results["protocol"]["config"]
+    protocol = results["protocol"]
+    config = protocol["config"]
     n_agents = len(config["rl_seeds"]) if config["rl"] else 0
     agents = {0: "no RL agent", 1: "one PPO agent"}.get(n_agents, f"{n_agents} PPO agents")
+    if config["dqn"] and n_agents:
+        agents += " and DQN"
+    peers = "with" if config["peers"] else "without"
     lines = [
         "",
         "## At the level of a pin (`pin_level/`)",
@@ -153,11 +158,11 @@ def pin_level_section(results: dict) -> str:
         "The line's economics (`CollarScrewLine-v0`): an abort is followed by a fresh attempt on the "
         f"same pin, and the pin goes to manual rework after {DEFAULT_LINE_COSTS.max_aborts} aborts, so "
         "aborting everything never finishes the job. Priced by `collar-screw benchmark`'s protocol at "
-        f"its `{results['protocol']['profile']}` profile: the streaming belief on "
+        f"its `{protocol['profile']}` profile: the streaming belief on "
         + " and ".join(f"`{i}`" for i in config["inputs"])
-        + f", its rules and {agents}, fitted on the {results['protocol']['n_fitting']} training "
-        "episodes alone (no peers, no extra simulated episodes). The same test split and fresh set "
-        "as above; every table, figure and target in `pin_level/report.md`.",
+        + f" cross-fitted on {protocol['n_fitting']} episodes, its rules and {agents} fitted on "
+        f"{protocol['n_deciding']}, {peers} aeon's peers. The same test split and fresh set as "
+        "above; every table, figure and target in `pin_level/report.md`.",
     ]
     failure = results["failure_rate"]
     for name, block in results["sets"].items():
@@ -173,7 +178,7 @@ def pin_level_section(results: dict) -> str:
                 "entirely below 0: deciding early pays here"
                 if d[2] < 0
                 else f"which includes 0: on {block['n_episodes']} pins this does not show a difference "
-                "(the benchmark plays 1000)"
+                f"(the benchmark's fresh set has {FRESH_EPISODES})"
             )
             lines += ["", f"Best early policy **{best}**: {b['mean_cost']:.3f} per pin against "
                       f"{early[best]['paired_to']}'s {ref['mean_cost']:.3f} ({b['mean_cost'] / ref['mean_cost']:.2f}x); "
@@ -279,8 +284,9 @@ def run_demo(
         t0 = time.perf_counter()
         progress(f"pin level: the benchmark's {pin_level} profile into {out / 'pin_level'}")
         pin_results = run_benchmark(
-            out / "pin_level", dataset, pin_level, fresh=simulated, progress=progress
-        )
+            out / "pin_level", dataset, pin_level, fresh=simulated,
+            progress=lambda line: progress(f"  {line}"),
+        )  # fmt: skip
         sections.append(pin_level_section(pin_results))
         stage("pin level", t0)
 

@@ -208,10 +208,11 @@ def run_demo(
 
     :param out: output folder: ``report.md``, ``results.json``, PNGs, ``classifier/``, ``rl/``.
     :param data: a dataset folder in the public layout; None: the embedded default.
-    :param rl_timesteps: PPO's environment steps.
+    :param rl_timesteps: the single-attempt PPO's environment steps (the pin level's PPO takes
+        its profile's ``rl_timesteps``).
     :param sim_episodes: episodes of the fresh simulated set (0: none).
     :param epochs: the classifier's most epochs (None: :data:`DEMO_CLASSIFIER`'s).
-    :param seed: seed of the classifier and the agent.
+    :param seed: seed of the classifier and of both PPO agents.
     :param progress: receives progress lines.
     :param pin_level: the benchmark profile of the pin-level stage (None: skip it); it needs
         the fresh simulated set (``sim_episodes`` > 0).
@@ -285,7 +286,7 @@ def run_demo(
         progress(f"pin level: the benchmark's {pin_level} profile into {out / 'pin_level'}")
         pin_results = run_benchmark(
             out / "pin_level", dataset, pin_level, fresh=simulated,
-            progress=lambda line: progress(f"  {line}"),
+            overrides={"rl_seeds": (seed,)}, progress=lambda line: progress(f"  {line}"),
         )  # fmt: skip
         sections.append(pin_level_section(pin_results))
         stage("pin level", t0)

@@ -291,13 +291,14 @@ def test_the_demo_writes_each_file_once(trained, tmp_path, monkeypatch):
     monkeypatch.setattr(demo, "fresh_simulated_set", lambda n: fresh)
     lines: list[str] = []
     results = demo.run_demo(
-        tmp_path, rl_timesteps=64, sim_episodes=3, progress=lines.append, pin_level="tiny"
+        tmp_path, rl_timesteps=64, sim_episodes=3, seed=3, progress=lines.append, pin_level="tiny"
     )
     assert {"results.json", "report.md", "rl/rl.json", "rl/model.zip"} <= set(after_evaluate)
     # the pin level ran before the evaluation, into its own folder, on the same sets
     assert {"pin_level/results.json", "pin_level/report.md"} <= set(after_evaluate)
     pin = json.loads((tmp_path / "pin_level" / "results.json").read_text())
     assert pin["protocol"]["profile"] == "tiny"
+    assert pin["protocol"]["config"]["rl_seeds"] == [3]  # the demo's seed
     assert pin["sets"]["simulated"]["n_episodes"] == 3
     assert pin["sets"]["test"]["n_episodes"] == results["sets"]["test"]["n_episodes"]
     assert results["pin_level"]["sets"] == pin["sets"]

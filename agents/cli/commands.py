@@ -128,10 +128,16 @@ def demo_command(
         Path, out_option("Output folder: report.md, results.json, PNGs, classifier/, rl/.")
     ] = Path("demo"),
     data: DataOption = None,
-    rl_timesteps: Annotated[int, typer.Option(min=1, help="PPO's environment steps.")] = 40_000,
+    rl_timesteps: Annotated[
+        int,
+        typer.Option(
+            min=1,
+            help="The single-attempt PPO's environment steps (the pin level's follow its profile).",
+        ),
+    ] = 40_000,
     sim_episodes: SimEpisodesOption = 60,
     epochs: EpochsOption = None,
-    seed: Annotated[int, seed_option("Seed of the classifier and the agent.")] = 0,
+    seed: Annotated[int, seed_option("Seed of the classifier and of both PPO agents.")] = 0,
     pin_level: Annotated[
         bool,
         typer.Option(

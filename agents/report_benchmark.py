@@ -292,7 +292,7 @@ def write(results: dict, path: str | Path) -> Path:
     lines.append(
         "- every early policy below both aeon peers: "
         + (
-            f"no peer rows ({bp['note']})"
+            f"no peer rows, {bp['note']}"
             if bp["met"] is None
             else ("met" if bp["met"] else f"MISSED by {bp['early_not_below_every_peer']}")
         )

@@ -187,6 +187,23 @@ def pin_level_section(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def pin_level_skipped(train: Dataset, sim_episodes: int, profile: str) -> str | None:
+    """Why the pin-level stage cannot run on this training split (None: it can), known before
+    any training, so the demo says so at the start instead of failing after its other stages."""
+    from agents.benchmark import PROFILES
+
+    if not sim_episodes:
+        return "it plays the fresh simulated set, and sim_episodes is 0"
+    folds = PROFILES[profile].folds
+    counts = train.class_counts()
+    if min(counts.values()) < folds:
+        return (
+            f"cross-fitting over {folds} folds needs at least {folds} training episodes of each "
+            f"class, and the training split has {counts}"
+        )
+    return None
+
+
 def fresh_simulated_set(n: int, seed: int = FRESH_SEED) -> Dataset:
     """``n`` newly simulated episodes for evaluation only."""
     from collar_gym.simulation import simulate_dataset
@@ -241,6 +258,9 @@ def run_demo(
     progress(
         f"data: {len(dataset)} episodes {dataset.class_counts()}: {len(fit)} classifier, {len(validation)} validation, {len(test)} test"
     )
+    skipped = pin_level_skipped(train, sim_episodes, pin_level) if pin_level else "switched off"
+    if pin_level and skipped:
+        progress(f"pin level: skipped ({skipped})")
     stage("data", t0)
 
     candidates = {}
@@ -279,9 +299,7 @@ def run_demo(
 
     sections = []
     pin_results = None
-    if pin_level and simulated is None:
-        progress("pin level: skipped (it plays the fresh simulated set: sim_episodes is 0)")
-    elif pin_level:
+    if not skipped:
         t0 = time.perf_counter()
         progress(f"pin level: the benchmark's {pin_level} profile into {out / 'pin_level'}")
         pin_results = run_benchmark(
@@ -298,7 +316,9 @@ def run_demo(
         "classifier": f"{chosen} ({artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments)",
         "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",
         "fresh simulated episodes": sim_episodes,
-        "pin level": f"benchmark profile {pin_level} (pin_level/)" if pin_results else "not run",
+        "pin level": f"benchmark profile {pin_level} (pin_level/)"
+        if pin_results
+        else f"not run: {skipped}",
         "timings_s": dict(timings),  # the stages before; evaluate adds evaluation_seconds
     }
     results = evaluate(

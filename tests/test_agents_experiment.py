@@ -331,7 +331,19 @@ def test_the_demo_skips_the_pin_level_without_a_fresh_set(trained, tmp_path, mon
     )
     assert any(line.startswith("pin level: skipped") for line in lines)
     assert "pin_level" not in results and not (tmp_path / "pin_level").exists()
-    assert results["meta"]["pin level"] == "not run"
+    assert results["meta"]["pin level"] == (
+        "not run: it plays the fresh simulated set, and sim_episodes is 0"
+    )
+
+
+def test_the_demo_knows_at_once_when_the_training_split_is_too_small_for_the_pin_level():
+    train, _ = level_dataset(per_class=12).train_test_split()
+    assert demo.pin_level_skipped(train, 60, "tiny") is None  # 3 folds
+    small, _ = level_dataset(per_class=4).train_test_split()
+    reason = demo.pin_level_skipped(small, 60, "demo")
+    assert reason.startswith("cross-fitting over 5 folds needs at least 5 training episodes")
+    assert str(small.class_counts()) in reason
+    assert demo.pin_level_skipped(train, 0, "tiny").endswith("sim_episodes is 0")
 
 
 def test_demo_keeps_the_candidate_of_least_validation_cost():

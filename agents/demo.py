@@ -231,8 +231,9 @@ def run_demo(
     :param epochs: the classifier's most epochs (None: :data:`DEMO_CLASSIFIER`'s).
     :param seed: seed of the classifier and of both PPO agents.
     :param progress: receives progress lines.
-    :param pin_level: the benchmark profile of the pin-level stage (None: skip it); it needs
-        the fresh simulated set (``sim_episodes`` > 0).
+    :param pin_level: the benchmark profile of the pin-level stage (None: skip it). It is
+        skipped too, and said so at the start, where :func:`pin_level_skipped` gives a reason:
+        no fresh simulated set (``sim_episodes`` 0), or too few training episodes of a class.
     """
     from agents.benchmark import run_benchmark
     from collar_gym.sources import resolve_dataset

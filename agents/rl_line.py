@@ -426,7 +426,8 @@ def train_agents(
     advice: LeastSquaresStopping | None = None,
 ) -> dict[str, tuple[BaseAlgorithm, RLConfig]]:
     """The benchmark's agents, each with its run: MaskablePPO for each seed of
-    ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), DQN for the first (when ``config.dqn``).
+    ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), and DQN for the first when
+    ``config.dqn``.
 
     :param traces: the held-out beliefs of ``episodes`` (out-of-fold for fitting episodes).
     :param episodes: the episodes the agents play (the benchmark's decision episodes).

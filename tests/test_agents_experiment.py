@@ -289,9 +289,8 @@ def test_the_demo_writes_each_file_once(trained, tmp_path, monkeypatch):
     fresh = Dataset([make_episode(f"y{i}", o, length=300, seed=100 + i)
                      for i, o in enumerate(["mounted", "jammed", "not_mounted"])])  # fmt: skip
     monkeypatch.setattr(demo, "fresh_simulated_set", lambda n: fresh)
-    lines: list[str] = []
     results = demo.run_demo(
-        tmp_path, rl_timesteps=64, sim_episodes=3, seed=3, progress=lines.append, pin_level="tiny"
+        tmp_path, rl_timesteps=64, sim_episodes=3, seed=3, progress=lambda _: None, pin_level="tiny"
     )
     assert {"results.json", "report.md", "rl/rl.json", "rl/model.zip"} <= set(after_evaluate)
     # the pin level ran before the evaluation, into its own folder, on the same sets

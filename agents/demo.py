@@ -13,7 +13,7 @@
 6. every policy evaluated on the test split and on a freshly simulated set (a seed the
    default dataset does not use), with ``report.md``, ``results.json`` and figures, each
    written once by :func:`agents.experiment.evaluate` (the demo hands it its candidates and
-   the pin level's table).
+   the pin level's tables, which the report puts before the single-attempt ones).
 """
 
 from __future__ import annotations
@@ -23,7 +23,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from agents import rl
+from agents.benchmark import FRESH_EPISODES, FRESH_SEED, PROFILES, run_benchmark
 from agents.experiment import evaluate, scorer_factory
+from agents.report_benchmark import is_early, table
 from agents.validation import STRIDE, WINDOW, FittedPolicies, fit_policies, split_validation
 from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
@@ -76,8 +78,9 @@ DEMO_CANDIDATES: dict[str, dict] = {
 DEMO_CLASSIFIER: dict = DEMO_CANDIDATES["cnn"]
 #: PAA segments of the demo's pre-processing (5000 samples -> 100 rows of 0.6 s).
 DEMO_SEGMENTS = 100
-#: Seed of the fresh simulated evaluation set (the default dataset uses others).
-FRESH_SEED = 20_250_505
+#: Episodes of the fresh simulated set (the README compares 200 with the 60 of before and with
+#: the benchmark's 1000).
+SIM_EPISODES = 200
 #: The benchmark profile of the demo's pin-level stage (:data:`agents.benchmark.PROFILES`).
 PIN_LEVEL_PROFILE = "demo"
 
@@ -141,8 +144,6 @@ def candidates_section(chosen: str, scores: dict[str, dict]) -> str:
 def pin_level_section(results: dict) -> str:
     """The report's pin-level table (:func:`agents.benchmark.run_benchmark`'s results), each
     set's best early policy against ``full_length`` in a sentence computed from the numbers."""
-    from agents.benchmark import FRESH_EPISODES
-    from agents.report_benchmark import is_early, table
 
     protocol = results["protocol"]
     config = protocol["config"]
@@ -162,7 +163,7 @@ def pin_level_section(results: dict) -> str:
         + " and ".join(f"`{i}`" for i in config["inputs"])
         + f" cross-fitted on {protocol['n_fitting']} episodes, its rules and {agents} fitted on "
         f"{protocol['n_deciding']}, {peers} aeon's peers. The same test split and fresh set as "
-        "above; every table, figure and target in `pin_level/report.md`.",
+        "the single-attempt tables below; every table, figure and target in `pin_level/report.md`.",
     ]
     failure = results["failure_rate"]
     for name, block in results["sets"].items():
@@ -184,14 +185,14 @@ def pin_level_section(results: dict) -> str:
                       f"{early[best]['paired_to']}'s {ref['mean_cost']:.3f} ({b['mean_cost'] / ref['mean_cost']:.2f}x); "
                       f"paired difference {d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}], {verdict}. Its abort "
                       f"rate {b['abort_rate']:.3f} against a failure rate of {failure[name]:.3f}."]  # fmt: skip
+    lines += ["", "The sections below price single attempts (`CollarScrew-v0`, the paper's setting), "
+              "where an abort ends the matter and aborting everything can look cheap."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
 def pin_level_skipped(train: Dataset, sim_episodes: int, profile: str) -> str | None:
     """Why the pin-level stage cannot run on this training split (None: it can), known before
     any training, so the demo says so at the start instead of failing after its other stages."""
-    from agents.benchmark import PROFILES
-
     if not sim_episodes:
         return "it plays the fresh simulated set, and sim_episodes is 0"
     folds = PROFILES[profile].folds
@@ -215,7 +216,7 @@ def run_demo(
     out: str | Path,
     data: str | Path | None = None,
     rl_timesteps: int = 40_000,
-    sim_episodes: int = 60,
+    sim_episodes: int = SIM_EPISODES,
     epochs: int | None = None,
     seed: int = 0,
     progress: Callable[[str], None] = print,
@@ -227,7 +228,8 @@ def run_demo(
     :param data: a dataset folder in the public layout; None: the embedded default.
     :param rl_timesteps: the single-attempt PPO's environment steps (the pin level's PPO takes
         its profile's ``rl_timesteps``).
-    :param sim_episodes: episodes of the fresh simulated set (0: none).
+    :param sim_episodes: episodes of the fresh simulated set (seed
+        :data:`~agents.benchmark.FRESH_SEED`, the benchmark's; 0: none).
     :param epochs: the classifier's most epochs (None: :data:`DEMO_CLASSIFIER`'s).
     :param seed: seed of the classifier and of both PPO agents.
     :param progress: receives progress lines.
@@ -235,7 +237,6 @@ def run_demo(
         skipped too, and said so at the start, where :func:`pin_level_skipped` gives a reason:
         no fresh simulated set (``sim_episodes`` 0), or too few training episodes of a class.
     """
-    from agents.benchmark import run_benchmark
     from collar_gym.sources import resolve_dataset
 
     out = Path(out)
@@ -298,7 +299,7 @@ def run_demo(
         simulated = fresh_simulated_set(sim_episodes)
         stage("fresh simulation", t0)
 
-    sections = []
+    lead = []
     pin_results = None
     if not skipped:
         t0 = time.perf_counter()
@@ -307,7 +308,7 @@ def run_demo(
             out / "pin_level", dataset, pin_level, fresh=simulated,
             overrides={"rl_seeds": (seed,)}, progress=lambda line: progress(f"  {line}"),
         )  # fmt: skip
-        sections.append(pin_level_section(pin_results))
+        lead.append(pin_level_section(pin_results))
         stage("pin level", t0)
 
     t0 = time.perf_counter()
@@ -327,7 +328,7 @@ def run_demo(
         extra={"candidates": {"chosen": chosen, "validation": candidate_scores}}
         | ({"pin_level": {"sets": pin_results["sets"], "targets": pin_results["targets"]}}
            if pin_results else {}),
-        sections=sections + [candidates_section(chosen, candidate_scores)],
+        sections=[candidates_section(chosen, candidate_scores)], lead=lead,
     )  # fmt: skip
     stage("evaluation", t0)
     timings["total"] = round(time.perf_counter() - started, 1)

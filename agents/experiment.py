@@ -5,7 +5,7 @@ validation part (:func:`agents.validation.split_validation`), fits every policy 
 validation, then plays every policy (and the RL agent, if given) on the same episodes:
 the test split by replay, and a freshly simulated set when given. It writes
 ``results.json``, the figures and ``report.md`` to ``out``, each once (a caller with more to
-report, like the demo, hands it in: ``extra``, ``sections``).
+report, like the demo, hands it in: ``extra``, ``sections``, ``lead``).
 """
 
 from __future__ import annotations
@@ -58,6 +58,7 @@ def evaluate(
     fitted: FittedPolicies | None = None,
     extra: dict | None = None,
     sections: Sequence[str] = (),
+    lead: Sequence[str] = (),
 ) -> dict:
     """Fit the policies on validation, evaluate them all, write results, figures and report.
 
@@ -72,6 +73,7 @@ def evaluate(
     :param fitted: policies already fitted on this dataset's validation part (else fitted here).
     :param extra: more entries for the results (the demo's classifier candidates).
     :param sections: Markdown appended to the report (the demo's candidates table).
+    :param lead: Markdown placed before the report's single-attempt tables (the demo's pin level).
     :return: the results (what ``results.json`` holds). ``results.json``, ``report.md`` and
         the figures are written once, here.
     """
@@ -149,7 +151,7 @@ def evaluate(
     results["meta"] = dict(meta or {}) | {"evaluation_seconds": time.perf_counter() - started}
     results["conclusion"] = conclusions(results)
     results |= extra or {}
-    write_report(results, out / "report.md", sections, costs)
+    write_report(results, out / "report.md", sections, costs, lead)
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     progress(f"wrote {out / 'results.json'}, {out / 'report.md'} and figures")
     return results

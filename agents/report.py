@@ -138,6 +138,7 @@ def write_report(
     path: str | Path,
     sections: Sequence[str] = (),
     costs: TaskCosts = DEFAULT_COSTS,
+    lead: Sequence[str] = (),
 ) -> Path:
     """Write ``report.md`` from :func:`agents.experiment.evaluate`'s results (left as they are).
 
@@ -145,6 +146,8 @@ def write_report(
     :param path: the report's path.
     :param sections: Markdown texts appended as they are (e.g. the demo's classifier candidates).
     :param costs: the costs the results were charged with (the report states them).
+    :param lead: Markdown texts placed as they are after the run's facts, before the
+        single-attempt tables (the demo's pin level, the default formulation).
     :return: ``path``.
     """
     if "conclusion" not in results:
@@ -157,6 +160,7 @@ def write_report(
     lines = ["# Early decisions on collar screwing: policies compared", ""]
     if meta:
         lines += ["## Run", ""] + [f"- {k}: {v}" for k, v in meta.items()] + [""]
+    lines += [text.strip("\n") + "\n" for text in lead]
     lines += [
         "## Fitted on validation (a part of the training split)",
         "",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import inspect
 import json
 from pathlib import Path
 
@@ -313,10 +314,21 @@ def test_the_demo_writes_each_file_once(trained, tmp_path, monkeypatch):
         demo.candidates_section("tiny", results["candidates"]["validation"])
     )
     assert demo.pin_level_section(pin) in report
-    assert "## At the level of a pin (`pin_level/`)" in report
+    # the pin level, the default formulation, comes before the single-attempt tables
+    assert report.index("## At the level of a pin (`pin_level/`)") < report.index("## Test set")
     for name in ("Test", "Simulated"):
         assert f"### {name} set" in report
     assert "Best early policy **" in report
+
+
+def test_the_demo_command_has_run_demo_s_defaults():
+    from agents.cli.commands import demo_command
+
+    command = inspect.signature(demo_command).parameters
+    function = inspect.signature(demo.run_demo).parameters
+    for name in ("rl_timesteps", "sim_episodes", "epochs", "seed"):
+        assert command[name].default == function[name].default, name
+    assert function["sim_episodes"].default == demo.SIM_EPISODES
 
 
 def test_the_demo_skips_the_pin_level_without_a_fresh_set(trained, tmp_path, monkeypatch):

@@ -135,7 +135,7 @@ def demo_command(
             help="The single-attempt PPO's environment steps (the pin level's follow its profile).",
         ),
     ] = 40_000,
-    sim_episodes: SimEpisodesOption = 60,
+    sim_episodes: SimEpisodesOption = 200,  # agents.demo.SIM_EPISODES (a test keeps them equal)
     epochs: EpochsOption = None,
     seed: Annotated[int, seed_option("Seed of the classifier and of both PPO agents.")] = 0,
     pin_level: Annotated[

@@ -46,6 +46,7 @@ import numpy as np
 
 from agents import peers
 from agents.calibration import fit_bias_corrected
+from agents.common.run_folder import start_run
 from agents.new_user import TIMESTEPS as NEW_USER_TIMESTEPS
 from agents.new_user import train_and_score as new_user_ppo
 from agents.scoring import VISIBILITY_LEVELS, jam_visibility, paired, score
@@ -176,7 +177,9 @@ def run_benchmark(
 ) -> dict:
     """Run the protocol (see the module docstring); write and return the results.
 
-    :param out: output folder: ``results.json``, ``report.md``, PNGs, ``rl/``.
+    :param out: output folder: ``results.json``, ``report.md``, PNGs, ``rl/``
+        (:func:`~agents.common.run_folder.start_run`: an earlier benchmark run there is replaced,
+        any other non-empty folder refused).
     :param data: a dataset folder or ``Dataset``; None: the default dataset.
     :param profile: a key of :data:`PROFILES`.
     :param train_episodes: extra simulated fitting episodes (overrides the profile's).
@@ -193,8 +196,6 @@ def run_benchmark(
     config = replace(PROFILES[profile], **(overrides or {}))
     if train_episodes is not None:
         config.train_episodes = int(train_episodes)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     timings: dict[str, float] = {}
 
@@ -204,6 +205,10 @@ def run_benchmark(
 
     t0 = time.perf_counter()
     dataset = data if isinstance(data, Dataset) else resolve_dataset(data)
+    settings = dict(data=f"{len(dataset)} episodes given" if isinstance(data, Dataset) else data,
+                    profile=profile, train_episodes=train_episodes, overrides=overrides,
+                    fresh=None if fresh is None else f"{len(fresh)} episodes given")  # fmt: skip
+    out = start_run(out, "benchmark", settings, progress)
     train, test = dataset.train_test_split()
     fitting = list(train)
     if config.train_episodes:

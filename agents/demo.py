@@ -24,6 +24,7 @@ from pathlib import Path
 
 from agents import rl
 from agents.benchmark import FRESH_EPISODES, FRESH_SEED, PROFILES, run_benchmark
+from agents.common.run_folder import start_run
 from agents.experiment import evaluate, scorer_factory
 from agents.report_benchmark import is_early, table
 from agents.validation import STRIDE, WINDOW, FittedPolicies, fit_policies, split_validation
@@ -224,7 +225,9 @@ def run_demo(
 ) -> dict:
     """Run the demo end to end (see the module docstring) and return its results.
 
-    :param out: output folder: ``report.md``, ``results.json``, PNGs, ``classifier/``, ``rl/``.
+    :param out: output folder: ``report.md``, ``results.json``, PNGs, ``classifier/``, ``rl/``,
+        ``pin_level/`` (:func:`~agents.common.run_folder.start_run`: an earlier demo run there is
+        replaced, any other non-empty folder refused).
     :param data: a dataset folder in the public layout; None: the embedded default.
     :param rl_timesteps: the single-attempt PPO's environment steps (the pin level's PPO takes
         its profile's ``rl_timesteps``).
@@ -239,8 +242,6 @@ def run_demo(
     """
     from collar_gym.sources import resolve_dataset
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
     started = time.perf_counter()
 
@@ -255,6 +256,9 @@ def run_demo(
         else f"data: {data}"
     )
     dataset = resolve_dataset(data)
+    settings = dict(data=data, rl_timesteps=rl_timesteps, sim_episodes=sim_episodes,
+                    epochs=epochs, seed=seed, pin_level=pin_level)  # fmt: skip
+    out = start_run(out, "demo", settings, progress)
     train, test = dataset.train_test_split()
     fit, validation = split_validation(train)
     progress(

@@ -6,6 +6,7 @@ top-level commands. The root app (:mod:`agents.cli`) adds them.
 
 from __future__ import annotations
 
+from dataclasses import asdict
 from pathlib import Path
 from typing import Annotated
 
@@ -62,6 +63,7 @@ def train_rl_command(
     the same validation episodes); the window agent reads the environment's raw window.
     """
     from agents import rl
+    from agents.common.run_folder import start_run
     from agents.experiment import scorer_factory
     from agents.validation import (
         STRIDE,
@@ -87,6 +89,8 @@ def train_rl_command(
             scorer_factory(_load_classifier(classifier)), env, validation, progress=_say
         )
         env.close()
+    settings = dict(classifier=classifier, data=data, config=asdict(config))
+    out = start_run(out, "agents train-rl", settings, _say)
     _say(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
     )
@@ -108,12 +112,15 @@ def evaluate_command(
     ),
 ) -> None:
     """Fit the policies on validation and evaluate them all on the test split (and fresh simulations)."""
+    from agents.common.run_folder import start_run
     from agents.demo import fresh_simulated_set
     from agents.experiment import evaluate
     from collar_gym.sources import resolve_dataset
 
     artifact = _load_classifier(classifier)
     dataset = resolve_dataset(data)
+    settings = dict(classifier=classifier, data=data, rl=rl_model, sim_episodes=sim_episodes)
+    out = start_run(out, "agents evaluate", settings, _say)
     simulated = fresh_simulated_set(sim_episodes) if sim_episodes else None
     meta = {
         "data": str(data) if data else "embedded default",

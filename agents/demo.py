@@ -145,7 +145,6 @@ def candidates_section(chosen: str, scores: dict[str, dict]) -> str:
 def pin_level_section(results: dict) -> str:
     """The report's pin-level table (:func:`agents.benchmark.run_benchmark`'s results), each
     set's best early policy against ``full_length`` in a sentence computed from the numbers."""
-
     protocol = results["protocol"]
     config = protocol["config"]
     n_agents = len(config["rl_seeds"]) if config["rl"] else 0

@@ -14,9 +14,10 @@ import json
 import shutil
 from collections.abc import Callable
 from datetime import datetime, timezone
-from importlib.metadata import version
 from pathlib import Path
 from typing import Any
+
+import collar_gym
 
 #: The file that marks a folder as one run's, written before anything else.
 MARKER = "collar-screw-run.json"
@@ -85,7 +86,7 @@ def start_run(
     run = {
         "command": command,
         "started": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "collar_gym": version("collar-gym"),
+        "collar_gym": collar_gym.__version__,
         "settings": settings,
     }
     (out / MARKER).write_text(json.dumps(run, indent=2, default=str) + "\n")

@@ -132,7 +132,8 @@ def evaluate_command(
 
 def demo_command(
     out: Annotated[
-        Path, out_option("Output folder: report.md, results.json, PNGs, classifier/, rl/.")
+        Path,
+        out_option("Output folder: report.md, results.json, PNGs, classifier/, rl/, pin_level/."),
     ] = Path("demo"),
     data: DataOption = None,
     rl_timesteps: Annotated[

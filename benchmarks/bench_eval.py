@@ -52,8 +52,7 @@ def main() -> None:
         "--inputs",
         choices=sorted(INPUTS),
         default="ft+kin",
-        help="the belief's inputs, with their default settings (ft+kin: the "
-        "heavier model, with the random convolutions)",
+        help="the belief's inputs, with their default settings",
     )
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=3,

@@ -18,7 +18,10 @@ updated once per block, the same arithmetic for the batch, streaming and batched
   turning minimum (the backspin's end), the axial advance since then, the advance per
   degree over the last ~3 s (exponential averages), the rotation since the advance last
   grew by :data:`ADVANCE_STEP`, ``z`` relative to where the rotation began (the contact
-  height), and the forward rotation and advance at the torque rise (latched).
+  height), the forward rotation and advance at the torque rise (latched), and the advance,
+  the rotation and the advance per degree over the :data:`BEFORE_RISE` blocks up to the
+  torque rise (0 before it, latched at it): a good mount stops advancing when it seats,
+  before its torque rises, where a jam binds while it still advances a pitch per turn.
 """
 
 from __future__ import annotations
@@ -37,11 +40,14 @@ ADVANCE_STEP = 0.002
 ROT_TOLERANCE = 0.05
 #: Blocks of the advance-per-degree averages (3 s).
 RATE_TAU = 10.0
+#: Blocks (0.6 s) up to the torque rise whose advance and rotation are latched at the rise.
+BEFORE_RISE = 2
 #: Feature names, torque part and kinematic part.
 TORQUE_NAMES = ("torque_change", "torque_step", "risen", "since_rise", "rise_time")
 KINEMATIC_NAMES = (
     "forward_rotation", "advance", "rotation_step", "advance_step", "advance_per_degree",
     "rotation_since_advance", "height_from_contact", "rotation_at_rise", "advance_at_rise",
+    "advance_before_rise", "rotation_before_rise", "advance_per_degree_before_rise",
 )  # fmt: skip
 
 
@@ -117,6 +123,9 @@ class ProcessFeatures:
         self.ema_rot = np.zeros(n)
         self.rot_at_rise = np.zeros(n)
         self.adv_at_rise = np.zeros(n)
+        self.back = np.zeros((n, BEFORE_RISE, 2))  # (z, rotz) of the last blocks, oldest first
+        self.adv_before = np.zeros(n)
+        self.rot_before = np.zeros(n)
 
     def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
         """Forget the history of some streams (all by default)."""
@@ -167,6 +176,15 @@ class ProcessFeatures:
             risen_before = self.risen[rows] & ~rising if self.mz is not None else rising
             rot_at_rise = np.where(risen_before, self.rot_at_rise[rows], forward)
             adv_at_rise = np.where(risen_before, self.adv_at_rise[rows], advance)
+            now = np.stack([z, rot], axis=1)
+            back = np.where(fresh[:, None, None], now[:, None, :], self.back[rows])
+            # 0 until the rise: before it the approach's moves would swamp the scale of these
+            adv_before = np.where(risen_before, self.adv_before[rows],
+                                  np.where(rising, back[:, 0, 0] - z, 0.0))  # fmt: skip
+            rot_before = np.where(risen_before, self.rot_before[rows],
+                                  np.where(rising, rot - back[:, 0, 1], 0.0))  # fmt: skip
+            self.back[rows] = np.concatenate([back[:, 1:], now[:, None, :]], axis=1)
+            self.adv_before[rows], self.rot_before[rows] = adv_before, rot_before
             self.rot_min[rows], self.z_ref[rows], self.adv_max[rows] = rot_min, z_ref, adv_max
             self.fwd_at_adv[rows], self.z_contact[rows] = fwd_at_adv, z_contact
             self.ema_rot[rows], self.ema_adv[rows] = ema_rot, ema_adv
@@ -175,6 +193,7 @@ class ProcessFeatures:
                 forward, advance, rot_step, adv_step,
                 ema_adv / np.maximum(np.abs(ema_rot), 0.5),
                 forward - fwd_at_adv, z - z_contact, rot_at_rise, adv_at_rise,
+                adv_before, rot_before, adv_before / np.maximum(np.abs(rot_before), 0.5),
             ]  # fmt: skip
         self.prev[rows] = mean
         self.k[rows] = k + 1

@@ -7,10 +7,10 @@ each complete block into causal features: per channel the block's mean, its stan
 deviation and its mean minus the first block's, and the block's process features
 (:mod:`classifiers.stream_features`: the torque rise and, with the kinematics, the
 forward rotation, the advance, the advance per degree, the rotation since the advance
-stopped, the rotation and advance at the torque rise) and, where the settings ask for them
-(:data:`DEFAULT_SETTINGS`: with the kinematics), random causal convolutions of the block
-means (:mod:`classifiers.random_convolutions`, MiniRocket's kernels made causal). A causal
-filter bank
+stopped, the rotation and advance at the torque rise and over the blocks up to it) and,
+where the settings ask for them (``TrainSettings.kernels``; none by default), random causal
+convolutions of the block means (:mod:`classifiers.random_convolutions`, MiniRocket's
+kernels made causal). A causal filter bank
 (:class:`FilterBank`: temporal convolutions with exponential kernels of 1, 3 and 10 s,
 running extremes and the elapsed time) summarises the history, and a small MLP
 (:class:`BeliefNet`) turns what it reads of the bank (:data:`BANK_FEATURES`; by default
@@ -127,15 +127,13 @@ class TrainSettings:
     kernel_seed: int = 0
 
 
-#: Each input set's default settings. With the kinematics the network also reads 400 random
-#: convolutions of the block means, with a stronger weight decay (their PPVs see the
-#: advance's pattern); the F/T channels alone gain nothing from them. Chosen on the
-#: out-of-fold beliefs of the default data's training split and on 500 held-out simulated
-#: pins (seed 777), never on a test set.
-DEFAULT_SETTINGS: dict[str, TrainSettings] = {
-    "ft": TrainSettings(),
-    "ft+kin": TrainSettings(kernels=400, weight_decay=0.03),
-}
+#: Each input set's default settings: the same for both. The random convolutions
+#: (``kernels``) stay an option: with the kinematics' process features latched at the torque
+#: rise they hid that signature from the network (with 400 of them it told a jam from a good
+#: mount at the rise with an AUC of 0.78, without them 0.94); on the F/T channels alone they
+#: never helped. Chosen on the out-of-fold beliefs of the default data's training split and
+#: on 500 held-out simulated pins (seed 777), never on a test set.
+DEFAULT_SETTINGS: dict[str, TrainSettings] = {"ft": TrainSettings(), "ft+kin": TrainSettings()}
 
 
 @dataclass

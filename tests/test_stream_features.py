@@ -17,10 +17,10 @@ from classifiers.stream_features import (
 from classifiers.streaming import INPUTS
 
 
-def _stream() -> np.ndarray:
+def _stream(advancing: int = 6) -> np.ndarray:
     """Blocks of a made-up attempt: 5 still, 3 of backspin (-10 deg each), then forward
-    10 deg a block; the collar advances 0.02 mm a block for the first 6 forward blocks and
-    then stops; the torque rises by 1 N m at the 10th forward block (100 deg)."""
+    10 deg a block; the collar advances 0.02 mm a block for the first ``advancing`` forward
+    blocks and then stops; the torque rises by 1 N m at the 10th forward block (100 deg)."""
     channels = INPUTS["ft+kin"]
     rows = []
     rot, z = 0.0, 300.0
@@ -29,7 +29,7 @@ def _stream() -> np.ndarray:
             rot -= 10.0
         elif k >= 8:
             rot += 10.0
-            if k < 8 + 6:
+            if k < 8 + advancing:
                 z -= 0.02
         row = np.zeros(len(channels))
         row[channels.index("rotz")], row[channels.index("z")] = rot, z
@@ -54,6 +54,24 @@ def test_process_features_read_the_rise_and_the_stopped_advance():
     assert at["since_rise"] * 200 == pytest.approx(29 - 17)
     before = {name: p[8 + 5, j] for j, name in enumerate(bank.process.names)}
     assert before["risen"] == 0.0 and before["rotation_since_advance"] == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize(("advancing", "advance"), [(6, 0.0), (14, 0.04)])
+def test_the_advance_up_to_the_rise_is_latched_there(advancing, advance):
+    """A good mount has stopped advancing when its torque rises (6 blocks); a jam binds while
+    it still advances (14): 2 blocks of 0.02 mm up to the rise."""
+    channels = INPUTS["ft+kin"]
+    f = block_features(_stream(advancing))
+    bank = FilterBank(channels)
+    c = len(channels)
+    p = np.vstack([bank.process.push(row[None, :c], f[:1, :c], slice(None)) for row in f])
+    names = ["advance_before_rise", "rotation_before_rise", "advance_per_degree_before_rise"]
+    cols = [bank.process.names.index(n) for n in names]
+    rise = 8 + 9
+    assert np.all(p[:rise, cols] == 0.0)  # nothing before the rise
+    expected = [advance, 20.0, advance / 20.0]
+    for k in (rise, len(p) - 1):  # at the rise, and latched after it
+        assert p[k, cols] == pytest.approx(expected)
 
 
 def test_only_the_torque_features_without_kinematics():

@@ -122,7 +122,9 @@ class StreamingRuleActor(BatchActor):
     Every environment's new raw samples are recovered from its normalised window (the
     elapsed time tells how many are new); each environment keeps its block sums and its
     filters' state, and the MLP scores every block completed at this step in **one**
-    forward pass for all environments.
+    forward pass for all environments. At an attempt's last sample the belief is the model's
+    end head's verdict on the complete recording, if it has one (as in
+    :func:`~agents.trace_arrays.trace_arrays`).
 
     :param model: the streaming belief model.
     :param temperature: calibration temperature; ``bias``: its class logit offsets.
@@ -152,6 +154,7 @@ class StreamingRuleActor(BatchActor):
         self.steps = np.zeros(n_envs, np.int64)
         self.proba = np.tile(self.model.prior, (n_envs, 1))
         self.cal = apply_temperature(self.proba, self.temperature, self.bias)
+        self.last = np.zeros((n_envs, self.bank.width))  # the bank's outputs of the last block
         self.rule.reset(n_envs)
 
     def __call__(self, envs, observations, masks, fresh, ends):
@@ -197,6 +200,14 @@ class StreamingRuleActor(BatchActor):
                 logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
             self.proba[rows] = torch.softmax(logits.double(), dim=-1).numpy()
             self.cal[rows] = apply_temperature(self.proba[rows], self.temperature, self.bias)
+            self.last[rows] = bank
+        if self.model.end_head is not None and ends.any():
+            rows = envs[ends]
+            end = np.tile(self.model.prior, (len(rows), 1))
+            seen = self.bank.k[rows] > 0
+            if seen.any():
+                end[seen] = self.model.proba_end(self.last[rows[seen]])
+            self.proba[rows], self.cal[rows] = end, end
         t = np.zeros(n_all)
         ready = np.zeros(n_all, bool)
         at_end = np.zeros(n_all, bool)

@@ -73,7 +73,7 @@ FOLDS = 5
 #: Seeds of the retry attempts of each test set's pins.
 RETRY_SEEDS = {"test": 11, "simulated": 12}
 #: Policies that may decide before the end of the recording.
-EARLY = ("threshold", "cost_aware", "lsmc", "rl_ppo", "rl_dqn")
+EARLY = ("threshold", "cost_aware", "lsmc", "cost_aware_jams", "lsmc_jams", "rl_ppo", "rl_dqn")
 
 
 @dataclass
@@ -147,9 +147,9 @@ PROFILES: dict[str, BenchmarkConfig] = {
 
 def calibrate_traces(traces: TraceArrays) -> tuple[TraceArrays, dict]:
     """Bias-corrected temperature scaling fitted on the traces' steps after first contact
-    (each episode weighing 1); the recalibrated traces and the fit."""
-    steps = np.arange(traces.raw.shape[1])[None, :] <= traces.last[:, None]
-    mask = traces.ready & steps
+    whose belief is the network's (each episode weighing 1); the recalibrated traces and the
+    fit."""
+    mask = traces.ready & traces.before_end()
     counts = mask.sum(axis=1)
     keep = counts > 0
     proba = traces.raw[mask]
@@ -269,7 +269,10 @@ def run_benchmark(
             f"beliefs ({inputs}): cross-fitting over {config.folds} folds of {len(fitting)} episodes"
         )
         cf = cross_fit(fitting, inputs, config.folds, config.models[inputs], progress=progress)
-        oof, calibration = calibrate_traces(trace_arrays(fitting, [cf.oof[e.id] for e in fitting]))
+        oof_end = np.array([cf.oof_end[e.id] for e in fitting]) if cf.oof_end else None
+        oof, calibration = calibrate_traces(
+            trace_arrays(fitting, [cf.oof[e.id] for e in fitting], end=oof_end)
+        )
         progress(f"  calibration ({inputs}): temperature {calibration['temperature']:.2f}")
         scored = partial(  # episodes -> the final model's calibrated beliefs
             trace_arrays,

@@ -23,7 +23,10 @@ sample accepts, at the same cost as an early "mounted"): MaskablePPO (sb3-contri
 turns a masked verdict into "wait". With ``actions="halt"`` (MaskablePPO's default here)
 the agent has two actions, wait or abort, and an abort takes the procedure of the lower
 expected cost under the belief (:meth:`BeliefTrajectory.abort_verdict`); DQN keeps the
-environment's four. Rewards are scaled by ``reward_scale``. Every
+environment's four. With ``jams_first`` (:data:`LINE_DEFAULTS`) an abort before the
+recording's last step may only be the jam's, as for the rules of
+:class:`~agents.stopping.JamsFirst`, and a repeated wait stops at that last step, where the
+belief is the end head's verdict and any abort is allowed. Rewards are scaled by ``reward_scale``. Every
 hyperparameter is in :class:`~agents.common.rl_config.RLConfig` (the pin level's values in
 :data:`LINE_DEFAULTS`, :func:`line_config`), saved as ``rl.json`` beside the model, the
 TensorBoard logs and ``learning_curve.png``.
@@ -76,7 +79,7 @@ STOP_COST_UNIT = 4.0
 LINE_DEFAULTS: dict = dict(
     env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory+lsmc", actions="halt",
     total_timesteps=60_000, n_envs=8, stride=STRIDE, window=STRIDE, reward_scale=0.25,
-    action_repeat=10, checkpoint_freq=0, eval_freq=10_000, gamma=1.0, n_steps=256,
+    action_repeat=10, jams_first=True, checkpoint_freq=0, eval_freq=10_000, gamma=1.0, n_steps=256,
     batch_size=256, n_epochs=5, gae_lambda=0.98, ent_coef=0.0, wait_bias=4.0,
     buffer_size=100_000, learning_starts=1000, exploration_final_eps=0.05,
 )  # fmt: skip
@@ -107,6 +110,10 @@ class BeliefTrajectory(gym.Wrapper):
         observation then ends with its regressed cost of stopping now minus its regressed
         cost-to-go, and the first in units of :data:`STOP_COST_UNIT` (both 0 before the
         first contact).
+    :param jams_first: before the recording's last step, allow an abort only as "jammed"
+        (``halt``: only where the cheaper procedure under the belief is the jam's), as
+        :class:`~agents.stopping.JamsFirst` does for the rules; a repeated wait then also
+        stops at the last step, where every abort is allowed.
     """
 
     def __init__(
@@ -117,8 +124,10 @@ class BeliefTrajectory(gym.Wrapper):
         repeat: int = 1,
         halt: bool = False,
         advice: LeastSquaresStopping | None = None,
+        jams_first: bool = False,
     ) -> None:
         super().__init__(env)
+        self.jams_first = jams_first
         if int(repeat) != repeat or repeat < 1:
             raise ValueError(f"repeat must be a positive integer, got {repeat!r}")
         self.repeat = int(repeat)
@@ -196,6 +205,8 @@ class BeliefTrajectory(gym.Wrapper):
             self._follow(info, info["attempt_ended"])
             if action != 0 or n >= self.repeat or terminated or truncated or info["attempt_ended"]:
                 return self._obs(obs), total, terminated, truncated, info
+            if self.jams_first and self.env.unwrapped.at_end:  # its one chance to abort otherwise
+                return self._obs(obs), total, terminated, truncated, info
 
     def action_masks(self) -> np.ndarray:
         """Aborts only from the first contact on, "mounted" never (MaskablePPO's hook).
@@ -206,6 +217,10 @@ class BeliefTrajectory(gym.Wrapper):
         """
         masks = self.env.unwrapped.action_masks()
         masks[1] = False
+        if self.jams_first and not self.env.unwrapped.at_end:
+            masks[2] = False
+            if self.halt and self.abort_verdict() != verdict_action(JAMMED):
+                masks[3] = False
         if self.halt:
             return np.array([True, masks[2] or masks[3]])
         return masks
@@ -219,11 +234,12 @@ def make_line_env(
     repeat: int = 1,
     halt: bool = False,
     advice: LeastSquaresStopping | None = None,
+    jams_first: bool = False,
 ) -> gym.Env:
     """A pin-level replay of ``episodes`` (all of them), seen through the belief trajectory."""
     env = CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=STRIDE,
                              channels="ft", reward_scale=scale)  # fmt: skip
-    return BeliefTrajectory(env, traces, mask, repeat, halt, advice)
+    return BeliefTrajectory(env, traces, mask, repeat, halt, advice, jams_first)
 
 
 class SelectOnValidation(BaseCallback):
@@ -355,7 +371,8 @@ def train(
     def one(i: int):
         def make():
             env = Monitor(make_line_env(episodes, traces, config.reward_scale, mask,
-                                        config.action_repeat, config.actions == "halt", advice),
+                                        config.action_repeat, config.actions == "halt", advice,
+                                        config.jams_first),
                           str(out / f"monitor_{i}"))  # fmt: skip
             env.reset(seed=env_seed + i)
             return env
@@ -477,7 +494,7 @@ def evaluate_agent(
     advice = _advice(config, advice)
     envs = [
         make_line_env(data, traces, 1.0, True, config.action_repeat, config.actions == "halt",
-                      advice)
+                      advice, config.jams_first)
         for _ in range(min(n_envs, len(traces)))
     ]  # fmt: skip
 

@@ -7,8 +7,12 @@ blocks. :func:`trace_arrays` lays the beliefs of a whole set of episodes out on 
 (episodes x steps), with what an environment would report at each step: the elapsed
 time, whether the first contact has been seen (:attr:`CollarScrewEnv.in_contact
 <collar_gym.envs.collar_screw.CollarScrewEnv.in_contact>`'s rule) and whether it is the
-recording's last sample. The rules of :mod:`agents.stopping` are fitted and scored on
-these arrays; :mod:`agents.batched` plays the same rules through the environments.
+recording's last sample. At that last step, where the model has an end head
+(:meth:`StreamingBeliefModel.beliefs <classifiers.streaming.StreamingBeliefModel.beliefs>`),
+the belief is the end head's verdict on the complete recording, in :attr:`TraceArrays.raw`
+and, as it is (the calibration is the network's), in :attr:`TraceArrays.cal`. The rules
+of :mod:`agents.stopping` are fitted and scored on these arrays; :mod:`agents.batched`
+plays the same rules through the environments.
 """
 
 from __future__ import annotations
@@ -46,6 +50,9 @@ class TraceArrays:
     :param last: (N,) the index of each episode's last step.
     :param duration: (N,) seconds of each recording.
     :param onset: (N,) jam onset in elapsed seconds (NaN: none or unknown).
+    :param end: (N, 3) the end head's verdicts, the belief from each episode's last step on
+        in ``raw`` and ``cal`` alike (None: no end head; the last step's belief is the
+        network's, calibrated as every step's).
     """
 
     ids: list[str]
@@ -57,6 +64,7 @@ class TraceArrays:
     last: np.ndarray
     duration: np.ndarray
     onset: np.ndarray
+    end: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -67,11 +75,29 @@ class TraceArrays:
         return TraceArrays(
             [self.ids[j] for j in i], self.labels[i], self.raw[i], self.cal[i], self.times[i],
             self.ready[i], self.last[i], self.duration[i], self.onset[i],
+            None if self.end is None else self.end[i],
         )  # fmt: skip
 
     def recalibrate(self, temperature: float, bias: np.ndarray | None) -> TraceArrays:
-        """The same traces with another calibration of :attr:`raw`."""
-        return replace(self, cal=apply_temperature(self.raw, temperature, bias))
+        """The same traces with another calibration of :attr:`raw` (the end head's verdicts
+        kept as they are)."""
+        return replace(self, cal=_with_end(apply_temperature(self.raw, temperature, bias),
+                                           self.last, self.end))  # fmt: skip
+
+    def before_end(self) -> np.ndarray:
+        """(N, S) the steps whose belief is the network's: up to the last step, or before it
+        where the last step holds the end head's verdict."""
+        steps = np.arange(self.raw.shape[1])[None, :]
+        last = self.last[:, None]
+        return steps <= last if self.end is None else steps < last
+
+
+def _with_end(proba: np.ndarray, last: np.ndarray, end: np.ndarray | None) -> np.ndarray:
+    """``proba`` (N, S, 3) with ``end`` (N, 3) from each episode's last step on (in place)."""
+    if end is not None:
+        after = np.arange(proba.shape[1])[None, :] >= last[:, None]
+        proba[after] = np.repeat(end, after.sum(axis=1), axis=0)
+    return proba
 
 
 def trace_arrays(
@@ -80,6 +106,7 @@ def trace_arrays(
     model: StreamingBeliefModel | None = None,
     temperature: float = 1.0,
     bias: np.ndarray | None = None,
+    end: np.ndarray | None = None,
 ) -> TraceArrays:
     """Lay beliefs out on the step grid.
 
@@ -88,12 +115,14 @@ def trace_arrays(
     :param model: the streaming model that scores the episodes when ``blocks`` is None.
     :param temperature: the calibration's temperature.
     :param bias: the calibration's class logit offsets.
+    :param end: with ``blocks``, the end head's (N, 3) verdicts (out-of-fold ones, say;
+        None: none); else ``model``'s, if it has an end head.
     """
     episodes = list(episodes)
     if blocks is None:
         if model is None:
             raise ValueError("trace_arrays needs beliefs or a model to compute them")
-        blocks = model.proba_blocks(episode_streams(episodes, model.channels))
+        blocks, end = model.beliefs(episode_streams(episodes, model.channels))
     grids = [step_samples(len(e)) for e in episodes]
     n, s = len(episodes), max(len(g) for g in grids)
     raw = np.tile(np.full(3, 1 / 3), (n, s, 1))
@@ -113,10 +142,13 @@ def trace_arrays(
         ready[i, len(g) :] = ready[i, len(g) - 1]
         if e.events.get("jam_onset") is not None:
             onset[i] = e.events["jam_onset"] - t0
+    if end is not None:
+        end = np.asarray(end, dtype=np.float64).reshape(n, 3)
+        _with_end(raw, last, end)
     return TraceArrays(
         [e.id for e in episodes], np.array([e.label for e in episodes]), raw,
-        apply_temperature(raw, temperature, bias), times, ready, last,
-        np.array([e.duration for e in episodes]), onset,
+        _with_end(apply_temperature(raw, temperature, bias), last, end), times, ready, last,
+        np.array([e.duration for e in episodes]), onset, end,
     )  # fmt: skip
 
 
@@ -132,9 +164,13 @@ def concat_traces(parts: Sequence[TraceArrays]) -> TraceArrays:
             for a in arrays
         ])  # fmt: skip
 
+    ends = {p.end is None for p in parts}
+    if len(ends) > 1:
+        raise ValueError("traces with and without the end head's verdicts cannot be joined")
     return TraceArrays(
         [i for p in parts for i in p.ids], np.concatenate([p.labels for p in parts]),
         stacked("raw"), stacked("cal"), stacked("times"), stacked("ready"),
         np.concatenate([p.last for p in parts]), np.concatenate([p.duration for p in parts]),
         np.concatenate([p.onset for p in parts]),
+        None if parts[0].end is None else np.concatenate([p.end for p in parts]),
     )  # fmt: skip

@@ -28,7 +28,17 @@ tails), into the class probabilities after every block, so:
   and keeps each episode's beliefs from the model that did not see it (out-of-fold
   beliefs for every training episode), plus a final model on the whole split: the
   calibration and the stopping rules are fitted on the out-of-fold beliefs
-  (:mod:`agents.streaming`).
+  (:mod:`agents.streaming`);
+- **the end of the recording**: a belief after a block cannot know that no block will
+  follow, yet once the robot's program has ended the whole attempt is seen, and what the
+  last blocks show means more (a collar that stopped advancing has seated, not paused). An
+  end head (:class:`~sklearn.ensemble.HistGradientBoostingClassifier` on the same bank
+  outputs at each training episode's last complete block, ``TrainSettings.end_iterations``)
+  gives the verdict on a complete recording: :meth:`StreamingBeliefModel.beliefs` and
+  :meth:`StreamingScorer.end` return it, cross-fitted like the beliefs. It is a boosted
+  model because on the default data's 383 training episodes an MLP on those rows told the
+  outcomes apart no better than the per-block network (the benchmark notes hold the
+  figures).
 
 Inputs (:data:`INPUTS`): ``"ft"`` the paper's force/torque channels, ``"ft+kin"`` those
 and the robot's kinematics (``z``, ``rotz``).
@@ -44,6 +54,7 @@ from functools import cached_property
 import numpy as np
 import torch
 import torch.nn.functional as F
+from sklearn.ensemble import HistGradientBoostingClassifier
 from sklearn.model_selection import StratifiedKFold
 from torch import nn
 
@@ -105,6 +116,9 @@ class TrainSettings:
     :param kernels: random causal convolutions of the block means the network also reads
         (:class:`~classifiers.random_convolutions.RandomConvolutions`; 0: none).
     :param kernel_seed: the convolutions' draws.
+    :param end_iterations: boosting iterations of the end head (see the module docstring;
+        0: none, the belief at a recording's end is the network's after its last block).
+    :param end_learning_rate: the end head's learning rate.
 
     The defaults of ``dropout``, ``clip`` and ``risen_weight`` were chosen on the
     out-of-fold beliefs of the default data's training split, never on a test set; each
@@ -125,6 +139,8 @@ class TrainSettings:
     risen_weight: float = 4.0
     kernels: int = 0
     kernel_seed: int = 0
+    end_iterations: int = 200
+    end_learning_rate: float = 0.05
 
 
 #: Each input set's default settings: the same for both. The random convolutions
@@ -148,6 +164,8 @@ class StreamingBeliefModel:
     :param prior: (3,) training class frequencies: the belief before the first complete block.
     :param settings: how it was trained.
     :param convolutions: the fitted random convolutions it reads (None: ``settings.kernels`` 0).
+    :param end_head: the verdict on a complete recording from the bank outputs the network
+        reads at its last complete block, unstandardised (None: ``settings.end_iterations`` 0).
     """
 
     net: BeliefNet
@@ -158,6 +176,7 @@ class StreamingBeliefModel:
     prior: np.ndarray
     settings: TrainSettings = field(default_factory=TrainSettings)
     convolutions: RandomConvolutions | None = None
+    end_head: HistGradientBoostingClassifier | None = None
 
     def normalise(self, bank: np.ndarray) -> np.ndarray:
         """The network's inputs (..., D), float32, from filter-bank outputs (..., width):
@@ -177,23 +196,47 @@ class StreamingBeliefModel:
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
         row ``k`` is the belief after ``k`` complete blocks (row 0: the prior)."""
+        return self.beliefs(streams)[0]
+
+    def beliefs(self, streams: Sequence[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray | None]:
+        """:meth:`proba_blocks` and, with an end head, each stream's verdict (n, 3) as a
+        complete recording (:meth:`proba_end`); else None."""
         features = [block_features(s) for s in streams]
         lengths = [len(f) for f in features]
         # column-major, the layout the network's inputs have always had (a layout of its own
         # would move the forward's last bits)
         x = np.empty((sum(lengths), len(self.columns)), np.float32, order="F")
+        last = np.zeros((len(streams), self.bank(0).width))
         start = 0
-        for output in filter_bank_outputs(features, self.channels, self.convolutions):
+        for i, output in enumerate(filter_bank_outputs(features, self.channels, self.convolutions)):
             x[start : start + len(output)] = self.normalise(output)
             start += len(output)
+            if len(output):
+                last[i] = output[-1]
         with torch.no_grad():
             logits = self.net(torch.from_numpy(x))
         proba = torch.softmax(logits.double(), dim=-1).numpy()
         bounds = np.cumsum([0] + lengths)
-        return [
+        blocks = [
             np.vstack([self.prior, proba[a:b]])
             for a, b in zip(bounds[:-1], bounds[1:], strict=True)
         ]
+        if self.end_head is None:
+            return blocks, None
+        ends = np.tile(self.prior, (len(streams), 1))
+        seen = np.array(lengths) > 0
+        if seen.any():
+            ends[seen] = self.proba_end(last[seen])
+        return blocks, ends
+
+    def proba_end(self, bank: np.ndarray) -> np.ndarray:
+        """The end head's class probabilities (m, 3) of recordings whose last complete block
+        gave the filter-bank outputs ``bank`` (m, width)."""
+        if self.end_head is None:
+            raise ValueError("this model has no end head (settings.end_iterations 0)")
+        proba = np.zeros((len(bank), len(CLASSES)))
+        proba[:, self.end_head.classes_] = self.end_head.predict_proba(bank[:, self.columns])
+        return proba
 
     def scorer(self) -> StreamingScorer:
         """A fresh online scorer of this model."""
@@ -254,6 +297,12 @@ def train_model(
         raise ValueError("no training episodes")
     labels = np.array([e.label for e in episodes])
     features = [block_features(s) for s in episode_streams(episodes, channels)]
+    if settings.end_iterations and not all(len(f) for f in features):
+        short = next(e.id for e, f in zip(episodes, features, strict=True) if not len(f))
+        raise ValueError(
+            f"episode {short!r} is shorter than one block ({BLOCK} samples): the end head "
+            "needs every training recording's last block (or end_iterations 0)"
+        )
     convolutions = (
         RandomConvolutions.fit([relative_means(f) for f in features], settings.kernels,
                                settings.kernel_seed)
@@ -270,6 +319,7 @@ def train_model(
         stacked[start : start + len(output)] = output[:, columns]
         risen_flags.append(output[:, risen].copy())  # a view would keep the whole output
         start += len(output)
+    ends = stacked[np.cumsum(lengths) - 1] if settings.end_iterations else None
     mean = stacked.mean(axis=0)
     # column by column (each column is contiguous): no full-size temporary
     std = np.concatenate([stacked[:, j : j + 1].std(axis=0) for j in range(len(columns))]) + 1e-6
@@ -313,8 +363,14 @@ def train_model(
                     f"loss {loss.item():.3f}"
                 )
     net.eval()
+    end_head = None
+    if ends is not None:
+        end_head = HistGradientBoostingClassifier(
+            max_iter=settings.end_iterations, learning_rate=settings.end_learning_rate,
+            early_stopping=False, random_state=settings.seed,
+        ).fit(ends, labels)  # fmt: skip
     return StreamingBeliefModel(
-        net, inputs, channels, mean, std, prior, copy.copy(settings), convolutions
+        net, inputs, channels, mean, std, prior, copy.copy(settings), convolutions, end_head
     )
 
 
@@ -325,11 +381,14 @@ class CrossFit:
     :param model: trained on every training episode (what is deployed).
     :param oof: episode id -> (blocks + 1, 3) beliefs from the fold model that did not see it.
     :param folds: the number of folds.
+    :param oof_end: episode id -> (3,) that fold model's end-head verdict (empty without an
+        end head).
     """
 
     model: StreamingBeliefModel
     oof: dict[str, np.ndarray]
     folds: int
+    oof_end: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def cross_fit(
@@ -357,19 +416,21 @@ def cross_fit(
             f"got {np.bincount(labels, minlength=len(CLASSES)).tolist()}"
         )
     oof: dict[str, np.ndarray] = {}
+    oof_end: dict[str, np.ndarray] = {}
     splitter = StratifiedKFold(folds, shuffle=True, random_state=seed)
     for k, (fit_idx, held_idx) in enumerate(splitter.split(np.zeros(len(labels)), labels)):
         if progress is not None:
             progress(f"  cross-fitting ({inputs}): fold {k + 1}/{folds} ({len(fit_idx)} episodes)")
         model = train_model([episodes[i] for i in fit_idx], inputs, settings)
         held = [episodes[i] for i in held_idx]
-        for e, p in zip(
-            held, model.proba_blocks(episode_streams(held, model.channels)), strict=True
-        ):
+        blocks, ends = model.beliefs(episode_streams(held, model.channels))
+        for j, (e, p) in enumerate(zip(held, blocks, strict=True)):
             oof[e.id] = p
+            if ends is not None:
+                oof_end[e.id] = ends[j]
     if progress is not None:
         progress(f"  final streaming model ({inputs}) on all {len(episodes)} episodes")
-    return CrossFit(train_model(episodes, inputs, settings), oof, folds)
+    return CrossFit(train_model(episodes, inputs, settings), oof, folds, oof_end)
 
 
 class StreamingScorer:
@@ -395,6 +456,7 @@ class StreamingScorer:
         self._filled = 0
         self._first: np.ndarray | None = None
         self._bank.reset()
+        self._last: np.ndarray | None = None  # the bank's outputs of the last complete block
         self.blocks = 0
         self.proba = np.asarray(self.model.prior, dtype=np.float64)
 
@@ -418,12 +480,23 @@ class StreamingScorer:
                 self._step()
         return self.proba
 
+    def end(self) -> np.ndarray | None:
+        """The end head's verdict (3,) on the stream seen so far as a complete recording
+        (the prior before a complete block); None without an end head. Ask it once the
+        recording has ended: a partial last block is not read, as in the batch path."""
+        if self.model.end_head is None:
+            return None
+        if self._last is None:
+            return np.asarray(self.model.prior, dtype=np.float64)
+        return self.model.proba_end(self._last[None])[0]
+
     def _step(self) -> None:
         mean = self._sum / BLOCK
         std = np.sqrt(np.maximum(self._sq / BLOCK - mean**2, 0.0))
         if self._first is None:
             self._first = mean
         bank = self._bank.push(np.concatenate([mean, std, mean - self._first])[None])[0]
+        self._last = bank
         with torch.no_grad():
             logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
         self.proba = torch.softmax(logits.double(), dim=-1).numpy()

@@ -28,6 +28,7 @@ from agents.stopping.lsmc import N_FEATURES
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
 from collar_gym.data import CLASSES, PHASES, Dataset
+from collar_gym.envs.actions import verdict_action
 from tests.conftest import make_episode
 
 OUTCOMES = ["mounted"] * 18 + ["not_mounted"] * 8 + ["jammed"] * 4
@@ -283,6 +284,38 @@ def test_halt_actions_abort_with_the_cheaper_procedure_under_the_belief(bench_da
     cheaper = 1 if belief @ costs[:, 1] <= belief @ costs[:, 2] else 2  # class index
     _, _, _, _, info = env.step(1)
     assert info["attempt_ended"] and info["verdict"] == CLASSES[cheaper]
+
+
+def test_jams_first_allows_early_aborts_only_as_jammed(bench_data):
+    data, _ = bench_data
+    model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    traces = trace_arrays(list(data), model=model)
+    traces.cal[::2] = [0.05, 0.9, 0.05]  # half the episodes: "not mounted" the cheaper abort
+    jam = verdict_action(2)
+    for halt in (True, False):
+        env = make_line_env(data, traces, 1.0, mask=False, halt=halt, jams_first=True)
+        free = make_line_env(data, traces, 1.0, mask=False, halt=halt)
+        seen = set()
+        for seed in range(len(data)):
+            env.reset(seed=seed)
+            free.reset(seed=seed)
+            while True:
+                masks, unmasked = env.action_masks(), free.action_masks()
+                if env.unwrapped.at_end:
+                    assert masks.tolist() == unmasked.tolist()  # the end: every abort
+                    break
+                if halt:
+                    expected = unmasked[1] and env.abort_verdict() == jam
+                    assert masks.tolist() == [True, expected]
+                    seen.add(bool(expected) if unmasked[1] else None)
+                else:
+                    assert not masks[2] and masks[3] == unmasked[3]
+                env.step(0)
+                free.step(0)
+        if halt:
+            assert {True, False} <= seen  # both sides of the belief's abort procedure seen
+    with pytest.raises(ValueError, match="jams_first: CollarScrew-v0"):
+        RLConfig(jams_first=True)
 
 
 def test_validation_needs_a_held_out_pin(tmp_path, bench_data):

@@ -15,8 +15,10 @@ from agents.stopping import (
     AlwaysMounted,
     CostAware,
     Formulation,
+    JamsFirst,
     Oracle,
     OracleAtEnd,
+    Scheduled,
     Threshold,
     decide,
     decision_times,
@@ -26,7 +28,6 @@ from agents.stopping import (
 from agents.trace_arrays import STRIDE, step_samples, trace_arrays
 from classifiers.streaming import TrainSettings, train_model
 from collar_gym.costs import DEFAULT_LINE_COSTS
-from collar_gym.data import SAMPLE_PERIOD
 from collar_gym.envs import retry_plan
 
 FAST = TrainSettings(epochs=2, hidden=8, batch=64)
@@ -65,6 +66,18 @@ def test_rules_decide_where_they_should(traces):
     # a threshold nobody reaches: the Bayes verdict at the end
     steps, _ = decide(Threshold(Formulation(), 1.0, 1), traces)
     assert (steps == traces.last).all()
+
+
+def test_jams_first_commits_early_only_jams_and_the_rest_at_the_end(traces):
+    three = traces.subset([0, 1, 2])
+    scheduled = Scheduled(steps=np.array([2, 2, 2]), verdicts=np.array([0, 1, 2]))
+    wrapped = JamsFirst(scheduled)
+    assert wrapped.name == "scheduled_jams"
+    steps, verdicts = decide(wrapped, three)
+    assert verdicts.tolist() == [0, 1, 2]  # the rule's verdicts, ...
+    assert steps.tolist() == [three.last[0], three.last[1], 2]  # ... all but the jam at the end
+    steps, _ = decide(JamsFirst(scheduled, early=(0, 2)), three)
+    assert steps.tolist() == [2, three.last[1], 2]
 
 
 def test_pin_costs_by_hand(traces):
@@ -151,7 +164,7 @@ def test_trace_costs_equal_the_environment_costs(small_dataset, traces):
     assert played.manual_rework.tolist() == traced.manual_rework.tolist()
     assert [f["verdict"] for f in first] == verdicts.tolist()
     assert [f["step"] for f in first] == steps.tolist()
-    assert first[0]["time"] == pytest.approx(steps[0] * STRIDE * SAMPLE_PERIOD)
+    assert np.allclose([f["time"] for f in first], decision_times(traces, steps))
 
 
 def test_pins_are_played_on_one_torch_thread_and_the_threads_restored(small_dataset, traces):
@@ -187,7 +200,7 @@ def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset,
     seed = 2
     plan_ids = retry_plan(traces.ids, seed)
     pins = [(e, plan_ids[i]) for i, e in enumerate(traces.ids)]
-    for name in ("threshold", "lsmc", "full_length"):
+    for name in ("threshold", "lsmc", "lsmc_jams", "full_length"):
         rule = fitted.rules[name]
         envs = [CollarScrewLineEnv(dataset=small_dataset, split="all", stride=STRIDE, window=32,
                                    channels=model.channels) for _ in range(5)]  # fmt: skip
@@ -241,3 +254,46 @@ def test_lsmc_features_have_the_width_of_the_rules_coefficients():
     rule = LeastSquaresStopping()  # all-zero coefficients: stopping costs what waiting does
     out = rule.step(np.zeros(2, np.int64), cal, cal, t, np.array([True, False]), np.zeros(2, bool))
     assert out[0] != WAIT and out[1] == WAIT  # the first may stop, the second has no contact yet
+
+
+def test_the_last_step_holds_the_end_heads_verdict_on_every_path(small_dataset):
+    """Traces, the one-at-a-time policies and the calibration treat the last step alike."""
+    import gymnasium as gym
+
+    from agents.benchmark import calibrate_traces
+    from agents.common import Belief
+    from agents.evaluation import run_policy
+    from agents.policies.baselines import FullLengthPolicy
+    from agents.stopping import FullLength
+    from agents.trace_arrays import concat_traces
+    from classifiers.streaming import episode_streams
+
+    model = train_model(small_dataset, "ft", FAST)
+    episodes = list(small_dataset)
+    blocks, ends = model.beliefs(episode_streams(episodes, model.channels))
+    traces = trace_arrays(episodes, model=model, temperature=0.5)
+    network = trace_arrays(episodes, blocks, temperature=0.5)  # no end head's verdicts
+    assert network.end is None and np.array_equal(traces.end, ends)
+    for i, last in enumerate(traces.last):
+        assert (traces.raw[i, last:] == ends[i]).all() and (traces.cal[i, last:] == ends[i]).all()
+        assert np.array_equal(traces.cal[i, :last], network.cal[i, :last])
+    assert not np.allclose(traces.cal[np.arange(len(episodes)), traces.last],
+                           network.cal[np.arange(len(episodes)), network.last])  # fmt: skip
+    hotter = traces.recalibrate(2.0, None)
+    assert np.array_equal(hotter.cal[np.arange(len(episodes)), traces.last], ends)
+    # the calibration is the network's: the end head's verdicts take no part in its fit
+    moved = replace(traces, end=np.roll(ends, 1, axis=0))
+    moved = replace(moved, raw=moved.raw.copy())
+    for i, last in enumerate(traces.last):
+        moved.raw[i, last:] = moved.end[i]
+    assert calibrate_traces(moved)[1] == calibrate_traces(traces)[1]
+    assert calibrate_traces(network)[1] != calibrate_traces(traces)[1]
+    with pytest.raises(ValueError, match="with and without the end head"):
+        concat_traces([traces, network])
+    # one episode at a time, the full-length verdict is the end head's, as along the traces
+    env = gym.make("CollarScrew-v0", dataset=small_dataset, split="all", stride=STRIDE,
+                   window=32, channels=model.channels)  # fmt: skip
+    results = run_policy(env, FullLengthPolicy(Belief(model.scorer)))
+    env.close()
+    verdicts = decide(FullLength(), traces)[1]
+    assert [r.verdict for r in results] == verdicts.tolist() == ends.argmax(axis=1).tolist()

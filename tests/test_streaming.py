@@ -100,3 +100,55 @@ def test_the_risen_column_is_the_latched_torque_rise(small_dataset):
     risen = [o[:, bank.column("risen")] for o in outputs]
     assert all(set(np.unique(r)) <= {0.0, 1.0} and np.all(np.diff(r) >= 0) for r in risen)
     assert any(r.max() == 1.0 for r in risen) and any(r[0] == 0.0 for r in risen)
+
+
+def test_the_end_head_gives_the_verdict_on_the_complete_recording(small_dataset):
+    model = train_model(small_dataset, "ft+kin", FAST)
+    assert model.end_head is not None
+    streams = episode_streams(small_dataset, model.channels)
+    blocks, ends = model.beliefs(streams)
+    assert ends.shape == (len(streams), 3) and np.allclose(ends.sum(axis=1), 1.0)
+    assert all(
+        np.array_equal(a, b) for a, b in zip(blocks, model.proba_blocks(streams), strict=True)
+    )
+    # what the end head fits: the bank outputs the network reads at each last block
+    last = np.array([o[-1] for o in filter_bank(
+        [block_features(s) for s in streams], model.channels)])  # fmt: skip
+    assert np.allclose(ends, model.proba_end(last))
+    assert not np.allclose(ends, np.array([b[-1] for b in blocks]))  # not the network's
+    scorer = model.scorer()
+    assert np.array_equal(scorer.end(), model.prior)  # no complete block yet
+    for i in (0, 4, 20):  # online, in random chunks, it ends on the same verdict
+        scorer.reset()
+        rng, seen = np.random.default_rng(i), 0
+        while seen < len(streams[i]):
+            n = int(rng.integers(1, 40))
+            scorer.update(streams[i][seen : seen + n])
+            seen += n
+        assert np.allclose(scorer.end(), ends[i])
+    bare = train_model(small_dataset, "ft+kin", replace(FAST, end_iterations=0))
+    assert bare.end_head is None and bare.scorer().end() is None
+    assert bare.beliefs(streams[:2])[1] is None
+    with pytest.raises(ValueError, match="no end head"):
+        bare.proba_end(last[:2])
+
+
+def test_the_end_head_needs_every_training_recording_to_hold_a_block(small_dataset):
+    e = small_dataset[2]
+    cut = slice(0, BLOCK - 1)
+    short = replace(e, id="short", signals=e.signals[cut], time=e.time[cut],
+                    phases=None if e.phases is None else e.phases[cut])  # fmt: skip
+    episodes = [*small_dataset, short]
+    with pytest.raises(ValueError, match="episode 'short' is shorter than one block"):
+        train_model(episodes, "ft", FAST)
+    assert train_model(episodes, "ft", replace(FAST, end_iterations=0)).end_head is None
+
+
+def test_cross_fit_gives_out_of_fold_end_verdicts(small_dataset):
+    fitted = cross_fit(small_dataset, "ft", folds=3, settings=FAST)
+    assert sorted(fitted.oof_end) == sorted(small_dataset.ids)
+    streams = episode_streams(small_dataset, fitted.model.channels)
+    in_sample = fitted.model.beliefs(streams)[1]
+    oof = np.array([fitted.oof_end[e.id] for e in small_dataset])
+    assert oof.shape == in_sample.shape and not np.allclose(oof, in_sample)
+    assert cross_fit(small_dataset, "ft", 3, replace(FAST, end_iterations=0)).oof_end == {}

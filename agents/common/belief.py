@@ -8,7 +8,9 @@ is one; anything with these two methods is another.
 :class:`Belief` feeds one scorer per environment and caches what it returns by the
 stream's running hash: the same prefix of the same episode is scored once, however
 many policies, threshold sweeps or RL epochs look at it. It also applies the
-calibration fitted by :mod:`agents.calibration`.
+calibration fitted by :mod:`agents.calibration`. Once the recording has ended,
+:meth:`Belief.final` gives the scorer's verdict on the complete recording where the scorer
+has one (``end()``: :class:`classifiers.streaming.StreamingScorer`'s end head).
 """
 
 from __future__ import annotations
@@ -71,6 +73,7 @@ class Belief:
         self.temperature = float(temperature)
         self.bias = None if bias is None else np.asarray(bias, dtype=np.float64)
         self._cache: dict[bytes, tuple[np.ndarray, bool]] = {}
+        self._ends: dict[bytes, tuple[np.ndarray | None]] = {}  # final(), by the same key
 
     def raw(self, state: StreamState) -> np.ndarray:
         """The scorer's probabilities (uncalibrated) of the stream in ``state``.
@@ -94,6 +97,12 @@ class Belief:
         hit = self._cache.get(state.digest)
         if hit is not None:
             return hit
+        scorer, proba = self._fed(state)
+        self._cache[state.digest] = hit = (proba, bool(getattr(scorer, "ready", True)))
+        return hit
+
+    def _fed(self, state: StreamState) -> tuple[Scorer, np.ndarray]:
+        """The state's scorer, fed the rows it has not seen yet, and what it returned."""
         memory = state.memory
         scorer = memory.get("scorer")
         if scorer is None:
@@ -103,8 +112,21 @@ class Belief:
         stream = state.stream()
         proba = np.asarray(scorer.update(stream[memory["fed"] :]), dtype=np.float64).reshape(-1)
         memory["fed"] = len(stream)
-        self._cache[state.digest] = hit = (proba, bool(getattr(scorer, "ready", True)))
-        return hit
+        return scorer, proba
+
+    def final(self, state: StreamState, raw: bool = False) -> np.ndarray:
+        """The belief (3,) on the stream in ``state`` as a complete recording: the scorer's
+        ``end()`` verdict where it gives one (the end head's own probabilities, which the
+        calibration does not touch), else the calibrated belief (``raw``: the scorer's)."""
+        proba = self.raw(state) if raw else self(state)
+        hit = self._ends.get(state.digest)
+        if hit is None:
+            scorer = state.memory.get("scorer")
+            if scorer is None or state.memory["fed"] != len(state.stream()):  # a cache hit
+                scorer = self._fed(state)[0]
+            end = getattr(scorer, "end", None)
+            self._ends[state.digest] = hit = (None if end is None else end(),)
+        return proba if hit[0] is None else np.asarray(hit[0], dtype=np.float64).reshape(-1)
 
     def __call__(self, state: StreamState) -> np.ndarray:
         """Calibrated probabilities (3,) of the stream so far."""

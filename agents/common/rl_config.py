@@ -68,6 +68,8 @@ class RLConfig:
     :param action_repeat: environment steps one "wait" of the agent covers (``CollarScrewLine-v0``
         only; 1 elsewhere): the agent decides every ``action_repeat`` belief steps, so that
         waiting one decision longer changes the pin's cost enough to be learnt.
+    :param jams_first: abort before the recording's last step only as "jammed"
+        (``CollarScrewLine-v0`` only; :class:`agents.rl_line.BeliefTrajectory`).
     :param checkpoint_freq: environment steps between checkpoints (0: none).
     :param eval_freq: environment steps between evaluations of the deterministic policy on
         held-out validation pins, keeping the best model (``CollarScrewLine-v0`` only; 0:
@@ -111,6 +113,7 @@ class RLConfig:
     window: int = 64
     reward_scale: float = 1.0
     action_repeat: int = 1
+    jams_first: bool = False
     checkpoint_freq: int = 10_000
     eval_freq: int = 0
     validation_fraction: float = 0.2
@@ -183,6 +186,8 @@ class RLConfig:
                 f"action_repeat {self.action_repeat}, eval_freq {self.eval_freq}: CollarScrew-v0's "
                 "agents decide every step (1) and keep their last model (0)"
             )
+        if self.env_id == "CollarScrew-v0" and self.jams_first:
+            raise ValueError("jams_first: CollarScrew-v0's agents take every verdict (False)")
         if self.env_id == "CollarScrew-v0" and self.reward_scale != 1.0:
             raise ValueError(
                 f"reward_scale {self.reward_scale}: CollarScrew-v0 pays its costs unscaled (1)"

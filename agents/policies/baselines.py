@@ -47,8 +47,8 @@ class FullLengthPolicy(VerdictPolicy):
         if not is_last_step(self.env, index):
             return WAIT
         if self.costs is None:
-            return verdict_action(int(np.argmax(self.belief.raw(state))))
-        return verdict_action(int(bayes_verdict(self.belief(state), self.costs)[0]))
+            return verdict_action(int(np.argmax(self.belief.final(state, raw=True))))
+        return verdict_action(int(bayes_verdict(self.belief.final(state), self.costs)[0]))
 
 
 class AlwaysMountedPolicy(VerdictPolicy):

@@ -152,10 +152,11 @@ class CostAwarePolicy(VerdictPolicy):
         super().__init__(env)
 
     def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
-        proba = self.belief(state)
+        last = self.env is not None and is_last_step(self.env, index)
+        proba = self.belief.final(state) if last else self.belief(state)
         verdict, now = bayes_verdict(proba, self.waiting.costs)
         if self.belief.ready(state) and now <= self.waiting.expected(elapsed, proba):
             return verdict_action(int(verdict))
-        if self.decide_at_end and self.env is not None and is_last_step(self.env, index):
+        if self.decide_at_end and last:
             return verdict_action(int(verdict))
         return WAIT

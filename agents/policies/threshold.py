@@ -7,7 +7,8 @@ the policy commits that class; never on a belief that rests on no evidence yet
 (:meth:`~agents.common.belief.Belief.ready`: before the first contact the online scorer
 returns the training priors). Bound to an environment it can also see the end of the
 recording (:mod:`agents.common.env_access`); then it commits the classifier's verdict
-on the whole recording instead of letting the end count as "mounted".
+on the whole recording (:meth:`~agents.common.belief.Belief.final`) instead of letting the
+end count as "mounted".
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ class ThresholdPolicy(VerdictPolicy):
         super().__init__(env)
 
     def act(self, state: StreamState, new_rows: np.ndarray, elapsed: float, index: int) -> int:
-        proba = self.belief(state)
+        last = self.env is not None and is_last_step(self.env, index)
+        proba = self.belief.final(state) if last else self.belief(state)
         top = int(np.argmax(proba))
         memory = state.memory
         if proba[top] >= self.threshold and memory.get("top") == top:
@@ -63,6 +65,6 @@ class ThresholdPolicy(VerdictPolicy):
             memory["top"], memory["run"] = top, int(proba[top] >= self.threshold)
         if memory["run"] >= self.k and elapsed >= self.min_elapsed and self.belief.ready(state):
             return verdict_action(top)
-        if self.decide_at_end and self.env is not None and is_last_step(self.env, index):
+        if self.decide_at_end and last:
             return verdict_action(top)
         return WAIT

@@ -29,6 +29,9 @@ at the recording's end if still waiting), one module per family:
   (Longstaff & Schwartz, 2001): backwards in time, the realised cost-to-go under the rule
   found so far is regressed on features of the belief and the time, and so is the cost of
   stopping now; stop where the second is below the first (:func:`fit_lsmc`);
+- :class:`JamsFirst` (:mod:`~agents.stopping.jams_first`): a fitted rule whose only early
+  verdict is "jammed", every other one waiting for the recording's end (``cost_aware_jams``,
+  ``lsmc_jams``);
 - baselines (:mod:`~agents.stopping.baselines`): :class:`FullLength` (the model's verdict
   at the recording's end, or the Bayes verdict there), :class:`AlwaysMounted`,
   :class:`AbortAtContact` (the better abort verdict at the first contact, chosen on the
@@ -58,6 +61,7 @@ from agents.stopping.cost_aware import (
 )
 from agents.stopping.fitting import FIT_SEED, FittedRules, fit_retry_value, fit_rules
 from agents.stopping.formulation import Formulation, PinPlay, realised_grid, retry_positions
+from agents.stopping.jams_first import JamsFirst
 from agents.stopping.lsmc import LeastSquaresStopping, fit_lsmc, lsmc_features
 from agents.stopping.rule import WAIT, Rule, decide, decision_times, mean_pin_cost
 from agents.stopping.threshold import KS, THRESHOLDS, Threshold, fit_threshold
@@ -76,6 +80,7 @@ __all__ = [
     "FittedRules",
     "Formulation",
     "FullLength",
+    "JamsFirst",
     "LeastSquaresStopping",
     "Oracle",
     "OracleAtEnd",

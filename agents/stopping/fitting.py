@@ -9,6 +9,7 @@ import numpy as np
 from agents.stopping.baselines import AlwaysMounted, FullLength, fit_abort_at_contact
 from agents.stopping.cost_aware import fit_cost_aware
 from agents.stopping.formulation import Formulation, retry_positions
+from agents.stopping.jams_first import JamsFirst
 from agents.stopping.lsmc import fit_lsmc
 from agents.stopping.rule import Rule, mean_pin_cost
 from agents.stopping.threshold import fit_threshold
@@ -63,6 +64,8 @@ def fit_rules(traces: TraceArrays, formulation: Formulation, seed: int = FIT_SEE
         "threshold": threshold,
         "cost_aware": cost_aware,
         "lsmc": lsmc,
+        "cost_aware_jams": JamsFirst(cost_aware),
+        "lsmc_jams": JamsFirst(lsmc),
         "full_length": FullLength(),
         "full_length_bayes": FullLength(formulation),
         "always_mounted": AlwaysMounted(),

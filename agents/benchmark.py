@@ -9,15 +9,16 @@ Protocol :data:`PROTOCOL_VERSION`:
    :data:`FRESH_SEED`, cached like the default data).
 2. **Beliefs**, for each input set (``ft``, ``ft+kin``): the streaming belief model
    cross-fitted over :data:`FOLDS` folds of the fitting set (out-of-fold beliefs of every
-   fitting episode) and trained on all of it; calibration (bias-corrected temperature
-   scaling) on the out-of-fold beliefs.
+   fitting episode) and trained on all of it, with its end head (the verdict on a complete
+   recording, the belief at each episode's last step); calibration (bias-corrected
+   temperature scaling) on the out-of-fold beliefs before the last step.
 3. **Decisions**, every one fitted on the same episodes: the fitting set's out-of-fold
    traces and, beside them, ``policy_episodes`` more simulated episodes (seed
    :data:`POLICY_SIM_SEED`; when the fitting set holds no simulated ones) scored by the
    final belief model, which never saw them. Rules per cost formulation (``pin``: abort ->
    fresh attempt, the benchmark's headline; ``single``: CollarScrew-v0's matrix):
-   threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the
-   baselines; RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early
+   threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the last two
+   committing early only "jammed" (:class:`~agents.stopping.JamsFirst`), the baselines; RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early
    classifiers (:mod:`agents.peers`). Beside them, not a row: a new user's PPO
    (:mod:`agents.new_user`, SB3's defaults straight on ``CollarScrewLine-v0``, the README's
    example), trained on the dataset's training split and played on its test split.

@@ -26,10 +26,10 @@ expected cost under the belief (:meth:`BeliefTrajectory.abort_verdict`); DQN kee
 environment's four. With ``jams_first`` (:data:`LINE_DEFAULTS`) an abort before the
 recording's last step may only be the jam's, as for the rules of
 :class:`~agents.stopping.JamsFirst`, and a repeated wait stops at that last step, where the
-belief is the end head's verdict and any abort is allowed. Rewards are scaled by ``reward_scale``. Every
-hyperparameter is in :class:`~agents.common.rl_config.RLConfig` (the pin level's values in
-:data:`LINE_DEFAULTS`, :func:`line_config`), saved as ``rl.json`` beside the model, the
-TensorBoard logs and ``learning_curve.png``.
+belief is the end head's verdict and any abort is allowed. Rewards are scaled by
+``reward_scale``. Every hyperparameter is in :class:`~agents.common.rl_config.RLConfig`
+(the pin level's values in :data:`LINE_DEFAULTS`, :func:`line_config`), saved as
+``rl.json`` beside the model, the TensorBoard logs and ``learning_curve.png``.
 
 What keeps the agents from collapsing onto one action (each measured on the benchmark's
 data; see ``docs/benchmark-notes.md``): no discount (``gamma`` 1: the task's cost is the

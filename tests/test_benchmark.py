@@ -314,6 +314,11 @@ def test_jams_first_allows_early_aborts_only_as_jammed(bench_data):
                 free.step(0)
         if halt:
             assert {True, False} <= seen  # both sides of the belief's abort procedure seen
+    long_wait = make_line_env(data, traces, 1.0, mask=False, repeat=10_000, jams_first=True)
+    long_wait.reset(seed=0)
+    _, _, _, _, info = long_wait.step(0)  # a wait stops at the last step: the end's decision
+    assert not info["attempt_ended"] and long_wait.unwrapped.at_end
+    assert long_wait.action_masks()[2]  # where "not mounted" may abort
     with pytest.raises(ValueError, match="jams_first: CollarScrew-v0"):
         RLConfig(jams_first=True)
 

@@ -203,10 +203,7 @@ class StreamingRuleActor(BatchActor):
             self.last[rows] = bank
         if self.model.end_head is not None and ends.any():
             rows = envs[ends]
-            end = np.tile(self.model.prior, (len(rows), 1))
-            seen = self.bank.k[rows] > 0
-            if seen.any():
-                end[seen] = self.model.proba_end(self.last[rows[seen]])
+            end = self.model.proba_end(self.last[rows], self.bank.k[rows] > 0)
             self.proba[rows], self.cal[rows] = end, end
         t = np.zeros(n_all)
         ready = np.zeros(n_all, bool)

@@ -18,8 +18,9 @@ Protocol :data:`PROTOCOL_VERSION`:
    final belief model, which never saw them. Rules per cost formulation (``pin``: abort ->
    fresh attempt, the benchmark's headline; ``single``: CollarScrew-v0's matrix):
    threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the last two
-   committing early only "jammed" (:class:`~agents.stopping.JamsFirst`), the baselines; RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early
-   classifiers (:mod:`agents.peers`). Beside them, not a row: a new user's PPO
+   committing early only "jammed" (:class:`~agents.stopping.JamsFirst`), the baselines;
+   RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early classifiers
+   (:mod:`agents.peers`). Beside them, not a row: a new user's PPO
    (:mod:`agents.new_user`, SB3's defaults straight on ``CollarScrewLine-v0``, the README's
    example), trained on the dataset's training split and played on its test split.
 4. **Scores** on both test sets with the environment's costs (:mod:`agents.scoring`;

@@ -223,19 +223,22 @@ class StreamingBeliefModel:
         ]
         if self.end_head is None:
             return blocks, None
-        ends = np.tile(self.prior, (len(streams), 1))
-        seen = np.array(lengths) > 0
-        if seen.any():
-            ends[seen] = self.proba_end(last[seen])
-        return blocks, ends
+        return blocks, self.proba_end(last, np.array(lengths) > 0)
 
-    def proba_end(self, bank: np.ndarray) -> np.ndarray:
+    def proba_end(self, bank: np.ndarray, seen: np.ndarray | None = None) -> np.ndarray:
         """The end head's class probabilities (m, 3) of recordings whose last complete block
-        gave the filter-bank outputs ``bank`` (m, width)."""
+        gave the filter-bank outputs ``bank`` (m, width); the prior for those that ``seen``
+        (m,) marks as holding no complete block (None: all hold one)."""
         if self.end_head is None:
             raise ValueError("this model has no end head (settings.end_iterations 0)")
-        proba = np.zeros((len(bank), len(CLASSES)))
-        proba[:, self.end_head.classes_] = self.end_head.predict_proba(bank[:, self.columns])
+        proba = np.tile(np.asarray(self.prior, dtype=np.float64), (len(bank), 1))
+        rows = np.ones(len(bank), bool) if seen is None else np.asarray(seen, bool)
+        if rows.any():
+            found = np.zeros((int(rows.sum()), len(CLASSES)))
+            found[:, self.end_head.classes_] = self.end_head.predict_proba(
+                bank[rows][:, self.columns]
+            )
+            proba[rows] = found
         return proba
 
     def scorer(self) -> StreamingScorer:
@@ -456,7 +459,7 @@ class StreamingScorer:
         self._filled = 0
         self._first: np.ndarray | None = None
         self._bank.reset()
-        self._last: np.ndarray | None = None  # the bank's outputs of the last complete block
+        self._last = np.zeros(self._bank.width)  # the bank's outputs of the last complete block
         self.blocks = 0
         self.proba = np.asarray(self.model.prior, dtype=np.float64)
 
@@ -486,9 +489,7 @@ class StreamingScorer:
         recording has ended: a partial last block is not read, as in the batch path."""
         if self.model.end_head is None:
             return None
-        if self._last is None:
-            return np.asarray(self.model.prior, dtype=np.float64)
-        return self.model.proba_end(self._last[None])[0]
+        return self.model.proba_end(self._last[None], np.array([self.blocks > 0]))[0]
 
     def _step(self) -> None:
         mean = self._sum / BLOCK

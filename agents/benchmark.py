@@ -6,7 +6,8 @@ Protocol :data:`PROTOCOL_VERSION`:
    (the paper-size setting), optionally with ``train_episodes`` more simulated episodes
    (seed :data:`TRAIN_SIM_SEED`, never in the test sets). Test sets: the test split, and
    a fixed fresh simulated set of :data:`FRESH_EPISODES` episodes (seed
-   :data:`FRESH_SEED`, cached like the default data).
+   :data:`FRESH_SEED`, cached like the default data; ``fresh_episodes`` a larger set, whose
+   first episodes are the default's, for narrower intervals).
 2. **Beliefs**, for each input set (``ft``, ``ft+kin``): the streaming belief model
    cross-fitted over :data:`FOLDS` folds of the fitting set (out-of-fold beliefs of every
    fitting episode) and trained on all of it, with its end head (the verdict on a complete

@@ -6,9 +6,11 @@ import json
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from agents import peers, report_benchmark, rl_line
 from agents.benchmark import RETRY_SEEDS, BenchmarkConfig, run_benchmark
+from agents.cli import app
 from agents.common.rl_config import RLConfig
 from agents.rl_line import (
     ADVICE_SIZE,
@@ -27,7 +29,7 @@ from agents.stopping import Formulation, LeastSquaresStopping
 from agents.stopping.lsmc import N_FEATURES
 from agents.trace_arrays import trace_arrays
 from classifiers.streaming import TrainSettings, train_model
-from collar_gym.data import CLASSES, PHASES, Dataset
+from collar_gym.data import CLASSES, PHASES, Dataset, write_dataset
 from collar_gym.envs.actions import verdict_action
 from tests.conftest import make_episode
 
@@ -80,6 +82,20 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
         assert (tmp_path / png).stat().st_size > 1000
     assert results["protocol"]["version"] == 2
     assert results["protocol"]["n_deciding"] == results["protocol"]["n_fitting"] == 24
+
+
+def test_the_command_line_sizes_the_fresh_set(tmp_path, bench_data):
+    """``--fresh-episodes`` simulates a fresh set of that size (into the suite's cache)."""
+    write_dataset(bench_data[0], tmp_path / "data")
+    command = ["benchmark", "--out", str(tmp_path / "out"), "--data", str(tmp_path / "data"),
+               "--profile", "tiny", "--no-rl", "--fresh-episodes"]  # fmt: skip
+    result = CliRunner().invoke(app, [*command, "4"])
+    assert result.exit_code == 0, result.output
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert results["sets"]["simulated"]["n_episodes"] == 4
+    assert "the fresh simulated set, 4 episodes" in result.output
+    refused = CliRunner().invoke(app, [*command, "0"])
+    assert refused.exit_code == 2 and "--fresh-episodes" in refused.output
 
 
 def test_policy_episodes_join_the_fitting_set_for_every_decision(tmp_path, bench_data):

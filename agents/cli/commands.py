@@ -176,6 +176,14 @@ def benchmark_command(
             help="full (the protocol), demo (the demo's pin-level stage) or tiny (seconds)."
         ),
     ] = "full",
+    fresh_episodes: Annotated[
+        int | None,
+        typer.Option(
+            min=1,
+            help="Episodes of the fresh simulated set (default: the profile's). A larger set "
+            "narrows every interval; its first episodes are the default set's.",
+        ),
+    ] = None,
     no_rl: Annotated[
         bool, typer.Option("--no-rl", help="Skip the RL agents and the new user's PPO.")
     ] = False,
@@ -183,14 +191,10 @@ def benchmark_command(
     """The fixed early-decision protocol: every policy on the test split and a fresh simulated set."""
     from agents.benchmark import run_benchmark
 
-    run_benchmark(
-        out,
-        data,
-        profile,
-        train_episodes,
-        progress=_say,
-        overrides={"rl": False, "new_user": False} if no_rl else None,
-    )
+    overrides: dict = {"rl": False, "new_user": False} if no_rl else {}
+    if fresh_episodes is not None:
+        overrides["fresh_episodes"] = fresh_episodes
+    run_benchmark(out, data, profile, train_episodes, progress=_say, overrides=overrides or None)
 
 
 agents_app = typer.Typer(

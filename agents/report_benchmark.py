@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from agents.benchmark import EARLY, BenchmarkConfig
@@ -16,6 +17,16 @@ JAM_DELAY_S = 2.0
 
 def _base(name: str) -> str:
     return name.split("[")[0]
+
+
+def pins_for_interval(paired: list[float], n: int) -> int | None:
+    """Pins at which a paired difference ``[mean, low, high]`` measured on ``n`` pins would
+    have a 95 % interval that excludes 0, at the same mean and spread (the interval narrows
+    as one over the square root of the pins); None for a mean of 0."""
+    mean, low, high = paired
+    if mean == 0:
+        return None
+    return max(2, math.ceil(n * ((high - low) / 2 / abs(mean)) ** 2))
 
 
 def _below(a: float, b: float) -> bool:
@@ -52,6 +63,8 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
             "ratio": s["mean_cost"] / ref["mean_cost"], "paired": s["paired_cost_difference"],
             "mounted_precision": [s["mounted_precision"], ref["mounted_precision"]],
             "jammed_recall": s["jammed_recall"], "median_jam_delay": delay,
+            "pins_for_paired_ci": pins_for_interval(
+                s["paired_cost_difference"], results["sets"]["simulated"]["n_episodes"]),
             "checks": checks, "met": all(checks.values()),
         }  # fmt: skip
         if "oracle" in sim and "oracle_at_end" in sim:  # what the timing alone is worth
@@ -279,6 +292,12 @@ def write(results: dict, path: str | Path) -> Path:
             f"jammed recall {b['jammed_recall']:.3f}; median jam delay {_f(b['median_jam_delay'], 1)} s. "
             + ", ".join(f"{k}: {'met' if v else 'MISSED'}" for k, v in b["checks"].items())
         )
+        n, need = results["sets"]["simulated"]["n_episodes"], b["pins_for_paired_ci"]
+        if need is not None and b["paired"][0] < 0:
+            lines.append(
+                f"- power: at this difference and spread the paired interval excludes 0 from about "
+                f"{need} fresh pins on (this set holds {n}; `--fresh-episodes` sets the size)"
+            )
         if "true_outcome" in b:
             lines.append(_timing(b))
     if "rl" in t:

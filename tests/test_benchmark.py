@@ -12,6 +12,7 @@ from agents import peers, report_benchmark, rl_line
 from agents.benchmark import RETRY_SEEDS, BenchmarkConfig, run_benchmark
 from agents.cli import app
 from agents.common.rl_config import RLConfig
+from agents.evaluation import mean_ci
 from agents.rl_line import (
     ADVICE_SIZE,
     HISTORY,
@@ -250,10 +251,12 @@ def test_targets_count_the_rl_agents_as_early_policies():
     policies = {"full_length[ft]": row(3.0), "lsmc[ft]": row(2.8), "rl_ppo_s0[ft]": row(2.0),
                 "abort_at_contact": row(11.0), "always_mounted": row(3.5),
                 "aeon_teaser[ft]": row(2.5)}  # fmt: skip
-    results = {"sets": {"simulated": {"policies": policies}, "test": {"policies": policies}},
+    results = {"sets": {"simulated": {"policies": policies, "n_episodes": 100},
+                        "test": {"policies": policies, "n_episodes": 10}},
                "failure_rate": {"simulated": 0.3}, "peers_status": "included"}  # fmt: skip
     out = report_benchmark.targets(results, BenchmarkConfig())
     assert out["best_early"]["policy"] == "rl_ppo_s0[ft]"
+    assert out["best_early"]["pins_for_paired_ci"] == 25  # 100 x (0.5 / 1.0)^2
     assert out["beat_peers"]["early_not_below_every_peer"] == ["lsmc[ft]"]
     assert out["rl"]["agents"]["rl_ppo_s0[ft]"]["met"]
     lines = report_benchmark.tried(results)
@@ -261,6 +264,20 @@ def test_targets_count_the_rl_agents_as_early_policies():
     assert lines[4].startswith("| rl_ppo_s0[ft] |") and lines[5].startswith("| lsmc[ft] | 0.93 |")
     assert "cost ratio yes (closest: rl_ppo_s0[ft])" in lines[-2]
     assert "jammed recall no (closest: lsmc[ft])" in lines[-2]
+
+
+def test_pins_for_interval_is_where_the_paired_interval_starts_to_exclude_0():
+    rng = np.random.default_rng(0)
+    d = rng.normal(-0.06, 1.0, 400)  # a paired difference whose interval holds 0 on 400 pins
+    mean, low, high = mean_ci(d)
+    assert low < 0 < high
+    need = report_benchmark.pins_for_interval([mean, low, high], len(d))
+    assert need > len(d)
+    k = -(-need // len(d))  # the same pins k times over: the same mean and spread on k x 400
+    assert mean_ci(np.tile(d, k))[2] < 0
+    if k > 2:
+        assert mean_ci(np.tile(d, k - 2))[2] > 0
+    assert report_benchmark.pins_for_interval([0.0, -0.1, 0.1], 400) is None
 
 
 def test_action_repeat_waits_several_steps_and_reports_the_decision_step(bench_data):

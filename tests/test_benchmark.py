@@ -268,15 +268,14 @@ def test_targets_count_the_rl_agents_as_early_policies():
 
 def test_pins_for_interval_is_where_the_paired_interval_starts_to_exclude_0():
     rng = np.random.default_rng(0)
-    d = rng.normal(-0.06, 1.0, 400)  # a paired difference whose interval holds 0 on 400 pins
+    d = rng.normal(-0.03, 1.0, 400)  # a paired difference whose interval holds 0 on 400 pins
     mean, low, high = mean_ci(d)
     assert low < 0 < high
     need = report_benchmark.pins_for_interval([mean, low, high], len(d))
     assert need > len(d)
     k = -(-need // len(d))  # the same pins k times over: the same mean and spread on k x 400
-    assert mean_ci(np.tile(d, k))[2] < 0
-    if k > 2:
-        assert mean_ci(np.tile(d, k - 2))[2] > 0
+    assert k == 3 and mean_ci(np.tile(d, k))[2] < 0
+    assert mean_ci(np.tile(d, k - 1))[2] > 0  # fewer than it said: the interval still holds 0
     assert report_benchmark.pins_for_interval([0.0, -0.1, 0.1], 400) is None
 
 

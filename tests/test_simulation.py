@@ -19,6 +19,7 @@ from collar_gym.simulation import (
     episode_conditions,
     simulate_dataset,
 )
+from collar_gym.simulation.dataset import default_key
 
 #: A short protocol for tests: 1 s alignment, fast backspin and screwing (300 deg in 10 s).
 FAST = SimParams(alignment_duration=1.0, backspin_speed=60.0, screw_speed=30.0)
@@ -252,6 +253,27 @@ def test_cached_dataset_generates_once_then_loads(tmp_path, monkeypatch):
     assert (folders[0] / "meta.csv").stat().st_mtime_ns == stamp  # not regenerated
     assert second.ids == first.ids
     np.testing.assert_array_equal(second[1].signals, first[1].signals)
+
+
+def test_a_larger_cached_set_simulates_only_what_a_smaller_one_lacks(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "a"))
+    cached_dataset(1, seed=8, params=FAST, workers=1, progress=False)  # another seed: not used
+    cached_dataset(2, seed=9, params=FAST, workers=1, progress=True)
+    assert "are cached" not in capsys.readouterr().out
+    grown = cached_dataset(3, seed=9, params=FAST, workers=1, progress=True)
+    out = capsys.readouterr().out
+    assert f"the first 2 of 3 episodes are cached ({default_key(FAST, 2, 9)})" in out
+    assert "simulating: 1/1 episodes" in out  # only the third is simulated
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "b"))
+    direct = cached_dataset(3, seed=9, params=FAST, workers=1, progress=False)
+    assert grown.ids == direct.ids
+    key = default_key(FAST, 3, 9)
+    a, b = tmp_path / "a" / "simulated" / key, tmp_path / "b" / "simulated" / key
+    files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    assert files and files == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    assert all((a / f).read_bytes() == (b / f).read_bytes() for f in files)  # the same set
+    with pytest.raises(ValueError, match="expected 0 <= start < n"):
+        simulate_dataset(3, seed=9, params=FAST, start=3)
 
 
 def test_resolve_dataset_prefers_path_then_environment(tmp_path, monkeypatch):

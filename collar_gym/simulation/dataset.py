@@ -7,6 +7,7 @@ import fcntl
 import math
 import multiprocessing
 import os
+import re
 import shutil
 import signal
 import sys
@@ -142,6 +143,7 @@ def simulate_dataset(
     workers: int | None = None,
     progress: bool = True,
     params: SimParams | None = None,
+    start: int = 0,
 ) -> Dataset:
     """Simulate ``n`` episodes from ``seed``, spread over processes.
 
@@ -152,12 +154,16 @@ def simulate_dataset(
         when it is killed (no orphans); a worker that dies is an error, never a hang.
     :param progress: show the progress: a bar on a terminal, else a line per tenth.
     :param params: simulator parameters (default :class:`SimParams`).
+    :param start: simulate only the episodes from this index on (the rest of a set whose
+        first ``start`` episodes are at hand: episode ``i`` is the same whatever ``n``).
     :return: the episodes in index order.
     """
-    if n < 1:
-        raise ValueError(f"n={n}: expected at least one episode")
+    if n < 1 or not 0 <= start < n:
+        raise ValueError(f"n={n}, start={start}: expected 0 <= start < n")
     params = params or SimParams()
-    jobs = [(c, episode_id(seed, i)) for i, c in enumerate(episode_conditions(n, seed, params))]
+    conditions = episode_conditions(n, seed, params)
+    jobs = [(conditions[i], episode_id(seed, i)) for i in range(start, n)]
+    n = len(jobs)
     workers = min(n, workers or len(os.sched_getaffinity(0)))
     episodes: list[Episode] = []
     with _EpisodeProgress(n, progress) as bar:
@@ -202,7 +208,10 @@ def cached_dataset(
 
     The folder ``cache_dir()/simulated/<key>`` holds it in the public layout. One process
     generates it under a file lock while concurrent first uses wait; it is written to a
-    temporary folder and renamed into place, so no reader ever sees half of it.
+    temporary folder and renamed into place, so no reader ever sees half of it. A cached set
+    of the same simulator, parameters and seed with fewer episodes is its beginning (episode
+    ``i`` is the same whatever ``n``): the largest is loaded and only the rest simulated
+    (said when ``progress``).
     """
     from collar_gym.data import load_dataset, write_dataset
 
@@ -215,9 +224,14 @@ def cached_dataset(
         with open(folder.with_suffix(".lock"), "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             if not (folder / "meta.csv").exists():
-                dataset = simulate_dataset(
-                    n, seed, workers=workers, progress=progress, params=params
-                )
+                head = _cached_beginning(root, params, n, seed)
+                if head is not None and progress:
+                    print(f"simulating: the first {len(head)} of {n} episodes are cached "
+                          f"({Path(head.root).name}); simulating the rest", flush=True)  # fmt: skip
+                done = [] if head is None else list(head)
+                dataset = Dataset(done + list(simulate_dataset(
+                    n, seed, workers=workers, progress=progress, params=params, start=len(done)
+                )))  # fmt: skip
                 tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
                 write_dataset(dataset, tmp / "data", overwrite=True)
                 try:
@@ -228,6 +242,20 @@ def cached_dataset(
                 finally:
                     shutil.rmtree(tmp, ignore_errors=True)
     return load_dataset(folder)
+
+
+def _cached_beginning(root: Path, params: SimParams, n: int, seed: int) -> Dataset | None:
+    """The largest complete cached set of ``params`` and ``seed`` with fewer than ``n``
+    episodes (see :func:`cached_dataset`), loaded; None when there is none."""
+    from collar_gym.data import load_dataset
+
+    sizes = []
+    for path in root.iterdir():
+        found = re.search(r"-n(\d+)-", path.name)
+        m = int(found.group(1)) if found else 0
+        if 0 < m < n and path.name == default_key(params, m, seed) and (path / "meta.csv").exists():
+            sizes.append((m, path))
+    return load_dataset(max(sizes)[1]) if sizes else None
 
 
 def default_dataset(progress: bool = True) -> Dataset:

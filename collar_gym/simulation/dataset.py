@@ -163,10 +163,9 @@ def simulate_dataset(
     params = params or SimParams()
     conditions = episode_conditions(n, seed, params)
     jobs = [(conditions[i], episode_id(seed, i)) for i in range(start, n)]
-    n = len(jobs)
-    workers = min(n, workers or len(os.sched_getaffinity(0)))
+    workers = min(len(jobs), workers or len(os.sched_getaffinity(0)))
     episodes: list[Episode] = []
-    with _EpisodeProgress(n, progress) as bar:
+    with _EpisodeProgress(len(jobs), progress) as bar:
         if workers <= 1:
             _init_worker(params)
             for job in jobs:
@@ -178,7 +177,7 @@ def simulate_dataset(
             context = multiprocessing.get_context(method)
             pool = ProcessPoolExecutor(workers, context, _init_worker, (params, os.getpid()))
             try:
-                chunk = max(1, n // (8 * workers))
+                chunk = max(1, len(jobs) // (8 * workers))
                 for episode in pool.map(_simulate_one, jobs, chunksize=chunk):
                     episodes.append(episode)
                     bar.advance()

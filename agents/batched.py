@@ -39,8 +39,8 @@ def run_pins(
         m busy environments (in index order), or a :class:`BatchActor`.
     :param threads: torch threads while playing: one, since each step's forward is of at
         most ``len(envs)`` rows (:func:`~classifiers.placement.torch_threads`).
-    :return: per pin ``{"step", "verdict", "time"}`` of its first attempt, and the pins'
-        costs, attempts and manual rework as played.
+    :return: per pin, a list of its attempts' ``{"episode", "step", "verdict", "time"}`` in
+        the order played, and the pins' costs, attempts and manual rework as played.
     """
     if isinstance(act, BatchActor):
         act.start(len(envs))
@@ -49,7 +49,7 @@ def run_pins(
     costs = [0.0] * len(pins)
     attempts = [0] * len(pins)
     rework = [False] * len(pins)
-    first: list[dict] = [{} for _ in pins]
+    decided: list[list[dict]] = [[] for _ in pins]
     busy: dict[int, dict] = {}  # env index -> the pin it works on
     obs: dict[int, np.ndarray] = {}
     fresh = np.zeros(len(envs), bool)  # a new attempt starts at this observation
@@ -60,7 +60,7 @@ def run_pins(
         p = queue.pop()
         episode, retries = pins[p]
         obs[e], _ = envs[e].reset(options={"episode": episode, "retries": list(retries)})
-        busy[e] = {"pin": p, "k": 0, "first": True}
+        busy[e] = {"pin": p, "k": 0}
         fresh[e] = True
 
     for e in range(len(envs)):
@@ -83,19 +83,19 @@ def run_pins(
                 fresh[e] = ended
                 costs[state["pin"]] -= reward
                 attempts[state["pin"]] += ended
-                if state["first"] and ended:
-                    first[state["pin"]] = {
+                if ended:
+                    decided[state["pin"]].append({
+                        "episode": info["attempt_episode_id"],
                         "step": info.get("belief_step", state["k"]),  # agents may repeat a wait
                         "verdict": CLASSES.index(info["verdict"]),
                         "time": info["decision_time"],
-                    }
-                    state["first"] = False
-                state["k"] += 1
+                    })  # fmt: skip
+                state["k"] = 0 if ended else state["k"] + 1
                 if done or truncated:
                     rework[state["pin"]] = info.get("manual_rework", False)
                     del busy[e]
                     start(e)
-    return first, PinPlay(
+    return decided, PinPlay(
         costs=np.array(costs), attempts=np.array(attempts, np.int64), manual_rework=np.array(rework)
     )
 

@@ -25,7 +25,9 @@ Protocol :data:`PROTOCOL_VERSION`:
    (:mod:`agents.new_user`, SB3's defaults straight on ``CollarScrewLine-v0``, the README's
    example), trained on the dataset's training split and played on its test split.
 4. **Scores** on both test sets with the environment's costs (:mod:`agents.scoring`;
-   pin ``i`` retries with the set's fixed :func:`~collar_gym.envs.retry_plan`):
+   pin ``i`` starts with episode ``i``, and its retries, uniform draws from the set as
+   :func:`~collar_gym.envs.retry_plan` draws them, are integrated out exactly; protocol 2
+   played one seeded draw):
    ``results.json``, ``report.md`` with the targets checked from the numbers and how soon
    each belief shows each set's jams (:func:`~agents.scoring.jam_visibility`), PNGs.
 
@@ -60,21 +62,18 @@ from agents.stopping import (
     Rule,
     decide,
     fit_rules,
-    retry_positions,
 )
 from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
 from classifiers.streaming import DEFAULT_SETTINGS, INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 FRESH_SEED = 20_250_505
 FRESH_EPISODES = 1000
 TRAIN_SIM_SEED = 31_337
 #: The policies' simulated episodes: the first fitting episodes of ``--train-episodes 1000``.
 POLICY_SIM_SEED = TRAIN_SIM_SEED
 FOLDS = 5
-#: Seeds of the retry attempts of each test set's pins.
-RETRY_SEEDS = {"test": 11, "simulated": 12}
 #: Policies that may decide before the end of the recording.
 EARLY = ("threshold", "cost_aware", "lsmc", "cost_aware_jams", "lsmc_jams", "rl_ppo", "rl_dqn")
 
@@ -243,7 +242,7 @@ def run_benchmark(
     formulations = {"pin": Formulation("pin"), "single": Formulation("single")}
     results: dict = {
         "protocol": {"version": PROTOCOL_VERSION, "profile": profile, "config": asdict(config),
-                     "fresh_seed": FRESH_SEED, "retry_seeds": RETRY_SEEDS,
+                     "fresh_seed": FRESH_SEED,
                      "n_fitting": len(fitting), "n_deciding": len(deciding)},  # fmt: skip
         "sets": {}, "sets_single_attempt": {}, "fitted": {},
     }  # fmt: skip
@@ -254,14 +253,13 @@ def run_benchmark(
     costs: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     decisions: dict[tuple[str, str], dict[str, tuple]] = {}
     set_traces: dict[tuple[str, str], TraceArrays] = {}
-    plans: dict[tuple[str, str], np.ndarray] = {}  # retry positions per (inputs, set)
 
     def record(
         form: str, inputs: str, set_name: str, name: str, rule: Rule, f: Formulation
     ) -> None:
         traces = set_traces[(inputs, set_name)]
         steps, verdicts = decide(rule, traces)
-        summary, c = score(traces, steps, verdicts, f, plans[(inputs, set_name)])
+        summary, c = score(traces, steps, verdicts, f)
         results[blocks[form]][set_name]["policies"][name] = summary
         costs.setdefault((form, set_name), {})[name] = c
         decisions.setdefault((form, set_name), {})[name] = (traces, steps, verdicts)
@@ -287,7 +285,6 @@ def run_benchmark(
         fit_traces = concat_traces([oof, scored(extra)]) if extra else oof
         for name, tr in tested.items():
             set_traces[(inputs, name)] = tr
-            plans[(inputs, name)] = retry_positions(tr, RETRY_SEEDS[name])
             results["sets"][name].setdefault("jam_visibility", {})[inputs] = [
                 jam_visibility(tr, level) for level in VISIBILITY_LEVELS
             ]
@@ -320,7 +317,6 @@ def run_benchmark(
                     tr,
                     fitted.formulation,
                     inputs,
-                    plans[(inputs, set_name)],
                     fitted.rules["threshold"].k,
                 )
         results["fitted"][inputs] = fitted_info
@@ -347,23 +343,18 @@ def run_benchmark(
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
                 for agent_name, (agent, run) in agents.items():
-                    steps, verdicts, played = rl_line.evaluate_agent(
-                        agent, eps, tr, RETRY_SEEDS[set_name], fitting, config=run, advice=advice
+                    steps, verdicts = rl_line.agent_decisions(
+                        agent, eps, tr, fitting, config=run, advice=advice
                     )
-                    # every figure of the row from the environment's play: the first
-                    # attempts' decisions and the pins (an agent may decide a retry otherwise)
+                    # its decisions as played in the environment, at every attempt index:
+                    # an agent reads the aborts so far and may decide a retry otherwise
                     summary, pin_costs = score(
-                        tr,
-                        steps,
-                        verdicts,
-                        fitted_forms["pin"],
-                        plans[(inputs, set_name)],
-                        played,
+                        tr, steps[0], verdicts[0], fitted_forms["pin"], (steps[1:], verdicts[1:])
                     )
                     name = f"{agent_name}[{inputs}]"
                     results["sets"][set_name]["policies"][name] = summary
                     costs[("pin", set_name)][name] = pin_costs
-                    decisions[("pin", set_name)][name] = (tr, steps, verdicts)
+                    decisions[("pin", set_name)][name] = (tr, steps[0], verdicts[0])
             stage("rl", t0)
 
     if config.new_user:

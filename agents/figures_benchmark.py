@@ -16,14 +16,12 @@ from agents.trace_arrays import TraceArrays  # noqa: E402
 from collar_gym.data import CLASSES  # noqa: E402
 
 
-def sweep(
-    traces: TraceArrays, formulation: Formulation, inputs: str, plan: np.ndarray, k: int
-) -> list[dict]:
+def sweep(traces: TraceArrays, formulation: Formulation, inputs: str, k: int) -> list[dict]:
     """The threshold rule's (earliness, mean cost) for every threshold of the sweep."""
     rows = []
     for threshold in THRESHOLDS:
         steps, verdicts = decide(Threshold(formulation, threshold, k), traces)
-        s, _ = score(traces, steps, verdicts, formulation, plan)
+        s, _ = score(traces, steps, verdicts, formulation)
         rows.append({"inputs": inputs, "threshold": threshold, "k": k,
                      "mean_cost": s["mean_cost"], "earliness": s["earliness"]})  # fmt: skip
     return rows

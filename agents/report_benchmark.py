@@ -263,7 +263,7 @@ def write(results: dict, path: str | Path) -> Path:
     p = results["protocol"]
     lines = [
         f"# Early-decision benchmark (protocol v{p['version']}, profile {p['profile']})", "",
-        f"- fresh simulated set: seed {p['fresh_seed']}; retries per pin drawn with seeds {p['retry_seeds']}",
+        f"- fresh simulated set: seed {p['fresh_seed']}; each pin's retries, uniform draws from its set, integrated out exactly",
         f"- aeon peers: {results['peers_status']}",
         f"- timings (s): {results['timings_s']}", "",
         "Pin-level costs (`CollarScrewLine-v0`: an abort is followed by a fresh attempt; manual rework after "

@@ -63,7 +63,7 @@ from agents.common.rl_config import RLConfig, learn
 from agents.stopping import Formulation, LeastSquaresStopping, PinPlay, fit_rules
 from agents.trace_arrays import STRIDE, TraceArrays
 from classifiers.placement import torch_threads
-from collar_gym.costs import JAMMED, NOT_MOUNTED
+from collar_gym.costs import DEFAULT_LINE_COSTS, JAMMED, MOUNTED, NOT_MOUNTED
 from collar_gym.data import PHASES, Dataset
 from collar_gym.envs.actions import verdict_action
 from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
@@ -474,8 +474,8 @@ def evaluate_agent(
     config: RLConfig | None = None,
     advice: LeastSquaresStopping | None = None,
 ) -> tuple[np.ndarray, np.ndarray, PinPlay]:
-    """Play every pin of ``episodes`` (pin ``i`` starts with episode ``i``, retries from the
-    fixed plan), all envs acting in one batched forward per step.
+    """Play every pin of ``episodes`` once (pin ``i`` starts with episode ``i``, retries from
+    the fixed plan), all envs acting in one batched forward per step: the validation's play.
 
     :param fitting: episodes added to the replayed dataset (its split gives the environment
         its normalisation, which the belief observation does not read).
@@ -486,10 +486,77 @@ def evaluate_agent(
     :return: first attempts' decision steps and verdicts, and the pins as played (costs,
         attempts, manual rework).
     """
+    play = _player(model, episodes, traces, fitting, n_envs, config, advice)
+    plan = retry_plan(traces.ids, retry_seed)
+    decided, played = play([(eid, plan[i]) for i, eid in enumerate(traces.ids)])
+    steps = np.array([d[0]["step"] for d in decided])
+    verdicts = np.array([d[0]["verdict"] for d in decided])
+    return steps, verdicts, played
+
+
+def agent_decisions(
+    model,
+    episodes,
+    traces: TraceArrays,
+    fitting=(),
+    n_envs: int = 64,
+    config: RLConfig | None = None,
+    advice: LeastSquaresStopping | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each episode's decision as a pin's attempt ``k``, for every ``k < max_aborts``: the
+    agent reads the aborts so far, so it may decide a retry otherwise than a first attempt
+    (what :meth:`~agents.stopping.Formulation.expected_pins` needs to integrate the retries
+    out).
+
+    Attempt ``k`` of an episode is reached by a pin that starts with ``k`` attempts the
+    agent aborts at those indices (found by the plays before; the agent is deterministic
+    and its observation of an attempt depends only on the episode and the aborts so far,
+    checked: a prefix that is not aborted again raises) and then retries the episode; a
+    first play repeats each episode, reaching its later indices where it aborts itself.
+    Where no pin can reach an index (the agent aborts nothing at the index before) the
+    previous index's decisions stand in: the expectation gives them weight 0.
+
+    :param episodes: the set's episodes (pin ``i`` starts with episode ``i``), ``traces``
+        their beliefs; the other parameters as :func:`evaluate_agent`'s.
+    :return: (max_aborts, N) decision steps and verdicts, row ``k`` for attempt ``k``.
+    """
+    play = _player(model, episodes, traces, fitting, n_envs, config, advice)
+    k_max = DEFAULT_LINE_COSTS.max_aborts
+    n = len(traces)
+    steps = np.zeros((k_max, n), np.int64)
+    verdicts = np.zeros((k_max, n), np.int64)
+    known = np.zeros((k_max, n), bool)
+    prefix: list[int] = []  # episodes aborted at indices 0, 1, ...
+    for k in range(k_max):
+        if k:
+            aborted = np.flatnonzero(verdicts[k - 1] != MOUNTED)
+            if not len(aborted):
+                steps[k:], verdicts[k:] = steps[k - 1], verdicts[k - 1]
+                break
+            prefix.append(int(aborted[np.argmin(steps[k - 1, aborted])]))  # the soonest abort
+        todo = np.flatnonzero(~known[k])
+        sequences = [prefix + [int(i)] * (k_max - k) for i in todo]
+        decided, _ = play([(traces.ids[q[0]], [traces.ids[j] for j in q[1:]]) for q in sequences])
+        for q, attempts in zip(sequences, decided, strict=True):
+            for j, attempt in enumerate(attempts):
+                if j < k:
+                    if attempt["verdict"] == MOUNTED:
+                        raise RuntimeError(
+                            f"the agent accepted attempt {j} ({traces.ids[q[j]]}) of a pin, "
+                            "which it aborted at that index before: it does not decide "
+                            "deterministically on the attempt and the aborts so far"
+                        )
+                    continue
+                known[j, q[j]] = True
+                steps[j, q[j]], verdicts[j, q[j]] = attempt["step"], attempt["verdict"]
+    return steps, verdicts
+
+
+def _player(model, episodes, traces, fitting, n_envs, config, advice):
+    """``pins -> run_pins(...)`` for ``model`` on ``episodes`` (see :func:`evaluate_agent`)."""
     from agents.batched import run_pins
 
     data = Dataset(list(fitting) + list(episodes))
-    plan = retry_plan(traces.ids, retry_seed)
     config = config or line_config()
     advice = _advice(config, advice)
     envs = [
@@ -506,8 +573,4 @@ def evaluate_agent(
         actions, _ = model.predict(obs, deterministic=True, **extra)
         return np.asarray(actions)
 
-    pins = [(eid, plan[i]) for i, eid in enumerate(traces.ids)]
-    first, played = run_pins(envs, pins, act)
-    steps = np.array([first[i]["step"] for i in range(len(pins))])
-    verdicts = np.array([first[i]["verdict"] for i in range(len(pins))])
-    return steps, verdicts, played
+    return lambda pins: run_pins(envs, pins, act)

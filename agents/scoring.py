@@ -5,10 +5,10 @@
 :func:`agents.evaluation.summarise` (mounted precision, jammed recall, every class's
 recall, earliness, harmonic mean, abort rate, jam delay after onset, detection times),
 with ``mean_cost``, ``cost_ci95``, ``mean_attempts`` and ``manual_rework_rate`` per pin
-at the pin level (pin ``i`` starts with episode ``i`` and retries with the set's fixed
-:func:`~collar_gym.envs.retry_plan`; all four from one play of the pins, the decisions'
-own or an environment's) and ``mean_cost``, ``cost_ci95`` per attempt for the
-single-attempt costs. Classification figures are over the set's episodes (each pin's
+at the pin level (pin ``i`` starts with episode ``i``; its retries, uniform draws from the
+set, integrated out exactly by :meth:`~agents.stopping.Formulation.expected_pins`, so
+the figures carry no retry seed's noise) and ``mean_cost``, ``cost_ci95`` per attempt for
+the single-attempt costs. Classification figures are over the set's episodes (each pin's
 first attempt). :func:`jam_visibility` says how soon after a jam's onset the belief itself
 shows it at a level of the jam probability: no rule that calls "jammed" only at or above
 that level catches more jams by then.
@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.evaluation import EpisodeResult, mean_ci, summarise
-from agents.stopping import Formulation, PinPlay, decision_times
+from agents.stopping import Formulation, decision_times
 from agents.trace_arrays import TraceArrays
 from collar_gym.costs import JAMMED, MOUNTED, TaskCosts
 
@@ -53,19 +53,19 @@ def score(
     steps: np.ndarray,
     verdicts: np.ndarray,
     formulation: Formulation,
-    plan: np.ndarray,
-    played: PinPlay | None = None,
+    retries: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[dict, np.ndarray]:
     """The summary of decisions on ``traces`` and the per-pin (or per-attempt) costs.
 
-    :param steps: each episode's decision step; ``verdicts``: its verdict.
-    :param plan: (N, max_aborts - 1) retry positions (pin level).
-    :param played: the pins as an environment played them (pin level; e.g.
-        :func:`agents.batched.run_pins`'s, with ``steps`` and ``verdicts`` its first
-        attempts'): the source of the pin figures (``mean_cost``, ``cost_ci95``,
-        ``mean_attempts``, ``manual_rework_rate``). None: the pins played from the
-        decisions, each retry decided as its episode's ``verdicts`` entry
-        (:meth:`Formulation.pin_play`).
+    :param steps: each episode's decision step as a pin's first attempt; ``verdicts``: its
+        verdict. The classification figures are theirs.
+    :param retries: (pin level) ``(steps, verdicts)``, each (max_aborts - 1, N): the
+        decision on each episode as the pin's attempt ``k + 1``, for a policy that reads the
+        aborts so far (:func:`agents.rl_line.agent_decisions`). None: every attempt is
+        decided as a first one.
+    :return: the summary, and per pin :attr:`PinExpectation.costs
+        <agents.stopping.PinExpectation.costs>` (whose differences pair two policies) or
+        per attempt the cost.
     """
     times = decision_times(traces, steps)
     results = episode_results(traces, verdicts, times, formulation)
@@ -74,13 +74,17 @@ def score(
         results, TaskCosts(line.single_attempt_matrix(), line.time_cost, line.damage_cost)
     )
     if formulation.name == "pin":
-        if played is None:
-            played = formulation.pin_play(traces, verdicts, times, plan)
-        costs = played.costs
-        summary["mean_attempts"] = float(np.mean(played.attempts))
-        summary["manual_rework_rate"] = float(np.mean(played.manual_rework))
-    elif played is not None:
-        raise ValueError("played pins are scored at the pin level: use Formulation('pin')")
+        every_steps, every_verdicts = steps[None], verdicts[None]
+        if retries is not None:
+            every_steps = np.concatenate([every_steps, retries[0]])
+            every_verdicts = np.concatenate([every_verdicts, retries[1]])
+        every_times = np.array([decision_times(traces, s) for s in every_steps])
+        expected = formulation.expected_pins(traces, every_verdicts, every_times)
+        costs = expected.costs
+        summary["mean_attempts"] = expected.mean_attempts
+        summary["manual_rework_rate"] = expected.manual_rework_rate
+    elif retries is not None:
+        raise ValueError("retries are decided at the pin level: use Formulation('pin')")
     else:
         costs = np.array([r.cost for r in results])
     mean, low, high = mean_ci(costs)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from agents import peers, report_benchmark, rl_line
-from agents.benchmark import RETRY_SEEDS, BenchmarkConfig, run_benchmark
+from agents.benchmark import PROTOCOL_VERSION, BenchmarkConfig, run_benchmark
 from agents.cli import app
 from agents.common.rl_config import RLConfig
 from agents.evaluation import mean_ci
@@ -19,6 +20,7 @@ from agents.rl_line import (
     OBS_SIZE,
     STOP_COST_UNIT,
     BeliefTrajectory,
+    agent_decisions,
     evaluate_agent,
     fit_advice,
     line_config,
@@ -81,7 +83,7 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert "Jam visibility" in report and "| ft+kin | 0.5 |" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000
-    assert results["protocol"]["version"] == 2
+    assert results["protocol"]["version"] == PROTOCOL_VERSION == 3
     assert results["protocol"]["n_deciding"] == results["protocol"]["n_fitting"] == 24
 
 
@@ -124,14 +126,17 @@ class _AbortFirstAcceptRetries:
         return np.where(first & action_masks[:, 2], 2, 0), None
 
 
-def test_rl_rows_take_every_figure_from_the_environment_play(tmp_path, bench_data, monkeypatch):
-    data, fresh = bench_data
-    played = {}
+def test_rl_rows_integrate_the_retries_as_the_agent_decides_them(tmp_path, bench_data, monkeypatch):
+    """An agent that decides a retry otherwise than a first attempt: its row's cost is the
+    mean, over every sequence of attempts of the set, of what the environment charges."""
+    from agents.batched import run_pins
 
-    def evaluate(agent, episodes, traces, retry_seed, fitting, config, advice):
-        out = evaluate_agent(agent, episodes, traces, retry_seed, fitting, config=config,
-                             advice=advice)  # fmt: skip
-        played[retry_seed] = out[2]
+    data, fresh = bench_data
+    calls = {}
+
+    def decisions(agent, episodes, traces, fitting, config, advice):
+        out = agent_decisions(agent, episodes, traces, fitting, config=config, advice=advice)
+        calls[len(traces)] = (agent, episodes, traces, fitting, config, advice, out)
         return out
 
     four_actions = line_config(actions="verdict")
@@ -139,23 +144,44 @@ def test_rl_rows_take_every_figure_from_the_environment_play(tmp_path, bench_dat
         rl_line, "train_agents",
         lambda *a, **k: {"rl_ppo_s0": (_AbortFirstAcceptRetries(), four_actions)},
     )  # fmt: skip
-    monkeypatch.setattr(rl_line, "evaluate_agent", evaluate)
+    monkeypatch.setattr(rl_line, "agent_decisions", decisions)
     results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None,
                             overrides={"rl": True, "inputs": ("ft+kin",)})  # fmt: skip
-    for set_name, seed in RETRY_SEEDS.items():
-        row = results["sets"][set_name]["policies"]["rl_ppo_s0[ft+kin]"]
-        assert row["abort_rate"] > 0.5  # it aborted first attempts, which the traces would retry
-        assert row["manual_rework_rate"] == 0.0  # but it accepts every retry
-        assert 1.0 < row["mean_attempts"] <= 2.0
-        play = played[seed]
-        assert not play.manual_rework.any() and play.attempts.max() == 2
-        assert row["mean_attempts"] == pytest.approx(play.attempts.mean())
-        assert row["mean_cost"] == pytest.approx(play.costs.mean())
-        reference = results["sets"][set_name]["policies"]["full_length[ft+kin]"]
-        # paired to the reference's costs on the same pins
-        assert row["paired_cost_difference"][0] == pytest.approx(
-            play.costs.mean() - reference["mean_cost"]
-        )
+    row = results["sets"]["test"]["policies"]["rl_ppo_s0[ft+kin]"]
+    assert row["abort_rate"] > 0.5  # it aborted first attempts, which a rule would retry alike
+    assert row["manual_rework_rate"] == 0.0  # but it accepts every retry
+    assert row["mean_attempts"] == pytest.approx(1 + row["abort_rate"])
+    agent, episodes, traces, fitting, config, advice, (steps, verdicts) = calls[6]
+    assert (verdicts[0] != 0).mean() == row["abort_rate"] and (verdicts[1:] == 0).all()
+    envs = [make_line_env(Dataset(list(fitting) + list(episodes)), traces, 1.0, True,
+                          config.action_repeat, False, advice, config.jams_first)
+            for _ in range(8)]  # fmt: skip
+    every = [(traces.ids[i], [traces.ids[j] for j in rest])
+             for i, *rest in itertools.product(range(len(traces)), repeat=3)]  # fmt: skip
+    _, played = run_pins(envs, every, lambda obs, masks: agent.predict(obs, action_masks=masks)[0])
+    assert row["mean_cost"] == pytest.approx(played.costs.mean(), rel=1e-9)
+    assert row["mean_attempts"] == pytest.approx(played.attempts.mean(), rel=1e-9)
+    reference = results["sets"]["test"]["policies"]["full_length[ft+kin]"]
+    assert row["paired_cost_difference"][0] == pytest.approx(
+        row["mean_cost"] - reference["mean_cost"]
+    )
+
+
+def test_agent_decisions_refuse_an_agent_that_is_not_deterministic(bench_data):
+    data, fresh = bench_data
+    model = train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    traces = trace_arrays(list(fresh), model=model)
+
+    class Fickle:  # at contact, aborts or waits at random
+        rng = np.random.default_rng(0)
+
+        def predict(self, obs, deterministic=True, action_masks=None):
+            coin = self.rng.uniform(size=len(obs)) < 0.5
+            return np.where(action_masks[:, 2] & coin, 2, 0), None
+
+    with pytest.raises(RuntimeError, match="does not decide deterministically"):
+        agent_decisions(Fickle(), list(fresh), traces, list(data),
+                        config=line_config(actions="verdict", observation="trajectory"))  # fmt: skip
 
 
 def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, bench_data):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
@@ -22,6 +23,7 @@ from agents.stopping import (
     Threshold,
     decide,
     decision_times,
+    expected_pins,
     fit_rules,
     retry_positions,
 )
@@ -86,7 +88,7 @@ def test_pin_costs_by_hand(traces):
     plan = np.tile(np.arange(n)[:, None], (1, 2))  # every retry is the same episode again
     # abort everything at contact: three attempts, each collar + procedure + time, then rework
     steps, verdicts = decide(AbortAtContact(1), traces)
-    costs = f.pin_costs(traces, verdicts, decision_times(traces, steps), plan)
+    costs = f.pin_play(traces, verdicts, decision_times(traces, steps), plan).costs
     line = DEFAULT_LINE_COSTS
     t = traces.times[0, 1]
     procedure = np.where(
@@ -98,20 +100,102 @@ def test_pin_costs_by_hand(traces):
     assert np.allclose(costs, expected)
     # accepting everything: one attempt to its end
     steps, verdicts = decide(AlwaysMounted(), traces)
-    costs = f.pin_costs(traces, verdicts, decision_times(traces, steps), plan)
+    costs = f.pin_play(traces, verdicts, decision_times(traces, steps), plan).costs
     defect = np.array([0.0, line.accepted_failure_cost, line.accepted_jam_cost])[traces.labels]
     assert np.allclose(costs, line.time_cost * traces.duration + line.collar_cost + defect)
-    summary, _ = score(traces, steps, verdicts, f, plan)
+    summary, expected = score(traces, steps, verdicts, f)
     assert summary["abort_rate"] == 0.0 and summary["mean_attempts"] == 1.0
+    assert summary["manual_rework_rate"] == 0.0
+    assert np.allclose(expected, costs)  # nothing is retried: every pin pays its own attempt
+
+
+def _brute_force_pin_cost(own: np.ndarray, aborts: np.ndarray, rework: float) -> float:
+    """The mean pin cost over every sequence of attempts (i, j1, j2, ...) of the set."""
+    k_max, n = own.shape
+    total = 0.0
+    for sequence in itertools.product(range(n), repeat=k_max):
+        cost, going = 0.0, True
+        for k, a in enumerate(sequence):
+            if going:
+                cost += own[k, a]
+                going = bool(aborts[k, a])
+        total += cost + (rework if going else 0.0)
+    return total / n**k_max
+
+
+def test_expected_pins_is_the_mean_over_every_draw_of_the_retries():
+    rng = np.random.default_rng(0)
+    line = DEFAULT_LINE_COSTS
+    own = rng.uniform(0.5, 3.0, (line.max_aborts, 5))
+    aborts = rng.uniform(size=own.shape) < 0.5  # decisions that differ by attempt index
+    expected = expected_pins(own, aborts, line)
+    brute = _brute_force_pin_cost(own, aborts, line.manual_rework_cost)
+    assert expected.costs.mean() == pytest.approx(brute, rel=1e-12)
+    p = aborts.mean(axis=1)
+    assert expected.mean_attempts == pytest.approx(1 + p[0] + p[0] * p[1])
+    assert expected.manual_rework_rate == pytest.approx(p.prod())
+    # the same decisions at every index: one row stands for all
+    same = expected_pins(own[0], aborts[0], line)
+    assert np.allclose(
+        same.costs, expected_pins(np.tile(own[0], (3, 1)), np.tile(aborts[0], (3, 1)), line).costs
+    )
+    with pytest.raises(ValueError, match="expected 1 or max_aborts = 3"):
+        expected_pins(own[:2], aborts[:2], line)
+
+
+def test_expected_pins_gives_each_pin_its_influence():
+    """A pin's value minus the mean is the derivative of the expected cost with respect to
+    that pin's weight in the set (the delta method's influence), so the t interval of the
+    values is the delta method's."""
+    rng = np.random.default_rng(1)
+    line = DEFAULT_LINE_COSTS
+    own = rng.uniform(0.5, 3.0, (line.max_aborts, 7))
+    aborts = (rng.uniform(size=own.shape) < 0.4).astype(float)
+    values = expected_pins(own, aborts, line).costs
+
+    def weighted(w: np.ndarray) -> float:
+        m, p = own @ w / w.sum(), aborts @ w / w.sum()
+        cont = line.manual_rework_cost
+        for k in range(line.max_aborts - 1, -1, -1):
+            cont = m[k] + p[k] * cont
+        return cont
+
+    base, eps = weighted(np.ones(7)), 1e-6
+    for i in range(7):
+        w = np.ones(7)
+        w[i] += eps
+        derivative = (weighted(w) - base) / eps * 7  # per unit of the pin's share
+        assert values[i] - base == pytest.approx(derivative, rel=1e-4, abs=1e-6)
+
+
+def test_expected_pins_is_the_mean_over_every_retry_plan_of_the_pin_play(traces):
+    """For a rule (the same decision whatever the attempt's index) the expectation is the
+    mean over every retry plan of :meth:`Formulation.pin_play`, the environment's charge."""
+    f = Formulation("pin")
+    subset = traces.subset([0, 1, 2, 18, 19, 26])  # mounted, not mounted and a jam
+    steps, verdicts = decide(Oracle(subset.labels), subset)
+    times = decision_times(subset, steps)
+    assert 0 < (verdicts != 0).sum() < len(subset)  # some pins retried, some not
+    n = len(subset)
+    played = [
+        f.pin_play(subset, verdicts, times, np.tile([j1, j2], (n, 1))).costs
+        for j1, j2 in itertools.product(range(n), repeat=2)
+    ]
+    per_pin = np.mean(played, axis=0)  # each pin's expected cost given its first attempt
+    expected = f.expected_pins(subset, verdicts, times)
+    assert expected.costs.mean() == pytest.approx(per_pin.mean(), rel=1e-12)
 
 
 def test_the_true_outcome_costs_more_at_the_end(traces):
     f = Formulation("pin")
     plan = retry_positions(traces, 3)
-    per_pin = {}
+    per_pin, expected = {}, {}
     for rule in (Oracle(traces.labels), OracleAtEnd(traces.labels)):
         steps, verdicts = decide(rule, traces)
-        per_pin[rule.name] = score(traces, steps, verdicts, f, plan)[1]
+        times = decision_times(traces, steps)
+        per_pin[rule.name] = f.pin_play(traces, verdicts, times, plan).costs
+        expected[rule.name] = score(traces, steps, verdicts, f)[0]["mean_cost"]
+    assert expected["oracle_at_end"] > expected["oracle"]
     # the same verdicts, later: an accepted attempt runs to its end either way, an aborted
     # one pays its time (and a jam its damage) up to the end
     later = per_pin["oracle_at_end"] - per_pin["oracle"]
@@ -130,11 +214,10 @@ def test_fitted_rules_and_the_abort_everything_baseline(traces):
         "full_length",
         "abort_at_contact",
     }
-    plan = retry_positions(traces, 3)
     costs = {}
     for name, rule in fitted.rules.items():
         steps, verdicts = decide(rule, traces)
-        costs[name] = score(traces, steps, verdicts, fitted.formulation, plan)[0]["mean_cost"]
+        costs[name] = score(traces, steps, verdicts, fitted.formulation)[0]["mean_cost"]
     # at the pin level aborting everything pays three collars and the manual rework
     assert costs["abort_at_contact"] > costs["always_mounted"]
     assert costs["abort_at_contact"] > DEFAULT_LINE_COSTS.manual_rework_cost
@@ -154,7 +237,10 @@ def test_trace_costs_equal_the_environment_costs(small_dataset, traces):
         out = rule.step(None, None, cal, t, obs[:, -2] > 0.5, obs[:, -1] > 0.5)
         return np.where(out < 0, 0, out + 1)
 
-    first, played = run_pins(envs, [(e, plan_ids[i]) for i, e in enumerate(traces.ids)], act)
+    decided, played = run_pins(envs, [(e, plan_ids[i]) for i, e in enumerate(traces.ids)], act)
+    first = [attempts[0] for attempts in decided]
+    assert [a["episode"] for a in decided[0]] == [traces.ids[0], *plan_ids[0]][: len(decided[0])]
+    assert [len(a) for a in decided] == played.attempts.tolist()
     steps, verdicts = decide(rule, traces)
     traced = fitted.formulation.pin_play(
         traces, verdicts, decision_times(traces, steps), retry_positions(traces, seed)
@@ -207,12 +293,17 @@ def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset,
         actor = StreamingRuleActor(
             model, 0.7, None, rule, envs[0].mean, envs[0].std, envs[0].period
         )
-        first, played = run_pins(envs, pins, actor)
+        decided, played = run_pins(envs, pins, actor)
         steps, verdicts = decide(rule, traces)
-        trace_costs = fitted.formulation.pin_costs(
+        trace_costs = fitted.formulation.pin_play(
             traces, verdicts, decision_times(traces, steps), retry_positions(traces, seed)
-        )
-        assert [f["verdict"] for f in first] == verdicts.tolist(), name
+        ).costs
+        assert [d[0]["verdict"] for d in decided] == verdicts.tolist(), name
+        # a retry's decision is its episode's, at its own step
+        for attempts in decided:
+            for a in attempts:
+                row = traces.ids.index(a["episode"])
+                assert (a["verdict"], a["step"]) == (verdicts[row], steps[row]), name
         assert np.allclose(played.costs, trace_costs), name
 
 

@@ -10,7 +10,7 @@ objects through ``CollarScrewLine-v0`` (a test checks both charge the same).
 
 Two cost formulations (:class:`Formulation`), both from :class:`~collar_gym.costs.LineCosts`:
 ``"pin"`` (an abort is followed by a fresh attempt, manual rework after ``max_aborts``;
-:meth:`Formulation.pin_play`) and ``"single"`` (``CollarScrew-v0``'s matrix). A rule's
+:meth:`Formulation.expected_pins`, the retries integrated out) and ``"single"`` (``CollarScrew-v0``'s matrix). A rule's
 verdict is the Bayes verdict under the calibrated belief and the single-attempt matrix
 with the retry priced at ``retry_value``: for the pin level that is the pin's own
 expected cost, found as a fixed point on the fitting traces (:func:`fit_retry_value`).
@@ -59,8 +59,15 @@ from agents.stopping.cost_aware import (
     CostAware,
     fit_cost_aware,
 )
-from agents.stopping.fitting import FIT_SEED, FittedRules, fit_retry_value, fit_rules
-from agents.stopping.formulation import Formulation, PinPlay, realised_grid, retry_positions
+from agents.stopping.fitting import FittedRules, fit_retry_value, fit_rules
+from agents.stopping.formulation import (
+    Formulation,
+    PinExpectation,
+    PinPlay,
+    expected_pins,
+    realised_grid,
+    retry_positions,
+)
 from agents.stopping.jams_first import JamsFirst
 from agents.stopping.lsmc import LeastSquaresStopping, fit_lsmc, lsmc_features
 from agents.stopping.rule import WAIT, Rule, decide, decision_times, mean_pin_cost
@@ -68,7 +75,6 @@ from agents.stopping.threshold import KS, THRESHOLDS, Threshold, fit_threshold
 
 __all__ = [
     "CONFIDENCE_EDGES",
-    "FIT_SEED",
     "HORIZONS_S",
     "KS",
     "THRESHOLDS",
@@ -84,12 +90,14 @@ __all__ = [
     "LeastSquaresStopping",
     "Oracle",
     "OracleAtEnd",
+    "PinExpectation",
     "PinPlay",
     "Rule",
     "Scheduled",
     "Threshold",
     "decide",
     "decision_times",
+    "expected_pins",
     "fit_abort_at_contact",
     "fit_cost_aware",
     "fit_lsmc",

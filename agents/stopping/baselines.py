@@ -96,9 +96,7 @@ class OracleAtEnd(Oracle):
         return np.where(at_end, self.verdicts, WAIT)
 
 
-def fit_abort_at_contact(
-    traces: TraceArrays, formulation: Formulation, plan: np.ndarray
-) -> AbortAtContact:
+def fit_abort_at_contact(traces: TraceArrays, formulation: Formulation) -> AbortAtContact:
     """The abort verdict ("not mounted" or "jammed") of least mean cost at the first contact."""
     rules = [AbortAtContact(v) for v in (1, 2)]
-    return min(rules, key=lambda r: mean_pin_cost(r, traces, formulation, plan))
+    return min(rules, key=lambda r: mean_pin_cost(r, traces, formulation))

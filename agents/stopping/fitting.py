@@ -4,23 +4,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from agents.stopping.baselines import AlwaysMounted, FullLength, fit_abort_at_contact
 from agents.stopping.cost_aware import fit_cost_aware
-from agents.stopping.formulation import Formulation, retry_positions
+from agents.stopping.formulation import Formulation
 from agents.stopping.jams_first import JamsFirst
 from agents.stopping.lsmc import fit_lsmc
 from agents.stopping.rule import Rule, mean_pin_cost
 from agents.stopping.threshold import fit_threshold
 from agents.trace_arrays import TraceArrays
 
-#: Seed of the retry attempts drawn when fitting pin-level rules.
-FIT_SEED = 7
-
 
 def fit_retry_value(
-    traces: TraceArrays, formulation: Formulation, plan: np.ndarray, fit, rounds: int = 3
+    traces: TraceArrays, formulation: Formulation, fit, rounds: int = 3
 ) -> tuple[Formulation, Rule]:
     """The pin level's retry value as a fixed point: the mean pin cost of the rule fitted with it.
 
@@ -31,7 +26,7 @@ def fit_retry_value(
     if formulation.name != "pin":
         return formulation, rule
     for _ in range(rounds):
-        value = mean_pin_cost(rule, traces, formulation, plan)
+        value = mean_pin_cost(rule, traces, formulation)
         formulation = Formulation(formulation.name, formulation.line, value)
         rule = fit(formulation)
     return formulation, rule
@@ -51,14 +46,13 @@ class FittedRules:
     search: list[dict]
 
 
-def fit_rules(traces: TraceArrays, formulation: Formulation, seed: int = FIT_SEED) -> FittedRules:
+def fit_rules(traces: TraceArrays, formulation: Formulation) -> FittedRules:
     """Fit every rule on ``traces`` (beliefs from models that never saw the episodes: the
     training episodes' out-of-fold ones, the final model's on more episodes)."""
-    plan = retry_positions(traces, seed, formulation.line)
     formulation, cost_aware = fit_retry_value(
-        traces, formulation, plan, lambda f: fit_cost_aware(traces, f)
+        traces, formulation, lambda f: fit_cost_aware(traces, f)
     )
-    threshold, search = fit_threshold(traces, formulation, plan)
+    threshold, search = fit_threshold(traces, formulation)
     lsmc = fit_lsmc(traces, formulation)
     rules: dict[str, Rule] = {
         "threshold": threshold,
@@ -69,6 +63,6 @@ def fit_rules(traces: TraceArrays, formulation: Formulation, seed: int = FIT_SEE
         "full_length": FullLength(),
         "full_length_bayes": FullLength(formulation),
         "always_mounted": AlwaysMounted(),
-        "abort_at_contact": fit_abort_at_contact(traces, formulation, plan),
+        "abort_at_contact": fit_abort_at_contact(traces, formulation),
     }
     return FittedRules(formulation, rules, search)

@@ -1,4 +1,12 @@
-"""How a stopping decision is charged: the pin level or a single attempt (:class:`Formulation`)."""
+"""How a stopping decision is charged: the pin level or a single attempt (:class:`Formulation`).
+
+At the pin level an aborted attempt is followed by a retry drawn uniformly from the set
+(:func:`~collar_gym.envs.retry_plan`'s draw). :func:`expected_pins` integrates those draws
+out exactly: a pin's expected cost is a function of each attempt index's mean own cost and
+abort rate, so no retry seed moves a figure, and its interval (the delta method's) is that
+of the set's attempts alone. :meth:`Formulation.pin_play` plays one fixed draw, as
+``CollarScrewLine-v0`` charges it (tested against the environment).
+"""
 
 from __future__ import annotations
 
@@ -24,6 +32,61 @@ class PinPlay:
     costs: np.ndarray
     attempts: np.ndarray
     manual_rework: np.ndarray
+
+
+@dataclass(frozen=True)
+class PinExpectation:
+    """The pins' cost with the retry draws integrated out (:func:`expected_pins`).
+
+    :param costs: (N,) per pin, the expected cost plus the pin's influence on it: their
+        mean is the expected cost per pin, their t interval the delta method's, and the
+        difference of two policies' ``costs`` pairs them pin by pin.
+    :param mean_attempts: the expected attempts per pin.
+    :param manual_rework_rate: the expected share of pins that go to manual rework.
+    """
+
+    costs: np.ndarray
+    mean_attempts: float
+    manual_rework_rate: float
+
+
+def expected_pins(own: np.ndarray, aborts: np.ndarray, line: LineCosts) -> PinExpectation:
+    """The expected cost of a pin whose first attempt and retries are drawn from the set.
+
+    With ``m[k]``, ``p[k]`` the mean own cost and the abort rate of the attempts played as
+    the pin's attempt ``k`` (``K = max_aborts`` of them), the continuation after ``k``
+    aborts is ``c[K] = manual_rework_cost`` and ``c[k] = m[k] + p[k] c[k + 1]``, and a pin
+    costs ``c[0]`` in expectation. Pin ``i`` contributes its first attempt and, as every
+    retry is a uniform draw, the same attempt at every later index: its influence is
+    ``sum_k P[k] ((own[k, i] - m[k]) + c[k + 1] (aborts[k, i] - p[k]))`` with ``P[k]`` the
+    chance of reaching attempt ``k``.
+
+    :param own: (K, N) or (N,) each attempt's own cost (:meth:`Formulation.attempt_costs`)
+        as the pin's attempt ``k``; (N,): the same at every index.
+    :param aborts: the same shape, whether it was aborted.
+    :param line: the line's constants (``max_aborts``, ``manual_rework_cost``).
+    """
+    k_max = line.max_aborts
+    if np.ndim(own) == 2 and len(own) not in (1, k_max):
+        raise ValueError(
+            f"own costs of {len(own)} attempt indices: expected 1 or max_aborts = {k_max}"
+        )
+    own = np.broadcast_to(np.asarray(own, np.float64), (k_max, np.shape(own)[-1]))
+    aborts = np.broadcast_to(np.asarray(aborts, np.float64), own.shape)
+    m, p = own.mean(axis=1), aborts.mean(axis=1)
+    cont = np.empty(k_max + 1)
+    cont[k_max] = line.manual_rework_cost
+    for k in range(k_max - 1, -1, -1):
+        cont[k] = m[k] + p[k] * cont[k + 1]
+    reach = np.concatenate([[1.0], np.cumprod(p)])
+    influence = sum(
+        reach[k] * ((own[k] - m[k]) + cont[k + 1] * (aborts[k] - p[k])) for k in range(k_max)
+    )
+    return PinExpectation(
+        costs=cont[0] + influence,
+        mean_attempts=float(reach[:k_max].sum()),
+        manual_rework_rate=float(reach[k_max]),
+    )
 
 
 @dataclass(frozen=True)
@@ -82,11 +145,21 @@ class Formulation:
             cost = cost + np.where(verdicts != MOUNTED, self.retry_value, 0.0)
         return cost
 
-    def pin_costs(
-        self, traces: TraceArrays, verdicts: np.ndarray, times: np.ndarray, plan: np.ndarray
-    ) -> np.ndarray:
-        """Per pin, the cost of :meth:`pin_play`."""
-        return self.pin_play(traces, verdicts, times, plan).costs
+    def expected_pins(
+        self, traces: TraceArrays, verdicts: np.ndarray, times: np.ndarray
+    ) -> PinExpectation:
+        """:func:`expected_pins` of per-attempt decisions.
+
+        :param verdicts: (N,) each attempt's verdict, the same whatever its index on the
+            pin; or (K, N), its verdict as the pin's attempt ``k`` (an agent that reads the
+            aborts so far); ``times`` likewise.
+        """
+        verdicts = np.atleast_2d(verdicts)
+        times = np.atleast_2d(times)
+        own = np.array(
+            [self.attempt_costs(traces, v, t) for v, t in zip(verdicts, times, strict=True)]
+        )
+        return expected_pins(own, verdicts != MOUNTED, self.line)
 
     def pin_play(
         self, traces: TraceArrays, verdicts: np.ndarray, times: np.ndarray, plan: np.ndarray

@@ -58,12 +58,11 @@ def decision_times(traces: TraceArrays, steps: np.ndarray) -> np.ndarray:
     return traces.times[np.arange(len(traces)), steps]
 
 
-def mean_pin_cost(
-    rule: Rule, traces: TraceArrays, formulation: Formulation, plan: np.ndarray
-) -> float:
-    """The rule's mean cost on ``traces``: per pin (pin level) or per attempt (single)."""
+def mean_pin_cost(rule: Rule, traces: TraceArrays, formulation: Formulation) -> float:
+    """The rule's mean cost on ``traces``: per pin, the retries integrated out (pin level;
+    :meth:`Formulation.expected_pins`), or per attempt (single)."""
     steps, verdicts = decide(rule, traces)
     times = decision_times(traces, steps)
     if formulation.name == "pin":
-        return float(formulation.pin_costs(traces, verdicts, times, plan).mean())
+        return float(formulation.expected_pins(traces, verdicts, times).costs.mean())
     return float(formulation.attempt_costs(traces, verdicts, times).mean())

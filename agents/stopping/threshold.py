@@ -43,15 +43,13 @@ class Threshold(Rule):
         return out
 
 
-def fit_threshold(
-    traces: TraceArrays, formulation: Formulation, plan: np.ndarray
-) -> tuple[Threshold, list[dict]]:
+def fit_threshold(traces: TraceArrays, formulation: Formulation) -> tuple[Threshold, list[dict]]:
     """The (threshold, k) of least mean cost on ``traces``, and every pair's cost."""
     search = []
     for threshold in THRESHOLDS:
         for k in KS:
             rule = Threshold(formulation, threshold, k)
             search.append({"threshold": threshold, "k": k,
-                           "mean_cost": mean_pin_cost(rule, traces, formulation, plan)})  # fmt: skip
+                           "mean_cost": mean_pin_cost(rule, traces, formulation)})  # fmt: skip
     best = min(search, key=lambda r: (r["mean_cost"], -r["threshold"]))
     return Threshold(formulation, best["threshold"], best["k"]), search

@@ -38,7 +38,7 @@ from agents.batched import StreamingRuleActor, run_pins
 from agents.common.belief import Belief
 from agents.evaluation import run_policy
 from agents.policies import ThresholdPolicy
-from agents.stopping import Formulation, Threshold, decide
+from agents.stopping import Formulation, Threshold, decide, decision_times
 from agents.trace_arrays import STRIDE, trace_arrays
 from classifiers.streaming import INPUTS, train_model
 from collar_gym.data import Dataset
@@ -116,7 +116,7 @@ def main() -> None:
         belief_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         steps, verdicts = decide(Threshold(formulation, threshold, k), traces)
-        formulation.expected_pins(traces, verdicts, traces.times[np.arange(len(traces)), steps])
+        formulation.expected_pins(traces, verdicts, decision_times(traces, steps))
         rule_s = time.perf_counter() - t0
         rows.append((one_rate, online_s, belief_s, rule_s))
         print(f"repeat {r + 1}/{args.repeats}: one at a time {one_rate:.1f} episodes/s, batched "

@@ -10,10 +10,11 @@ objects through ``CollarScrewLine-v0`` (a test checks both charge the same).
 
 Two cost formulations (:class:`Formulation`), both from :class:`~collar_gym.costs.LineCosts`:
 ``"pin"`` (an abort is followed by a fresh attempt, manual rework after ``max_aborts``;
-:meth:`Formulation.expected_pins`, the retries integrated out) and ``"single"`` (``CollarScrew-v0``'s matrix). A rule's
-verdict is the Bayes verdict under the calibrated belief and the single-attempt matrix
-with the retry priced at ``retry_value``: for the pin level that is the pin's own
-expected cost, found as a fixed point on the fitting traces (:func:`fit_retry_value`).
+:meth:`Formulation.expected_pins`, the retries integrated out) and ``"single"``
+(``CollarScrew-v0``'s matrix). A rule's verdict is the Bayes verdict under the calibrated
+belief and the single-attempt matrix with the retry priced at ``retry_value``: for the pin
+level that is the pin's own expected cost, found as a fixed point on the fitting traces
+(:func:`fit_retry_value`).
 
 Rules (all commit only on a belief after the first contact, and commit the Bayes verdict
 at the recording's end if still waiting), one module per family:

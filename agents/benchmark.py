@@ -20,7 +20,9 @@ Protocol :data:`PROTOCOL_VERSION`:
    fresh attempt, the benchmark's headline; ``single``: CollarScrew-v0's matrix):
    threshold sweep, cost-aware tables, least-squares Monte Carlo stopping, the last two
    committing early only "jammed" (:class:`~agents.stopping.JamsFirst`), the baselines;
-   RL agents (:mod:`agents.rl_line`) on the pin level; aeon's peer early classifiers
+   RL agents (:mod:`agents.rl_line`) on the pin level, each the model of the lowest
+   expected pin cost on held-out validation pins (protocol 3 scored them on one seeded
+   retry draw); aeon's peer early classifiers
    (:mod:`agents.peers`). Beside them, not a row: a new user's PPO
    (:mod:`agents.new_user`, SB3's defaults straight on ``CollarScrewLine-v0``, the README's
    example), trained on the dataset's training split and played on its test split.
@@ -67,7 +69,7 @@ from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
 from classifiers.streaming import DEFAULT_SETTINGS, INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 FRESH_SEED = 20_250_505
 FRESH_EPISODES = 1000
 TRAIN_SIM_SEED = 31_337

@@ -40,8 +40,8 @@ than the advantage estimates' noise); an initial "wait" logit ``wait_bias`` abov
 verdicts' (a random policy aborts a fraction of attempts at random times instead of
 every attempt at its first contact) and no entropy bonus (summed over the few hundred
 steps of a pin it outweighed the costs); and the model kept is the one of the lowest cost on held-out
-validation pins (:class:`SelectOnValidation`), played deterministically as the benchmark
-plays it.
+validation pins (:class:`SelectOnValidation`), played deterministically and scored as the
+benchmark plays and scores it, the retries integrated out.
 """
 
 from __future__ import annotations
@@ -60,13 +60,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.common.rl_config import RLConfig, learn
-from agents.stopping import Formulation, LeastSquaresStopping, PinPlay, fit_rules
+from agents.stopping import Formulation, LeastSquaresStopping, decision_times, fit_rules
 from agents.trace_arrays import STRIDE, TraceArrays
 from classifiers.placement import torch_threads
 from collar_gym.costs import DEFAULT_LINE_COSTS, JAMMED, MOUNTED, NOT_MOUNTED
 from collar_gym.data import PHASES, Dataset
 from collar_gym.envs.actions import verdict_action
-from collar_gym.envs.collar_screw_line import CollarScrewLineEnv, retry_plan
+from collar_gym.envs.collar_screw_line import CollarScrewLineEnv
 
 #: Belief steps in the observation.
 HISTORY = 8
@@ -244,10 +244,12 @@ def make_line_env(
 
 class SelectOnValidation(BaseCallback):
     """Every ``eval_freq`` environment steps and at the end, play the validation pins with
-    the deterministic policy and keep the model of the lowest mean pin cost (SB3's
-    ``EvalCallback``, on fixed pins with fixed retries, so evaluations compare).
+    the deterministic policy and keep the model of the lowest expected pin cost (SB3's
+    ``EvalCallback``, on fixed pins with the retries integrated out as the benchmark scores
+    them, so evaluations compare without a draw's noise).
 
-    :param play: the pins' play by a model (:func:`evaluate_agent` on the validation set).
+    :param evaluate: a model -> its mean pin cost and its first attempts' abort rate on the
+        validation set (:func:`expected_agent_cost`).
     :param eval_freq: environment steps between evaluations.
     :param path: where the best model is saved.
     :param progress: receives a line per evaluation.
@@ -255,13 +257,14 @@ class SelectOnValidation(BaseCallback):
 
     def __init__(
         self,
-        play: Callable[[BaseAlgorithm], PinPlay],
+        evaluate: Callable[[BaseAlgorithm], tuple[float, float]],
         eval_freq: int,
         path: Path,
         progress: Callable[[str], None] = print,
     ) -> None:
         super().__init__()
-        self.play, self.eval_freq, self.path, self.say = play, eval_freq, Path(path), progress
+        self.evaluate, self.eval_freq, self.say = evaluate, eval_freq, progress
+        self.path = Path(path)
         self.history: list[dict] = []
         self.best = math.inf
         self._due = eval_freq
@@ -277,12 +280,9 @@ class SelectOnValidation(BaseCallback):
             self._evaluate()
 
     def _evaluate(self) -> None:
-        played = self.play(self.model)
-        cost = float(played.costs.mean())
-        self.history.append(
-            {"step": int(self.num_timesteps), "mean_cost": cost,
-             "first_abort_rate": float(np.mean((played.attempts > 1) | played.manual_rework))}
-        )  # fmt: skip
+        cost, first_abort_rate = self.evaluate(self.model)
+        step = int(self.num_timesteps)
+        self.history.append({"step": step, "mean_cost": cost, "first_abort_rate": first_abort_rate})
         if cost < self.best:
             self.best = cost
             self.model.save(self.path)
@@ -326,7 +326,7 @@ def train(
     :param out: the run's folder.
     :param progress: receives a line.
     :param advice: the ``"trajectory+lsmc"`` observation's rule (None: :func:`fit_advice`
-        on ``traces``); play the agent with the same one (:func:`evaluate_agent`).
+        on ``traces``); play the agent with the same one (:func:`agent_decisions`).
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -360,12 +360,12 @@ def train(
         rows = [i for i, eid in enumerate(traces.ids) if eid in held_ids]
         held_traces = traces.subset(rows)
 
-        def play(model: BaseAlgorithm) -> PinPlay:
-            return evaluate_agent(model, list(held), held_traces, config.seed, list(episodes),
-                                  config=config, advice=advice)[2]  # fmt: skip
+        def evaluate(model: BaseAlgorithm) -> tuple[float, float]:
+            return expected_agent_cost(model, list(held), held_traces, list(episodes),
+                                       config=config, advice=advice)  # fmt: skip
 
         callbacks.append(
-            SelectOnValidation(play, config.eval_freq, out / "best_model.zip", progress)
+            SelectOnValidation(evaluate, config.eval_freq, out / "best_model.zip", progress)
         )
 
     def one(i: int):
@@ -464,34 +464,27 @@ def train_agents(
             for name, (run, folder) in runs.items()}  # fmt: skip
 
 
-def evaluate_agent(
+def expected_agent_cost(
     model,
     episodes,
     traces: TraceArrays,
-    retry_seed: int,
     fitting=(),
     n_envs: int = 64,
     config: RLConfig | None = None,
     advice: LeastSquaresStopping | None = None,
-) -> tuple[np.ndarray, np.ndarray, PinPlay]:
-    """Play every pin of ``episodes`` once (pin ``i`` starts with episode ``i``, retries from
-    the fixed plan), all envs acting in one batched forward per step: the validation's play.
+) -> tuple[float, float]:
+    """The agent's mean pin cost on ``episodes``, its retries integrated out as the
+    benchmark scores them (:func:`agent_decisions`, then
+    :meth:`~agents.stopping.Formulation.expected_pins`), and its first attempts' abort rate:
+    the validation's figures.
 
-    :param fitting: episodes added to the replayed dataset (its split gives the environment
-        its normalisation, which the belief observation does not read).
-    :param config: the agent's run, for its action repeat, actions and observation (None:
-        :func:`line_config`'s).
-    :param advice: the rule the agent was trained with, for the ``"trajectory+lsmc"``
-        observation.
-    :return: first attempts' decision steps and verdicts, and the pins as played (costs,
-        attempts, manual rework).
+    :param episodes: the set's episodes, ``traces`` their beliefs; the other parameters as
+        :func:`agent_decisions`'s.
     """
-    play = _player(model, episodes, traces, fitting, n_envs, config, advice)
-    plan = retry_plan(traces.ids, retry_seed)
-    decided, played = play([(eid, plan[i]) for i, eid in enumerate(traces.ids)])
-    steps = np.array([d[0]["step"] for d in decided])
-    verdicts = np.array([d[0]["verdict"] for d in decided])
-    return steps, verdicts, played
+    steps, verdicts = agent_decisions(model, episodes, traces, fitting, n_envs, config, advice)
+    times = np.array([decision_times(traces, s) for s in steps])
+    expected = Formulation("pin").expected_pins(traces, verdicts, times)
+    return float(expected.costs.mean()), float(np.mean(verdicts[0] != MOUNTED))
 
 
 def agent_decisions(
@@ -517,7 +510,15 @@ def agent_decisions(
     previous index's decisions stand in: the expectation gives them weight 0.
 
     :param episodes: the set's episodes (pin ``i`` starts with episode ``i``), ``traces``
-        their beliefs; the other parameters as :func:`evaluate_agent`'s.
+        their beliefs.
+    :param fitting: episodes added to the replayed dataset (its split gives the environment
+        its normalisation, which the belief observation does not read).
+    :param n_envs: environments played side by side, all acting in one batched forward per
+        step.
+    :param config: the agent's run, for its action repeat, actions and observation (None:
+        :func:`line_config`'s).
+    :param advice: the rule the agent was trained with, for the ``"trajectory+lsmc"``
+        observation.
     :return: (max_aborts, N) decision steps and verdicts, row ``k`` for attempt ``k``.
     """
     play = _player(model, episodes, traces, fitting, n_envs, config, advice)
@@ -553,7 +554,7 @@ def agent_decisions(
 
 
 def _player(model, episodes, traces, fitting, n_envs, config, advice):
-    """``pins -> run_pins(...)`` for ``model`` on ``episodes`` (see :func:`evaluate_agent`)."""
+    """``pins -> run_pins(...)`` for ``model`` on ``episodes`` (see :func:`agent_decisions`)."""
     from agents.batched import run_pins
 
     data = Dataset(list(fitting) + list(episodes))

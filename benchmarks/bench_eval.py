@@ -82,16 +82,20 @@ def main() -> None:
     formulation = Formulation("pin")
     threshold, k = 0.9, 2
 
+    # the environments replay the evaluated episodes beside the model's own, whose
+    # training split gives them their normalisation (as the benchmark's agents are played):
+    # a few evaluated episodes alone may hold too few of a class for the stratified split
+    replayed = Dataset(list(train) + list(episodes))
     env = gym.make(
         "CollarScrew-v0",
-        dataset=episodes,
+        dataset=replayed,
         split="all",
         stride=STRIDE,
         window=64,
         channels=model.channels,
     )
     n1 = min(args.one_at_a_time, len(episodes))
-    envs = [CollarScrewLineEnv(dataset=episodes, split="all", stride=STRIDE, window=64,
+    envs = [CollarScrewLineEnv(dataset=replayed, split="all", stride=STRIDE, window=64,
                                channels=model.channels) for _ in range(args.envs)]  # fmt: skip
     plan = retry_plan(episodes.ids, 1)
     pins = [(e, plan[i]) for i, e in enumerate(episodes.ids)]

@@ -21,7 +21,7 @@ from agents.rl_line import (
     STOP_COST_UNIT,
     BeliefTrajectory,
     agent_decisions,
-    evaluate_agent,
+    expected_agent_cost,
     fit_advice,
     line_config,
     make_line_env,
@@ -83,7 +83,7 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert "Jam visibility" in report and "| ft+kin | 0.5 |" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000
-    assert results["protocol"]["version"] == PROTOCOL_VERSION == 3
+    assert results["protocol"]["version"] == PROTOCOL_VERSION == 4
     assert results["protocol"]["n_deciding"] == results["protocol"]["n_fitting"] == 24
 
 
@@ -213,13 +213,20 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     saved = np.load(tmp_path / "ppo" / "advice.npz")
     assert np.array_equal(saved["stop_coef"], advice.stop_coef)
     assert np.array_equal(saved["wait_coef"], advice.wait_coef)
+    # the kept model's validation cost is its expected pin cost on the held-out pins
+    fit, held = data.train_test_split(config.seed, config.validation_fraction)
+    held_traces = traces.subset([traces.ids.index(e.id) for e in held])
+    cost, first_aborts = expected_agent_cost(agent, list(held), held_traces, list(fit),
+                                             config=config, advice=advice)  # fmt: skip
+    assert cost == pytest.approx(validation["best_mean_cost"], rel=1e-12)
+    kept = next(h for h in validation["history"] if h["mean_cost"] == best)
+    assert first_aborts == kept["first_abort_rate"]
     fresh_traces = trace_arrays(list(fresh), model=model)
     with pytest.raises(ValueError, match="trained with"):
-        evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data), config=config)
-    steps, verdicts, played = evaluate_agent(agent, list(fresh), fresh_traces, 3, list(data),
-                                             config=config, advice=advice)  # fmt: skip
-    assert len(played.costs) == len(fresh) and np.all(played.costs > 0) and np.all(steps >= 0)
-    assert np.all((played.attempts >= 1) & (played.attempts <= 3))
+        agent_decisions(agent, list(fresh), fresh_traces, list(data), config=config)
+    steps, verdicts = agent_decisions(agent, list(fresh), fresh_traces, list(data),
+                                      config=config, advice=advice)  # fmt: skip
+    assert steps.shape == verdicts.shape == (3, len(fresh)) and np.all(steps >= 0)
     assert isinstance(env, BeliefTrajectory)
 
 

@@ -60,7 +60,8 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.common.rl_config import RLConfig, learn
-from agents.stopping import Formulation, LeastSquaresStopping, decision_times, fit_rules
+from agents.scoring import pin_expectation
+from agents.stopping import Formulation, LeastSquaresStopping, fit_rules
 from agents.trace_arrays import STRIDE, TraceArrays
 from classifiers.placement import torch_threads
 from collar_gym.costs import DEFAULT_LINE_COSTS, JAMMED, MOUNTED, NOT_MOUNTED
@@ -475,15 +476,14 @@ def expected_agent_cost(
 ) -> tuple[float, float]:
     """The agent's mean pin cost on ``episodes``, its retries integrated out as the
     benchmark scores them (:func:`agent_decisions`, then
-    :meth:`~agents.stopping.Formulation.expected_pins`), and its first attempts' abort rate:
+    :func:`~agents.scoring.pin_expectation`), and its first attempts' abort rate:
     the validation's figures.
 
     :param episodes: the set's episodes, ``traces`` their beliefs; the other parameters as
         :func:`agent_decisions`'s.
     """
     steps, verdicts = agent_decisions(model, episodes, traces, fitting, n_envs, config, advice)
-    times = np.array([decision_times(traces, s) for s in steps])
-    expected = Formulation("pin").expected_pins(traces, verdicts, times)
+    expected = pin_expectation(traces, steps, verdicts, Formulation("pin"))
     return float(expected.costs.mean()), float(np.mean(verdicts[0] != MOUNTED))
 
 

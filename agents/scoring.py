@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.evaluation import EpisodeResult, mean_ci, summarise
-from agents.stopping import Formulation, decision_times
+from agents.stopping import Formulation, PinExpectation, decision_times
 from agents.trace_arrays import TraceArrays
 from collar_gym.costs import JAMMED, MOUNTED, TaskCosts
 
@@ -46,6 +46,16 @@ def episode_results(
         )  # fmt: skip
         for i in range(len(traces))
     ]
+
+
+def pin_expectation(
+    traces: TraceArrays, steps: np.ndarray, verdicts: np.ndarray, formulation: Formulation
+) -> PinExpectation:
+    """The pins' costs with the retries integrated out, from (K, N) decision steps and
+    verdicts, row ``k`` each episode's decision as a pin's attempt ``k``
+    (:meth:`~agents.stopping.Formulation.expected_pins`)."""
+    times = np.array([decision_times(traces, s) for s in steps])
+    return formulation.expected_pins(traces, verdicts, times)
 
 
 def score(
@@ -78,8 +88,7 @@ def score(
         if retries is not None:
             every_steps = np.concatenate([every_steps, retries[0]])
             every_verdicts = np.concatenate([every_verdicts, retries[1]])
-        every_times = np.array([decision_times(traces, s) for s in every_steps])
-        expected = formulation.expected_pins(traces, every_verdicts, every_times)
+        expected = pin_expectation(traces, every_steps, every_verdicts, formulation)
         costs = expected.costs
         summary["mean_attempts"] = expected.mean_attempts
         summary["manual_rework_rate"] = expected.manual_rework_rate

@@ -32,6 +32,10 @@ Protocol :data:`PROTOCOL_VERSION`:
    played one seeded draw):
    ``results.json``, ``report.md`` with the targets checked from the numbers and how soon
    each belief shows each set's jams (:func:`~agents.scoring.jam_visibility`), PNGs.
+5. **Numerics**: torch's MKL in its compatible mode (:func:`~classifiers.numerics.compatible_mkl`),
+   so that the agents train alike on every x86 CPU; the mode in force and the CPU are recorded
+   (``protocol.numerics``), and a run in another mode says so (protocol 4 ran in MKL's default
+   mode, whose RL training differs from one CPU to another).
 
 Rows are named ``<policy>[<inputs>]``; ``full_length[...]`` is the same model's verdict at
 the end of the recording, so an early policy's gain comes from deciding early. Rows that
@@ -66,10 +70,11 @@ from agents.stopping import (
     fit_rules,
 )
 from agents.trace_arrays import TraceArrays, concat_traces, trace_arrays
+from classifiers.numerics import caveat, compatible_mkl, numerics
 from classifiers.streaming import DEFAULT_SETTINGS, INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
 
-PROTOCOL_VERSION = 4
+PROTOCOL_VERSION = 5
 FRESH_SEED = 20_250_505
 FRESH_EPISODES = 1000
 TRAIN_SIM_SEED = 31_337
@@ -207,6 +212,9 @@ def run_benchmark(
         timings[name] = round(time.perf_counter() - t0, 1)
         progress(f"[{time.perf_counter() - started:6.0f} s] {name} done in {timings[name]:.0f} s")
 
+    mode = compatible_mkl()
+    if caveat(mode):
+        progress(caveat(mode))
     t0 = time.perf_counter()
     dataset = data if isinstance(data, Dataset) else resolve_dataset(data)
     settings = dict(data=f"{len(dataset)} episodes given" if isinstance(data, Dataset) else data,
@@ -245,7 +253,8 @@ def run_benchmark(
     results: dict = {
         "protocol": {"version": PROTOCOL_VERSION, "profile": profile, "config": asdict(config),
                      "fresh_seed": FRESH_SEED,
-                     "n_fitting": len(fitting), "n_deciding": len(deciding)},  # fmt: skip
+                     "n_fitting": len(fitting), "n_deciding": len(deciding),
+                     "numerics": numerics(mode)},  # fmt: skip
         "sets": {}, "sets_single_attempt": {}, "fitted": {},
     }  # fmt: skip
     blocks = {"pin": "sets", "single": "sets_single_attempt"}

@@ -30,6 +30,7 @@ from agents.report_benchmark import is_early, table
 from agents.validation import STRIDE, WINDOW, FittedPolicies, fit_policies, split_validation
 from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
+from classifiers.numerics import caveat, compatible_mkl, numerics
 from collar_gym.costs import DEFAULT_LINE_COSTS
 from collar_gym.data import Dataset
 from collar_gym.preprocessing import Pipeline
@@ -248,6 +249,9 @@ def run_demo(
         timings[name] = round(time.perf_counter() - t0, 1)
         progress(f"[{time.perf_counter() - started:6.0f} s] {name} done in {timings[name]:.0f} s")
 
+    mode = compatible_mkl()  # before any torch computation: the agents train alike on any CPU
+    if caveat(mode):
+        progress(caveat(mode))
     t0 = time.perf_counter()
     progress(
         "data: the embedded default dataset (simulated on first use, then cached)"
@@ -324,6 +328,7 @@ def run_demo(
         "pin level": f"benchmark profile {pin_level} (pin_level/)"
         if pin_results
         else f"not run: {skipped}",
+        "numerics": numerics(mode),
         "timings_s": dict(timings),  # the stages before; evaluate adds evaluation_seconds
     }
     results = evaluate(

@@ -258,6 +258,15 @@ def new_user_line(results: dict) -> str:
     )
 
 
+def _numerics(n: dict) -> str:
+    """One line on what decides the run's last bits (:func:`classifiers.numerics.numerics`)."""
+    where = f"{n['cpu']}, torch {n['torch']} ({n['torch_cpu_capability']})"
+    if n["reproducible_across_cpus"]:
+        return f"MKL in its compatible mode: the same figures on another x86 CPU ({where})"
+    return (f"MKL in mode {n['mkl_mode']}, not its compatible mode: the RL agents may train "
+            f"otherwise on another CPU ({where})")  # fmt: skip
+
+
 def write(results: dict, path: str | Path) -> Path:
     """Write ``report.md``."""
     p = results["protocol"]
@@ -265,6 +274,7 @@ def write(results: dict, path: str | Path) -> Path:
         f"# Early-decision benchmark (protocol v{p['version']}, profile {p['profile']})", "",
         f"- fresh simulated set: seed {p['fresh_seed']}; each pin's retries, uniform draws from its set, integrated out exactly",
         f"- aeon peers: {results['peers_status']}",
+        f"- numerics: {_numerics(p['numerics'])}",
         f"- timings (s): {results['timings_s']}", "",
         "Pin-level costs (`CollarScrewLine-v0`: an abort is followed by a fresh attempt; manual rework after "
         "3 aborts) are the headline; single-attempt costs (`CollarScrew-v0`) follow. Rows `[ft]` use the F/T "

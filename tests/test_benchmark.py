@@ -52,6 +52,10 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     data, fresh = bench_data
     results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None)
     on_disk = json.loads((tmp_path / "results.json").read_text())
+    numerics = on_disk["protocol"]["numerics"]  # what decides the run's last bits, recorded
+    assert numerics["reproducible_across_cpus"] == (numerics["mkl_mode"] == "COMPATIBLE")
+    assert {"torch", "torch_cpu_capability", "cpu"} <= set(numerics)
+    assert "- numerics: MKL in " in (tmp_path / "report.md").read_text()
     for key in ("sets", "sets_single_attempt"):
         for name, n in (("test", 6), ("simulated", len(fresh))):
             block = on_disk[key][name]
@@ -83,7 +87,7 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert "Jam visibility" in report and "| ft+kin | 0.5 |" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000
-    assert results["protocol"]["version"] == PROTOCOL_VERSION == 4
+    assert results["protocol"]["version"] == PROTOCOL_VERSION == 5
     assert results["protocol"]["n_deciding"] == results["protocol"]["n_fitting"] == 24
 
 

@@ -57,6 +57,7 @@ import numpy as np
 
 from agents import peers
 from agents.calibration import fit_bias_corrected
+from agents.common.forks import side_by_side
 from agents.common.run_folder import start_run
 from agents.new_user import TIMESTEPS as NEW_USER_TIMESTEPS
 from agents.new_user import train_and_score as new_user_ppo
@@ -370,13 +371,20 @@ def run_benchmark(
 
     if config.new_user:
         t0 = time.perf_counter()
-        results["new_user_ppo"] = {}
-        for seed in config.rl_seeds:
-            progress(f"a new user's PPO (SB3's defaults, MultiInputPolicy, CollarScrewLine-v0): "
-                     f"seed {seed}, {config.new_user_timesteps} steps")  # fmt: skip
-            results["new_user_ppo"][f"s{seed}"] = new_user_ppo(
-                dataset, seed, config.new_user_timesteps, out=out / "new_user_ppo" / f"s{seed}"
-            )
+        folders = {seed: out / "new_user_ppo" / f"s{seed}" for seed in config.rl_seeds}
+
+        def new_user(seed: int) -> Callable[[], None]:
+            def one() -> None:  # its figures to disk: it may run in a child process
+                found = new_user_ppo(dataset, seed, config.new_user_timesteps, out=folders[seed])
+                (folders[seed] / "result.json").write_text(json.dumps(found, indent=2))
+
+            return one
+
+        progress(f"a new user's PPO (SB3's defaults, MultiInputPolicy, CollarScrewLine-v0): "
+                 f"seeds {list(config.rl_seeds)}, {config.new_user_timesteps} steps each")  # fmt: skip
+        side_by_side({f"new user's PPO s{seed}": new_user(seed) for seed in config.rl_seeds})
+        results["new_user_ppo"] = {f"s{seed}": json.loads((f / "result.json").read_text())
+                                   for seed, f in folders.items()}  # fmt: skip
         stage("new user's PPO", t0)
 
     if config.peers and not peers.available():

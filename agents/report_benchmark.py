@@ -261,8 +261,8 @@ def new_user_line(results: dict) -> str:
 def _numerics(n: dict) -> str:
     """One line on what decides the run's last bits (:func:`classifiers.numerics.numerics`)."""
     where = f"{n['cpu']}, torch {n['torch']} ({n['torch_cpu_capability']})"
-    if n["reproducible_across_cpus"]:
-        return f"MKL in its compatible mode: the same figures on another x86 CPU ({where})"
+    if n["mkl_compatible"]:
+        return f"MKL in its compatible mode, the same kernels on every x86 CPU ({where})"
     return (f"MKL in mode {n['mkl_mode']}, not its compatible mode: the RL agents may train "
             f"otherwise on another CPU ({where})")  # fmt: skip
 

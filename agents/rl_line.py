@@ -59,7 +59,8 @@ from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
-from agents.common.rl_config import RLConfig, learn
+from agents.common.forks import side_by_side
+from agents.common.rl_config import RLConfig, learn, load
 from agents.scoring import pin_expectation
 from agents.stopping import Formulation, LeastSquaresStopping, fit_rules
 from agents.trace_arrays import STRIDE, TraceArrays
@@ -442,14 +443,17 @@ def train_agents(
     out: Path,
     progress=print,
     advice: LeastSquaresStopping | None = None,
+    processes: int | None = None,
 ) -> dict[str, tuple[BaseAlgorithm, RLConfig]]:
     """The benchmark's agents, each with its run: MaskablePPO for each seed of
     ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), and DQN for the first when
-    ``config.dqn``.
+    ``config.dqn``; trained side by side (:func:`~agents.common.forks.side_by_side`), each
+    the model its run's folder holds.
 
     :param traces: the held-out beliefs of ``episodes`` (out-of-fold for fitting episodes).
     :param episodes: the episodes the agents play (the benchmark's decision episodes).
     :param advice: the least-squares rule fitted on ``traces`` (None: :func:`fit_advice`).
+    :param processes: agents trained at once (None: one per core this process may use).
     """
     advice = advice if advice is not None else fit_advice(traces)  # once for every agent
     episodes = Dataset(list(episodes))
@@ -461,8 +465,16 @@ def train_agents(
         runs[f"rl_dqn_s{first}"] = (line_config(algo="dqn", actions="verdict",
                                                 total_timesteps=config.rl_timesteps, seed=first),
                                     f"dqn_s{first}")  # fmt: skip
-    return {name: (train(run, episodes, traces, out / folder, progress, advice), run)
-            for name, (run, folder) in runs.items()}  # fmt: skip
+
+    def job(run: RLConfig, folder: str) -> Callable[[], None]:
+        def one() -> None:  # side by side, each line says whose it is
+            train(run, episodes, traces, out / folder,
+                  lambda line: progress(f"  [{folder}] {line.strip()}"), advice)  # fmt: skip
+
+        return one
+
+    side_by_side({name: job(run, folder) for name, (run, folder) in runs.items()}, processes)
+    return {name: (load(out / folder)[0], run) for name, (run, folder) in runs.items()}
 
 
 def expected_agent_cost(

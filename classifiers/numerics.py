@@ -1,11 +1,11 @@
-"""MKL's floating-point mode: whether a run's figures reproduce on another machine.
+"""MKL's floating-point mode: whether a run's figures can reproduce on another machine.
 
 Torch's matrix products run in MKL, which picks its kernels for the CPU it finds; kernels
 that sum in another order differ in the last bits. Training an agent by RL amplifies such
-bits, so the same seed trains other agents on another CPU, and by default even the same
-CPU's two MKL code paths train different PPO models (measured, docs/benchmark-notes.md).
-In MKL's compatible mode (its conditional numerical reproducibility, ``MKL_CBWR``
-``COMPATIBLE``) every x86 CPU runs the same kernels, given a fixed number of threads, which
+bits: the same seed trained other agents on two machines, and on one CPU two of MKL's code
+paths train different PPO models (measured, docs/benchmark-notes.md). In MKL's compatible
+mode (its conditional numerical reproducibility, ``MKL_CBWR`` ``COMPATIBLE``) MKL documents
+the same results on every Intel or compatible CPU, given a fixed number of threads, which
 every training here sets. MKL reads the variable once, at its first call, so the mode must
 be asked for before the process computes anything with torch.
 """
@@ -75,7 +75,7 @@ def numerics(mode: str | None) -> dict:
     """
     return {
         "mkl_mode": mode,
-        "reproducible_across_cpus": mode == COMPATIBLE,
+        "mkl_compatible": mode == COMPATIBLE,
         "torch": torch.__version__,
         "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
         "cpu": _cpu_model(),

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import itertools
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
+import torch
 from typer.testing import CliRunner
 
 from agents import peers, report_benchmark, rl_line
@@ -53,7 +55,7 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None)
     on_disk = json.loads((tmp_path / "results.json").read_text())
     numerics = on_disk["protocol"]["numerics"]  # what decides the run's last bits, recorded
-    assert numerics["reproducible_across_cpus"] == (numerics["mkl_mode"] == "COMPATIBLE")
+    assert numerics["mkl_compatible"] == (numerics["mkl_mode"] == "COMPATIBLE")
     assert {"torch", "torch_cpu_capability", "cpu"} <= set(numerics)
     assert "- numerics: MKL in " in (tmp_path / "report.md").read_text()
     for key in ("sets", "sets_single_attempt"):
@@ -439,10 +441,12 @@ def test_the_demo_profile_trains_one_ppo_agent_and_no_dqn(tmp_path, bench_data, 
     traces = trace_arrays(
         list(data), model=train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
     )
-    trained = []
-    monkeypatch.setattr(rl_line, "train", lambda run, *a, **k: trained.append(run) or run)
+    trained = []  # in this process (processes=1), so that the list sees every run
+    monkeypatch.setattr(rl_line, "train", lambda run, *a, **k: trained.append(run))
+    monkeypatch.setattr(rl_line, "load", lambda folder: (folder, None))
     demo = PROFILES["demo"]
-    agents = rl_line.train_agents(traces, list(data), demo, tmp_path, progress=lambda _: None)
+    agents = rl_line.train_agents(traces, list(data), demo, tmp_path, progress=lambda _: None,
+                                  processes=1)  # fmt: skip
     assert list(agents) == ["rl_ppo_s0"] and [r.algo for r in trained] == ["maskable_ppo"]
     assert (demo.inputs, demo.peers, demo.new_user, demo.policy_episodes) == (
         ("ft+kin",),
@@ -451,6 +455,38 @@ def test_the_demo_profile_trains_one_ppo_agent_and_no_dqn(tmp_path, bench_data, 
         0,
     )
     full = rl_line.train_agents(
-        traces, list(data), PROFILES["full"], tmp_path, progress=lambda _: None
+        traces, list(data), PROFILES["full"], tmp_path, progress=lambda _: None, processes=1
     )
     assert list(full) == ["rl_ppo_s0", "rl_ppo_s1", "rl_dqn_s0"]
+
+
+def test_agents_trained_side_by_side_are_those_trained_one_after_the_other(tmp_path, bench_data):
+    data, _ = bench_data
+    traces = trace_arrays(
+        list(data), model=train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    )
+    config = replace(BenchmarkConfig(), rl_timesteps=64, rl_seeds=(0, 1), dqn=True)
+    lines: list[str] = []
+    apart = rl_line.train_agents(traces, list(data), config, tmp_path / "apart",
+                                 progress=lines.append, processes=1)  # fmt: skip
+    together = rl_line.train_agents(traces, list(data), config, tmp_path / "together",
+                                    progress=lambda _: None, processes=3)  # fmt: skip
+    assert list(apart) == list(together) == ["rl_ppo_s0", "rl_ppo_s1", "rl_dqn_s0"]
+    for name, (agent, run) in apart.items():
+        other, other_run = together[name]
+        assert run == other_run
+        for a, b in zip(agent.policy.parameters(), other.policy.parameters(), strict=True):
+            assert torch.equal(a, b), name
+    assert any(line.startswith("  [ppo_s1] RL: maskable_ppo seed 1") for line in lines)
+
+
+def test_a_training_that_fails_in_its_child_is_named(tmp_path):
+    from agents.common.forks import side_by_side
+
+    def fails() -> None:
+        raise ValueError("no")
+
+    done = tmp_path / "done"
+    with pytest.raises(RuntimeError, match=r"failing \(exit code 1\)"):
+        side_by_side({"failing": fails, "fine": done.touch}, processes=2)
+    assert done.exists()  # the other job ran to its end

@@ -33,9 +33,9 @@ Protocol :data:`PROTOCOL_VERSION`:
    ``results.json``, ``report.md`` with the targets checked from the numbers and how soon
    each belief shows each set's jams (:func:`~agents.scoring.jam_visibility`), PNGs.
 5. **Numerics**: torch's MKL in its compatible mode (:func:`~classifiers.numerics.compatible_mkl`),
-   so that the agents train alike on every x86 CPU; the mode in force and the CPU are recorded
-   (``protocol.numerics``), and a run in another mode says so (protocol 4 ran in MKL's default
-   mode, whose RL training differs from one CPU to another).
+   in which MKL documents the same results on every x86 CPU; the mode in force and the CPU are
+   recorded (``protocol.numerics``), and a run in another mode says so (protocol 4 ran in MKL's
+   default mode, in which the agents trained otherwise on two machines).
 
 Rows are named ``<policy>[<inputs>]``; ``full_length[...]`` is the same model's verdict at
 the end of the recording, so an early policy's gain comes from deciding early. Rows that

@@ -249,7 +249,7 @@ def run_demo(
         timings[name] = round(time.perf_counter() - t0, 1)
         progress(f"[{time.perf_counter() - started:6.0f} s] {name} done in {timings[name]:.0f} s")
 
-    mode = compatible_mkl()  # before any torch computation: the agents train alike on any CPU
+    mode = compatible_mkl()  # before torch computes: MKL's kernels alike on every x86 CPU
     if caveat(mode):
         progress(caveat(mode))
     t0 = time.perf_counter()

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import itertools
 import json
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -490,3 +492,17 @@ def test_a_training_that_fails_in_its_child_is_named(tmp_path):
     with pytest.raises(RuntimeError, match=r"failing \(exit code 1\)"):
         side_by_side({"failing": fails, "fine": done.touch}, processes=2)
     assert done.exists()  # the other job ran to its end
+
+
+def test_a_child_does_not_wait_for_the_parents_openmp_threads(tmp_path):
+    # the parent's OpenMP threads do not survive the fork; at the parent's width, MKL's QR (as
+    # in SB3's orthogonal initialisation) would wait for them for ever
+    code = (
+        "import torch\nfrom pathlib import Path\nfrom agents.common.forks import side_by_side\n"
+        "torch.set_num_threads(2)\ntorch.linalg.qr(torch.randn(600, 600))\n"
+        "def job(i):\n    return lambda: torch.save(torch.linalg.qr(torch.randn(600, 600))[0],"
+        f" Path({str(tmp_path)!r}) / f'q{{i}}.pt')\n"
+        "side_by_side({f'qr {i}': job(i) for i in range(2)}, processes=2)\n"
+    )  # fmt: skip
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["q0.pt", "q1.pt"]

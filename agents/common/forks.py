@@ -3,8 +3,10 @@
 A forked child starts from the parent's memory, so the episodes and beliefs a training reads
 are not copied or pickled, and it inherits the parent's MKL mode
 (:func:`classifiers.numerics.compatible_mkl`): a training gives the same model in a child as
-in the parent (tested). Where ``fork`` is not a start method (Windows, or one job or
-process), the jobs run one after the other in this process.
+in the parent (tested). A child computes with one torch thread: OpenMP's worker threads do not
+survive a fork, and a parallel region of the parent's width (MKL's QR in a network's
+orthogonal initialisation, for one) waits for them for ever. Where ``fork`` is not a start
+method (Windows), or for one job or process, the jobs run one after the other in this process.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ from __future__ import annotations
 import multiprocessing
 from collections.abc import Callable, Mapping
 from multiprocessing.connection import wait
+
+import torch
 
 from classifiers.placement import available_cores
 
@@ -33,7 +37,7 @@ def side_by_side(jobs: Mapping[str, Callable[[], None]], processes: int | None =
     while waiting or running:
         while waiting and len(running) < processes:
             name, job = waiting.pop(0)
-            child = context.Process(target=job, name=name)
+            child = context.Process(target=_one_thread, args=(job,), name=name)
             child.start()
             running[child.sentinel] = child
         for sentinel in wait(list(running)):
@@ -43,3 +47,8 @@ def side_by_side(jobs: Mapping[str, Callable[[], None]], processes: int | None =
                 failed.append(f"{child.name} (exit code {child.exitcode})")
     if failed:
         raise RuntimeError(f"training failed in a child process: {', '.join(failed)}")
+
+
+def _one_thread(job: Callable[[], None]) -> None:
+    torch.set_num_threads(1)  # OpenMP's threads stayed in the parent (module docstring)
+    job()

@@ -214,14 +214,14 @@ def run_benchmark(
         progress(f"[{time.perf_counter() - started:6.0f} s] {name} done in {timings[name]:.0f} s")
 
     mode = compatible_mkl()
-    if caveat(mode):
-        progress(caveat(mode))
     t0 = time.perf_counter()
     dataset = data if isinstance(data, Dataset) else resolve_dataset(data)
     settings = dict(data=f"{len(dataset)} episodes given" if isinstance(data, Dataset) else data,
                     profile=profile, train_episodes=train_episodes, overrides=overrides,
                     fresh=None if fresh is None else f"{len(fresh)} episodes given")  # fmt: skip
     out = start_run(out, "benchmark", settings, progress)
+    if caveat(mode):
+        progress(caveat(mode))
     train, test = dataset.train_test_split()
     fitting = list(train)
     if config.train_episodes:

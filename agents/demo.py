@@ -250,8 +250,6 @@ def run_demo(
         progress(f"[{time.perf_counter() - started:6.0f} s] {name} done in {timings[name]:.0f} s")
 
     mode = compatible_mkl()  # before torch computes: MKL's kernels alike on every x86 CPU
-    if caveat(mode):
-        progress(caveat(mode))
     t0 = time.perf_counter()
     progress(
         "data: the embedded default dataset (simulated on first use, then cached)"
@@ -262,6 +260,8 @@ def run_demo(
     settings = dict(data=data, rl_timesteps=rl_timesteps, sim_episodes=sim_episodes,
                     epochs=epochs, seed=seed, pin_level=pin_level)  # fmt: skip
     out = start_run(out, "demo", settings, progress)
+    if caveat(mode):
+        progress(caveat(mode))
     train, test = dataset.train_test_split()
     fit, validation = split_validation(train)
     progress(

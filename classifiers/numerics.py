@@ -33,6 +33,7 @@ def mkl_mode() -> str | None:
     exports no mode getter (a build without MKL)."""
     libraries = sorted(Path(torch.__file__).parent.joinpath("lib").glob("libtorch_cpu.*"))
     try:
+        # the service-layer getter behind mkl_cbwr_get: torch's MKL exports no other
         get = ctypes.CDLL(str(libraries[0])).mkl_serv_cbwr_get
     except (IndexError, OSError, AttributeError):
         return None

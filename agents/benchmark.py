@@ -36,6 +36,10 @@ Protocol :data:`PROTOCOL_VERSION`:
    in which MKL documents the same results on every x86 CPU; the mode in force and the CPU are
    recorded (``protocol.numerics``), and a run in another mode says so (protocol 4 ran in MKL's
    default mode, in which the agents trained otherwise on two machines).
+6. **Belief seeds**: steps 2 and 3 again for each of ``belief_seeds`` (other torch seeds of
+   the belief models), the rules that read a belief scored on both test sets, so the report
+   says on how many beliefs the rules' cheapest early policy meets each target; the tables
+   hold the protocol's own belief alone.
 
 Rows are named ``<policy>[<inputs>]``; ``full_length[...]`` is the same model's verdict at
 the end of the recording, so an early policy's gain comes from deciding early. Rows that
@@ -84,6 +88,9 @@ POLICY_SIM_SEED = TRAIN_SIM_SEED
 FOLDS = 5
 #: Policies that may decide before the end of the recording.
 EARLY = ("threshold", "cost_aware", "lsmc", "cost_aware_jams", "lsmc_jams", "rl_ppo", "rl_dqn")
+#: The rules replayed over the belief's other torch seeds (``belief_seeds``): those that read
+#: a belief and may decide early, and their reference.
+REPLICATED = ("threshold", "cost_aware", "lsmc", "cost_aware_jams", "lsmc_jams", "full_length")
 
 
 @dataclass
@@ -111,6 +118,11 @@ class BenchmarkConfig:
         that holds no simulated ones (``train_episodes`` 0), scored by the final streaming
         model, which never saw them; the belief itself learns from the fitting set alone
         (the paper-size setting). Protocol 1 gave them to the RL agents only.
+    :param belief_seeds: more torch seeds of the belief models (each model's own
+        :attr:`~classifiers.streaming.TrainSettings.seed` is the protocol's): for each, the
+        beliefs and the rules of :data:`REPLICATED` again (:func:`belief_seed_rows`), side by
+        side, so the report says on how many beliefs the rules meet each target. No row of
+        the tables changes with them.
     """
 
     fresh_episodes: int = FRESH_EPISODES
@@ -127,6 +139,7 @@ class BenchmarkConfig:
     new_user: bool = True
     new_user_timesteps: int = NEW_USER_TIMESTEPS
     policy_episodes: int = 1000
+    belief_seeds: tuple[int, ...] = (1, 2, 3, 4)
 
 
 #: Profiles: ``full`` (the protocol), ``demo`` (the pin-level stage of ``collar-screw demo``:
@@ -135,7 +148,13 @@ class BenchmarkConfig:
 PROFILES: dict[str, BenchmarkConfig] = {
     "full": BenchmarkConfig(),
     "demo": BenchmarkConfig(
-        inputs=("ft+kin",), peers=False, rl_seeds=(0,), dqn=False, new_user=False, policy_episodes=0
+        inputs=("ft+kin",),
+        peers=False,
+        rl_seeds=(0,),
+        dqn=False,
+        new_user=False,
+        policy_episodes=0,
+        belief_seeds=(),
     ),
     "tiny": BenchmarkConfig(
         fresh_episodes=6,
@@ -151,6 +170,7 @@ PROFILES: dict[str, BenchmarkConfig] = {
         new_user=False,
         new_user_timesteps=64,
         policy_episodes=0,
+        belief_seeds=(1,),
     ),  # fmt: skip
 }
 
@@ -170,6 +190,75 @@ def calibrate_traces(traces: TraceArrays) -> tuple[TraceArrays, dict]:
         "temperature": temperature,
         "bias": bias.tolist(),
     }
+
+
+def fit_beliefs(
+    fitting: list,
+    extra: list,
+    sets: dict[str, list],
+    inputs: str,
+    settings: TrainSettings,
+    folds: int,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[dict[str, TraceArrays], TraceArrays, dict]:
+    """Step 2 for one input set: the belief cross-fitted on ``fitting`` and calibrated.
+
+    :param fitting: the fitting episodes.
+    :param extra: more episodes the decisions are fitted on, scored by the final model.
+    :param sets: the test sets' episodes by name.
+    :param inputs: a key of :data:`~classifiers.streaming.INPUTS`.
+    :param settings: the belief's training settings.
+    :param folds: cross-fitting folds.
+    :param progress: receives a line per model.
+    :return: each test set's calibrated traces, the traces the decisions are fitted on (the
+        out-of-fold ones, then ``extra``'s) and the calibration.
+    """
+    cf = cross_fit(fitting, inputs, folds, settings, progress=progress)
+    oof_end = np.array([cf.oof_end[e.id] for e in fitting]) if cf.oof_end else None
+    oof, calibration = calibrate_traces(
+        trace_arrays(fitting, [cf.oof[e.id] for e in fitting], end=oof_end)
+    )
+    scored = partial(  # episodes -> the final model's calibrated beliefs
+        trace_arrays,
+        model=cf.model,
+        temperature=calibration["temperature"],
+        bias=np.asarray(calibration["bias"]),
+    )
+    tested = {name: scored(eps) for name, eps in sets.items()}
+    return tested, concat_traces([oof, scored(extra)]) if extra else oof, calibration
+
+
+def belief_seed_rows(
+    seed: int, fitting: list, extra: list, sets: dict[str, list], config: BenchmarkConfig
+) -> dict:
+    """Steps 2 and 3 again with the belief's torch seed ``seed``, for every input set: each
+    test set's pin-level rows of the rules in :data:`REPLICATED`, each paired to the
+    ``full_length`` of its own belief (no RL agents, no peers).
+
+    :param seed: torch's seed of every belief model (:attr:`TrainSettings.seed`).
+    :param fitting: the fitting episodes.
+    :param extra: the policies' simulated episodes.
+    :param sets: the test sets' episodes by name.
+    :param config: the run's settings (input sets, models, folds).
+    :return: ``{set: {"n_episodes": n, "policies": {row: summary}}}``, as ``results["sets"]``.
+    """
+    rows: dict = {name: {"n_episodes": len(eps), "policies": {}} for name, eps in sets.items()}
+    for inputs in config.inputs:
+        settings = replace(config.models[inputs], seed=seed)
+        tested, fit_traces, _ = fit_beliefs(fitting, extra, sets, inputs, settings, config.folds)
+        fitted = fit_rules(fit_traces, Formulation("pin"))
+        for set_name, tr in tested.items():
+            costs, summaries = {}, {}
+            for rule_name in REPLICATED:
+                steps, verdicts = decide(fitted.rules[rule_name], tr)
+                summaries[rule_name], costs[rule_name] = score(
+                    tr, steps, verdicts, fitted.formulation
+                )
+            for rule_name, summary in summaries.items():
+                summary["paired_cost_difference"] = paired(costs[rule_name], costs["full_length"])
+                summary["paired_to"] = f"full_length[{inputs}]"
+                rows[set_name]["policies"][f"{rule_name}[{inputs}]"] = summary
+    return rows
 
 
 def _renamed(data: Dataset, prefix: str) -> Dataset:
@@ -206,6 +295,10 @@ def run_benchmark(
     config = replace(PROFILES[profile], **(overrides or {}))
     if train_episodes is not None:
         config.train_episodes = int(train_episodes)
+    own, seeds = sorted({s.seed for s in config.models.values()}), list(config.belief_seeds)
+    if len(set(seeds)) < len(seeds) or set(own) & set(seeds):
+        raise ValueError(f"belief_seeds {seeds}: expected distinct seeds other "
+                         f"than the belief models' own {own}")  # fmt: skip
     started = time.perf_counter()
     timings: dict[str, float] = {}
 
@@ -281,20 +374,10 @@ def run_benchmark(
         progress(
             f"beliefs ({inputs}): cross-fitting over {config.folds} folds of {len(fitting)} episodes"
         )
-        cf = cross_fit(fitting, inputs, config.folds, config.models[inputs], progress=progress)
-        oof_end = np.array([cf.oof_end[e.id] for e in fitting]) if cf.oof_end else None
-        oof, calibration = calibrate_traces(
-            trace_arrays(fitting, [cf.oof[e.id] for e in fitting], end=oof_end)
+        tested, fit_traces, calibration = fit_beliefs(
+            fitting, extra, sets, inputs, config.models[inputs], config.folds, progress
         )
         progress(f"  calibration ({inputs}): temperature {calibration['temperature']:.2f}")
-        scored = partial(  # episodes -> the final model's calibrated beliefs
-            trace_arrays,
-            model=cf.model,
-            temperature=calibration["temperature"],
-            bias=np.asarray(calibration["bias"]),
-        )
-        tested = {name: scored(eps) for name, eps in sets.items()}
-        fit_traces = concat_traces([oof, scored(extra)]) if extra else oof
         for name, tr in tested.items():
             set_traces[(inputs, name)] = tr
             results["sets"][name].setdefault("jam_visibility", {})[inputs] = [
@@ -368,6 +451,24 @@ def run_benchmark(
                     costs[("pin", set_name)][name] = pin_costs
                     decisions[("pin", set_name)][name] = (tr, steps[0], verdicts[0])
             stage("rl", t0)
+
+    if config.belief_seeds:
+        t0 = time.perf_counter()
+        folder = out / "belief_seeds"
+        folder.mkdir()
+
+        def replica(seed: int) -> Callable[[], None]:
+            def one() -> None:  # its rows to disk: it may run in a child process
+                rows = belief_seed_rows(seed, fitting, extra, sets, config)
+                (folder / f"s{seed}.json").write_text(json.dumps(rows, default=_json))
+
+            return one
+
+        progress(f"beliefs and rules again with torch seeds {list(config.belief_seeds)}")
+        side_by_side({f"belief seed {seed}": replica(seed) for seed in config.belief_seeds})
+        results["belief_seeds"] = {f"s{seed}": json.loads((folder / f"s{seed}.json").read_text())
+                                   for seed in config.belief_seeds}  # fmt: skip
+        stage("belief seeds", t0)
 
     if config.new_user:
         t0 = time.perf_counter()

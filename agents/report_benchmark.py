@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from agents.benchmark import EARLY, BenchmarkConfig
+from agents.benchmark import EARLY, REPLICATED, BenchmarkConfig
 
 #: The best early policy's targets: its cost at most this share of its full_length's, ...
 COST_RATIO = 0.7
@@ -39,39 +39,86 @@ def is_early(name: str) -> bool:
     return _base(name).rsplit("_s", 1)[0] in EARLY
 
 
+def best_early(block: dict) -> dict | None:
+    """The cheapest early policy of a set's rows (``{"n_episodes", "policies"}``) and the
+    best-early targets checked on it; None when the rows hold no early policy."""
+    sim = block["policies"]
+    early = {n: s for n, s in sim.items() if is_early(n)}
+    if not early:
+        return None
+    best = min(early, key=lambda n: early[n]["mean_cost"])
+    s, ref = early[best], sim[early[best]["paired_to"]]
+    delay = s["jam_onset_delay"]["median"]
+    checks = {
+        "cost_at_most_0.7x_full_length": not _below(COST_RATIO * ref["mean_cost"], s["mean_cost"]),
+        "paired_ci_below_0": s["paired_cost_difference"][2] < 0,
+        "mounted_precision_at_least_full_length": s["mounted_precision"]
+        >= ref["mounted_precision"],
+        "jammed_recall_at_least_0.95": s["jammed_recall"] >= JAMMED_RECALL,
+        "median_jam_decision_within_2s_of_onset": delay is not None and delay <= JAM_DELAY_S,
+    }
+    out = {
+        "policy": best, "mean_cost": s["mean_cost"], "full_length": ref["mean_cost"],
+        "ratio": s["mean_cost"] / ref["mean_cost"], "paired": s["paired_cost_difference"],
+        "mounted_precision": [s["mounted_precision"], ref["mounted_precision"]],
+        "jammed_recall": s["jammed_recall"], "median_jam_delay": delay,
+        "pins_for_paired_ci": pins_for_interval(s["paired_cost_difference"], block["n_episodes"]),
+        "checks": checks, "met": all(checks.values()),
+    }  # fmt: skip
+    if "oracle" in sim and "oracle_at_end" in sim:  # what the timing alone is worth
+        out["true_outcome"] = {
+            "at_contact": sim["oracle"]["mean_cost"],
+            "at_end": sim["oracle_at_end"]["mean_cost"],
+        }
+    return out
+
+
+def on_test_split(test: dict) -> dict | None:
+    """The test split's target on its rows: the cheapest early policy below its full_length."""
+    early = {n: s for n, s in test.items() if is_early(n)}
+    if not early:
+        return None
+    best = min(early, key=lambda n: early[n]["mean_cost"])
+    ref = test[early[best]["paired_to"]]
+    return {"policy": best, "mean_cost": early[best]["mean_cost"], "full_length": ref["mean_cost"],
+            "met": _below(early[best]["mean_cost"], ref["mean_cost"])}  # fmt: skip
+
+
+def belief_seeds(results: dict) -> dict | None:
+    """The best-early and test-split targets of the rules alone (:data:`REPLICATED`), on the
+    protocol's belief and on each of the run's other belief seeds, and on how many of those
+    beliefs each check is met; None when the run replayed no seed."""
+    if not results.get("belief_seeds"):
+        return None
+
+    def rules_only(block: dict) -> dict:
+        kept = {n: s for n, s in block["policies"].items() if _base(n) in REPLICATED}
+        return {"n_episodes": block["n_episodes"], "policies": kept}
+
+    replicas = {
+        "protocol": {name: rules_only(results["sets"][name]) for name in ("test", "simulated")}
+    }
+    replicas.update(results["belief_seeds"])
+    beliefs = {}
+    for label, sets in replicas.items():
+        b, ts = best_early(sets["simulated"]), on_test_split(sets["test"]["policies"])
+        beliefs[label] = {"best_early": {k: b[k] for k in ("policy", "mean_cost", "full_length",
+                          "ratio", "paired", "mounted_precision", "jammed_recall",
+                          "median_jam_delay", "checks", "met")}, "test_split": ts}  # fmt: skip
+    checks = next(iter(beliefs.values()))["best_early"]["checks"]
+    met_on = {k: sum(r["best_early"]["checks"][k] for r in beliefs.values()) for k in checks}
+    met_on["test_split"] = sum(r["test_split"]["met"] for r in beliefs.values())
+    return {"beliefs": beliefs, "n_beliefs": len(beliefs), "met_on": met_on}
+
+
 def targets(results: dict, config: BenchmarkConfig) -> dict:
     """The issue's "done when" targets, each with the numbers that decide it."""
     out: dict = {}
     sim = results["sets"]["simulated"]["policies"]
     early = {n: s for n, s in sim.items() if is_early(n)}
-    if early:
-        best = min(early, key=lambda n: early[n]["mean_cost"])
-        s, ref = early[best], sim[early[best]["paired_to"]]
-        delay = s["jam_onset_delay"]["median"]
-        checks = {
-            "cost_at_most_0.7x_full_length": not _below(
-                COST_RATIO * ref["mean_cost"], s["mean_cost"]
-            ),
-            "paired_ci_below_0": s["paired_cost_difference"][2] < 0,
-            "mounted_precision_at_least_full_length": s["mounted_precision"]
-            >= ref["mounted_precision"],
-            "jammed_recall_at_least_0.95": s["jammed_recall"] >= JAMMED_RECALL,
-            "median_jam_decision_within_2s_of_onset": delay is not None and delay <= JAM_DELAY_S,
-        }
-        out["best_early"] = {
-            "policy": best, "mean_cost": s["mean_cost"], "full_length": ref["mean_cost"],
-            "ratio": s["mean_cost"] / ref["mean_cost"], "paired": s["paired_cost_difference"],
-            "mounted_precision": [s["mounted_precision"], ref["mounted_precision"]],
-            "jammed_recall": s["jammed_recall"], "median_jam_delay": delay,
-            "pins_for_paired_ci": pins_for_interval(
-                s["paired_cost_difference"], results["sets"]["simulated"]["n_episodes"]),
-            "checks": checks, "met": all(checks.values()),
-        }  # fmt: skip
-        if "oracle" in sim and "oracle_at_end" in sim:  # what the timing alone is worth
-            out["best_early"]["true_outcome"] = {
-                "at_contact": sim["oracle"]["mean_cost"],
-                "at_end": sim["oracle_at_end"]["mean_cost"],
-            }
+    found = best_early(results["sets"]["simulated"])
+    if found:
+        out["best_early"] = found
     rl = {n: s for n, s in sim.items() if _base(n).startswith("rl_ppo")}
     if rl:
         failure = results["failure_rate"]["simulated"]
@@ -110,14 +157,12 @@ def targets(results: dict, config: BenchmarkConfig) -> dict:
                           "median_first_decision_s": r["median_first_decision_s"],
                           "checks": checks, "met": all(checks.values())}  # fmt: skip
         out["new_user_ppo"] = {"seeds": rows, "met": all(r["met"] for r in rows.values())}
-    test = results["sets"]["test"]["policies"]
-    test_early = {n: s for n, s in test.items() if is_early(n)}
-    if test_early:
-        best = min(test_early, key=lambda n: test_early[n]["mean_cost"])
-        ref = test[test_early[best]["paired_to"]]
-        out["test_split"] = {"policy": best, "mean_cost": test_early[best]["mean_cost"],
-                             "full_length": ref["mean_cost"],
-                             "met": _below(test_early[best]["mean_cost"], ref["mean_cost"])}  # fmt: skip
+    found = on_test_split(results["sets"]["test"]["policies"])
+    if found:
+        out["test_split"] = found
+    seeds = belief_seeds(results)
+    if seeds:
+        out["belief_seeds"] = seeds
     return out
 
 
@@ -258,6 +303,37 @@ def new_user_line(results: dict) -> str:
     )
 
 
+def _met_on(t: dict) -> str:
+    n = t["n_beliefs"]
+    return ", ".join(f"{k} {v} of {n}" for k, v in t["met_on"].items())
+
+
+def seeds_section(t: dict) -> list[str]:
+    """The rules' targets on each belief of :func:`belief_seeds`, and how often each is met."""
+    n = t["n_beliefs"]
+    lines = [
+        "## The targets over the belief's torch seeds (the rules alone)", "",
+        f"The protocol's belief and {n - 1} more, trained on the same episodes with other torch "
+        "seeds; on each, the rules that read a belief fitted and scored again. The RL agents "
+        "observe the protocol's belief alone, and no row of the tables above changes. The "
+        "cheapest early rule on each belief, fresh simulated set, pin level:", "",
+        "| belief | cheapest early rule | cost / its full_length | paired diff [95 % CI] "
+        "| mounted precision / full_length's | jammed recall | median jam delay (s) "
+        "| test split: cheapest early rule / full_length |",
+        "|---|---|---|---|---|---|---|---|",
+    ]  # fmt: skip
+    for label, r in t["beliefs"].items():
+        b, ts = r["best_early"], r["test_split"]
+        d, p = b["paired"], b["mounted_precision"]
+        lines.append(
+            f"| {label} | {b['policy']} | {b['mean_cost']:.3f} / {b['full_length']:.3f} "
+            f"| {d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}] | {p[0]:.3f} / {p[1]:.3f} "
+            f"| {b['jammed_recall']:.3f} | {_f(b['median_jam_delay'], 1)} "
+            f"| {ts['policy']} {ts['mean_cost']:.3f} / {ts['full_length']:.3f} |"
+        )
+    return lines + ["", f"Met on how many of the {n} beliefs: {_met_on(t)}.", ""]
+
+
 def _numerics(n: dict) -> str:
     """One line on what decides the run's last bits (:func:`classifiers.numerics.numerics`)."""
     where = f"{n['cpu']}, torch {n['torch']} ({n['torch_cpu_capability']})"
@@ -332,7 +408,12 @@ def write(results: dict, path: str | Path) -> Path:
                      f"{ts['full_length']:.3f}: {'met' if ts['met'] else 'MISSED'}")  # fmt: skip
     if "new_user_ppo" in t:
         lines.append(new_user_line(results))
+    if "belief_seeds" in t:
+        lines.append(f"- the rules alone over {t['belief_seeds']['n_beliefs']} beliefs (the "
+                     f"protocol's and other torch seeds; next section): {_met_on(t['belief_seeds'])}")  # fmt: skip
     lines.append("")
+    if "belief_seeds" in t:
+        lines += seeds_section(t["belief_seeds"])
     lines += tried(results)
     Path(path).write_text("\n".join(lines))
     return Path(path)

@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ import torch
 from typer.testing import CliRunner
 
 from agents import peers, report_benchmark, rl_line
-from agents.benchmark import PROTOCOL_VERSION, BenchmarkConfig, run_benchmark
+from agents.benchmark import PROFILES, PROTOCOL_VERSION, REPLICATED, BenchmarkConfig, run_benchmark
 from agents.cli import app
 from agents.common.rl_config import RLConfig
 from agents.evaluation import mean_ci
@@ -307,6 +308,64 @@ def test_targets_count_the_rl_agents_as_early_policies():
     assert "jammed recall no (closest: lsmc[ft])" in lines[-2]
 
 
+def test_belief_seeds_judge_the_rules_alone_on_every_belief():
+    def row(cost: float, high: float, ref: str = "full_length[ft]") -> dict:
+        return {"mean_cost": cost, "paired_to": ref, "jam_onset_delay": {"median": 1.0},
+                "paired_cost_difference": [cost - 3.0, cost - 3.5, high],
+                "mounted_precision": 0.9, "jammed_recall": 0.96, "abort_rate": 0.3}  # fmt: skip
+
+    protocol = {"full_length[ft]": row(3.0, 0.5), "lsmc[ft]": row(2.8, 0.1),
+                "rl_ppo_s0[ft]": row(2.0, -0.5), "always_mounted": row(3.5, 1.0),
+                "abort_at_contact": row(11.0, 8.0)}  # fmt: skip
+    replica = {"full_length[ft]": row(3.0, 0.5), "lsmc[ft]": row(2.9, 0.2),
+               "cost_aware_jams[ft]": row(2.7, -0.1)}  # fmt: skip
+    results = {"sets": {name: {"policies": protocol, "n_episodes": 100} for name in ("simulated", "test")},
+               "belief_seeds": {"s1": {name: {"policies": replica, "n_episodes": 100}
+                                       for name in ("simulated", "test")}},
+               "failure_rate": {"simulated": 0.3}, "peers_status": "included"}  # fmt: skip
+    out = report_benchmark.targets(results, BenchmarkConfig())
+    assert out["best_early"]["policy"] == "rl_ppo_s0[ft]"  # the headline counts the agents
+    seeds = out["belief_seeds"]
+    assert seeds["n_beliefs"] == 2
+    # on the protocol's belief the rules alone: lsmc, whose interval reaches above 0
+    assert seeds["beliefs"]["protocol"]["best_early"]["policy"] == "lsmc[ft]"
+    assert seeds["beliefs"]["s1"]["best_early"]["policy"] == "cost_aware_jams[ft]"
+    assert seeds["met_on"]["paired_ci_below_0"] == 1
+    assert seeds["met_on"]["jammed_recall_at_least_0.95"] == 2
+    assert seeds["met_on"]["test_split"] == 2
+    lines = report_benchmark.seeds_section(seeds)
+    assert "| s1 | cost_aware_jams[ft] | 2.700 / 3.000 | -0.300 [-0.800, -0.100] |" in lines[7]
+    assert "paired_ci_below_0 1 of 2" in lines[-2]
+
+
+def test_belief_seeds_replay_the_protocol_with_another_belief(tmp_path, bench_data):
+    """Each seed's rows are those of a run whose belief models have that seed (forked children
+    for two seeds), and seeds that repeat or equal the models' own are refused."""
+    data, fresh = bench_data
+    run = partial(run_benchmark, data=data, profile="tiny", fresh=fresh, progress=lambda _: None)
+    both = run(tmp_path / "a", overrides={"belief_seeds": (1, 2)})
+    models = {k: replace(v, seed=2) for k, v in PROFILES["tiny"].models.items()}
+    alone = run(tmp_path / "b", overrides={"belief_seeds": (), "models": models})
+    for name in ("test", "simulated"):
+        replayed = both["belief_seeds"]["s2"][name]["policies"]
+        assert set(replayed) == {f"{r}[{i}]" for r in REPLICATED for i in ("ft", "ft+kin")}
+        for row, s in replayed.items():
+            own = alone["sets"][name]["policies"][row]
+            for key in ("mean_cost", "paired_cost_difference", "jammed_recall", "jam_onset_delay"):
+                assert s[key] == own[key], (name, row, key)
+    assert both["belief_seeds"]["s1"] != both["belief_seeds"]["s2"]
+    assert "alone" not in str(alone.get("belief_seeds"))  # none replayed
+    assert (
+        "## The targets over the belief's torch seeds" in (tmp_path / "a" / "report.md").read_text()
+    )
+    assert both["targets"]["belief_seeds"]["n_beliefs"] == 3
+    for seeds in ((0,), (1, 1)):
+        with pytest.raises(
+            ValueError, match=r"belief_seeds .*: expected distinct seeds other than"
+        ):
+            run(tmp_path / "c", overrides={"belief_seeds": seeds})
+
+
 def test_pins_for_interval_is_where_the_paired_interval_starts_to_exclude_0():
     rng = np.random.default_rng(0)
     d = rng.normal(-0.03, 1.0, 400)  # a paired difference whose interval holds 0 on 400 pins
@@ -506,3 +565,19 @@ def test_a_child_does_not_wait_for_the_parents_openmp_threads(tmp_path):
     )  # fmt: skip
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["q0.pt", "q1.pt"]
+
+
+def test_a_child_fits_gradient_boosting_after_the_parent_did(tmp_path):
+    # scikit-learn imported before torch reads OpenMP's width from its own copy of OpenMP,
+    # which torch's one thread does not reach: the end head's binning waited for ever
+    code = (
+        "import sklearn.ensemble\nimport numpy as np\nfrom pathlib import Path\n"
+        "from agents.common.forks import side_by_side\n"
+        "x = np.random.default_rng(0).normal(size=(2000, 20)); y = (x[:, 0] > 0).astype(int)\n"
+        "fit = lambda: sklearn.ensemble.HistGradientBoostingClassifier(max_iter=5).fit(x, y)\n"
+        "fit()\n"
+        f"def job(i):\n    return lambda: (fit(), (Path({str(tmp_path)!r}) / f'h{{i}}').touch())\n"
+        "side_by_side({f'boosting {i}': job(i) for i in range(2)}, processes=2)\n"
+    )  # fmt: skip
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["h0", "h1"]

@@ -5,7 +5,8 @@ are not copied or pickled, and it inherits the parent's MKL mode
 (:func:`classifiers.numerics.compatible_mkl`): a training gives the same model in a child as
 in the parent (tested). A child computes with one torch thread: OpenMP's worker threads do not
 survive a fork, and a parallel region of the parent's width (MKL's QR in a network's
-orthogonal initialisation, for one) waits for them for ever. Where ``fork`` is not a start
+orthogonal initialisation, or the binning of scikit-learn's gradient boosting when it was
+imported before torch) waits for them for ever. Where ``fork`` is not a start
 method (Windows), or for one job or process, the jobs run one after the other in this process.
 """
 
@@ -16,6 +17,7 @@ from collections.abc import Callable, Mapping
 from multiprocessing.connection import wait
 
 import torch
+from threadpoolctl import threadpool_limits
 
 from classifiers.placement import available_cores
 
@@ -50,5 +52,8 @@ def side_by_side(jobs: Mapping[str, Callable[[], None]], processes: int | None =
 
 
 def _one_thread(job: Callable[[], None]) -> None:
-    torch.set_num_threads(1)  # OpenMP's threads stayed in the parent (module docstring)
+    # OpenMP's threads stayed in the parent (module docstring). torch's setting reaches its own
+    # OpenMP only; scikit-learn may read the width from the copy of OpenMP it ships with.
+    torch.set_num_threads(1)
+    threadpool_limits(1)
     job()

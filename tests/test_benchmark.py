@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import subprocess
-import sys
 from dataclasses import replace
 from functools import partial
 
@@ -40,6 +38,7 @@ from classifiers.streaming import TrainSettings, train_model
 from collar_gym.data import CLASSES, PHASES, Dataset, write_dataset
 from collar_gym.envs.actions import verdict_action
 from tests.conftest import make_episode
+from tests.support.forks import children_finish
 
 OUTCOMES = ["mounted"] * 18 + ["not_mounted"] * 8 + ["jammed"] * 4
 
@@ -556,28 +555,18 @@ def test_a_training_that_fails_in_its_child_is_named(tmp_path):
 def test_a_child_does_not_wait_for_the_parents_openmp_threads(tmp_path):
     # the parent's OpenMP threads do not survive the fork; at the parent's width, MKL's QR (as
     # in SB3's orthogonal initialisation) would wait for them for ever
-    code = (
-        "import torch\nfrom pathlib import Path\nfrom agents.common.forks import side_by_side\n"
-        "torch.set_num_threads(2)\ntorch.linalg.qr(torch.randn(600, 600))\n"
-        "def job(i):\n    return lambda: torch.save(torch.linalg.qr(torch.randn(600, 600))[0],"
-        f" Path({str(tmp_path)!r}) / f'q{{i}}.pt')\n"
-        "side_by_side({f'qr {i}': job(i) for i in range(2)}, processes=2)\n"
-    )  # fmt: skip
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["q0.pt", "q1.pt"]
+    setup = "import torch\ntorch.set_num_threads(2)\ntorch.linalg.qr(torch.randn(600, 600))"
+    work = "torch.linalg.qr(torch.randn(600, 600))"
+    assert children_finish(setup, work, tmp_path) == ["done0", "done1"]
 
 
 def test_a_child_fits_gradient_boosting_after_the_parent_did(tmp_path):
     # scikit-learn imported before torch reads OpenMP's width from its own copy of OpenMP,
     # which torch's one thread does not reach: the end head's binning waited for ever
-    code = (
-        "import sklearn.ensemble\nimport numpy as np\nfrom pathlib import Path\n"
-        "from agents.common.forks import side_by_side\n"
+    setup = (
+        "import sklearn.ensemble\nimport numpy as np\n"
         "x = np.random.default_rng(0).normal(size=(2000, 20)); y = (x[:, 0] > 0).astype(int)\n"
         "fit = lambda: sklearn.ensemble.HistGradientBoostingClassifier(max_iter=5).fit(x, y)\n"
-        "fit()\n"
-        f"def job(i):\n    return lambda: (fit(), (Path({str(tmp_path)!r}) / f'h{{i}}').touch())\n"
-        "side_by_side({f'boosting {i}': job(i) for i in range(2)}, processes=2)\n"
-    )  # fmt: skip
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["h0", "h1"]
+        "fit()"
+    )
+    assert children_finish(setup, "fit()", tmp_path) == ["done0", "done1"]

@@ -102,9 +102,8 @@ def belief_seeds(results: dict) -> dict | None:
     beliefs = {}
     for label, sets in replicas.items():
         b, ts = best_early(sets["simulated"]), on_test_split(sets["test"]["policies"])
-        beliefs[label] = {"best_early": {k: b[k] for k in ("policy", "mean_cost", "full_length",
-                          "ratio", "paired", "mounted_precision", "jammed_recall",
-                          "median_jam_delay", "checks", "met")}, "test_split": ts}  # fmt: skip
+        kept = {k: v for k, v in b.items() if k not in ("pins_for_paired_ci", "true_outcome")}
+        beliefs[label] = {"best_early": kept, "test_split": ts}
     checks = next(iter(beliefs.values()))["best_early"]["checks"]
     met_on = {k: sum(r["best_early"]["checks"][k] for r in beliefs.values()) for k in checks}
     met_on["test_split"] = sum(r["test_split"]["met"] for r in beliefs.values())

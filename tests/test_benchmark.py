@@ -353,7 +353,7 @@ def test_belief_seeds_replay_the_protocol_with_another_belief(tmp_path, bench_da
             for key in ("mean_cost", "paired_cost_difference", "jammed_recall", "jam_onset_delay"):
                 assert s[key] == own[key], (name, row, key)
     assert both["belief_seeds"]["s1"] != both["belief_seeds"]["s2"]
-    assert "alone" not in str(alone.get("belief_seeds"))  # none replayed
+    assert "belief_seeds" not in alone  # none replayed
     assert (
         "## The targets over the belief's torch seeds" in (tmp_path / "a" / "report.md").read_text()
     )

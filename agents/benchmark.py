@@ -517,7 +517,7 @@ def run_benchmark(
                                          f"time of the right verdict, {set_name} set")  # fmt: skip
     timings["total"] = round(time.perf_counter() - started, 1)
     results["timings_s"] = timings
-    results["targets"] = report_benchmark.targets(results, config)
+    results["targets"] = report_benchmark.targets(results)
     report_benchmark.write(results, out / "report.md")
     (out / "results.json").write_text(json.dumps(results, indent=2, default=_json))
     stage("report", t0)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from agents.benchmark import EARLY, REPLICATED, BenchmarkConfig
+from agents.benchmark import EARLY, REPLICATED
 
 #: The best early policy's targets: its cost at most this share of its full_length's, ...
 COST_RATIO = 0.7
@@ -110,7 +110,7 @@ def belief_seeds(results: dict) -> dict | None:
     return {"beliefs": beliefs, "n_beliefs": len(beliefs), "met_on": met_on}
 
 
-def targets(results: dict, config: BenchmarkConfig) -> dict:
+def targets(results: dict) -> dict:
     """The issue's "done when" targets, each with the numbers that decide it."""
     out: dict = {}
     sim = results["sets"]["simulated"]["policies"]

@@ -295,7 +295,7 @@ def test_targets_count_the_rl_agents_as_early_policies():
     results = {"sets": {"simulated": {"policies": policies, "n_episodes": 100},
                         "test": {"policies": policies, "n_episodes": 10}},
                "failure_rate": {"simulated": 0.3}, "peers_status": "included"}  # fmt: skip
-    out = report_benchmark.targets(results, BenchmarkConfig())
+    out = report_benchmark.targets(results)
     assert out["best_early"]["policy"] == "rl_ppo_s0[ft]"
     assert out["best_early"]["pins_for_paired_ci"] == 25  # 100 x (0.5 / 1.0)^2
     assert out["beat_peers"]["early_not_below_every_peer"] == ["lsmc[ft]"]
@@ -322,7 +322,7 @@ def test_belief_seeds_judge_the_rules_alone_on_every_belief():
                "belief_seeds": {"s1": {name: {"policies": replica, "n_episodes": 100}
                                        for name in ("simulated", "test")}},
                "failure_rate": {"simulated": 0.3}, "peers_status": "included"}  # fmt: skip
-    out = report_benchmark.targets(results, BenchmarkConfig())
+    out = report_benchmark.targets(results)
     assert out["best_early"]["policy"] == "rl_ppo_s0[ft]"  # the headline counts the agents
     seeds = out["belief_seeds"]
     assert seeds["n_beliefs"] == 2

@@ -175,6 +175,24 @@ PROFILES: dict[str, BenchmarkConfig] = {
 }
 
 
+def _flat(settings: dict, prefix: str = "") -> dict:
+    out: dict = {}
+    for key, value in settings.items():
+        if isinstance(value, dict):
+            out |= _flat(value, f"{prefix}{key}.")
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def differences(config: BenchmarkConfig, profile: str) -> dict[str, list]:
+    """The settings in which ``config`` differs from ``profile``'s, by dotted name
+    (``models.ft+kin.seed``): ``[this run's, the profile's]``."""
+    run, base = _flat(asdict(config)), _flat(asdict(PROFILES[profile]))
+    return {k: [run.get(k), base.get(k)] for k in sorted(run.keys() | base.keys())
+            if run.get(k) != base.get(k)}  # fmt: skip
+
+
 def calibrate_traces(traces: TraceArrays) -> tuple[TraceArrays, dict]:
     """Bias-corrected temperature scaling fitted on the traces' steps after first contact
     whose belief is the network's (each episode weighing 1); the recalibrated traces and the
@@ -324,6 +342,7 @@ def run_benchmark(
         fitting += list(
             _renamed(cached_dataset(config.train_episodes, TRAIN_SIM_SEED), "simtrain-")
         )
+    given_fresh = fresh
     if fresh is None:
         progress(
             f"data: the fresh simulated set, {config.fresh_episodes} episodes (seed {FRESH_SEED}; cached)"
@@ -346,7 +365,8 @@ def run_benchmark(
     formulations = {"pin": Formulation("pin"), "single": Formulation("single")}
     results: dict = {
         "protocol": {"version": PROTOCOL_VERSION, "profile": profile, "config": asdict(config),
-                     "fresh_seed": FRESH_SEED,
+                     "fresh_seed": FRESH_SEED if given_fresh is None else None,
+                     "differs_from_profile": differences(config, profile),
                      "n_fitting": len(fitting), "n_deciding": len(deciding),
                      "numerics": numerics(mode)},  # fmt: skip
         "sets": {}, "sets_single_attempt": {}, "fitted": {},

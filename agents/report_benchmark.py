@@ -342,12 +342,25 @@ def _numerics(n: dict) -> str:
             f"otherwise on another CPU ({where})")  # fmt: skip
 
 
+def _differences(found: dict[str, list], profile: str) -> str:
+    """The settings line: the profile's, or each setting that differs from it."""
+    if not found:
+        return f"profile {profile}'s"
+    return f"**{len(found)} differ from profile {profile}'s**: " + "; ".join(
+        f"{k} {run} ({profile}: {base})" for k, (run, base) in found.items()
+    )
+
+
 def write(results: dict, path: str | Path) -> Path:
     """Write ``report.md``."""
     p = results["protocol"]
+    n = results["sets"]["simulated"]["n_episodes"]
+    fresh = (f"seed {p['fresh_seed']}" if p["fresh_seed"] is not None
+             else f"given by the caller ({n} episodes)")  # fmt: skip
     lines = [
         f"# Early-decision benchmark (protocol v{p['version']}, profile {p['profile']})", "",
-        f"- fresh simulated set: seed {p['fresh_seed']}; each pin's retries, uniform draws from its set, integrated out exactly",
+        f"- fresh simulated set: {fresh}; each pin's retries, uniform draws from its set, integrated out exactly",
+        f"- settings: {_differences(p['differs_from_profile'], p['profile'])}",
         f"- aeon peers: {results['peers_status']}",
         f"- numerics: {_numerics(p['numerics'])}",
         f"- timings (s): {results['timings_s']}", "",

@@ -13,7 +13,14 @@ import torch
 from typer.testing import CliRunner
 
 from agents import peers, report_benchmark, rl_line
-from agents.benchmark import PROFILES, PROTOCOL_VERSION, REPLICATED, BenchmarkConfig, run_benchmark
+from agents.benchmark import (
+    FRESH_SEED,
+    PROFILES,
+    PROTOCOL_VERSION,
+    REPLICATED,
+    BenchmarkConfig,
+    run_benchmark,
+)
 from agents.cli import app
 from agents.common.rl_config import RLConfig
 from agents.evaluation import mean_ci
@@ -60,6 +67,11 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert numerics["mkl_compatible"] == (numerics["mkl_mode"] == "COMPATIBLE")
     assert {"torch", "torch_cpu_capability", "cpu"} <= set(numerics)
     assert "- numerics: MKL in " in (tmp_path / "report.md").read_text()
+    # a fresh set given by the caller is not the protocol's seeded one, and the report says so
+    assert on_disk["protocol"]["fresh_seed"] is None
+    assert on_disk["protocol"]["differs_from_profile"] == {}
+    assert "- fresh simulated set: given by the caller" in (tmp_path / "report.md").read_text()
+    assert "- settings: profile tiny's" in (tmp_path / "report.md").read_text()
     for key in ("sets", "sets_single_attempt"):
         for name, n in (("test", 6), ("simulated", len(fresh))):
             block = on_disk[key][name]
@@ -105,6 +117,11 @@ def test_the_command_line_sizes_the_fresh_set(tmp_path, bench_data):
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     assert results["sets"]["simulated"]["n_episodes"] == 4
     assert "the fresh simulated set, 4 episodes" in result.output
+    assert results["protocol"]["fresh_seed"] == FRESH_SEED
+    # a run off its profile's settings says in which, in results.json and at the report's top
+    assert results["protocol"]["differs_from_profile"] == {"fresh_episodes": [4, 6]}
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "- settings: **1 differ from profile tiny's**: fresh_episodes 4 (tiny: 6)" in report
     refused = CliRunner().invoke(app, [*command, "0"])
     assert refused.exit_code == 2 and "--fresh-episodes" in refused.output
 

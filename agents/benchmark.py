@@ -366,6 +366,8 @@ def run_benchmark(
     results: dict = {
         "protocol": {"version": PROTOCOL_VERSION, "profile": profile, "config": asdict(config),
                      "fresh_seed": FRESH_SEED if given_fresh is None else None,
+                     "data_sources": sorted({e.source for e in train}),
+                     "n_policy_episodes": len(extra),
                      "differs_from_profile": differences(config, profile),
                      "n_fitting": len(fitting), "n_deciding": len(deciding),
                      "numerics": numerics(mode)},  # fmt: skip

@@ -351,6 +351,24 @@ def _differences(found: dict[str, list], profile: str) -> str:
     )
 
 
+def _domain(p: dict) -> list[str]:
+    """A line when the beliefs learn from data other than the simulator's: the fresh set (and
+    the policy episodes) are then another domain than the one they learned from."""
+    sources = p["data_sources"]
+    if sources == ["sim"]:
+        return []
+    simulated = p["config"]["train_episodes"]
+    also = f" (and {simulated} simulated ones)" if simulated else ""
+    mixed = (f"; the decisions are also fitted on {p['n_policy_episodes']} simulated policy "
+             "episodes (`--policy-episodes 0` fits them on the data alone)"
+             if p["n_policy_episodes"] else "")  # fmt: skip
+    return [
+        f"- data: the beliefs learn from the dataset's {', '.join(f'`{s}`' for s in sources)} "
+        f"episodes{also}, not the simulator's alone; the fresh simulated set's rows measure how "
+        f"they carry over to the simulator{mixed}. The test split is the dataset's own."
+    ]
+
+
 def write(results: dict, path: str | Path) -> Path:
     """Write ``report.md``."""
     p = results["protocol"]
@@ -361,6 +379,7 @@ def write(results: dict, path: str | Path) -> Path:
         f"# Early-decision benchmark (protocol v{p['version']}, profile {p['profile']})", "",
         f"- fresh simulated set: {fresh}; each pin's retries, uniform draws from its set, integrated out exactly",
         f"- settings: {_differences(p['differs_from_profile'], p['profile'])}",
+        *_domain(p),
         f"- aeon peers: {results['peers_status']}",
         f"- numerics: {_numerics(p['numerics'])}",
         f"- timings (s): {results['timings_s']}", "",

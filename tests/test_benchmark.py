@@ -72,6 +72,11 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert on_disk["protocol"]["differs_from_profile"] == {}
     assert "- fresh simulated set: given by the caller" in (tmp_path / "report.md").read_text()
     assert "- settings: profile tiny's" in (tmp_path / "report.md").read_text()
+    # the fixture's episodes are not simulated: the report says the fresh set is another domain
+    assert on_disk["protocol"]["data_sources"] == ["real"]
+    assert ("- data: the beliefs learn from the dataset's `real` episodes, not the simulator's "
+            "alone; the fresh simulated set's rows measure how they carry over to the simulator. "
+            "The test split is the dataset's own.") in (tmp_path / "report.md").read_text()  # fmt: skip
     for key in ("sets", "sets_single_attempt"):
         for name, n in (("test", 6), ("simulated", len(fresh))):
             block = on_disk[key][name]
@@ -124,6 +129,23 @@ def test_the_command_line_sizes_the_fresh_set(tmp_path, bench_data):
     assert "- settings: **1 differ from profile tiny's**: fresh_episodes 4 (tiny: 6)" in report
     refused = CliRunner().invoke(app, [*command, "0"])
     assert refused.exit_code == 2 and "--fresh-episodes" in refused.output
+    again = CliRunner().invoke(app, [*command, "4", "--policy-episodes", "3"])
+    assert again.exit_code == 0, again.output
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert results["protocol"]["n_policy_episodes"] == 3
+    assert (
+        "also fitted on 3 simulated policy episodes" in (tmp_path / "out" / "report.md").read_text()
+    )
+
+
+def test_the_report_names_the_domain_only_when_the_data_is_not_simulated():
+    protocol = {"data_sources": ["sim"], "n_policy_episodes": 1000, "config": {"train_episodes": 0}}
+    assert report_benchmark._domain(protocol) == []
+    mixed = report_benchmark._domain(protocol | {"data_sources": ["real", "sim"],
+                                                 "config": {"train_episodes": 500}})  # fmt: skip
+    assert mixed[0].startswith("- data: the beliefs learn from the dataset's `real`, `sim` "
+                               "episodes (and 500 simulated ones), not the simulator's alone")  # fmt: skip
+    assert "also fitted on 1000 simulated policy episodes (`--policy-episodes 0`" in mixed[0]
 
 
 def test_policy_episodes_join_the_fitting_set_for_every_decision(tmp_path, bench_data):

@@ -184,6 +184,14 @@ def benchmark_command(
             "narrows every interval; its first episodes are the default set's.",
         ),
     ] = None,
+    policy_episodes: Annotated[
+        int | None,
+        typer.Option(
+            min=0,
+            help="Simulated episodes the decisions are also fitted on when --train-episodes is "
+            "0 (default: the profile's; 0 fits them on the data alone).",
+        ),
+    ] = None,
     no_rl: Annotated[
         bool, typer.Option("--no-rl", help="Skip the RL agents and the new user's PPO.")
     ] = False,
@@ -194,6 +202,8 @@ def benchmark_command(
     overrides: dict = {"rl": False, "new_user": False} if no_rl else {}
     if fresh_episodes is not None:
         overrides["fresh_episodes"] = fresh_episodes
+    if policy_episodes is not None:
+        overrides["policy_episodes"] = policy_episodes
     run_benchmark(out, data, profile, train_episodes, progress=_say, overrides=overrides or None)
 
 

@@ -410,9 +410,9 @@ def learning_curve(folder: Path, config: RLConfig) -> Path:
 
     rows = []
     for f in sorted(folder.glob("monitor_*.monitor.csv")):
-        data = np.genfromtxt(f, delimiter=",", skip_header=2, ndmin=2)
-        if data.size:
-            rows.append(data)
+        lines = f.read_text().splitlines()[2:]  # after Monitor's JSON line and column names
+        if lines:  # a copy that finished no pin logged none
+            rows.append(np.genfromtxt(lines, delimiter=",", ndmin=2))
     fig, ax = plt.subplots(figsize=(6.5, 4))
     if rows:
         data = np.concatenate(rows)

@@ -117,7 +117,8 @@ class BenchmarkConfig:
         the rules, the peers and the RL agents are fitted on besides the fitting set when
         that holds no simulated ones (``train_episodes`` 0), scored by the final streaming
         model, which never saw them; the belief itself learns from the fitting set alone
-        (the paper-size setting). Protocol 1 gave them to the RL agents only.
+        (the paper-size setting). Protocol 1 gave them to the RL agents only. An override of
+        it beside ``train_episodes`` is refused: it would go unused.
     :param belief_seeds: more torch seeds of the belief models (each model's own
         :attr:`~classifiers.streaming.TrainSettings.seed` is the protocol's): for each, the
         beliefs and the rules of :data:`REPLICATED` again (:func:`belief_seed_rows`), side by
@@ -317,6 +318,11 @@ def run_benchmark(
     if len(set(seeds)) < len(seeds) or set(own) & set(seeds):
         raise ValueError(f"belief_seeds {seeds}: expected distinct seeds other "
                          f"than the belief models' own {own}")  # fmt: skip
+    if (overrides or {}).get("policy_episodes") and config.train_episodes:
+        # the simulated fitting episodes' out-of-fold traces already fit every decision
+        raise ValueError(f"policy_episodes {config.policy_episodes}: applies only with "
+                         f"train_episodes 0 (given {config.train_episodes}, whose traces the "
+                         "decisions are fitted on); leave it out")  # fmt: skip
     started = time.perf_counter()
     timings: dict[str, float] = {}
 

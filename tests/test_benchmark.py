@@ -136,6 +136,13 @@ def test_the_command_line_sizes_the_fresh_set(tmp_path, bench_data):
     assert (
         "also fitted on 3 simulated policy episodes" in (tmp_path / "out" / "report.md").read_text()
     )
+    # policy episodes beside simulated fitting ones would go unused: refused before any work
+    both = CliRunner().invoke(
+        app, [*command, "4", "--policy-episodes", "3", "--train-episodes", "2"]
+    )
+    assert isinstance(both.exception, ValueError)  # `collar-screw` prints it as one line, exit 2
+    assert "policy_episodes 3: applies only with train_episodes 0" in str(both.exception)
+    assert json.loads((tmp_path / "out" / "results.json").read_text()) == results
 
 
 def test_the_report_names_the_domain_only_when_the_data_is_not_simulated():

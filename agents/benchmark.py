@@ -262,22 +262,34 @@ def belief_seed_rows(
     :return: ``{set: {"n_episodes": n, "policies": {row: summary}}}``, as ``results["sets"]``.
     """
     rows: dict = {name: {"n_episodes": len(eps), "policies": {}} for name, eps in sets.items()}
+    costs: dict[str, dict[str, np.ndarray]] = {name: {} for name in sets}
     for inputs in config.inputs:
         settings = replace(config.models[inputs], seed=seed)
         tested, fit_traces, _ = fit_beliefs(fitting, extra, sets, inputs, settings, config.folds)
         fitted = fit_rules(fit_traces, Formulation("pin"))
         for set_name, tr in tested.items():
-            costs, summaries = {}, {}
             for rule_name in REPLICATED:
+                name = f"{rule_name}[{inputs}]"
                 steps, verdicts = decide(fitted.rules[rule_name], tr)
-                summaries[rule_name], costs[rule_name] = score(
+                rows[set_name]["policies"][name], costs[set_name][name] = score(
                     tr, steps, verdicts, fitted.formulation
                 )
-            for rule_name, summary in summaries.items():
-                summary["paired_cost_difference"] = paired(costs[rule_name], costs["full_length"])
-                summary["paired_to"] = f"full_length[{inputs}]"
-                rows[set_name]["policies"][f"{rule_name}[{inputs}]"] = summary
+    for set_name, block in rows.items():
+        pair_to_full_length(block["policies"], costs[set_name], config.inputs[0])
     return rows
+
+
+def pair_to_full_length(policies: dict, costs: dict[str, np.ndarray], default: str) -> None:
+    """Add to each summary its paired cost difference to ``full_length`` of the same inputs.
+
+    :param policies: summaries by row name (``<policy>[<inputs>]``, or a shared row's bare name).
+    :param costs: each row's per-episode costs, with the ``full_length[...]`` rows.
+    :param default: the inputs a shared row (``always_mounted``, the oracles) is paired with.
+    """
+    for name, summary in policies.items():
+        suffix = name[name.index("[") :] if "[" in name else f"[{default}]"
+        summary["paired_cost_difference"] = paired(costs[name], costs[f"full_length{suffix}"])
+        summary["paired_to"] = f"full_length{suffix}"
 
 
 def _renamed(data: Dataset, prefix: str) -> Dataset:
@@ -524,16 +536,11 @@ def run_benchmark(
         else "included" if peers.available()
         else "ABSENT: aeon is not installed (pip install 'collar-gym[peers]')"
     )  # fmt: skip
-    # paired differences against the same inputs' full_length
     for form, key in blocks.items():
         for set_name in sets:
-            pols = results[key][set_name]["policies"]
-            c = costs[(form, set_name)]
-            for name, summary in pols.items():
-                suffix = name[name.index("[") :] if "[" in name else f"[{config.inputs[0]}]"
-                reference = c[f"full_length{suffix}"]
-                summary["paired_cost_difference"] = paired(c[name], reference)
-                summary["paired_to"] = f"full_length{suffix}"
+            pair_to_full_length(
+                results[key][set_name]["policies"], costs[(form, set_name)], config.inputs[0]
+            )
     results["failure_rate"] = {
         name: float(np.mean([e.label != 0 for e in eps])) for name, eps in sets.items()
     }

@@ -1,16 +1,23 @@
-"""Peak memory of training the streaming belief model, against the data's own in the same run.
+"""Peak memory of training the streaming belief and of building a replay environment, each
+against the data's own in the same run.
 
-Two fresh processes, one after the other, on the same episodes (the default dataset's
-training split plus ``--extra`` simulated episodes of the benchmark's extra fitting seed,
+Fresh processes, one after the other, on the same episodes (the default dataset's training
+split plus ``--extra`` simulated episodes of the benchmark's extra fitting seed,
 :data:`agents.benchmark.TRAIN_SIM_SEED`, simulated into the cache on first use):
 
 1. *data*: loads the episodes and computes their block features (what any training
    starts from);
-2. *train*: the same, then :func:`classifiers.streaming.train_model` for ``--inputs``.
+2. *train*: the same, then :func:`classifiers.streaming.train_model` for ``--inputs``;
+3. *load*: loads the episodes alone;
+4. *env*: the same, then a ``CollarScrewLine-v0`` replaying them all (``split="all"``, the
+   F/T channels, window and stride one belief block: what the RL agents are played
+   through), whose in-memory table normalises every episode (statistics fitted on its
+   training split).
 
-Each reports its peak resident memory (``ru_maxrss``). Printed: both peaks, the float32
+Each reports its peak resident memory (``ru_maxrss``). Printed: the peaks, the float32
 inputs the network is trained on (blocks x inputs read x 4 bytes: what training must
-hold), and training's extra memory (train peak minus data peak) as a multiple of them.
+hold), training's extra memory (train peak minus data peak) as a multiple of them, and the
+environment's extra memory (env peak minus load peak) as a multiple of its float32 table.
 
     python benchmarks/bench_memory.py [--extra 1000] [--inputs ft+kin]
 """
@@ -39,12 +46,25 @@ def episodes(extra: int, seed: int, cached: int) -> list:
 
 def worker(role: str, extra: int, inputs: str, seed: int, cached: int) -> dict:
     """One measurement in this process: its figures as a dict."""
+    data = episodes(extra, seed, cached)
+    out: dict = {"episodes": len(data)}
+    if role in ("load", "env"):
+        # both import the same modules, so the two peaks differ by the environment alone
+        from classifiers.stream_features import BLOCK  # the RL agents' window and stride
+        from collar_gym.data import Dataset
+        from collar_gym.envs import CollarScrewLineEnv
+
+        if role == "env":
+            env = CollarScrewLineEnv(dataset=Dataset(data), split="all", channels="ft",
+                                     window=BLOCK, stride=BLOCK)  # fmt: skip
+            rows = sum(len(e) for e in data) + (BLOCK - 1) * len(data)
+            out["table_bytes"] = rows * len(env.channels) * 4
+        return out | {"peak_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
     from classifiers.stream_features import block_features
     from classifiers.streaming import INPUTS, episode_streams, train_model
 
-    data = episodes(extra, seed, cached)
     features = [block_features(s) for s in episode_streams(data, INPUTS[inputs])]
-    out = {"episodes": len(data), "blocks": sum(len(f) for f in features)}
+    out["blocks"] = sum(len(f) for f in features)
     if role == "train":
         start = time.perf_counter()
         model = train_model(data, inputs)
@@ -70,7 +90,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--extra", type=int, default=1000, help="simulated episodes added")
     parser.add_argument("--inputs", default="ft+kin", help="the belief's input set")
-    parser.add_argument("--worker", choices=("data", "train"), help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--worker", choices=("data", "train", "load", "env"), help=argparse.SUPPRESS
+    )
     parser.add_argument("--seed", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--cached", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -89,6 +111,15 @@ def main() -> None:
     print(f"  train peak  {train['peak_bytes'] / gib:6.2f} GiB (training {train['seconds']:.0f} s)")
     print(f"  float32 inputs {inputs_bytes / gib:6.2f} GiB; training's extra memory "
           f"{extra_bytes / gib:.2f} GiB = {extra_bytes / inputs_bytes:.1f}x the inputs")  # fmt: skip
+    print("loading the episodes (load), then building a replay environment of them all (env) ...",
+          flush=True)  # fmt: skip
+    load = measure("load", args.extra, args.inputs)
+    env = measure("env", args.extra, args.inputs)
+    env_extra = env["peak_bytes"] - load["peak_bytes"]
+    print(f"  load peak   {load['peak_bytes'] / gib:6.2f} GiB")
+    print(f"  env peak    {env['peak_bytes'] / gib:6.2f} GiB; its float32 table "
+          f"{env['table_bytes'] / gib:.2f} GiB; the environment's extra memory "
+          f"{env_extra / gib:.2f} GiB = {env_extra / env['table_bytes']:.1f}x the table")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -98,6 +98,24 @@ def test_normaliser_statistics_pool_all_samples_and_constant_channel_is_safe():
     np.testing.assert_array_equal(restored.transform(b), z)
 
 
+@pytest.mark.parametrize("layout", ["C", "F", "mixed"])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_normaliser_statistics_are_numpys_over_the_joined_samples_bit_for_bit(layout, dtype):
+    # the fit holds one float64 copy and squares in it; its figures must not move by a bit
+    rng = np.random.default_rng(3)
+    scale, offset = np.array([1.0, 10.0, 0.01, 300.0]), np.array([0.0, -5.0, 1.0, 1e3])
+    orders = {"C": "CCCC", "F": "FFFF", "mixed": "CFCF"}[layout]
+    series = [np.asarray(rng.normal(size=(n, 4)) * scale + offset, dtype=dtype, order=o)
+              for n, o in zip((129, 7, 1000, 3), orders, strict=True)]  # fmt: skip
+    given = [s.copy() for s in series]
+    for data in (series, np.stack([s[:7] for s in series[:3]])):  # a sequence; (N, T, C)
+        joined = np.concatenate([np.asarray(s, dtype=np.float64) for s in data], axis=0)
+        norm = Normaliser().fit(data)
+        assert np.array_equal(norm.mean_, joined.mean(axis=0))
+        assert np.array_equal(norm.std_, joined.std(axis=0))
+    assert all(np.array_equal(a, b) for a, b in zip(series, given, strict=True))  # left as given
+
+
 def test_normaliser_errors():
     with pytest.raises(RuntimeError, match="not fitted"):
         Normaliser().transform(np.ones((2, 2)))

@@ -36,20 +36,27 @@ class Normaliser:
     def fit(self, series: np.ndarray | Sequence[np.ndarray]) -> Normaliser:
         """Fit the per-channel statistics.
 
+        It holds one float64 copy of all the samples (the variance's squares are taken in
+        it), and its statistics are, to the bit, NumPy's ``mean`` and ``std`` over them.
+
         :param series: an (N, T, C) array, or a sequence of (T_i, C) arrays of any lengths.
         :return: self.
         """
-        arrays = [np.asarray(s, dtype=np.float64) for s in series]
+        arrays = [np.asarray(s) for s in series]
         if not arrays:
             raise ValueError("cannot fit a normaliser on no series")
         widths = {a.shape[-1] if a.ndim == 2 else None for a in arrays}
         if len(widths) != 1 or None in widths:
             raise ValueError(f"expected (T, C) series with one channel count, got widths {widths}")
-        samples = np.concatenate(arrays, axis=0)
+        # cast while copying: no float64 copy of each series beside the joined one
+        samples = np.concatenate(arrays, axis=0, dtype=np.float64, casting="unsafe")
         if len(samples) == 0:
             raise ValueError("cannot fit a normaliser on series without samples")
         self.mean_ = samples.mean(axis=0)
-        std = samples.std(axis=0)
+        # what ndarray.std computes, (x - mean)^2 summed over axis 0 / n, in place
+        samples -= self.mean_
+        samples *= samples
+        std = np.sqrt(samples.sum(axis=0) / len(samples))
         self.std_ = np.where(std < MIN_STD, 1.0, std)
         return self
 

@@ -53,12 +53,15 @@ def worker(role: str, extra: int, inputs: str, seed: int, cached: int) -> dict:
         from classifiers.stream_features import BLOCK  # the RL agents' window and stride
         from collar_gym.data import Dataset
         from collar_gym.envs import CollarScrewLineEnv
+        from collar_gym.envs.replay import memory_table
 
         if role == "env":
-            env = CollarScrewLineEnv(dataset=Dataset(data), split="all", channels="ft",
+            dataset = Dataset(data)
+            env = CollarScrewLineEnv(dataset=dataset, split="all", channels="ft",
                                      window=BLOCK, stride=BLOCK)  # fmt: skip
-            rows = sum(len(e) for e in data) + (BLOCK - 1) * len(data)
-            out["table_bytes"] = rows * len(env.channels) * 4
+            # the table the environment built (cached per dataset object), not a second one
+            table, _ = memory_table(dataset, dataset, env.channels, BLOCK)
+            out["table_bytes"] = table.data.nbytes
         return out | {"peak_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
     from classifiers.stream_features import block_features
     from classifiers.streaming import INPUTS, episode_streams, train_model

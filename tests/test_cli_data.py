@@ -70,3 +70,12 @@ def test_bad_data_never_shows_a_traceback(tmp_path):
     assert "meta.csv, line 1: fields are separated by semicolons" in " ".join(
         describe.stderr.split()
     )
+
+
+def test_simulate_refuses_a_file_as_its_folder(tmp_path):
+    (tmp_path / "afile").write_text("mine")
+    command = [COMMAND, "simulate", "--out", tmp_path / "afile", "--episodes", "1"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 2 and "Traceback" not in result.stdout + result.stderr
+    assert "afile exists and is not a folder" in " ".join(result.stderr.split())
+    assert (tmp_path / "afile").read_text() == "mine"

@@ -51,6 +51,15 @@ def test_duplicate_ids_refused():
         Dataset([make_episode("a", "mounted"), make_episode("a", "jammed")])
 
 
+def test_an_unknown_id_is_named():
+    ds = Dataset([make_episode("a", "mounted")], root="/data/collars")
+    assert ds.by_id("a").id == "a"
+    with pytest.raises(
+        KeyError, match=r"no episode 'b' in the dataset at /data/collars \(1 episodes\)"
+    ):
+        ds.by_id("b")
+
+
 def test_episode_shape_checks():
     ep = make_episode("a", "mounted", length=50)
     assert len(ep) == 50 and ep.label == 0 and ep.phase_at(0) == "alignment"

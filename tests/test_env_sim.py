@@ -13,7 +13,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 from collar_gym import simulation
 from collar_gym.costs import DEFAULT_COSTS
-from collar_gym.data import CHANNELS, CLASSES, FT_CHANNELS
+from collar_gym.data import CHANNELS, CLASSES, FT_CHANNELS, PHASES
 from collar_gym.envs.collar_screw import CollarScrewEnv
 
 #: A protocol of about 10 s (830 samples) instead of about 60 s.
@@ -100,15 +100,18 @@ def test_seeded_resets_reproduce_episodes(small_dataset):
 
 
 def test_phases_follow_the_protocol(small_dataset):
-    env = make_env(small_dataset, stride=20)
+    env = make_env(small_dataset, stride=1)
     _, info = env.reset(seed=2)
-    phases = [info["phase"]]
+    seen = {0: info["phase"]}  # newest sample's index -> its phase, as info reports it
     terminated = False
     while not terminated:
         _, _, terminated, _, info = env.step(0)
-        phases.append(info["phase"])
-    seen = list(dict.fromkeys(phases))
-    assert seen[0] == "alignment" and seen[-1] == "screwing"
+        if not terminated:
+            seen[round(info["elapsed"] / SHORT.period)] = info["phase"]
+    assert len(seen) > 800 and list(dict.fromkeys(seen.values())) == list(PHASES)
+    # the phase of the newest sample, as replay reports it, also at each phase's first sample
+    recorded = env.played_episode().phases
+    assert [PHASES.index(p) for p in seen.values()] == recorded[list(seen)].tolist()
 
 
 @pytest.mark.render

@@ -295,6 +295,22 @@ def test_bad_project_fields_in_meta(tmp_path):
     assert "not a JSON object" in dict(ds.report.skipped)["b"]
 
 
+def test_the_extra_key_is_reserved_in_meta(tmp_path):
+    # episode.meta["extra"] holds the data files' extra columns: a free column or a JSON key
+    # of that name would be taken for them (and broke the cache)
+    good_folder(tmp_path)
+    (tmp_path / "meta.csv").write_text("id,outcome,extra\na,mounted,re-run\nb,not_mounted,\n")
+    error = load_error(tmp_path)
+    assert (error.row, error.column) == (2, "extra")
+    assert "reserved for the data files' extra columns" in str(error)
+    (tmp_path / "meta.csv").write_text('id,outcome,meta\na,mounted,"{""extra"": 5}"\n')
+    error = load_error(tmp_path)
+    assert (error.row, error.column) == (2, "meta")
+    assert "holds the key 'extra'" in str(error)
+    (tmp_path / "meta.csv").write_text("id,outcome,Extra\na,mounted,re-run\nb,jammed,\nc,jammed,\n")
+    assert load_dataset(tmp_path)[0].meta == {"Extra": "re-run"}  # another name, cached too
+
+
 # --------------------------------------------------------------------------- skip mode
 
 

@@ -176,5 +176,5 @@ def test_prefixes_for_online_scoring():
     np.testing.assert_array_equal(
         pipe.transform_prefix(sub, channels=cols), pipe.transform_prefix(ep.signals[:200])
     )
-    with pytest.raises(ValueError, match="lack channels"):
+    with pytest.raises(ValueError, match="lacks channels"):
         pipe.transform_prefix(sub[:, :3], channels=cols[:3])

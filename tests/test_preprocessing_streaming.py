@@ -66,7 +66,12 @@ def test_no_contact_gives_no_rows_and_bad_input_is_refused(data) -> None:
     assert not prefix_rows(pipe, ep.signals, ep.channels).any()
     with pytest.raises(ValueError, match="expected samples of shape"):
         stream.update(np.zeros((1, 5)))
+    no_fx = [c for c in CHANNELS if c != "fx"]
     with pytest.raises(ValueError, match=r"lacks channels \['fx'\]"):
-        StreamingTransform(pipe, [c for c in CHANNELS if c != "fx"])
+        StreamingTransform(pipe, no_fx)
+    with pytest.raises(ValueError, match=r"lacks channels \['fx'\]"):
+        prefix_rows(pipe, ep.signals[:, 1:], no_fx)
+    with pytest.raises(ValueError, match=r"expected signals of shape \(T, 18\)"):
+        prefix_rows(pipe, ep.signals[:, 1:], ep.channels)
     with pytest.raises(ValueError, match="fixed length"):
         StreamingTransform(Pipeline(length=None, segments=None, clean=False).fit(data))

@@ -106,6 +106,29 @@ def test_writer_refuses_what_it_cannot_write_back(tmp_path):
     assert not (tmp_path / "ds").exists()  # nothing half-written
 
 
+@pytest.mark.parametrize(
+    ("meta", "events", "message"),
+    [
+        ({"extra": {"Torque2": np.zeros(12)}}, {}, "extra column 'Torque2' must be a lower-case"),
+        ({"extra": {"p,q": np.zeros(12)}}, {}, "extra column 'p,q' must be"),
+        ({"extra": {"": np.zeros(12)}}, {}, "extra column '' must be"),
+        ({"extra": {"fz": np.zeros(12)}}, {}, "not one of the 19 columns"),
+        ({"extra": {"t": np.zeros(5)}}, {}, r"has shape \(5,\): expected 12 values"),
+        ({"extra": {"note": np.array(["a,b"] * 12)}}, {}, "text with commas"),
+        ({"extra": 5}, {}, "meta\\['extra'\\] is int: expected a dict"),
+        ({}, {"Slip": 0.01}, "event 'Slip' must be a lower-case name"),
+    ],
+)
+def test_writer_refuses_names_the_loader_would_change(tmp_path, meta, events, message):
+    write_dataset([make_episode("a", "mounted", 12)], tmp_path / "ds")
+    bad = make_episode("b", "jammed", 12)
+    bad.meta, bad.events = meta, events
+    with pytest.raises(ValueError, match=message):
+        write_dataset([bad], tmp_path / "ds", overwrite=True)
+    # refused before anything is written: the dataset there is intact
+    assert [e.id for e in load_dataset(tmp_path / "ds", cache=False)] == ["a"]
+
+
 def test_writer_overwrite(tmp_path):
     write_dataset(
         [make_episode("a", "mounted", 12), make_episode("b", "jammed", 12)], tmp_path / "ds"

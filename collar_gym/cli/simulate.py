@@ -35,6 +35,8 @@ def simulate(
     from collar_gym.simulation import SimParams, class_frequencies, simulate_dataset
 
     params = SimParams() if alignment is None else SimParams(alignment_duration=alignment)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"{out} exists and is not a folder")
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise FileExistsError(f"{out} exists and is not empty: pass --overwrite to replace it")
     start = time.perf_counter()

@@ -46,7 +46,7 @@ import numpy as np
 from collar_gym.data.channels import CHANNELS
 from collar_gym.data.dataset import Dataset, LoadReport, read_only
 from collar_gym.data.episode import Episode
-from collar_gym.data.layout import DATA_DIR, META_FILE
+from collar_gym.data.layout import DATA_DIR, EXTRA_META_KEY, META_FILE
 from collar_gym.paths import cache_dir
 
 #: Bump when the entry format or the loader's output changes: older entries are then ignored.
@@ -240,13 +240,13 @@ def _write_entry(folder: Path, dataset: Dataset) -> None:
         signals[part] = e.signals
         time[part] = e.time
         phases[part] = -1 if e.phases is None else e.phases
-        meta = {k: v for k, v in e.meta.items() if k != "extra"}
-        for j, values in enumerate(e.meta.get("extra", {}).values()):
+        meta = {k: v for k, v in e.meta.items() if k != EXTRA_META_KEY}
+        for j, values in enumerate(e.meta.get(EXTRA_META_KEY, {}).values()):
             extra[f"{i}_{j}"] = values
         index.append({
             "id": e.id, "outcome": e.outcome.value, "offset": offset, "length": n, "period": e.period,
             "phases": e.phases is not None, "events": e.events, "source": e.source, "meta": meta,
-            "extra": list(e.meta.get("extra", {})),
+            "extra": list(e.meta.get(EXTRA_META_KEY, {})),
             "crc32": _crc(signals[part], time[part], phases[part]),
         })  # fmt: skip
         offset += n
@@ -319,7 +319,7 @@ def _checked_entry(folder: Path, root: Path, deep: bool) -> Dataset:
             )
         meta = dict(item["meta"])
         if item["extra"]:
-            meta["extra"] = {name: extra[f"{i}_{j}"] for j, name in enumerate(item["extra"])}
+            meta[EXTRA_META_KEY] = {name: extra[f"{i}_{j}"] for j, name in enumerate(item["extra"])}
         episodes.append(Episode(
             id=item["id"], outcome=item["outcome"], signals=signals[part], time=time[part],
             channels=CHANNELS, period=item["period"], phases=phases[part] if item["phases"] else None,

@@ -78,6 +78,12 @@ class Dataset(Sequence[Episode]):
         return f"Dataset({len(self)} episodes, {self.class_counts()})"
 
     def by_id(self, episode_id: str) -> Episode:
+        """The episode of that id; KeyError, naming the dataset, when none has it."""
+        if episode_id not in self._index:
+            where = f" at {self.root}" if self.root else ""
+            raise KeyError(
+                f"no episode {episode_id!r} in the dataset{where} ({len(self)} episodes)"
+            )
         return self.episodes[self._index[episode_id]]
 
     @property

@@ -15,7 +15,8 @@ label column under common names (:data:`~collar_gym.data.meta_csv.LABEL_COLUMNS`
 ``MOUNTED``, ``not mounted``, ``NotMounted``, ``Jammed``...). A file in ``data/`` that
 ``meta.csv`` does not list is reported by name (:attr:`~collar_gym.data.LoadReport.unlisted`) and not used.
 Columns of ``meta.csv`` that are neither the id, the label nor the project's schema below
-go into ``episode.meta`` as strings, under their header name.
+go into ``episode.meta`` as strings, under their header name (but for ``extra``, reserved for
+the extra data columns).
 
 **Strict** where the data is wrong: every such problem is a :class:`~collar_gym.data.DataError` naming the
 file, the line and the column, and what was expected.
@@ -63,3 +64,6 @@ DATA_DIR = "data"
 PHASE_COLUMNS: tuple[str, ...] = tuple(f"{p}_start" for p in PHASES)
 EVENT_PREFIX = "event_"
 META_JSON_COLUMN = "meta"
+#: The key of ``episode.meta`` that holds the data files' extra columns; reserved, so
+#: neither a meta.csv column nor a key of its ``meta`` JSON may take it.
+EXTRA_META_KEY = "extra"

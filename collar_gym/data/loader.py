@@ -13,7 +13,7 @@ from collar_gym.data.channels import CHANNELS
 from collar_gym.data.dataset import Dataset, LoadReport, read_only
 from collar_gym.data.episode import Episode
 from collar_gym.data.episode_file import EpisodeTable, read_episode_file
-from collar_gym.data.layout import ExtraColumns, OnError
+from collar_gym.data.layout import EXTRA_META_KEY, ExtraColumns, OnError
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import MetaRow, read_meta
 
@@ -118,7 +118,7 @@ def _episode(row: MetaRow, table: EpisodeTable) -> Episode:
             phases[table.time >= start] = code
     meta = dict(row.meta)
     if table.extra:
-        meta["extra"] = table.extra
+        meta[EXTRA_META_KEY] = table.extra
     return Episode(
         id=row.id, outcome=row.outcome, signals=table.signals, time=table.time, channels=CHANNELS,
         period=row.period if row.period is not None else table.period, phases=phases,

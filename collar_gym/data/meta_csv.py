@@ -16,7 +16,13 @@ from typing import Any
 from collar_gym.data.csvtext import delimiter_problem, parse_number, read_text
 from collar_gym.data.episode import EVENTS, Outcome
 from collar_gym.data.errors import DataError
-from collar_gym.data.layout import EVENT_PREFIX, META_FILE, META_JSON_COLUMN, PHASE_COLUMNS
+from collar_gym.data.layout import (
+    EVENT_PREFIX,
+    EXTRA_META_KEY,
+    META_FILE,
+    META_JSON_COLUMN,
+    PHASE_COLUMNS,
+)
 
 #: Names accepted for the id column of meta.csv, in order of preference (case,
 #: spaces, ``_`` and ``-`` ignored).
@@ -150,6 +156,9 @@ def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:
     return row
 
 
+_RESERVED = "reserved for the data files' extra columns (episode.meta['extra'])"
+
+
 def _project_field(row: MetaRow, name: str, cell: str, path: Path) -> None:
     """One cell of meta.csv beyond id and label: the project's schema, else free metadata."""
     lower = name.lower()
@@ -162,6 +171,8 @@ def _project_field(row: MetaRow, name: str, cell: str, path: Path) -> None:
             value, reason = None, f"not valid JSON ({error.msg} at character {error.pos})"
         else:
             reason = "" if isinstance(value, dict) else "not a JSON object"
+            if not reason and EXTRA_META_KEY in value:
+                reason = f"holds the key {EXTRA_META_KEY!r}, {_RESERVED}"
         if reason:
             row.errors.append(
                 DataError(f"{reason}: expected a JSON object of metadata", path, row.line, name)
@@ -188,6 +199,10 @@ def _project_field(row: MetaRow, name: str, cell: str, path: Path) -> None:
             row.phase_starts[PHASE_COLUMNS.index(lower)] = number
         else:
             row.events[lower.removeprefix(EVENT_PREFIX)] = number
+    elif name == EXTRA_META_KEY:
+        row.errors.append(
+            DataError(f"the column name is {_RESERVED}: rename the column", path, row.line, name)
+        )
     else:
         row.meta[name] = cell
 

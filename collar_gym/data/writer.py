@@ -24,6 +24,7 @@ from collar_gym.data.episode import EVENTS, PHASES, Episode
 from collar_gym.data.layout import (
     DATA_DIR,
     EVENT_PREFIX,
+    EXTRA_META_KEY,
     META_FILE,
     META_JSON_COLUMN,
     PHASE_COLUMNS,
@@ -96,17 +97,50 @@ def _check_writable(episode: Episode) -> str:
         )
     if not all(math.isfinite(v) for v in episode.events.values()):
         raise ValueError(f"episode {name}: event times must be finite")
-    extra = episode.meta.get("extra", {})
+    for event in episode.events:
+        if not _reads_back_as_name(event):
+            raise ValueError(f"episode {name}: event {event!r} {_NAME_RULE}")
+    extra = episode.meta.get(EXTRA_META_KEY, {})
+    if not isinstance(extra, dict):
+        raise ValueError(
+            f"episode {name}: meta['extra'] is {type(extra).__name__}: expected a dict of extra "
+            "data columns (name -> array of one value per sample)"
+        )
     for key, values in extra.items():
-        if key.lower() in COLUMNS or np.shape(values) != (len(episode),):
+        if not isinstance(key, str) or not _reads_back_as_name(key) or key in COLUMNS:
             raise ValueError(
-                f"episode {name}: extra column {key!r} must be a new name with {len(episode)} values"
+                f"episode {name}: extra column {key!r} {_NAME_RULE}, and not one of the "
+                f"{len(COLUMNS)} columns of the layout"
             )
-    meta = {k: v for k, v in episode.meta.items() if k != "extra"}
+        if np.shape(values) != (len(episode),):
+            raise ValueError(
+                f"episode {name}: extra column {key!r} has shape {np.shape(values)}: "
+                f"expected {len(episode)} values, one per sample"
+            )
+        values = np.asarray(values)
+        if values.dtype.kind not in "fiub" and not all(_reads_back_as_text(str(v)) for v in values):
+            raise ValueError(
+                f"episode {name}: extra column {key!r} has text with commas, quotes, line ends "
+                "or surrounding spaces"
+            )
+    meta = {k: v for k, v in episode.meta.items() if k != EXTRA_META_KEY}
     try:
         return json.dumps(meta, default=_json_default) if meta else ""
     except (TypeError, ValueError) as error:
         raise ValueError(f"episode {name}: meta is not JSON-serialisable ({error})") from None
+
+
+_NAME_RULE = "must be a lower-case name without commas, quotes, line ends or surrounding spaces"
+
+
+def _reads_back_as_name(name: str) -> bool:
+    """Whether a column or event name comes back from the loader's header as it is."""
+    loaded = name.strip().strip("\"'").strip().lower()
+    return bool(name) and name == loaded and _reads_back_as_text(name)
+
+
+def _reads_back_as_text(cell: str) -> bool:
+    return cell == cell.strip() and not re.search(r'[,"\n\r]', cell)
 
 
 def _json_default(value: Any) -> Any:
@@ -137,17 +171,13 @@ def _prepare_folder(root: Path, overwrite: bool) -> None:
 
 
 def _write_data_file(path: Path, episode: Episode) -> None:
-    extra = episode.meta.get("extra", {})
+    extra = episode.meta.get(EXTRA_META_KEY, {})
     names = list(extra)
     columns = [episode.time.tolist(), *episode.signals.T.tolist()]
     fmt = "%r" + ",%.9g" * len(CHANNELS)
     for name in names:
         values = np.asarray(extra[name])
         numeric = values.dtype.kind in "fiub"
-        if not numeric and any(re.search(r'[,"\n\r]', str(v)) for v in values):
-            raise ValueError(
-                f"episode {episode.id}: extra column {name!r} has text with commas, quotes or line ends"
-            )
         columns.append(values.astype(np.float64).tolist() if numeric else [str(v) for v in values])
         fmt += ",%r" if numeric else ",%s"
     fmt += "\n"

@@ -292,7 +292,7 @@ class SimSource(AttemptSource):
         return self.buffer.latest()
 
     def phase(self) -> str:
-        return self.live.phase
+        return self.live.last_phase
 
     def conclude(self) -> tuple[int, float | None]:
         if self.render:  # the scene of the decision, before the attempt is played out

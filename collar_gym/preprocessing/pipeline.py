@@ -18,14 +18,15 @@ The scikit-learn transformer contract holds: ``get_params``/``set_params``, ``cl
 row per episode given). The training input with the labels of the episodes cleaning kept
 comes from :meth:`Pipeline.fit_select`, the one method that returns labels.
 
-Default length: after contact the protocol runs a 20 s alignment ("adjust") phase, a
-backspin until the thread start drops (at most about one turn: 12 s at the simulator's
-30 degrees/s, 6 s for half a turn), a short pause, then 300 degrees of screwing at
-10 degrees/s (30 s): 51-63 s. ``length = 5000`` samples (60 s at 12 ms) keeps the whole
-task, final screwing turn included (where late jams and failed engagements show), for
-all but the longest backspins; episodes that end earlier (a robot stopping on a jam) are
-padded with their last sample. PAA to 200 segments of 25 samples (300 ms each) smooths
-sensor noise and gives the models a short input.
+Default length: the paper's ``length = 5000`` samples (60 s at 12 ms) from the first
+contact. After it the simulator's protocol (:class:`~collar_gym.simulation.SimParams`) runs
+the rest of the approach, the ``alignment_duration`` ("adjust") phase, a backspin until the
+thread start drops (up to ``backspin_max_angle`` at ``backspin_speed``), the ``pause``,
+``screw_angle`` of screwing at ``screw_speed`` and the ``settle``: on the default data that
+is longer than 60 s for most episodes, so the fixed length cuts the last seconds of
+screwing off them (the README's "Pre-processing" gives the measured spread). Episodes that
+end earlier (a robot stopping on a jam) are padded with their last sample. PAA to 200
+segments of 25 samples (300 ms each) smooths sensor noise and gives the models a short input.
 
 Online use: :meth:`Pipeline.transform_prefix` maps the stream seen so far to the model
 input (see there); :class:`~collar_gym.preprocessing.streaming.StreamingTransform` keeps
@@ -276,6 +277,17 @@ class Pipeline(TransformerMixin, BaseEstimator):
         self._check_fitted()
         return self._stack([self.transform_episode(e) for e in dataset])
 
+    def _stream_channels(self, channels: Sequence[str] | None) -> tuple[str, ...]:
+        """The names of a stream's columns (None: the fitted input channels), refused when
+        they lack a channel the pipeline reads (and the forces, when it synchronises)."""
+        self._check_fitted()
+        names = tuple(self.input_channels_ if channels is None else channels)
+        needed = self.channels_ + (FORCE_CHANNELS if self.sync else ())
+        missing = sorted({c for c in needed if c not in names})
+        if missing:
+            raise ValueError(f"the stream lacks channels {missing}")
+        return names
+
     def _contact(self, signals: np.ndarray, channels: Sequence[str]) -> int | None:
         idx = [list(channels).index(c) for c in FORCE_CHANNELS]
         return first_contact_index(
@@ -310,18 +322,12 @@ class Pipeline(TransformerMixin, BaseEstimator):
         :param pad: see above.
         :return: float32 array (L, C) with ``pad=True``, (L', C) with ``pad=False``.
         """
-        self._check_fitted()
-        names = tuple(self.input_channels_ if channels is None else channels)
+        names = self._stream_channels(channels)
         signals = np.asarray(signals)
         if signals.ndim != 2 or signals.shape[1] != len(names):
             raise ValueError(
                 f"expected signals of shape (t, {len(names)}) for {list(names)}, got {signals.shape}"
             )
-        missing = [
-            c for c in self.channels_ + (FORCE_CHANNELS if self.sync else ()) if c not in names
-        ]
-        if missing:
-            raise ValueError(f"signals lack channels {sorted(set(missing))}")
         start = self._contact(signals, names) if self.sync else 0
         x = signals[:, [names.index(c) for c in self.channels_]]
         if start is None or len(x) == 0:

@@ -55,16 +55,10 @@ class StreamingTransform:
     """
 
     def __init__(self, pipeline: Pipeline, channels: Sequence[str] | None = None) -> None:
-        if not pipeline.fitted:
-            raise RuntimeError("the pipeline is not fitted: call fit() on training data first")
+        self.channels = pipeline._stream_channels(channels)
         if pipeline.length is None:
             raise ValueError("streaming needs a pipeline with a fixed length (length=None given)")
         self.pipeline = pipeline
-        self.channels = tuple(pipeline.input_channels_ if channels is None else channels)
-        needed = pipeline.channels_ + (FORCE_CHANNELS if pipeline.sync else ())
-        missing = sorted({c for c in needed if c not in self.channels})
-        if missing:
-            raise ValueError(f"the stream lacks channels {missing}")
         self._select = [self.channels.index(c) for c in pipeline.channels_]
         self._force = [self.channels.index(c) for c in FORCE_CHANNELS] if pipeline.sync else []
         width = len(pipeline.channels_)
@@ -180,14 +174,19 @@ def prefix_rows(
     :param channels: the names of the columns of ``signals``; None: the fitted input channels.
     :return: int64 (T,), entry ``t`` the rows complete once samples ``0..t`` are seen.
     """
+    names = pipeline._stream_channels(channels)
     if pipeline.length is None:
         raise ValueError("streaming needs a pipeline with a fixed length (length=None given)")
-    names = tuple(pipeline.input_channels_ if channels is None else channels)
+    signals = np.asarray(signals)
+    if signals.ndim != 2 or signals.shape[1] != len(names):
+        raise ValueError(
+            f"expected signals of shape (T, {len(names)}) for {list(names)}, got {signals.shape}"
+        )
     seen = np.arange(1, len(signals) + 1)
     if not pipeline.sync:
         start, found = 0, 1
     else:
-        start = pipeline._contact(np.asarray(signals), names)
+        start = pipeline._contact(signals, names)
         if start is None:
             return np.zeros(len(signals), dtype=np.int64)
         found = max(pipeline.baseline_samples, start + pipeline.min_contact_samples)

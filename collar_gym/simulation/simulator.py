@@ -180,12 +180,17 @@ class LiveEpisode:
         """Time of the next sample (s); the number of samples taken times the period."""
         return self._k_step * self._dt
 
-    time = t
-
     @property
     def phase(self) -> str:
         """The protocol phase of the next sample."""
         return PHASES[self._stage if self._stage <= _SCREW else _SCREW]
+
+    @property
+    def last_phase(self) -> str:
+        """The protocol phase of the newest recorded sample (as the finished episode labels it)."""
+        if self._k_step == 0:
+            raise RuntimeError(f"episode {self.id} has no sample yet: call step() first")
+        return PHASES[self._phases[self._k_step - 1]]
 
     @property
     def n_samples(self) -> int:

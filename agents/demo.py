@@ -240,7 +240,7 @@ def run_demo(
         skipped too, and said so at the start, where :func:`pin_level_skipped` gives a reason:
         no fresh simulated set (``sim_episodes`` 0), or too few training episodes of a class.
     """
-    from collar_gym.sources import resolve_dataset
+    from collar_gym.sources import describe_source, resolve_dataset
 
     timings: dict[str, float] = {}
     started = time.perf_counter()
@@ -251,11 +251,7 @@ def run_demo(
 
     mode = compatible_mkl()  # before torch computes: MKL's kernels alike on every x86 CPU
     t0 = time.perf_counter()
-    progress(
-        "data: the embedded default dataset (simulated on first use, then cached)"
-        if data is None
-        else f"data: {data}"
-    )
+    progress(f"data: {describe_source(data)}")
     dataset = resolve_dataset(data)
     settings = dict(data=data, rl_timesteps=rl_timesteps, sim_episodes=sim_episodes,
                     epochs=epochs, seed=seed, pin_level=pin_level)  # fmt: skip
@@ -320,7 +316,7 @@ def run_demo(
 
     t0 = time.perf_counter()
     meta = {
-        "data": str(data) if data is not None else "embedded default (simulated)",
+        "data": describe_source(data),
         "episodes": f"{len(dataset)} ({len(fit)} classifier / {len(validation)} validation / {len(test)} test)",
         "classifier": f"{chosen} ({artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments)",
         "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",

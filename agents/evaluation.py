@@ -43,12 +43,14 @@ class EpisodeResult:
     :param episode_id: the episode.
     :param label: its true class index.
     :param verdict: the class committed (0 also when the recording ended undecided).
-    :param decision_time: seconds of the newest sample when the verdict was given.
+    :param decision_time: seconds from the first sample to the newest when the verdict was
+        given.
     :param duration: seconds of the whole recording.
     :param cost_verdict: the cost matrix's entry.
     :param cost_time: the cost of the time spent.
     :param cost_damage: the cost of screwing on after a jam's onset.
-    :param onset: the jam's onset (s), when known.
+    :param onset: the jam's onset, seconds from the first sample (as ``decision_time``),
+        when known.
     """
 
     episode_id: str
@@ -177,7 +179,7 @@ def run_policy(
                 verdict=Outcome(info["verdict"]).code,
                 decision_time=float(info["decision_time"]),
                 duration=episode.duration,
-                onset=episode.events.get("jam_onset"),
+                onset=episode.since_start("jam_onset"),
                 **terms,
             )
         )

@@ -140,8 +140,8 @@ def trace_arrays(
         contact = e.events.get("first_contact")
         ready[i, : len(g)] = True if contact is None else newest >= contact
         ready[i, len(g) :] = ready[i, len(g) - 1]
-        if e.events.get("jam_onset") is not None:
-            onset[i] = e.events["jam_onset"] - t0
+        at = e.since_start("jam_onset")
+        onset[i] = np.nan if at is None else at
     if end is not None:
         end = np.asarray(end, dtype=np.float64).reshape(n, 3)
         _with_end(raw, last, end)

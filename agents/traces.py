@@ -24,10 +24,10 @@ class BeliefTrace:
 
     :param episode_id: the episode.
     :param label: its true class index.
-    :param times: (K,) seconds of the newest sample at each step.
+    :param times: (K,) seconds from the first sample to the newest at each step.
     :param proba: (K, 3) the scorer's probabilities at each step.
     :param duration: seconds of the recording.
-    :param onset: the jam's onset (s), when known.
+    :param onset: the jam's onset, seconds from the first sample (as ``times``), when known.
     :param ready: (K,) whether the belief rested on evidence at each step (None: always).
     """
 
@@ -80,7 +80,7 @@ def record_traces(env, belief: Belief, episodes: Sequence[str] | None = None) ->
                 times=np.asarray(times),
                 proba=np.asarray(proba),
                 duration=episode.duration,
-                onset=episode.events.get("jam_onset"),
+                onset=episode.since_start("jam_onset"),
                 ready=np.asarray(ready),
             )
         )

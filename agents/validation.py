@@ -28,6 +28,7 @@ from agents.policies import (
     ThresholdPolicy,
     WaitingCost,
 )
+from agents.stopping.threshold import THRESHOLDS
 from agents.traces import BeliefTrace, record_traces
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import Dataset
@@ -35,8 +36,8 @@ from collar_gym.data import Dataset
 #: Seed and share of the validation part cut from the training split.
 VALIDATION_SEED = 1
 VALIDATION_SIZE = 0.25
-#: The (threshold, k) grid searched on validation (and swept on test for the figure).
-THRESHOLDS: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.98, 0.99, 0.995)
+#: The ks of the (threshold, k) grid searched on validation (and swept on test for the
+#: figure); the thresholds are the pin-level sweep's.
 KS: tuple[int, ...] = (1, 3)
 #: The figures kept of each policy's validation run (:attr:`FittedPolicies.scores`).
 VALIDATION_FIGURES: tuple[str, ...] = (

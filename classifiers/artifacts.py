@@ -300,14 +300,28 @@ def train_artifact(
     :return: the artifact, its priors the class frequencies of the episodes kept by the pipeline.
     """
     pipeline = pipeline or Pipeline()
-    periods = sorted({e.period for e in train})
-    if len(periods) != 1:
-        raise ValueError(
-            f"training episodes have different sample periods {periods}: resample them first"
-        )
+    period = training_period(train)
     X, y = pipeline.fit_select(train)
     classifier.fit(X, y)
-    return Artifact(classifier, pipeline, periods[0], class_priors(y), CLASSES, meta)
+    return Artifact(classifier, pipeline, period, class_priors(y), CLASSES, meta)
+
+
+def training_period(train: Dataset) -> float:
+    """The sample period of the training episodes, which an artifact keeps: their median,
+    with every episode's within :data:`PERIOD_RTOL` of it (what :meth:`Artifact.check_episode`
+    accepts of an episode to score).
+
+    :raises ValueError: when some stray further (a model learns one sampling rate).
+    """
+    periods = np.array([e.period for e in train])
+    period = float(np.median(periods))
+    off = sorted({float(p) for p in periods if abs(p - period) > PERIOD_RTOL * period})
+    if off:
+        raise ValueError(
+            f"training episodes have sample periods {[round(p * 1000, 4) for p in off]} ms beside "
+            f"the median {period * 1000:.4g} ms: resample them to one period first"
+        )
+    return period
 
 
 def class_priors(labels: np.ndarray) -> np.ndarray:

@@ -153,7 +153,7 @@ def study_command(
     from classifiers.storage import Heartbeat
     from classifiers.study import parse_list, profile_config, run_study
     from classifiers.workers import check_parallel_storage
-    from collar_gym.sources import resolve_dataset
+    from collar_gym.sources import describe_source, resolve_dataset
 
     preprocessing = {
         k: v
@@ -181,7 +181,7 @@ def study_command(
         raise typer.BadParameter("--search-only and --report-only exclude each other")
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # our own line per trial instead
     dataset = resolve_dataset(data)
-    source = str(data) if data is not None else "the embedded default (simulated) dataset"
+    source = describe_source(data)
     n_runs = len(config.grid)
     console.print(
         f"study ({profile}): {n_runs} runs x {config.trials} trials x {config.folds} folds on {len(dataset)} "

@@ -15,6 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from classifiers.estimator import TimeSeriesClassifier
 from classifiers.metrics import SCALAR_METRICS, task_metrics
 from collar_gym.data import SPLIT_SEED, Dataset
@@ -75,16 +77,22 @@ class Scored:
     :param train_seconds: wall time of ``estimator.fit`` alone (training, with the
         treatment's resampling it holds; no pre-processing or scoring), the "pure training
         time" of the overhead benchmark.
-    :param n_train: training episodes given to the estimator (after outlier cleaning).
+    :param train_labels: the labels of the training episodes given to the estimator (those
+        outlier cleaning kept).
     :param estimator: the fitted estimator.
     :param pipeline: the fitted pre-processing.
     """
 
     metrics: dict[str, Any]
     train_seconds: float
-    n_train: int
+    train_labels: np.ndarray
     estimator: TimeSeriesClassifier
     pipeline: Pipeline
+
+    @property
+    def n_train(self) -> int:
+        """Training episodes given to the estimator (after outlier cleaning)."""
+        return len(self.train_labels)
 
 
 def train_and_score(
@@ -111,9 +119,7 @@ def train_and_score(
     estimator.fit(x, y)
     train_seconds = time.perf_counter() - start
     predicted = estimator.predict(pipeline.transform(evaluate))
-    return Scored(
-        task_metrics(evaluate.labels, predicted), train_seconds, len(y), estimator, pipeline
-    )
+    return Scored(task_metrics(evaluate.labels, predicted), train_seconds, y, estimator, pipeline)
 
 
 @dataclass

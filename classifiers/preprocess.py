@@ -40,13 +40,6 @@ PAPER_PREPROCESSING: dict[str, Any] = {
 }
 #: The default length is kept while the median training episode is at least this share of it.
 AUTO_LENGTH_SHARE = 0.5
-#: The command-line option of each pipeline keyword, for the messages.
-OPTIONS: dict[str, str] = {
-    "sync": "--sync/--no-sync",
-    "length": "--length",
-    "segments": "--segments",
-    "clean": "--clean/--no-clean",
-}
 
 
 class ConfigError(ValueError):

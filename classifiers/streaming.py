@@ -28,7 +28,7 @@ tails), into the class probabilities after every block, so:
   and keeps each episode's beliefs from the model that did not see it (out-of-fold
   beliefs for every training episode), plus a final model on the whole split: the
   calibration and the stopping rules are fitted on the out-of-fold beliefs
-  (:mod:`agents.streaming`);
+  (:func:`agents.benchmark.fit_beliefs`, :mod:`agents.stopping`);
 - **the end of the recording**: a belief after a block cannot know that no block will
   follow, yet once the robot's program has ended the whole attempt is seen, and what the
   last blocks show means more (a collar that stopped advancing has seated, not paused). An

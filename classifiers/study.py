@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from classifiers.artifacts import Artifact, class_priors
+from classifiers.artifacts import Artifact, class_priors, training_period
 from classifiers.cv import RunSpec, train_and_score
 from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
 from classifiers.models import MODELS
@@ -320,9 +320,13 @@ def _retrain_best(
         "cv": _jsonable(best.user_attrs["cv"]),
         "test": _jsonable(scored.metrics),
     }
-    priors = class_priors(train.labels)
+    priors = class_priors(scored.train_labels)  # of the episodes it learned from, as train_artifact
     Artifact(
-        scored.estimator, scored.pipeline, train[0].period, priors, meta={"run": run_key(run)}
+        scored.estimator,
+        scored.pipeline,
+        training_period(train),
+        priors,
+        meta={"run": run_key(run)},
     ).save(out / "models" / run_key(run))
     say(
         f"[{run_key(run)}] best trial {best.number} (mean {best.value:.4f}) retrained on {len(train)} "

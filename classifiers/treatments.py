@@ -20,14 +20,11 @@ cannot be interpolated and is refused with an error naming it.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 from imblearn.over_sampling import SMOTE
 
 from collar_gym.data import CLASSES
 
-Treatment = Literal["original", "cw", "balanced", "synthetic"]
 #: The treatments, in the paper's order.
 TREATMENTS: tuple[str, ...] = ("original", "cw", "balanced", "synthetic")
 #: SMOTE's neighbour count (imbalanced-learn's default), reduced for tiny classes.

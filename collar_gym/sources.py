@@ -26,3 +26,16 @@ def resolve_dataset(path: str | Path | None = None) -> Dataset:
     from collar_gym.simulation import default_dataset
 
     return default_dataset()
+
+
+def describe_source(path: str | Path | None = None) -> str:
+    """Where :func:`resolve_dataset` takes the episodes from, in words, for reports and logs.
+
+    :param path: as for :func:`resolve_dataset`.
+    """
+    if path is not None:
+        return str(path)
+    real = real_data_dir()
+    if real is not None:
+        return f"{real} (${DATA_ENV})"
+    return "the embedded default dataset (simulated on first use, then cached)"

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from classifiers.artifacts import Artifact, class_priors
+from classifiers.artifacts import Artifact, class_priors, training_period
 from classifiers.estimator import TimeSeriesClassifier
-from collar_gym.data import CLASSES, SAMPLE_PERIOD, DataError
+from collar_gym.data import CLASSES, SAMPLE_PERIOD, DataError, Dataset
 from collar_gym.preprocessing.pipeline import Pipeline
 from tests.support.artifacts import small_artifact
 
@@ -64,6 +64,15 @@ def test_other_period_is_refused() -> None:
     mislabelled = replace(e, time=e.time * (10 / 12))  # says 12 ms, sampled at 10 ms
     with pytest.raises(ValueError, match="measured sample period 10 ms"):
         art.predict_proba([mislabelled])
+
+
+def test_training_takes_one_period_within_the_scoring_tolerance() -> None:
+    _, data = small_artifact("mlp", epochs=1)
+    noisy = Dataset([replace(e, period=e.period * (1 + 1e-9 * i)) for i, e in enumerate(data)])
+    assert training_period(noisy) == pytest.approx(SAMPLE_PERIOD, rel=1e-6)
+    mixed = Dataset([replace(e, period=0.010) if i == 3 else e for i, e in enumerate(data)])
+    with pytest.raises(ValueError, match=r"sample periods \[10.0\] ms beside the median 12 ms"):
+        training_period(mixed)
 
 
 def test_bad_folders_are_data_errors(tmp_path: Path) -> None:

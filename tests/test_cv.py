@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 
 from classifiers.cv import RunSpec, cross_validate, train_and_score
 from classifiers.estimator import TimeSeriesClassifier
+from collar_gym.data import Dataset
 from tests.support.learnable import learnable_dataset
 
 torch.set_num_threads(1)
@@ -99,6 +102,21 @@ def test_folds_are_the_same_for_every_configuration():
         )
         seen.append([len(c["fit"]) for c in RecordingClassifier.calls])
     assert seen[0] == seen[1]
+
+
+def test_train_and_score_keeps_the_labels_it_learned_from():
+    # what the study's saved artifact takes its class priors from, as train_artifact does
+    train, test = learnable_dataset((36, 14, 10)).train_test_split()
+    i = int(np.flatnonzero(train.labels == 0)[0])
+    e = train[i]
+    long = replace(e, signals=np.tile(e.signals, (6, 1)), time=np.arange(6 * len(e)) * e.period)
+    train = Dataset([long if j == i else x for j, x in enumerate(train)])
+    scored = train_and_score(
+        train, test, RunSpec("mlp", "original", "ft", {}, epochs=1, preprocessing={"segments": 10})
+    )
+    kept = scored.pipeline.kept_ids_
+    assert e.id not in kept and scored.n_train == len(kept) < len(train)
+    np.testing.assert_array_equal(scored.train_labels, [train.by_id(k).label for k in kept])
 
 
 def test_train_and_score_reports_metrics_and_training_time():

@@ -111,6 +111,22 @@ def test_irregular_sampling_is_a_warning(tmp_path):
     assert "a.csv, line 7, column 'time'" in ds.report.warnings[0]
 
 
+def test_decimal_time_stamps_give_one_period_whatever_the_length(tmp_path):
+    # 0.012, 0.024...: the steps' float noise grows with the time, so the raw median step
+    # of a 5000-row file is not a 1234-row file's; recordings of one clock get one period
+    def text(n: int) -> str:
+        rows = [f"{i * 0.012:.3f}," + ",".join(["0.5"] * 18) for i in range(n)]
+        return HEADER + "\n" + "\n".join(rows) + "\n"
+
+    raw = {
+        n: float(np.median(np.diff([float(f"{i * 0.012:.3f}") for i in range(n)])))
+        for n in (5000, 1234)
+    }
+    assert raw[5000] != raw[1234]  # the noise this guards against
+    ds = load_dataset(good_folder(tmp_path, a=text(5000), b=text(1234)), cache=False)
+    assert ds[0].period == ds[1].period == 0.012
+
+
 # --------------------------------------------------------------------------- every bad input
 
 

@@ -2,19 +2,28 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from agents.common import Belief
-from agents.evaluation import run_policy
+from agents.evaluation import run_policy, summarise
 from agents.policies.baselines import AlwaysMountedPolicy, FullLengthPolicy
 from agents.policies.cost_aware import CostAwarePolicy, WaitingCost
 from agents.policies.oracle import OraclePolicy
 from agents.policies.threshold import ThresholdPolicy
 from agents.traces import record_traces
 from collar_gym.costs import DEFAULT_COSTS
-from collar_gym.data import SAMPLE_PERIOD
-from tests.support.agents import LENGTH, REVEAL, LevelScorer, level_env, reveal_step_time
+from collar_gym.data import SAMPLE_PERIOD, Dataset
+from tests.support.agents import (
+    LENGTH,
+    REVEAL,
+    LevelScorer,
+    level_dataset,
+    level_env,
+    reveal_step_time,
+)
 
 END = (LENGTH - 1) * SAMPLE_PERIOD
 
@@ -83,6 +92,31 @@ def test_always_mounted_and_oracle(env):
     for r in at_onset:
         assert r.verdict == r.label
         assert r.decision_time == pytest.approx(reveal_step_time(1) if r.label == 2 else END)
+
+
+def test_onsets_are_on_the_environment_clock_when_a_recording_starts_late():
+    """Events are on an episode's own clock; elapsed and decision times count from its first
+    sample: a recording that starts at 5 s decides and scores as one that starts at 0."""
+
+    def figures(shift: float):
+        episodes = [
+            replace(e, time=e.time + shift, events={k: v + shift for k, v in e.events.items()})
+            for e in level_dataset()
+        ]
+        env = level_env(Dataset(episodes))
+        belief = Belief(LevelScorer)
+        traces = record_traces(env, belief)
+        oracle = run_policy(env, OraclePolicy(at_onset=True))
+        threshold = summarise(run_policy(env, ThresholdPolicy(belief, threshold=0.9, k=1)))
+        onsets = [t.onset for t in traces if t.label == 2]
+        delay = threshold["jam_onset_delay"]
+        return onsets, [x for r in oracle for x in (r.decision_time, r.cost)], delay
+
+    onsets, oracle, delay = figures(0.0)
+    assert onsets == [pytest.approx(REVEAL * SAMPLE_PERIOD)] * 4
+    late = figures(5.0)
+    assert late[0] == pytest.approx(onsets) and late[1] == pytest.approx(oracle)
+    assert late[2] == pytest.approx(delay)
 
 
 def test_cost_aware_waits_while_vague_and_aborts_jams_at_once(env):

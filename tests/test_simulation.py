@@ -277,8 +277,10 @@ def test_a_larger_cached_set_simulates_only_what_a_smaller_one_lacks(tmp_path, m
 
 
 def test_resolve_dataset_prefers_path_then_environment(tmp_path, monkeypatch):
-    from collar_gym.sources import resolve_dataset
+    from collar_gym.sources import describe_source, resolve_dataset
 
+    monkeypatch.delenv("COLLAR_GYM_DATA", raising=False)
+    assert describe_source().startswith("the embedded default dataset")
     root = write_dataset(
         simulate_dataset(1, 2, workers=1, progress=False, params=FAST), tmp_path / "d"
     )
@@ -286,6 +288,7 @@ def test_resolve_dataset_prefers_path_then_environment(tmp_path, monkeypatch):
     assert resolve_dataset(root).ids == ["sim2-0000"]
     monkeypatch.setenv("COLLAR_GYM_DATA", str(root))
     assert resolve_dataset().ids == ["sim2-0000"]
+    assert describe_source() == f"{root} ($COLLAR_GYM_DATA)" and describe_source("x") == "x"
     monkeypatch.setenv("COLLAR_GYM_DATA", str(tmp_path / "missing"))
     with pytest.raises(FileNotFoundError, match="COLLAR_GYM_DATA"):
         resolve_dataset()

@@ -115,7 +115,7 @@ def evaluate_command(
     from agents.common.run_folder import start_run
     from agents.demo import fresh_simulated_set
     from agents.experiment import evaluate
-    from collar_gym.sources import resolve_dataset
+    from collar_gym.sources import describe_source, resolve_dataset
 
     artifact = _load_classifier(classifier)
     dataset = resolve_dataset(data)
@@ -123,7 +123,7 @@ def evaluate_command(
     out = start_run(out, "agents evaluate", settings, _say)
     simulated = fresh_simulated_set(sim_episodes) if sim_episodes else None
     meta = {
-        "data": str(data) if data else "embedded default",
+        "data": describe_source(data),
         "classifier": str(classifier),
         "rl": str(rl_model),
     }

@@ -30,13 +30,9 @@ from agents.common.belief import Belief, bayes_verdict
 from agents.common.env_access import is_last_step
 from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.stream import StreamState
+from agents.stopping.cost_aware import CONFIDENCE_EDGES, HORIZONS_S, belief_group
 from agents.traces import BeliefTrace
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
-
-#: Look-ahead horizons in seconds.
-HORIZONS_S: tuple[float, ...] = (0.3, 1.0, 2.0, 4.0, 8.0, 15.0, 30.0, 45.0, 60.0, 90.0)
-#: Upper edges of the top-probability bins that, with the top class, form belief groups.
-CONFIDENCE_EDGES: tuple[float, ...] = (0.6, 0.8, 0.95)
 
 
 @dataclass
@@ -57,13 +53,8 @@ class WaitingCost:
     time_bin: float
     costs: TaskCosts
 
-    @staticmethod
-    def group(proba: np.ndarray) -> np.ndarray:
-        """Belief group of (..., 3) probabilities: top class × confidence bin."""
-        proba = np.asarray(proba)
-        top = proba.argmax(axis=-1)
-        conf = np.searchsorted(CONFIDENCE_EDGES, proba.max(axis=-1), side="right")
-        return top * (len(CONFIDENCE_EDGES) + 1) + conf
+    #: The belief groups, as the pin-level rule forms them.
+    group = staticmethod(belief_group)
 
     @classmethod
     def fit(

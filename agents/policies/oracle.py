@@ -3,7 +3,7 @@
 It reads the truth from the environment (:func:`agents.common.env_access.current_episode`:
 ``env.unwrapped.episode``, the i-th sub-environment's for a VecEnv). Committing the right
 verdict at once costs no verdict cost, no damage (nothing has been screwed after a jam's
-onset yet) and one step of time: no policy can pay less. With ``at_onset=True`` it
+onset yet) and no time (it commits on the first observation): no policy can pay less. With ``at_onset=True`` it
 instead waits until a jam's onset and aborts there, and lets the other outcomes run to
 the end: a perfect detector that needs the failure to have happened.
 """
@@ -39,7 +39,7 @@ class OraclePolicy(VerdictPolicy):
         commit = verdict_action(episode.label)
         if not self.at_onset:
             return commit
-        onset = episode.events.get("jam_onset")
+        onset = episode.since_start("jam_onset")
         if episode.outcome is Outcome.JAMMED and onset is not None and elapsed >= onset:
             return commit
         return commit if is_last_step(self.env, index) else WAIT

@@ -21,9 +21,11 @@ CONFIDENCE_EDGES: tuple[float, ...] = (0.6, 0.8, 0.95)
 TIME_BIN = 2.0
 
 
-def _group(cal: np.ndarray) -> np.ndarray:
-    conf = np.searchsorted(CONFIDENCE_EDGES, cal.max(-1), side="right")
-    return cal.argmax(-1) * (len(CONFIDENCE_EDGES) + 1) + conf
+def belief_group(proba: np.ndarray) -> np.ndarray:
+    """Belief group of (..., 3) probabilities: top class x confidence bin."""
+    proba = np.asarray(proba)
+    conf = np.searchsorted(CONFIDENCE_EDGES, proba.max(-1), side="right")
+    return proba.argmax(-1) * (len(CONFIDENCE_EDGES) + 1) + conf
 
 
 @dataclass
@@ -41,7 +43,7 @@ class CostAware(Rule):
 
     def step(self, k, raw, cal, t, ready, at_end):
         b = np.minimum((t // TIME_BIN).astype(np.int64), len(self.now) - 1)
-        g = _group(cal)
+        g = belief_group(cal)
         verdict = self.formulation.bayes(cal)
         commit = (ready & (self.now[b, g] <= self.later[b, g])) | at_end
         return np.where(commit, verdict, WAIT)
@@ -67,7 +69,7 @@ def fit_cost_aware(
             continue
         then = np.minimum(k[:, None] + horizons[None, :], traces.last[i])
         b = (traces.times[i, k] // TIME_BIN).astype(int)
-        g = _group(traces.cal[i, k])
+        g = belief_group(traces.cal[i, k])
         np.add.at(sums_now, (b, g), realised[i, k])
         np.add.at(sums_later, (b, g), realised[i][then])
         np.add.at(counts, (b, g), 1.0)

@@ -124,7 +124,8 @@ def pad_to_windows(x: torch.Tensor, kernel: int, stride: int) -> torch.Tensor:
 def clamped_pool(pool: int, length: int) -> tuple[nn.Module, int]:
     """A max-pool of size ``pool`` or, where the series is already shorter than ``pool``, none.
 
-    Short series are handled by construction: the pool shrinks to what the length allows.
+    Short series are handled by construction: the pool is dropped where the series is
+    shorter than it.
     :return: the module and the length after it.
     """
     if pool > 1 and length >= pool:

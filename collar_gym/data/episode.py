@@ -93,6 +93,13 @@ class Episode:
         """Seconds from the first to the last sample."""
         return float(self.time[-1] - self.time[0]) if len(self) else 0.0
 
+    def since_start(self, event: str) -> float | None:
+        """Seconds from the first sample to ``event`` (None when the episode has no such
+        event): the clock of an environment's ``elapsed`` and ``decision_time``, while
+        :attr:`events` are on the episode's own clock, which need not start at 0."""
+        at = self.events.get(event)
+        return None if at is None else float(at - self.time[0])
+
     def channel(self, name: str) -> np.ndarray:
         """The samples of one channel, shape (T,)."""
         if name not in self.channels:

@@ -221,10 +221,9 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
         obs, _, _, _, step = inner.step(action)
         episode = inner.played_episode()
         verdict = CLASSES.index(step["verdict"])
-        onset = episode.events.get("jam_onset")
         attempt = costs.attempt_cost(
             episode.label, verdict, float(step["decision_time"]), episode.duration,
-            None if onset is None else onset - float(episode.time[0]),
+            episode.since_start("jam_onset"),
         )  # fmt: skip
         record = {
             "attempt_episode_id": episode.id,

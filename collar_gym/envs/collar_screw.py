@@ -213,7 +213,8 @@ class CollarScrewEnv(gym.Env[Observation, int]):
     ```
 
     ## Version History
-    * v0: Initial version.
+    * v0: Initial version. Fixed since: with ``source="sim"``, ``info["phase"]`` is the
+      newest sample's phase, as in replay (it was the next sample's).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}

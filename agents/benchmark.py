@@ -319,7 +319,7 @@ def run_benchmark(
     """
     from agents import figures_benchmark, report_benchmark
     from collar_gym.simulation.dataset import cached_dataset
-    from collar_gym.sources import resolve_dataset
+    from collar_gym.sources import describe_source, resolve_dataset
 
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}: expected one of {sorted(PROFILES)}")
@@ -344,11 +344,13 @@ def run_benchmark(
 
     mode = compatible_mkl()
     t0 = time.perf_counter()
-    dataset = data if isinstance(data, Dataset) else resolve_dataset(data)
-    settings = dict(data=f"{len(dataset)} episodes given" if isinstance(data, Dataset) else data,
-                    profile=profile, train_episodes=train_episodes, overrides=overrides,
+    given = isinstance(data, Dataset)
+    source = f"{len(data)} episodes given by the caller" if given else describe_source(data)
+    dataset = data if given else resolve_dataset(data)
+    settings = dict(data=source, profile=profile, train_episodes=train_episodes, overrides=overrides,
                     fresh=None if fresh is None else f"{len(fresh)} episodes given")  # fmt: skip
     out = start_run(out, "benchmark", settings, progress)
+    progress(f"data: {source}")
     if caveat(mode):
         progress(caveat(mode))
     train, test = dataset.train_test_split()
@@ -363,14 +365,15 @@ def run_benchmark(
     given_fresh = fresh
     if fresh is None:
         progress(
-            f"data: the fresh simulated set, {config.fresh_episodes} episodes (seed {FRESH_SEED}; cached)"
+            f"data: the fresh simulated set, {config.fresh_episodes} episodes (seed {FRESH_SEED}; "
+            "simulated once, then cached)"
         )
         fresh = cached_dataset(config.fresh_episodes, FRESH_SEED)
     fresh = _renamed(fresh, "fresh-")
     extra: list = []  # the policies' simulated episodes
     if config.policy_episodes and not config.train_episodes:
         progress(f"data: {config.policy_episodes} simulated episodes for the decisions "
-                 f"(seed {POLICY_SIM_SEED}; cached)")  # fmt: skip
+                 f"(seed {POLICY_SIM_SEED}; simulated once, then cached)")  # fmt: skip
         extra = list(_renamed(cached_dataset(config.policy_episodes, POLICY_SIM_SEED), "simtrain-"))
     deciding = fitting + extra  # what every decision is fitted on
     sets = {"test": list(test), "simulated": list(fresh)}
@@ -383,6 +386,7 @@ def run_benchmark(
     formulations = {"pin": Formulation("pin"), "single": Formulation("single")}
     results: dict = {
         "protocol": {"version": PROTOCOL_VERSION, "profile": profile, "config": asdict(config),
+                     "data": source,
                      "fresh_seed": FRESH_SEED if given_fresh is None else None,
                      "data_sources": sorted({e.source for e in train}),
                      "n_policy_episodes": len(extra),

@@ -60,7 +60,8 @@ def conclusion(summaries: dict[str, dict], episodes: dict[str, list[dict]] | Non
     :param summaries: policy summaries of one evaluation set.
     :param episodes: per-episode results by policy, for the paired cost difference and
         ``one_verdict``.
-    :return: ``achieved`` and, per early policy, each criterion, the paired difference and
+    :return: ``achieved`` (some early policy meets every criterion and does not give every
+        episode one verdict) and, per early policy, each criterion, the paired difference and
         ``one_verdict``: the class it gave every episode (a policy collapsed onto one
         verdict), else None.
     """
@@ -88,7 +89,10 @@ def conclusion(summaries: dict[str, dict], episodes: dict[str, list[dict]] | Non
             row["paired_cost_difference"] = [mean, low, high]
             verdicts = {e["verdict"] for e in episodes[name]}
             row["one_verdict"] = CLASSES[verdicts.pop()] if len(verdicts) == 1 else None
-        row["all"] = all(row[k] for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early"))
+        # a policy that gives every episode one verdict decides on nothing it sees
+        row["all"] = not row.get("one_verdict") and all(
+            row[k] for k in ("lower_cost", "precision_ok", "recall_ok", "jams_early")
+        )
         rows[name] = row
     return {"achieved": any(r["all"] for r in rows.values()), "policies": rows}
 

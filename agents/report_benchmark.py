@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 from agents.benchmark import EARLY, REPLICATED
+from collar_gym.costs import DEFAULT_LINE_COSTS
 
 #: The best early policy's targets: its cost at most this share of its full_length's, ...
 COST_RATIO = 0.7
@@ -193,12 +194,15 @@ def visibility(by_inputs: dict) -> list[str]:
         return []
     first = next(iter(by_inputs.values()))[0]
     after = " / ".join(f"{s} s" for s in first["shown_after_onset"])
+    n, timed = first["n_jams"], first["n_onsets"]
+    jams = f"{n} jams" if timed == n else f"{n} jams, {timed} of them with a known onset"
     lines = [
-        f"Jam visibility ({first['n_jams']} jams): the share of jams whose calibrated jam "
+        f"Jam visibility ({jams}): the share of jams whose calibrated jam "
         "probability has reached the level since the first contact, by the onset plus "
-        f"{after} and by the recording's end, and the share of mounted attempts that reach "
-        "it (false alarms at that level). A rule that calls \"jammed\" only at or above a "
-        "level catches no more jams by a time than the share shown at that level.", "",
+        f"{after} (of the jams with a known onset) and by the recording's end, and the share of "
+        "mounted attempts that reach it (false alarms at that level). A rule that calls "
+        "\"jammed\" only at or above a level catches no more jams by a time than the share "
+        "shown at that level.", "",
         f"| inputs | level | jams shown by onset + {after} | by the end | mounted attempts shown |",
         "|---|---|---|---|---|",
     ]  # fmt: skip
@@ -377,6 +381,7 @@ def write(results: dict, path: str | Path) -> Path:
              else f"given by the caller ({n} episodes)")  # fmt: skip
     lines = [
         f"# Early-decision benchmark (protocol v{p['version']}, profile {p['profile']})", "",
+        f"- data: {p['data']}",
         f"- fresh simulated set: {fresh}; each pin's retries, uniform draws from its set, integrated out exactly",
         f"- settings: {_differences(p['differs_from_profile'], p['profile'])}",
         *_domain(p),
@@ -384,7 +389,7 @@ def write(results: dict, path: str | Path) -> Path:
         f"- numerics: {_numerics(p['numerics'])}",
         f"- timings (s): {results['timings_s']}", "",
         "Pin-level costs (`CollarScrewLine-v0`: an abort is followed by a fresh attempt; manual rework after "
-        "3 aborts) are the headline; single-attempt costs (`CollarScrew-v0`) follow. Rows `[ft]` use the F/T "
+        f"{DEFAULT_LINE_COSTS.max_aborts} aborts) are the headline; single-attempt costs (`CollarScrew-v0`) follow. Rows `[ft]` use the F/T "
         "channels, `[ft+kin]` also z and rotz; each is compared with `full_length` of the same inputs.", "",
     ]  # fmt: skip
     for key, title in (("sets", "pin level"), ("sets_single_attempt", "single attempt")):

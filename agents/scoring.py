@@ -123,8 +123,9 @@ def jam_visibility(
     :param level: the jam probability that counts as showing a jam.
     :param after_s: seconds after the onset (each jam's last step where its recording ends
         sooner).
-    :return: ``n_jams`` (with a known onset), ``shown_after_onset`` (the share shown by the
-        onset plus each of ``after_s``, keyed by the seconds), ``shown_by_end`` and, for
+    :return: ``n_jams``, ``n_onsets`` (the jams with a known onset: recorded data has none),
+        ``shown_after_onset`` (the share of those shown by the onset plus each of
+        ``after_s``, keyed by the seconds), ``shown_by_end`` (of every jam) and, for
         comparison, ``mounted_shown`` (the share of mounted attempts whose jam probability
         reaches ``level`` after their first contact: false alarms at that level).
     """
@@ -135,16 +136,18 @@ def jam_visibility(
     def share(rows: np.ndarray, steps: np.ndarray) -> float | None:
         return float(reached[rows, steps].mean()) if len(rows) else None
 
-    jams = np.flatnonzero((traces.labels == JAMMED) & ~np.isnan(traces.onset))
+    jams = np.flatnonzero(traces.labels == JAMMED)
+    timed = jams[~np.isnan(traces.onset[jams])]
     mounted = np.flatnonzero(traces.labels == MOUNTED)
     shown = {}
     for delay in after_s:
         # the last step whose newest sample is at most onset + delay
-        step = (traces.times[jams] <= (traces.onset[jams] + delay)[:, None]).sum(axis=1) - 1
-        shown[f"{delay:g}"] = share(jams, np.clip(step, 0, traces.last[jams]))
+        step = (traces.times[timed] <= (traces.onset[timed] + delay)[:, None]).sum(axis=1) - 1
+        shown[f"{delay:g}"] = share(timed, np.clip(step, 0, traces.last[timed]))
     return {
         "level": level,
         "n_jams": int(len(jams)),
+        "n_onsets": int(len(timed)),
         "shown_after_onset": shown,
         "shown_by_end": share(jams, traces.last[jams]),
         "mounted_shown": share(mounted, traces.last[mounted]),

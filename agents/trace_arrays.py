@@ -26,6 +26,7 @@ from agents.common.belief import apply_temperature
 from classifiers.stream_features import BLOCK
 from classifiers.streaming import StreamingBeliefModel, episode_streams
 from collar_gym.data import Episode
+from collar_gym.preprocessing import contact_time
 
 #: Samples per decision step of every policy: one model block (0.3 s).
 STRIDE = BLOCK
@@ -137,7 +138,7 @@ def trace_arrays(
         newest = e.time[g - 1]
         times[i, : len(g)] = newest - t0
         times[i, len(g) :] = times[i, len(g) - 1]
-        contact = e.events.get("first_contact")
+        contact = contact_time(e)
         ready[i, : len(g)] = True if contact is None else newest >= contact
         ready[i, len(g) :] = ready[i, len(g) - 1]
         at = e.since_start("jam_onset")

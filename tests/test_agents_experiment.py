@@ -246,6 +246,18 @@ def test_the_conclusion_names_a_policy_that_gives_every_episode_one_verdict():
     text = "\n".join(_conclusion_text("test", c, summaries))
     assert "rl: mean cost 2.900" in text and "one verdict for every episode** (mounted)" in text
     assert text.count("one verdict for every episode") == 1
+    # a collapsed policy that passes every criterion does not make the headline
+    good = {
+        "mean_cost": 1.0,
+        "mounted_precision": 0.9,
+        "jammed_recall": 1.0,
+        "earliness_jammed": 0.1,
+    }
+    summaries["rl"] = summaries["cost_aware"] = good
+    c = conclusion(summaries, episodes)
+    assert [p for p, r in c["policies"].items() if r["all"]] == ["cost_aware"] and c["achieved"]
+    episodes["cost_aware"] = played([2, 2, 2])
+    assert not conclusion(summaries, episodes)["achieved"]
 
 
 def test_the_report_leaves_its_results_as_they_are(trained, tmp_path):

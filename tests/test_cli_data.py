@@ -79,3 +79,21 @@ def test_simulate_refuses_a_file_as_its_folder(tmp_path):
     assert result.returncode == 2 and "Traceback" not in result.stdout + result.stderr
     assert "afile exists and is not a folder" in " ".join(result.stderr.split())
     assert (tmp_path / "afile").read_text() == "mine"
+
+
+def test_the_plot_marks_only_what_an_episode_holds():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from collar_gym.cli.plot import _draw
+
+    recorded = make_episode("r", "mounted", 40)
+    recorded.phases, recorded.events = None, {}
+    simulated = make_episode("s", "jammed", 40)
+    simulated.events = {"first_contact": 0.1, "jam_onset": 0.3}
+    fig, (a, b) = plt.subplots(1, 2)
+    assert _draw(a, recorded) == set()  # real data: no phases or events to put in the legend
+    assert _draw(b, simulated) >= {"first_contact", "jam_onset"}
+    plt.close(fig)

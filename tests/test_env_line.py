@@ -14,7 +14,9 @@ import collar_gym  # noqa: F401  (registers the environments)
 from collar_gym.costs import DEFAULT_COSTS, DEFAULT_LINE_COSTS, LineCosts
 from collar_gym.data import SAMPLE_PERIOD
 from collar_gym.envs import retry_plan
+from collar_gym.preprocessing import first_contact_index
 from collar_gym.simulation import SimParams
+from tests.support.artifacts import contact_dataset
 
 ENV_ID = "collar_gym:CollarScrewLine-v0"
 SB3_SHAPE_ADVICE = "Your observation signals has an unconventional shape"
@@ -107,6 +109,20 @@ def test_masks_hold_verdicts_until_first_contact(small_dataset):
     # the fixture's first contact is at sample 10
     assert not masks[0][1:].any() and masks[0][0]
     assert masks[10].all() and masks[12].all() and not masks[9][1:].any()
+
+
+def test_without_the_event_masks_wait_for_the_detected_contact():
+    # recorded data has no first_contact event: the masks and the rules' readiness use the
+    # contact the forces show (free air until sample 40 in these episodes)
+    data = contact_dataset()
+    assert not data[0].events and first_contact_index(data[0]) == 40
+    env = gym.make(ENV_ID, dataset=data, split="all", window=8, stride=1).unwrapped
+    env.reset(seed=0, options={"episode": 0})
+    masks = [env.action_masks()]
+    for _ in range(41):
+        env.step(0)
+        masks.append(env.action_masks())
+    assert not any(m[1:].any() for m in masks[:40]) and masks[40].all() and masks[41].all()
 
 
 def test_reward_scale_and_jam_damage(small_dataset):

@@ -28,9 +28,11 @@ from agents.stopping import (
     retry_positions,
 )
 from agents.trace_arrays import STRIDE, step_samples, trace_arrays
+from classifiers.stream_features import BLOCK
 from classifiers.streaming import TrainSettings, train_model
 from collar_gym.costs import DEFAULT_LINE_COSTS
 from collar_gym.envs import retry_plan
+from tests.support.artifacts import contact_dataset
 
 FAST = TrainSettings(epochs=2, hidden=8, batch=64)
 
@@ -327,11 +329,15 @@ def test_jam_visibility_counts_a_jam_from_the_step_its_belief_reaches_the_level(
         np.full(4, 5), np.full(4, 2.5), np.array([1.0, 1.0, np.nan, np.nan]),
     )  # fmt: skip
     v = jam_visibility(traces, 0.5, after_s=(0.0, 0.5, 2.0))
-    assert v["n_jams"] == 2
+    assert v["n_jams"] == v["n_onsets"] == 2
     assert v["shown_after_onset"] == {"0": 0.0, "0.5": 0.5, "2": 0.5}
     assert v["shown_by_end"] == 0.5 and v["mounted_shown"] == 0.5
     low = jam_visibility(traces, 0.15)  # both jams reach 0.2 at the onset's own step
     assert low["shown_after_onset"]["0"] == 1.0 and low["shown_by_end"] == 1.0
+    # recorded data: no onset known, the jams still count by the end
+    unknown = jam_visibility(replace(traces, onset=np.full(4, np.nan)), 0.5, after_s=(0.0,))
+    assert (unknown["n_jams"], unknown["n_onsets"]) == (2, 0)
+    assert unknown["shown_after_onset"] == {"0": None} and unknown["shown_by_end"] == 0.5
 
 
 def test_lsmc_features_have_the_width_of_the_rules_coefficients():
@@ -388,3 +394,14 @@ def test_the_last_step_holds_the_end_heads_verdict_on_every_path(small_dataset):
     env.close()
     verdicts = decide(FullLength(), traces)[1]
     assert [r.verdict for r in results] == verdicts.tolist() == ends.argmax(axis=1).tolist()
+
+
+def test_rules_wait_for_the_detected_contact_without_the_event():
+    # recorded data has no first_contact event: readiness comes from the forces (free air
+    # until sample 40 in these episodes)
+    episode = contact_dataset()[0]
+    blocks = [np.full((len(episode) // BLOCK + 1, 3), 1 / 3)]
+    traces = trace_arrays([episode], blocks)
+    newest = step_samples(len(episode)) - 1
+    assert traces.ready[0, : len(newest)].tolist() == (newest >= 40).tolist()
+    assert not traces.ready[0, 0] and traces.ready[0, len(newest) - 1]

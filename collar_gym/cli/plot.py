@@ -45,6 +45,7 @@ def plot_examples(dataset: Dataset, out: Path, per_class: int = 2, seed: int = 0
     fig, axes = plt.subplots(
         len(CLASSES), per_class, figsize=(6.5 * per_class, 3.2 * len(CLASSES)), squeeze=False
     )
+    drawn: set[str] = set()  # the events and phases marked somewhere, for the legend
     for row in range(len(CLASSES)):
         members = np.flatnonzero(labels == row)
         chosen = rng.choice(members, size=min(per_class, len(members)), replace=False)
@@ -53,12 +54,18 @@ def plot_examples(dataset: Dataset, out: Path, per_class: int = 2, seed: int = 0
             if col >= len(chosen):
                 ax.set_axis_off()
                 continue
-            _draw(ax, dataset[int(chosen[col])])
+            drawn |= _draw(ax, dataset[int(chosen[col])])
     handles = [
         plt.Line2D([], [], color=c, linestyle=s, label=e.replace("_", " "))
         for e, (c, s) in _EVENT_STYLES.items()
-    ] + [plt.Rectangle((0, 0), 1, 1, color=c, label=p) for p, c in _PHASE_COLOURS.items()]
-    fig.legend(handles=handles, loc="lower center", ncol=6, fontsize="small", frameon=False)
+        if e in drawn
+    ] + [
+        plt.Rectangle((0, 0), 1, 1, color=c, label=p)
+        for p, c in _PHASE_COLOURS.items()
+        if p in drawn
+    ]
+    if handles:
+        fig.legend(handles=handles, loc="lower center", ncol=6, fontsize="small", frameon=False)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
@@ -66,13 +73,16 @@ def plot_examples(dataset: Dataset, out: Path, per_class: int = 2, seed: int = 0
     return out
 
 
-def _draw(ax, episode) -> None:
+def _draw(ax, episode) -> set[str]:
+    """Draw one episode; return the phases and events it marks."""
     t = episode.time
+    marked = set()
     if episode.phases is not None:
         for code, phase in enumerate(PHASES):
             inside = np.flatnonzero(episode.phases == code)
             if inside.size:
                 ax.axvspan(t[inside[0]], t[inside[-1]], color=_PHASE_COLOURS[phase], zorder=0)
+                marked.add(phase)
     ax.plot(t, episode.channel("fz"), color="tab:purple", linewidth=0.7, label="fz (N)")
     ax.set_ylabel("fz (N)", color="tab:purple", fontsize="small")
     twin = ax.twinx()
@@ -86,9 +96,11 @@ def _draw(ax, episode) -> None:
         if event in episode.events:
             colour, style = _EVENT_STYLES[event]
             ax.axvline(episode.events[event], color=colour, linestyle=style, linewidth=1.2)
+            marked.add(event)
     ax.set_title(f"{episode.id}: {episode.outcome.value}", fontsize="small")
     ax.set_xlabel("time (s)", fontsize="small")
     ax.set_xlim(t[0], t[-1])
+    return marked
 
 
 def plot(

@@ -77,7 +77,9 @@ def check_values(
     steps = np.diff(time)
     # to the nanosecond: decimal time stamps (0.012, 0.024...) leave float noise in the steps
     # whose median moves with the file's length, and recordings of one clock must agree
-    period = round(float(np.median(steps)), 9) if steps.size and np.all(steps > 0) else SAMPLE_PERIOD
+    period = (
+        round(float(np.median(steps)), 9) if steps.size and np.all(steps > 0) else SAMPLE_PERIOD
+    )
     return np.ascontiguousarray(time), signals, period
 
 

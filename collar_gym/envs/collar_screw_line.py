@@ -58,7 +58,9 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
     ``Discrete(4)``, as ``CollarScrew-v0`` (:mod:`collar_gym.envs.actions`): 0 wait, 1
     accept ("mounted"), 2 abort as "not mounted", 3 abort as "jammed". :meth:`action_masks`
     (the method sb3-contrib's ``MaskablePPO`` reads) allows verdicts only from the first
-    contact of the attempt on: before it, nothing tells a good attempt from a bad one.
+    contact of the attempt on (its ``first_contact`` event, else the contact its forces show,
+    :func:`~collar_gym.preprocessing.contact_time`): before it, nothing tells a good attempt
+    from a bad one.
 
     ## Observation Space
     ``Dict`` of three entries:

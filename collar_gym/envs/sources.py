@@ -24,6 +24,7 @@ from collar_gym.data import PHASES, Dataset, Episode, check_split
 from collar_gym.envs.live import LiveWindow
 from collar_gym.envs.replay import fit_normaliser, memory_table, shared_table
 from collar_gym.preprocessing.normalise import Normaliser
+from collar_gym.preprocessing.sync import contact_time
 
 if TYPE_CHECKING:
     from numpy.random import Generator
@@ -107,7 +108,8 @@ class ReplayedEpisode:
     :param start: the table row of its first sample.
     :param label: its true class index.
     :param jam_onset: its ``jam_onset`` event (s, its own clock), None if it has none.
-    :param first_contact: its ``first_contact`` event (s, its own clock), None if it has none.
+    :param first_contact: its first contact (s, its own clock): its event, else detected from
+        its forces (:func:`~collar_gym.preprocessing.contact_time`), None if neither.
     """
 
     episode: Episode
@@ -154,7 +156,7 @@ class ReplaySource(AttemptSource):
             ReplayedEpisode(
                 e, e.time, float(e.time[0]), None if e.phases is None else e.phases.tobytes(),
                 len(e), int(self.table.starts[i]), e.label, e.events.get("jam_onset"),
-                e.events.get("first_contact"),
+                contact_time(e),
             )
             for i, e in zip(positions, self.dataset, strict=True)
         ]  # fmt: skip

@@ -31,6 +31,7 @@ from collar_gym.preprocessing.sync import (
     FORCE_CHANNELS,
     MIN_CONTACT_SAMPLES,
     contact_deviation,
+    contact_time,
     first_contact_index,
     synchronise,
 )
@@ -39,6 +40,6 @@ __all__ = [
     "BASELINE_SAMPLES", "CONTACT_K", "CONTACT_THRESHOLD_N", "DEFAULT_CHANNELS", "DEFAULT_LENGTH",
     "DEFAULT_SEGMENTS", "FORCE_CHANNELS", "MIN_CONTACT_SAMPLES", "MIN_GROUP_SIZE", "MIN_SCALE_LOG_RANGE", "MIN_SCALE_SAMPLES", "MIN_STD", "OUTLIER_THRESHOLD",
     "Normaliser", "OutlierRecord", "OutlierReport", "Pad", "Pipeline", "StreamingTransform",
-    "clean_outliers", "complete_rows", "contact_deviation", "first_contact_index", "fix_length", "paa",
+    "clean_outliers", "complete_rows", "contact_deviation", "contact_time", "first_contact_index", "fix_length", "paa",
     "prefix_rows", "robust_z", "synchronise",
 ]  # fmt: skip

@@ -139,6 +139,20 @@ def first_contact_index(
     return first_run(d > thr, min_samples)
 
 
+def contact_time(episode: Episode) -> float | None:
+    """When the episode first touches, on its own clock: its ``first_contact`` event (the
+    simulator's), else the time of the contact :func:`first_contact_index` detects from its
+    forces (recorded data), None when there is neither.
+    """
+    event = episode.events.get("first_contact")
+    if event is not None:
+        return float(event)
+    if not all(c in episode.channels for c in FORCE_CHANNELS):
+        return None
+    index = first_contact_index(episode)
+    return None if index is None else float(episode.time[index])
+
+
 def synchronise(
     episode: Episode,
     threshold: float = CONTACT_THRESHOLD_N,

@@ -251,9 +251,10 @@ def run_demo(
 
     mode = compatible_mkl()  # before torch computes: MKL's kernels alike on every x86 CPU
     t0 = time.perf_counter()
-    progress(f"data: {describe_source(data)}")
+    source = describe_source(data)
+    progress(f"data: {source}")
     dataset = resolve_dataset(data)
-    settings = dict(data=data, rl_timesteps=rl_timesteps, sim_episodes=sim_episodes,
+    settings = dict(data=source, rl_timesteps=rl_timesteps, sim_episodes=sim_episodes,
                     epochs=epochs, seed=seed, pin_level=pin_level)  # fmt: skip
     out = start_run(out, "demo", settings, progress)
     if caveat(mode):
@@ -316,7 +317,7 @@ def run_demo(
 
     t0 = time.perf_counter()
     meta = {
-        "data": describe_source(data),
+        "data": source,
         "episodes": f"{len(dataset)} ({len(fit)} classifier / {len(validation)} validation / {len(test)} test)",
         "classifier": f"{chosen} ({artifact.model_name}, {artifact.n_params} parameters, {DEMO_SEGMENTS} PAA segments)",
         "rl": f"{config.algo.upper()}, belief observation, {rl_timesteps} steps",

@@ -84,6 +84,8 @@ def test_the_benchmark_run_twice_into_one_folder_keeps_only_the_second(tmp_path)
     assert {"results.json", "report.md", MARKER} <= {p.name for p in out.iterdir()}
     settings = json.loads((out / MARKER).read_text())["settings"]
     assert settings["profile"] == "tiny" and settings["fresh"] == "3 episodes given"
+    assert settings["data"] == f"{len(data)} episodes given by the caller"
+    assert json.loads((out / "results.json").read_text())["protocol"]["data"] == settings["data"]
 
 
 def test_the_command_line_names_a_foreign_folder_in_one_line(tmp_path):

@@ -72,7 +72,7 @@ def train_rl_command(
         make_eval_env,
         split_validation,
     )
-    from collar_gym.sources import resolve_dataset
+    from collar_gym.sources import describe_source, resolve_dataset
 
     config = rl.RLConfig(
         algo=algo, observation=observation, total_timesteps=timesteps, n_envs=n_envs, seed=seed,
@@ -89,7 +89,7 @@ def train_rl_command(
             scorer_factory(_load_classifier(classifier)), env, validation, progress=_say
         )
         env.close()
-    settings = dict(classifier=classifier, data=data, config=asdict(config))
+    settings = dict(classifier=classifier, data=describe_source(data), config=asdict(config))
     out = start_run(out, "agents train-rl", settings, _say)
     _say(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
@@ -119,11 +119,12 @@ def evaluate_command(
 
     artifact = _load_classifier(classifier)
     dataset = resolve_dataset(data)
-    settings = dict(classifier=classifier, data=data, rl=rl_model, sim_episodes=sim_episodes)
+    source = describe_source(data)
+    settings = dict(classifier=classifier, data=source, rl=rl_model, sim_episodes=sim_episodes)
     out = start_run(out, "agents evaluate", settings, _say)
     simulated = fresh_simulated_set(sim_episodes) if sim_episodes else None
     meta = {
-        "data": describe_source(data),
+        "data": source,
         "classifier": str(classifier),
         "rl": str(rl_model),
     }

@@ -130,6 +130,15 @@ def _check_settings(
     while not recorded.keys() <= attrs.keys() and time.monotonic() < deadline:
         time.sleep(0.05)
         attrs = study.user_attrs
+    refuse_other_settings(study, recorded)
+
+
+def refuse_other_settings(study: optuna.Study, recorded: dict[str, Any]) -> None:
+    """Refuse a study whose stored settings differ from ``recorded`` (one it lacks differs).
+
+    :raises ValueError: naming each setting, stored and asked.
+    """
+    attrs = study.user_attrs
     differ = {k: (attrs.get(k), v) for k, v in recorded.items() if attrs.get(k) != v}
     if differ:
         detail = ", ".join(f"{k}: stored {a!r}, asked {b!r}" for k, (a, b) in differ.items())
@@ -137,6 +146,17 @@ def _check_settings(
             f"study {study.study_name!r} in this storage was run with other settings ({detail}); "
             "use another --storage/--out or the same settings"
         )
+
+
+def recorded_settings(
+    model: str, treatment: str, inputs: str, settings: SearchSettings, train: Dataset
+) -> dict[str, Any]:
+    """What a study records of its run and every later run must match."""
+    return {
+        "model": model, "treatment": treatment, "inputs": inputs, "folds": settings.folds,
+        "epochs": settings.epochs, "preprocessing": settings.preprocessing, "seed": settings.seed,
+        "max_params": settings.max_params, "data": data_fingerprint(train),
+    }  # fmt: skip
 
 
 def n_finished(study: optuna.Study) -> int:
@@ -224,14 +244,7 @@ def search(
         pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1),
         load_if_exists=True,
     )
-    _check_settings(
-        study,
-        {
-            "model": model, "treatment": treatment, "inputs": inputs, "folds": settings.folds,
-            "epochs": settings.epochs, "preprocessing": settings.preprocessing, "seed": settings.seed,
-            "max_params": settings.max_params, "data": data_fingerprint(train),
-        },
-    )  # fmt: skip
+    _check_settings(study, recorded_settings(model, treatment, inputs, settings, train))
     shape = model_input_shape(inputs, settings.preprocessing, train.channels)
 
     def objective(trial: optuna.Trial) -> float:

@@ -54,7 +54,14 @@ from classifiers.preprocess import ConfigError, Preprocessing, resolve_preproces
 from classifiers.report import write_report
 from classifiers.report_findings import too_easy
 from classifiers.report_runs import run_key
-from classifiers.search import OBJECTIVES, SearchSettings, best_trial, n_finished
+from classifiers.search import (
+    OBJECTIVES,
+    SearchSettings,
+    best_trial,
+    n_finished,
+    recorded_settings,
+    refuse_other_settings,
+)
 from classifiers.storage import Heartbeat, open_storage
 from classifiers.treatments import TREATMENTS
 from classifiers.workers import Source, WorkerJob, grid_studies, run_workers
@@ -211,6 +218,7 @@ def run_study(
     config, chosen = prepare(dataset, config, progress)
     out.mkdir(parents=True, exist_ok=True)
     if search:
+        _refuse_held_studies(config, dataset, open_storage(storage, out))
         job = WorkerJob(
             dataset if source is None or workers == 1 else source, tuple(config.grid), config.trials,
             config.settings, storage, str(out), heartbeat or Heartbeat(), device,
@@ -260,6 +268,17 @@ def prepare(
     if progress is not None:
         progress(f"pre-processing: {chosen.describe()}")
     return replace(config, preprocessing=chosen.params, preprocessing_defaults={}), chosen
+
+
+def _refuse_held_studies(config: StudyConfig, dataset: Dataset, store: Any) -> None:
+    """Refuse, before any progress line counts their trials, studies of the grid already in
+    ``store`` with other settings (those still being created are left to the workers)."""
+    train = dataset.train_test_split()[0]
+    held = grid_studies(config.grid, config.objective, store)
+    for combo, (_, study) in zip(config.grid, held, strict=True):
+        recorded = recorded_settings(*combo, config.settings, train)
+        if study is not None and recorded.keys() <= study.user_attrs.keys():
+            refuse_other_settings(study, recorded)
 
 
 def _held_studies(config: StudyConfig, store: Any) -> list[Any]:

@@ -74,6 +74,18 @@ def test_two_runs_get_paired_tests(tmp_path):
     assert not (tmp_path / "optuna.db").exists()
 
 
+def test_a_study_of_other_data_is_refused_before_its_trials_are_counted(tmp_path):
+    config = StudyConfig(
+        models=("mlp",), treatments=("original",), inputs=("ft",), trials=1, folds=2, epochs=1,
+        preprocessing={"segments": 8, "clean": False},
+    )  # fmt: skip
+    run_study(learnable_dataset((36, 14, 10)), config, tmp_path, progress=None)
+    lines: list[str] = []
+    with pytest.raises(ValueError, match="run with other settings .*data: stored"):
+        run_study(learnable_dataset((36, 14, 10), seed=1), config, tmp_path, progress=lines.append)
+    assert not any(line.startswith("progress:") for line in lines), lines
+
+
 def test_profiles():
     quick = PROFILES["quick"]
     assert len(quick.grid) == 10 and quick.trials == 3 and quick.folds == 3

@@ -195,8 +195,14 @@ class TaskCosts:
             raise ValueError(f"cost matrix must be {len(CLASSES)}x{len(CLASSES)}, got {m.shape}")
         if not np.all(np.isfinite(m)) or np.any(m < 0):
             raise ValueError("cost matrix entries must be finite and non-negative")
-        if self.time_cost < 0 or self.damage_cost < 0:
-            raise ValueError("time_cost and damage_cost must be non-negative")
+        for name in ("time_cost", "damage_cost"):
+            value = getattr(self, name)
+            if (
+                not isinstance(value, (int, float, np.number))
+                or not np.isfinite(value)
+                or value < 0
+            ):
+                raise ValueError(f"TaskCosts.{name} must be finite and non-negative, got {value!r}")
         object.__setattr__(self, "matrix", m)
 
     def expected_cost(self, y_true: np.ndarray, y_pred: np.ndarray) -> float:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -75,8 +77,38 @@ def test_unknown_split_source_and_sizes(small_dataset):
         CollarScrewEnv(dataset=small_dataset, stride=2.5)
     with pytest.raises(ValueError, match="unknown render_mode 'human'"):
         CollarScrewEnv(dataset=small_dataset, render_mode="human")
-    with pytest.raises(ValueError, match="time_cost and damage_cost must be non-negative"):
+    with pytest.raises(ValueError, match="TaskCosts.time_cost must be finite and non-negative"):
         CollarScrewEnv(dataset=small_dataset, time_cost=-1.0)
+    with pytest.raises(ValueError, match="TaskCosts.damage_cost must be finite.*got nan"):
+        CollarScrewEnv(dataset=small_dataset, damage_cost=float("nan"))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"window": None}, "window must be a positive integer, got None"),
+        ({"window": float("nan")}, "window must be a positive integer, got nan"),
+        ({"window": float("inf")}, "window must be a positive integer, got inf"),
+        ({"window": True}, "window must be a positive integer, got True"),
+        ({"stride": None}, "stride must be a positive integer, got None"),
+        ({"channels": 5}, "channels=5: expected a channel group name or a list"),
+        ({"dataset": 42}, "dataset=42: expected a folder path, a Dataset or None"),
+        ({"costs": "x"}, "costs='x': expected a TaskCosts or None"),
+        ({"time_cost": float("inf")}, "TaskCosts.time_cost must be finite"),
+    ],
+)
+def test_arguments_of_the_wrong_kind_are_named(small_dataset, kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        CollarScrewEnv(**{"dataset": small_dataset, **kwargs})
+
+
+def test_sim_params_need_the_sim_source(small_dataset):
+    from collar_gym.simulation import SimParams
+
+    with pytest.raises(ValueError, match="sim_params=.*with source='sim'"):
+        CollarScrewEnv(dataset=small_dataset, sim_params=SimParams())
+    with pytest.raises(ValueError, match="sim_params='foo': expected a SimParams"):
+        CollarScrewEnv(dataset=small_dataset, source="sim", sim_params="foo")
 
 
 def test_unknown_episode_option(small_dataset):

@@ -125,6 +125,25 @@ def test_without_the_event_masks_wait_for_the_detected_contact():
     assert not any(m[1:].any() for m in masks[:40]) and masks[40].all() and masks[41].all()
 
 
+def test_bad_retries_are_refused_at_reset(small_dataset):
+    env = gym.make(ENV_ID, dataset=small_dataset, split="all").unwrapped
+    for retries, message in (
+        (["no-such-id"], r"options\['retries'\] holds 'no-such-id': expected an integer position"),
+        ([1.5], r"options\['retries'\] holds 1.5"),
+        ("x0001", r"options\['retries'\]='x0001': expected a list of recorded attempts"),
+        (5, r"options\['retries'\]=5: expected a list"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            env.reset(options={"episode": 0, "retries": retries})
+    env.reset(options={"episode": 0, "retries": ["x0003", 4]})  # ids and positions
+    _, _, _, _, info = env.step(2)
+    assert info["episode_id"] == "x0003"
+    with pytest.raises(ValueError, match="expected a LineCosts or None"):
+        gym.make(ENV_ID, dataset=small_dataset, line_costs="x")
+    with pytest.raises(ValueError, match="reward_scale must be a positive number, got '2'"):
+        gym.make(ENV_ID, dataset=small_dataset, reward_scale="2")
+
+
 def test_reward_scale_and_jam_damage(small_dataset):
     jam = next(e for e in small_dataset if e.label == 2)
     onset = 0.5

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import pickle
 import warnings
 
 import gymnasium as gym
@@ -97,6 +99,22 @@ def test_seeded_resets_reproduce_episodes(small_dataset):
     for x, y in zip(first, again, strict=True):
         np.testing.assert_array_equal(x, y)
     assert first[0] != other[0]
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copy_mid_attempt_goes_on_as_the_original(small_dataset, how):
+    env = make_env(small_dataset, stride=25)
+    env.reset(seed=1)
+    for _ in range(3):
+        env.step(0)
+    clone = copy.deepcopy(env) if how == "deepcopy" else pickle.loads(pickle.dumps(env))
+    for _ in range(5):
+        (a, ra, *_), (b, rb, *_) = env.step(0), clone.step(0)
+        np.testing.assert_array_equal(a["signals"], b["signals"])
+        assert ra == rb
+    live, twin = env._source.live, clone._source.live
+    assert not np.shares_memory(live._qpos, twin._qpos)
+    assert np.shares_memory(twin._qpos, twin.data.qpos)
 
 
 def test_phases_follow_the_protocol(small_dataset):

@@ -56,3 +56,19 @@ def test_native_matches_sync_vector_env_with_autoreset(dataset):
     assert ended > 10  # verdicts and recordings' ends, each followed by an autoreset
     native.close()
     sync.close()
+
+
+def test_a_time_limit_truncates_as_in_sync_vector_env(dataset):
+    kwargs = dict(dataset=dataset, split="all", window=8, stride=3, max_episode_steps=4)
+    native = gym.make_vec("collar_gym:CollarScrew-v0", 2, **kwargs)
+    sync = gym.make_vec("collar_gym:CollarScrew-v0", 2, vectorization_mode="sync", **kwargs)
+    assert isinstance(native, CollarScrewVectorEnv)
+    native.reset(seed=3)
+    sync.reset(seed=3)
+    truncated = 0
+    for _ in range(20):
+        out_n, out_s = native.step(np.zeros(2, int)), sync.step(np.zeros(2, int))
+        for a, b in zip(out_n[1:4], out_s[1:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+        truncated += int(out_n[3].sum())
+    assert truncated >= 6  # every fifth step of each copy: four waits, then the reset

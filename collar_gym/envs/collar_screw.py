@@ -30,6 +30,13 @@ Observation = dict[str, np.ndarray]
 FLOAT_MAX = float(np.finfo(np.float32).max)
 
 
+def _positive_int(value: Any) -> bool:
+    """An integer (plain or numpy, not a bool) or an integral float, at least 1."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        return False
+    return bool(np.isfinite(value)) and int(value) == value and value >= 1
+
+
 class CollarScrewEnv(gym.Env[Observation, int]):
     """
     ## Description
@@ -196,7 +203,8 @@ class CollarScrewEnv(gym.Env[Observation, int]):
     Both use ``NEXT_STEP`` autoreset: the step after an episode ends resets that
     environment (reward 0). Tested: ``CollarScrewVectorEnv`` gives ``SyncVectorEnv``'s
     observations, rewards, terminations, truncations and infos (with their ``_key`` masks)
-    step for step through autoresets (``tests/test_env_vector.py``); ``"sync"`` and
+    step for step through autoresets, and truncates as it does under ``max_episode_steps``
+    (``tests/test_env_vector.py``); ``"sync"`` and
     ``"async"`` run with seeded resets (``tests/test_env_conformance.py``). The async
     workers memory-map one shared table for a dataset folder.
 
@@ -235,12 +243,26 @@ class CollarScrewEnv(gym.Env[Observation, int]):
     ) -> None:
         if source not in ("replay", "sim"):
             raise ValueError(f"unknown source {source!r}: expected 'replay' or 'sim'")
-        if int(window) != window or window < 1:
-            raise ValueError(f"window must be a positive integer, got {window!r}")
-        if int(stride) != stride or stride < 1:
-            raise ValueError(f"stride must be a positive integer, got {stride!r}")
+        for name, value in (("window", window), ("stride", stride)):
+            if not _positive_int(value):
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}: expected None or 'rgb_array'")
+        if not isinstance(channels, (str, Sequence)):
+            raise ValueError(
+                f"channels={channels!r}: expected a channel group name or a list of channel names"
+            )
+        if not (dataset is None or isinstance(dataset, (str, PathLike, Dataset))):
+            raise ValueError(f"dataset={dataset!r}: expected a folder path, a Dataset or None")
+        if not (costs is None or isinstance(costs, TaskCosts)):
+            raise ValueError(f"costs={costs!r}: expected a TaskCosts or None")
+        if sim_params is not None:
+            from collar_gym.simulation import SimParams  # the simulator only when asked for
+
+            if source != "sim" or not isinstance(sim_params, SimParams):
+                raise ValueError(
+                    f"sim_params={sim_params!r}: expected a SimParams, with source='sim'"
+                )
         costs = costs if costs is not None else DEFAULT_COSTS
         self.costs = TaskCosts(
             matrix=costs.matrix,

@@ -163,8 +163,13 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
                 f"CollarScrewLineEnv takes no {', '.join(refused)}: the single-attempt costs do "
                 "not apply to a pin; pass line_costs=LineCosts(...) instead"
             )
+        if not (line_costs is None or isinstance(line_costs, LineCosts)):
+            raise ValueError(f"line_costs={line_costs!r}: expected a LineCosts or None")
         self.line_costs = line_costs if line_costs is not None else DEFAULT_LINE_COSTS
-        if not np.isfinite(reward_scale) or reward_scale <= 0:
+        number = isinstance(reward_scale, (int, float, np.number)) and not isinstance(
+            reward_scale, (bool, np.bool_)
+        )
+        if not number or not np.isfinite(reward_scale) or reward_scale <= 0:
             raise ValueError(f"reward_scale must be a positive number, got {reward_scale!r}")
         self.reward_scale = float(reward_scale)
         # the attempt charges the line's time_cost for the seconds a wait watches
@@ -194,9 +199,17 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
         super().reset(seed=seed)
         self._over = True  # until an attempt has started (the options may be refused)
         options = dict(options or {})
-        self._retries = list(options.pop("retries", []))
-        if self._retries and self.source != "replay":
+        retries = options.pop("retries", [])
+        if isinstance(retries, (str, bytes)) or not isinstance(retries, Sequence):
+            raise ValueError(
+                f"options['retries']={retries!r}: expected a list of recorded attempts (ids or "
+                "positions of the split)"
+            )
+        if retries and self.source != "replay":
             raise ValueError("options['retries'] lists recorded attempts: use source='replay'")
+        for choice in retries:  # refused now, not at the abort that would play it
+            self.attempt_env._source.position(choice, "retries")
+        self._retries = list(retries)
         obs, info = self.attempt_env.reset(seed=seed, options=options or None)
         self._over, self._attempts = False, []
         return self._observation(obs, 0), info | {"attempt": 0}

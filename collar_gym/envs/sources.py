@@ -212,18 +212,26 @@ class ReplaySource(AttemptSource):
 
         return signals_frame(self.current.episode, self.channels, self.seen, verdict)
 
+    def position(self, choice: Any, option: str = "episode") -> int:
+        """The position of a recorded episode chosen by its position or id.
+
+        :param option: the reset option that chose it, for the message.
+        :raises ValueError: naming ``options[option]`` and what it may be.
+        """
+        ids = self.dataset.ids
+        if isinstance(choice, str):
+            return ids.index(choice) if choice in ids else _no_episode(choice, self.dataset, option)
+        # an integer, never a float, a bool or an array cut down to one
+        if isinstance(choice, bool) or not isinstance(choice, (int, np.integer)):
+            _no_episode(choice, self.dataset, option)
+        if not 0 <= int(choice) < len(self.dataset):
+            _no_episode(choice, self.dataset, option)
+        return int(choice)
+
     def _pick(self, rng: Generator, choice: Any) -> int:
         """The position of the next episode: ``choice``, or the next of the order."""
         if choice is not None:
-            ids = self.dataset.ids
-            if isinstance(choice, str):
-                return ids.index(choice) if choice in ids else _no_episode(choice, self.dataset)
-            # an integer, never a float, a bool or an array cut down to one
-            if isinstance(choice, bool) or not isinstance(choice, (int, np.integer)):
-                _no_episode(choice, self.dataset)
-            if not 0 <= int(choice) < len(self.dataset):
-                _no_episode(choice, self.dataset)
-            return int(choice)
+            return self.position(choice)
         if self._cursor == len(self._order):
             self._order, self._cursor = rng.permutation(len(self.dataset)), 0
         index = int(self._order[self._cursor])
@@ -357,8 +365,12 @@ def split_positions(dataset: Dataset, name: str) -> np.ndarray:
     return positions
 
 
-def _no_episode(choice: Any, dataset: Dataset) -> int:
+def _no_episode(choice: Any, dataset: Dataset, option: str = "episode") -> int:
+    if option == "episode":
+        given, more = f"options['episode']={choice!r}", ", or None for the next episode"
+    else:
+        given, more = f"options[{option!r}] holds {choice!r}", ""
     raise ValueError(
-        f"options['episode']={choice!r}: expected an integer position in [0, {len(dataset)}), "
-        "an episode id of the split, or None for the next episode"
+        f"{given}: expected an integer position in [0, {len(dataset)}), an episode id of the "
+        f"split{more}"
     )

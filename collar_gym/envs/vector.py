@@ -13,9 +13,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from gymnasium.wrappers import TimeLimit
 
 from collar_gym.envs.collar_screw import CollarScrewEnv
 
@@ -35,15 +37,25 @@ class CollarScrewVectorEnv(VectorEnv):
 
     :param num_envs: how many environments.
     :param copy: return a copy of the batched observation (as ``SyncVectorEnv`` does).
+    :param max_episode_steps: truncate each copy's episodes after that many steps (Gymnasium's
+        ``TimeLimit`` around it, as ``gym.make`` would add); None: never (the env itself never
+        truncates).
     :param kwargs: the :class:`CollarScrewEnv` arguments, the same for every copy. A
         ``Dataset`` object is shared; a folder's table is memory-mapped once.
     """
 
     metadata = {**CollarScrewEnv.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, copy: bool = True, **kwargs: Any) -> None:
-        kwargs.pop("max_episode_steps", None)  # the env never truncates by itself
-        self.envs = [CollarScrewEnv(**kwargs) for _ in range(num_envs)]
+    def __init__(
+        self,
+        num_envs: int = 1,
+        copy: bool = True,
+        max_episode_steps: int | None = None,
+        **kwargs: Any,
+    ) -> None:
+        self.envs: list[gym.Env] = [CollarScrewEnv(**kwargs) for _ in range(num_envs)]
+        if max_episode_steps is not None:
+            self.envs = [TimeLimit(env, max_episode_steps) for env in self.envs]
         self.num_envs = num_envs
         self.copy = copy
         first = self.envs[0]

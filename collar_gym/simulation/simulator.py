@@ -86,12 +86,7 @@ class LiveEpisode:
         m = self.model = copy.copy(simulator.model)  # per-episode settings stay local
         self.data = d = mujoco.MjData(m)
         self._ids(m)
-        # views of the MjData arrays each cycle reads or writes: each `d.<array>` builds one
-        self._sensordata, self._qpos, self._qvel, self._ctrl = d.sensordata, d.qpos, d.qvel, d.ctrl
-        self._site_xmat, self._crest_xpos = d.site_xmat[self._site], d.geom_xpos[self._crest]
-        self._structure_pos = d.mocap_pos[self._structure]
-        self._flank_pos = d.mocap_pos[self._flank]
-        self._collar_xfrc = d.xfrc_applied[self._collar, 2:]
+        self._bind_views()
         self.thread = Thread(p, c)
 
         # this episode's physical factors
@@ -173,6 +168,21 @@ class LiveEpisode:
         self._contact_geoms = [
             g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]
         ]
+
+    def _bind_views(self) -> None:
+        """Views of the MjData arrays each cycle reads or writes (each ``d.<array>`` builds one)."""
+        d = self.data
+        self._sensordata, self._qpos, self._qvel, self._ctrl = d.sensordata, d.qpos, d.qvel, d.ctrl
+        self._site_xmat, self._crest_xpos = d.site_xmat[self._site], d.geom_xpos[self._crest]
+        self._structure_pos = d.mocap_pos[self._structure]
+        self._flank_pos = d.mocap_pos[self._flank]
+        self._collar_xfrc = d.xfrc_applied[self._collar, 2:]
+
+    def __setstate__(self, state: dict) -> None:
+        # a copy or an unpickled episode gets its own MjData: views of the original's would
+        # go on reading and writing that one
+        self.__dict__.update(state)
+        self._bind_views()
 
     # --- public state ------------------------------------------------------------------
     @property

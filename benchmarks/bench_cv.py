@@ -20,7 +20,7 @@ from collar_gym.sources import resolve_dataset
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument(
         "--data", default=None, help="dataset folder (default: the embedded default dataset)"
     )

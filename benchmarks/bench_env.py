@@ -183,7 +183,7 @@ def vector_rates(dataset: str | None, mode: str, steps: int, rounds: int) -> Non
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument(
         "--dataset", default=None, help="dataset folder (default: the default dataset)"
     )

@@ -46,7 +46,7 @@ from collar_gym.envs import CollarScrewLineEnv, retry_plan
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument(
         "--inputs",

@@ -99,7 +99,7 @@ def load_configs(path: Path | None) -> dict[str, tuple[str, dict]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("--params", type=Path, default=None, help="JSON of chosen configurations")
     parser.add_argument("--repeats", type=int, default=300, help="forward passes timed per model")
     parser.add_argument(
@@ -118,13 +118,11 @@ def main() -> None:
     X, y = pipe.fit_select(train)
     streams = [stream_episode(99 + i, "mounted", args.seconds) for i in range(args.episodes)]
     stream = streams[0]
-    ref = [
-        timed(pipe.transform_prefix, stream.signals[:4600], stream.channels, False)[1]
-        for _ in range(50)
-    ]
+    prefix = stream.signals[:4600]  # the stream's first 4600 samples, or all of a shorter one
+    ref = [timed(pipe.transform_prefix, prefix, stream.channels, False)[1] for _ in range(50)]
     ref_ms = float(np.median(ref)) / 1e6
     print(f"input {X.shape[1]} x {X.shape[2]}; cycle {CYCLE_MS:.0f} ms; torch threads {torch.get_num_threads()}; "
-          f"reference transform_prefix(4600 samples) {ref_ms:.3f} ms cpu; load average {os.getloadavg()[0]:.1f} "
+          f"reference transform_prefix({len(prefix)} samples) {ref_ms:.3f} ms cpu; load average {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} CPUs")  # fmt: skip
     print(
         "times in ms; wall = elapsed, cpu = this thread's CPU time; goal judged on cpu p99 of update; "

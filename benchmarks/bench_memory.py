@@ -90,15 +90,21 @@ def measure(role: str, extra: int, inputs: str) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from classifiers.streaming import INPUTS
+
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("--extra", type=int, default=1000, help="simulated episodes added")
-    parser.add_argument("--inputs", default="ft+kin", help="the belief's input set")
+    parser.add_argument(
+        "--inputs", choices=sorted(INPUTS), default="ft+kin", help="the belief's input set"
+    )
     parser.add_argument(
         "--worker", choices=("data", "train", "load", "env"), help=argparse.SUPPRESS
     )
     parser.add_argument("--seed", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--cached", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.extra < 0:
+        parser.error(f"--extra {args.extra}: expected 0 or more simulated episodes")
     if args.worker:
         print(json.dumps(worker(args.worker, args.extra, args.inputs, args.seed, args.cached)))
         return

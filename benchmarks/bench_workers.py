@@ -60,10 +60,14 @@ def ceiling(n: int, repeats: int = 3) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--trials", type=int, default=8)
     args = parser.parse_args()
+    if args.workers < 2 or args.trials < 1:
+        parser.error(
+            "expected --workers 2 or more (they are compared with 1) and --trials 1 or more"
+        )
     settings = SearchSettings(folds=3, epochs=5, preprocessing={"segments": 50}, max_params=100_000)
     grid = (("mlp", "original", "ft"), ("cnn", "original", "ft"))
     print(f"{available_cores()} cores; load average (1, 5, 15 min) before: {_load()}")

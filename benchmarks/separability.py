@@ -71,7 +71,7 @@ def onset_fractions(dataset: Dataset) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("folder", nargs="?", help="a dataset folder (default: the default data)")
     parser.add_argument("--channels", default="fx,fy,fz,mx,my,mz")
     args = parser.parse_args(argv)

@@ -14,6 +14,7 @@ import argparse
 import time
 
 import torch
+from arguments import at_least  # beside this script
 
 from classifiers.cv import RunSpec, cross_validate
 from collar_gym.sources import resolve_dataset
@@ -27,10 +28,10 @@ def main() -> None:
     parser.add_argument("--model", default="cnn")
     parser.add_argument("--treatment", default="balanced")
     parser.add_argument("--inputs", default="ft")
-    parser.add_argument("--folds", type=int, default=10)
-    parser.add_argument("--epochs", type=int, default=10)
-    parser.add_argument("--segments", type=int, default=50)
-    parser.add_argument("--threads", type=int, default=torch.get_num_threads())
+    parser.add_argument("--folds", type=at_least(2), default=10)
+    parser.add_argument("--epochs", type=at_least(1), default=10)
+    parser.add_argument("--segments", type=at_least(1), default=50)
+    parser.add_argument("--threads", type=at_least(1), default=torch.get_num_threads())
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 

@@ -28,6 +28,7 @@ from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
+from arguments import at_least  # beside this script
 
 ENV_ID = "collar_gym:CollarScrew-v0"
 WORKERS = 8
@@ -188,13 +189,13 @@ def main() -> None:
         "--dataset", default=None, help="dataset folder (default: the default dataset)"
     )
     parser.add_argument(
-        "--steps", type=int, default=100_000, help="steps per single-env measurement"
+        "--steps", type=at_least(100), default=100_000, help="steps per single-env measurement"
     )
     parser.add_argument(
-        "--vec-steps", type=int, default=24_000, help="env steps per vector measurement"
+        "--vec-steps", type=at_least(80), default=24_000, help="env steps per vector measurement"
     )
     parser.add_argument(
-        "--rounds", type=int, default=3, help="repeats of each measurement (best kept)"
+        "--rounds", type=at_least(1), default=3, help="repeats of each measurement (best kept)"
     )
     parser.add_argument("--skip-memory", action="store_true")
     args = parser.parse_args()

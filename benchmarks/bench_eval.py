@@ -33,6 +33,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
+from arguments import at_least  # beside this script
 
 from agents.batched import StreamingRuleActor, run_pins
 from agents.common.belief import Belief
@@ -47,17 +48,17 @@ from collar_gym.envs import CollarScrewLineEnv, retry_plan
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--episodes", type=at_least(1), default=1000)
     parser.add_argument(
         "--inputs",
         choices=sorted(INPUTS),
         default="ft+kin",
         help="the belief's inputs, with their default settings",
     )
-    parser.add_argument("--envs", type=int, default=64)
-    parser.add_argument("--repeats", type=int, default=3,
+    parser.add_argument("--envs", type=at_least(1), default=64)
+    parser.add_argument("--repeats", type=at_least(1), default=3,
                         help="timings of every path, taking turns (the machine's speed drifts)")  # fmt: skip
-    parser.add_argument("--one-at-a-time", type=int, default=100,
+    parser.add_argument("--one-at-a-time", type=at_least(1), default=100,
                         help="episodes timed on the one-at-a-time path (it is slow)")  # fmt: skip
     parser.add_argument("--data", help="dataset folder whose training split trains the model "
                         "(default: the default dataset)")  # fmt: skip

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from arguments import at_least  # beside this script
 
 from classifiers import Artifact, OnlineScorer, TimeSeriesClassifier
 from classifiers.estimator import hold_after
@@ -101,7 +102,9 @@ def load_configs(path: Path | None) -> dict[str, tuple[str, dict]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("--params", type=Path, default=None, help="JSON of chosen configurations")
-    parser.add_argument("--repeats", type=int, default=300, help="forward passes timed per model")
+    parser.add_argument(
+        "--repeats", type=at_least(1), default=300, help="forward passes timed per model"
+    )
     parser.add_argument(
         "--seconds", type=float, default=60.0, help="length of the streamed episode"
     )
@@ -109,7 +112,9 @@ def main() -> None:
         "--no-trace", action="store_true", help="score with the module, not its trace"
     )
     parser.add_argument("--only", default=None, help="comma-separated configurations to run")
-    parser.add_argument("--episodes", type=int, default=3, help="episodes streamed per model")
+    parser.add_argument(
+        "--episodes", type=at_least(1), default=3, help="episodes streamed per model"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
 

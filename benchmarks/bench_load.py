@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from arguments import at_least  # beside this script
 from rich.progress import track
 
 from collar_gym.data import CHANNELS, CLASSES, Episode, load_dataset, write_dataset
@@ -45,8 +46,8 @@ def timed(label: str, fn):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--episodes", type=int, default=479)
-    parser.add_argument("--rows", type=int, default=5000)
+    parser.add_argument("--episodes", type=at_least(1), default=479)
+    parser.add_argument("--rows", type=at_least(2), default=5000)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench_load_") as tmp:
         os.environ["COLLAR_GYM_CACHE"] = str(Path(tmp) / "cache")

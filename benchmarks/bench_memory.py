@@ -31,6 +31,8 @@ import subprocess
 import sys
 import time
 
+from arguments import at_least  # beside this script
+
 
 def episodes(extra: int, seed: int, cached: int) -> list:
     from collar_gym.simulation.dataset import cached_dataset
@@ -93,7 +95,7 @@ def main() -> None:
     from classifiers.streaming import INPUTS
 
     parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--extra", type=int, default=1000, help="simulated episodes added")
+    parser.add_argument("--extra", type=at_least(0), default=1000, help="simulated episodes added")
     parser.add_argument(
         "--inputs", choices=sorted(INPUTS), default="ft+kin", help="the belief's input set"
     )
@@ -103,8 +105,6 @@ def main() -> None:
     parser.add_argument("--seed", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--cached", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.extra < 0:
-        parser.error(f"--extra {args.extra}: expected 0 or more simulated episodes")
     if args.worker:
         print(json.dumps(worker(args.worker, args.extra, args.inputs, args.seed, args.cached)))
         return

@@ -15,13 +15,14 @@ import time
 
 import mujoco
 import numpy as np
+from arguments import at_least  # beside this script
 
 from collar_gym.simulation import Simulator, episode_conditions
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--episodes", type=int, default=6)
+    parser.add_argument("--episodes", type=at_least(1), default=6)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import torch
+from arguments import at_least  # beside this script
 
 from classifiers.placement import available_cores
 from classifiers.search import SearchSettings
@@ -61,8 +62,8 @@ def ceiling(n: int, repeats: int = 3) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--trials", type=int, default=8)
+    parser.add_argument("--workers", type=at_least(2), default=2)
+    parser.add_argument("--trials", type=at_least(1), default=8)
     args = parser.parse_args()
     if args.workers < 2 or args.trials < 1:
         parser.error(

@@ -140,6 +140,11 @@ def main() -> None:
     print(header)
     configs = load_configs(args.params)
     if args.only:
+        unknown = sorted(set(args.only.split(",")) - configs.keys())
+        if unknown:
+            parser.error(
+                f"--only {args.only}: no configuration {unknown}; expected of {sorted(configs)}"
+            )
         configs = {k: configs[k] for k in args.only.split(",")}
     for name, (model, params) in configs.items():
         clf = TimeSeriesClassifier(model, params, epochs=1, val_fraction=0.0, device="cpu").fit(

@@ -22,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
-from collar_gym.data import PHASES, Dataset, Outcome
+from collar_gym.data import CHANNELS, PHASES, Dataset, Outcome
 from collar_gym.sources import resolve_dataset
 
 #: Per-episode summary statistics of one channel (x: the channel, n_last: samples in 1 s).
@@ -75,8 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("folder", nargs="?", help="a dataset folder (default: the default data)")
     parser.add_argument("--channels", default="fx,fy,fz,mx,my,mz")
     args = parser.parse_args(argv)
-    dataset = resolve_dataset(args.folder)
     channels = args.channels.split(",")
+    unknown = [c for c in channels if c not in CHANNELS]
+    if unknown:
+        parser.error(f"--channels {args.channels}: unknown {unknown}; expected of {list(CHANNELS)}")
+    dataset = resolve_dataset(args.folder)
     table = separability(dataset, channels)
     names = list(STATISTICS)
     print(f"{dataset}: folded ROC AUC, jammed vs rest (1.0 = one number separates them)")

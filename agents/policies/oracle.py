@@ -3,9 +3,9 @@
 It reads the truth from the environment (:func:`agents.common.env_access.current_episode`:
 ``env.unwrapped.episode``, the i-th sub-environment's for a VecEnv). Committing the right
 verdict at once costs no verdict cost, no damage (nothing has been screwed after a jam's
-onset yet) and no time (it commits on the first observation): no policy can pay less. With ``at_onset=True`` it
-instead waits until a jam's onset and aborts there, and lets the other outcomes run to
-the end: a perfect detector that needs the failure to have happened.
+onset yet) and no time (it commits on the first observation): no policy can pay less.
+With ``at_onset=True`` it instead waits until a jam's onset and aborts there, and lets the
+other outcomes run to the end: a perfect detector that needs the failure to have happened.
 """
 
 from __future__ import annotations

@@ -156,7 +156,7 @@ def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:
     return row
 
 
-_RESERVED = "reserved for the data files' extra columns (episode.meta['extra'])"
+_RESERVED = f"reserved for the data files' extra columns (episode.meta[{EXTRA_META_KEY!r}])"
 
 
 def _project_field(row: MetaRow, name: str, cell: str, path: Path) -> None:

@@ -103,7 +103,7 @@ def _check_writable(episode: Episode) -> str:
     extra = episode.meta.get(EXTRA_META_KEY, {})
     if not isinstance(extra, dict):
         raise ValueError(
-            f"episode {name}: meta['extra'] is {type(extra).__name__}: expected a dict of extra "
+            f"episode {name}: meta[{EXTRA_META_KEY!r}] is {type(extra).__name__}: expected a dict of extra "
             "data columns (name -> array of one value per sample)"
         )
     for key, values in extra.items():

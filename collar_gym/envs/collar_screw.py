@@ -30,11 +30,16 @@ Observation = dict[str, np.ndarray]
 FLOAT_MAX = float(np.finfo(np.float32).max)
 
 
-def _positive_int(value: Any) -> bool:
-    """An integer (plain or numpy, not a bool) or an integral float, at least 1."""
+def real_number(value: Any) -> bool:
+    """A finite int or float, plain or numpy (a bool is not a number here)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
         return False
-    return bool(np.isfinite(value)) and int(value) == value and value >= 1
+    return bool(np.isfinite(value))
+
+
+def _positive_int(value: Any) -> bool:
+    """An integer, or an integral float, of at least 1."""
+    return real_number(value) and int(value) == value and value >= 1
 
 
 class CollarScrewEnv(gym.Env[Observation, int]):

@@ -12,7 +12,7 @@ from gymnasium import spaces
 from collar_gym.costs import DEFAULT_LINE_COSTS, MOUNTED, LineCosts
 from collar_gym.data import CLASSES, Episode
 from collar_gym.envs.actions import N_ACTIONS, WAIT, action_index
-from collar_gym.envs.collar_screw import CollarScrewEnv, Observation
+from collar_gym.envs.collar_screw import CollarScrewEnv, Observation, real_number
 
 #: The cost terms of ``info`` (every step; zero but on the step that ends an attempt,
 #: except ``cost_time``, which is charged as time passes).
@@ -166,10 +166,7 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
         if not (line_costs is None or isinstance(line_costs, LineCosts)):
             raise ValueError(f"line_costs={line_costs!r}: expected a LineCosts or None")
         self.line_costs = line_costs if line_costs is not None else DEFAULT_LINE_COSTS
-        number = isinstance(reward_scale, (int, float, np.number)) and not isinstance(
-            reward_scale, (bool, np.bool_)
-        )
-        if not number or not np.isfinite(reward_scale) or reward_scale <= 0:
+        if not real_number(reward_scale) or reward_scale <= 0:
             raise ValueError(f"reward_scale must be a positive number, got {reward_scale!r}")
         self.reward_scale = float(reward_scale)
         # the attempt charges the line's time_cost for the seconds a wait watches
@@ -189,7 +186,7 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
             }
         )
         self._over = True
-        self._retries: list[str] = []
+        self._retries: list[int] = []  # the pin's next attempts, as positions
         self._attempts: list[dict[str, Any]] = []  # the pin's ended attempts
 
     def reset(
@@ -207,9 +204,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
             )
         if retries and self.source != "replay":
             raise ValueError("options['retries'] lists recorded attempts: use source='replay'")
-        for choice in retries:  # refused now, not at the abort that would play it
-            self.attempt_env._source.position(choice, "retries")
-        self._retries = list(retries)
+        # positions, resolved now: a bad one is refused here, not at the abort that plays it
+        self._retries = [self.attempt_env._source.position(c, "retries") for c in retries]
         obs, info = self.attempt_env.reset(seed=seed, options=options or None)
         self._over, self._attempts = False, []
         return self._observation(obs, 0), info | {"attempt": 0}

@@ -34,14 +34,18 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from arguments import at_least  # beside this script
+from arguments import at_least, number_at_least  # beside this script
 
 from classifiers import Artifact, OnlineScorer, TimeSeriesClassifier
 from classifiers.estimator import hold_after
 from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, Dataset, Episode
-from collar_gym.preprocessing.pipeline import Pipeline
+from collar_gym.preprocessing.pipeline import DEFAULT_LENGTH, DEFAULT_SEGMENTS, Pipeline
 
 CYCLE_MS = SAMPLE_PERIOD * 1000
+#: The streamed episodes' sample of first contact.
+CONTACT = 100
+#: The shortest stream that completes a segment after its contact (``seg p99`` needs one).
+MIN_SECONDS = round((CONTACT + DEFAULT_LENGTH // DEFAULT_SEGMENTS) * SAMPLE_PERIOD, 3)
 
 #: Representative configurations, sized like the paper's chosen models where it gives
 #: their parameter counts (MLP 7.31 M, CNN 94.4 k, Transformer 10.3 k, ViT 16.7 M).
@@ -58,7 +62,7 @@ CONFIGS: dict[str, tuple[str, dict]] = {
 }
 
 
-def stream_episode(i: int, outcome: str, seconds: float = 60.0, contact: int = 100) -> Episode:
+def stream_episode(i: int, outcome: str, seconds: float = 60.0, contact: int = CONTACT) -> Episode:
     """A free-air start, then contact forces: enough to exercise the whole pipeline."""
     rng = np.random.default_rng(i)
     n = int(seconds / SAMPLE_PERIOD)
@@ -106,7 +110,10 @@ def main() -> None:
         "--repeats", type=at_least(1), default=300, help="forward passes timed per model"
     )
     parser.add_argument(
-        "--seconds", type=float, default=60.0, help="length of the streamed episode"
+        "--seconds",
+        type=number_at_least(MIN_SECONDS),
+        default=60.0,
+        help=f"length of the streamed episode (at least {MIN_SECONDS}: contact and one segment)",
     )
     parser.add_argument(
         "--no-trace", action="store_true", help="score with the module, not its trace"

@@ -327,6 +327,25 @@ def test_the_extra_key_is_reserved_in_meta(tmp_path):
     assert load_dataset(tmp_path)[0].meta == {"Extra": "re-run"}  # another name, cached too
 
 
+@pytest.mark.parametrize(
+    ("header", "message", "column"),
+    [
+        (",id,outcome", "column 1 of the header has no name", None),
+        ("id,outcome,,note", "column 3 of the header has no name", None),
+        ("id,outcome,note,note", "names column 'note' 2 times", "note"),
+    ],
+)
+def test_meta_columns_need_one_name_each(tmp_path, header, message, column):
+    # a pandas index column went into meta[""]; a repeated name kept its last cell only
+    good_folder(tmp_path)
+    cells = {"id": "a", "outcome": "mounted", "note": "x", "": "0"}
+    row = ",".join(cells[name] for name in header.split(","))
+    (tmp_path / "meta.csv").write_text(f"{header}\n{row}\n")
+    error = load_error(tmp_path)
+    assert (error.path.name, error.row, error.column) == ("meta.csv", 1, column)
+    assert message in str(error)
+
+
 # --------------------------------------------------------------------------- skip mode
 
 

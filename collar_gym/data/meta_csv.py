@@ -97,6 +97,7 @@ def read_meta(root: Path) -> list[MetaRow]:
     header = [h.strip() for h in next(reader)]
     if len(header) > 1 and header[-1] == "":
         header.pop()
+    _check_names(header, path)
     keys = [_key(h) for h in header]
     id_col = _match_column(keys, ID_COLUMNS)
     label_col = _match_column(keys, LABEL_COLUMNS)
@@ -116,6 +117,24 @@ def read_meta(root: Path) -> list[MetaRow]:
         raise DataError("meta.csv has a header but lists no episodes", path, row=1)
     _mark_duplicates(rows, header[id_col], path)
     return rows
+
+
+def _check_names(header: list[str], path: Path) -> None:
+    """Refuse a column without a name or a name given twice: its cells would land in
+    ``meta['']`` (a pandas index written with ``index=True``) or overwrite each other."""
+    for i, name in enumerate(header):
+        if not name:
+            raise DataError(
+                f"column {i + 1} of the header has no name: expected a name for every column "
+                "(a table index written by pandas? write it with index=False)",
+                path, row=1,
+            )  # fmt: skip
+        n = header.count(name)
+        if n > 1:
+            raise DataError(
+                f"the header names column {name!r} {n} times: expected each name once",
+                path, row=1, column=name,
+            )  # fmt: skip
 
 
 def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:

@@ -179,6 +179,10 @@ def test_simulated_source_retries_with_fresh_attempts(small_dataset):
         if info["attempt_ended"]:
             seen.append(info["attempt_episode_id"])
     assert len(seen) == 3 and len(set(seen)) == 3
+    with pytest.raises(
+        ValueError, match=r"options\['retries'\] picks a recorded episode: use source='replay'"
+    ):
+        env.reset(options={"retries": [0]})
 
 
 def test_single_attempt_costs_are_refused(small_dataset):

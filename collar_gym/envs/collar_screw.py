@@ -412,6 +412,14 @@ class CollarScrewEnv(gym.Env[Observation, int]):
         """Whether the newest sample is at or past the first contact (True where unknown)."""
         return self._source.in_contact()
 
+    def episode_position(self, choice: Any, option: str = "episode") -> int:
+        """The position in the split of a recorded episode chosen by its position or id
+        (replay only), as ``reset(options={option: choice})`` would read it.
+
+        :raises ValueError: naming ``options[option]`` and what it may be.
+        """
+        return self._source.position(choice, option)
+
     def played_episode(self) -> Episode:
         """The current attempt's whole episode: the recording, or the simulated attempt
         played out to its end as if nobody intervened (what its outcome is read from)."""

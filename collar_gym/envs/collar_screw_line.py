@@ -202,10 +202,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
                 f"options['retries']={retries!r}: expected a list of recorded attempts (ids or "
                 "positions of the split)"
             )
-        if retries and self.source != "replay":
-            raise ValueError("options['retries'] lists recorded attempts: use source='replay'")
         # positions, resolved now: a bad one is refused here, not at the abort that plays it
-        self._retries = [self.attempt_env._source.position(c, "retries") for c in retries]
+        self._retries = [self.attempt_env.episode_position(c, "retries") for c in retries]
         obs, info = self.attempt_env.reset(seed=seed, options=options or None)
         self._over, self._attempts = False, []
         return self._observation(obs, 0), info | {"attempt": 0}

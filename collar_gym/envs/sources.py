@@ -59,6 +59,15 @@ class AttemptSource(ABC):
         """
 
     @abstractmethod
+    def position(self, choice: Any, option: str = "episode") -> int:
+        """The position of a recorded episode chosen by its position or id.
+
+        :param option: the reset option that chose it, for the message.
+        :raises ValueError: naming ``options[option]`` and what it may be (the live source
+            has no recorded episodes).
+        """
+
+    @abstractmethod
     def at_end(self) -> bool:
         """Whether the newest sample seen is the attempt's last."""
 
@@ -213,11 +222,6 @@ class ReplaySource(AttemptSource):
         return signals_frame(self.current.episode, self.channels, self.seen, verdict)
 
     def position(self, choice: Any, option: str = "episode") -> int:
-        """The position of a recorded episode chosen by its position or id.
-
-        :param option: the reset option that chose it, for the message.
-        :raises ValueError: naming ``options[option]`` and what it may be.
-        """
         ids = self.dataset.ids
         if isinstance(choice, str):
             return ids.index(choice) if choice in ids else _no_episode(choice, self.dataset, option)
@@ -277,7 +281,7 @@ class SimSource(AttemptSource):
         from collar_gym.simulation import Conditions
 
         if choice is not None:
-            raise ValueError("options['episode'] picks a recorded episode: use source='replay'")
+            self.position(choice)
         conditions = Conditions.sample(rng, self.simulator.params)
         episode_id = f"sim-{conditions.seed:010d}"
         self.live = self.simulator.start(conditions, episode_id)
@@ -285,6 +289,9 @@ class SimSource(AttemptSource):
         self.buffer.push(self.live.step())
         self.elapsed = 0.0
         return episode_id
+
+    def position(self, choice: Any, option: str = "episode") -> int:
+        raise ValueError(f"options[{option!r}] picks a recorded episode: use source='replay'")
 
     def at_end(self) -> bool:
         return self.live.done

@@ -30,7 +30,9 @@ def number_at_least(minimum: float) -> Callable[[str], float]:
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
         if not value >= minimum or value == float("inf"):
-            raise argparse.ArgumentTypeError(f"{value}: expected a finite number of {minimum} or more")
+            raise argparse.ArgumentTypeError(
+                f"{value}: expected a finite number of {minimum} or more"
+            )
         return value
 
     return parse

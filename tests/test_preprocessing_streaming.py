@@ -56,6 +56,21 @@ def test_chunks_any_column_order_and_reset(data) -> None:
         assert stream.t == len(ep) and stream.k == 30 and stream.contact_index == 40
 
 
+@pytest.mark.parametrize("size", [1, 7, 300])
+def test_a_late_contact_grows_the_pending_samples_intact(data, size) -> None:
+    # the samples before contact are kept in a buffer that starts at 256 rows and grows:
+    # a contact at 510, found a few samples later, makes it grow (256 -> 512 -> 1024) while it holds samples past
+    # the contact, which the rows are then made of (a real contact comes seconds in)
+    pipe = Pipeline(channels="ft+rot", clean=False, length=300, segments=30).fit(data)
+    ep = contact_episode("late", "jammed", contact=510, length=900, seed=11)
+    stream = StreamingTransform(pipe, ep.channels)
+    for i in range(0, len(ep), size):
+        stream.update(ep.signals[i : i + size])
+        batch = pipe.transform_prefix(ep.signals[: i + size], pad=False)
+        np.testing.assert_array_equal(stream.rows, batch)
+    assert stream.contact_index == 510 and stream.k == 30
+
+
 def test_no_contact_gives_no_rows_and_bad_input_is_refused(data) -> None:
     pipe = Pipeline(channels="ft", clean=False, length=300, segments=30).fit(data)
     ep = contact_episode("free", contact=None, length=200)

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.calibration import calibrate, expected_calibration_error, fit_temperature
+from agents.calibration import (
+    calibrate,
+    expected_calibration_error,
+    fit_temperature,
+    trace_points,
+)
 from agents.common.belief import apply_temperature
 from agents.evaluation import EpisodeResult, mean_ci, summarise
 from agents.traces import BeliefTrace
@@ -63,6 +68,26 @@ def test_ece_by_hand():
     labels = np.array([0, 1, 0, 0])
     # bin 0.9: accuracy 1/2 vs confidence 0.9 (gap 0.4); bin 0.6: 1 vs 0.6 (gap 0.4)
     assert expected_calibration_error(proba, labels) == pytest.approx(0.4)
+
+
+def test_ece_counts_a_confidence_of_one_in_the_top_bin():
+    proba = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.55, 0.45, 0.0]])
+    labels = np.array([0, 1, 0])
+    # bin [0.9, 1]: accuracy 1/2 vs confidence 1 (gap 0.5, weight 2/3); bin 0.5: gap 0.45
+    assert expected_calibration_error(proba, labels) == pytest.approx((2 * 0.5 + 0.45) / 3)
+
+
+def test_trace_points_weigh_each_episode_one_over_its_ready_steps():
+    long = BeliefTrace("a", 0, np.arange(4.0), np.full((4, 3), 1 / 3), 4.0,
+                       ready=np.array([False, True, True, True]))  # fmt: skip
+    short = BeliefTrace("b", 2, np.zeros(1), np.full((1, 3), 1 / 3), 1.0)
+    never = BeliefTrace("c", 1, np.zeros(2), np.full((2, 3), 1 / 3), 2.0, ready=np.zeros(2, bool))
+    proba, labels, weights = trace_points([long, short, never])
+    assert labels.tolist() == [0, 0, 0, 2]  # the priors before ready and "c" carry nothing
+    np.testing.assert_allclose(weights, [1 / 3, 1 / 3, 1 / 3, 1.0])
+    assert proba.shape == (4, 3)
+    with pytest.raises(ValueError, match="no validation step"):
+        trace_points([never])
 
 
 def test_temperature_recovers_overconfidence():

@@ -217,6 +217,14 @@ def test_nan_or_infinity(tmp_path, cell, word):
     assert f"{word} is not allowed: expected a finite number" in str(error)
 
 
+def test_a_value_beyond_float32_names_its_row_and_channel(tmp_path):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    lines[5] = lines[5].replace(",4.3,", ",-1e39,")
+    error = load_error(good_folder(tmp_path, b="\n".join(lines) + "\n"))
+    assert (error.path.name, error.row, error.column) == ("b.csv", 6, "z")
+    assert "-1e+39 does not fit a float32" in str(error)
+
+
 def test_time_not_increasing(tmp_path):
     lines = (HEADER + "\n" + rows_text()).splitlines()
     lines[4] = "0.012" + lines[4][lines[4].index(",") :]  # line 5 repeats line 3's time

@@ -15,12 +15,14 @@ from classifiers.search import (
     SearchSettings,
     _check_settings,
     best_trial,
+    data_fingerprint,
     n_finished,
     over_budget,
     search,
     study_name,
 )
 from classifiers.storage import open_storage
+from collar_gym.data import Dataset, Episode
 from tests.support.learnable import learnable_dataset
 
 torch.set_num_threads(1)
@@ -179,3 +181,16 @@ def test_a_worker_waits_for_the_settings_another_one_is_writing(tmp_path):
         _check_settings(half, recorded, wait=0.2)
     with pytest.raises(ValueError, match="seed: stored 0, asked 1"):
         _check_settings(study, {**recorded, "seed": 1}, wait=0.2)
+
+
+def test_the_data_fingerprint_sees_relabelled_and_cut_episodes():
+    # a relabelled meta.csv keeps every id: the study must still know it is other data
+    data = learnable_dataset((4, 2, 2))
+    first = data[0]
+    relabelled = Episode(first.id, "jammed" if first.outcome != "jammed" else "mounted",
+                         first.signals, first.time)  # fmt: skip
+    cut = Episode(first.id, first.outcome, first.signals[:-1], first.time[:-1])
+    same = data_fingerprint(Dataset(list(data)))
+    assert same == data_fingerprint(data)
+    for changed in (relabelled, cut):
+        assert data_fingerprint(Dataset([changed, *list(data)[1:]])) != same

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from sklearn.model_selection import StratifiedKFold
 
 from classifiers.stream_features import BLOCK, FilterBank, block_features, filter_bank
 from classifiers.streaming import (
@@ -60,6 +61,15 @@ def test_cross_fit_gives_out_of_fold_beliefs_for_every_episode(small_dataset):
     in_sample = fitted.model.proba_blocks(episode_streams([e], fitted.model.channels))[0]
     assert fitted.oof[e.id].shape == in_sample.shape
     assert not np.allclose(fitted.oof[e.id][1:], in_sample[1:])  # another model's beliefs
+    # out of fold: a held episode's beliefs are those of a model fitted on the other folds alone
+    # (training is deterministic), so no held episode leaked into its fold's fitting set
+    labels = [x.label for x in small_dataset]
+    fit_idx, held_idx = next(StratifiedKFold(3, shuffle=True, random_state=0).split(labels, labels))
+    fold_model = train_model([small_dataset[i] for i in fit_idx], "ft", FAST)
+    held = [small_dataset[i] for i in held_idx]
+    expected = fold_model.proba_blocks(episode_streams(held, fold_model.channels))
+    for x, p in zip(held, expected, strict=True):
+        np.testing.assert_array_equal(fitted.oof[x.id], p)
     with pytest.raises(ValueError, match="at least 5 episodes of each class"):
         cross_fit(small_dataset, "ft", folds=5, settings=FAST)
     with pytest.raises(ValueError, match="unknown inputs"):

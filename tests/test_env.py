@@ -153,12 +153,15 @@ def test_end_of_recording_is_an_accepted_mounted(hand_dataset):
     """h01 is a failed mount of 21 samples: waiting through it passes it as mounted."""
     env = make_env(hand_dataset, stride=8, time_cost=1.0)
     start(env, "h01")
-    elapsed = []
+    elapsed, charged = [], []
     for _ in range(3):  # samples seen: 9, 17, 21 (the stride stops at the last sample)
-        _, _, terminated, _, info = env.step(0)
-        assert not terminated
+        _, reward, terminated, _, info = env.step(0)
+        assert not terminated and reward == -info["cost_time"]
         elapsed.append(info["elapsed"])
+        charged.append(info["cost_time"])
     np.testing.assert_allclose(elapsed, np.array([8, 16, 20]) * SAMPLE_PERIOD)
+    # time_cost 1 per second: the last wait watched 4 samples and charges those alone
+    np.testing.assert_allclose(charged, np.array([8, 8, 4]) * SAMPLE_PERIOD)
     obs, reward, terminated, truncated, info = env.step(0)  # waiting past the end
     assert terminated and not truncated
     assert info["verdict"] == "mounted" and info["committed"] is False

@@ -396,6 +396,26 @@ def test_the_last_step_holds_the_end_heads_verdict_on_every_path(small_dataset):
     assert [r.verdict for r in results] == verdicts.tolist() == ends.argmax(axis=1).tolist()
 
 
+def test_the_benchmarks_calibration_weighs_episodes_as_the_demos_does(traces):
+    """Two paths fit the same calibration: each episode's steps after contact and before its
+    end weigh 1 in all (episodes of the fixture differ in length, so weights matter)."""
+    from agents.benchmark import calibrate_traces
+    from agents.calibration import calibrate
+    from agents.traces import BeliefTrace
+
+    mask = traces.ready & traces.before_end()
+    assert len(set(mask.sum(axis=1).tolist())) > 1
+    episodes = [
+        BeliefTrace(str(i), int(y), np.zeros(m.sum()), raw[m], 1.0)
+        for i, (y, raw, m) in enumerate(zip(traces.labels, traces.raw, mask, strict=True))
+        if m.any()
+    ]
+    fit = calibrate_traces(traces)[1]
+    expected = calibrate(episodes)
+    assert fit["temperature"] == pytest.approx(expected["temperature"], rel=1e-6)
+    np.testing.assert_allclose(fit["bias"], expected["bias"], atol=1e-6)
+
+
 def test_rules_wait_for_the_detected_contact_without_the_event():
     # recorded data has no first_contact event: readiness comes from the forces (free air
     # until sample 40 in these episodes)

@@ -10,7 +10,6 @@ report, like the demo, hands it in: ``extra``, ``sections``, ``lead``).
 
 from __future__ import annotations
 
-import functools
 import json
 import time
 from collections.abc import Callable, Sequence
@@ -35,15 +34,33 @@ from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import FT_CHANNELS, Dataset
 
 
-def scorer_factory(artifact: Artifact, channels=FT_CHANNELS) -> Callable[[], OnlineScorer]:
+class ScorerFactory:
+    """Makes a fresh online scorer of ``artifact`` on a stream of ``channels`` (in that order).
+
+    :param artifact: the trained classifier.
+    :param channels: the stream's columns, as the environment observes them.
+    :raises ValueError: when the stream lacks a channel the classifier needs.
+    """
+
+    def __init__(self, artifact: Artifact, channels: Sequence[str] = FT_CHANNELS) -> None:
+        missing = [c for c in artifact.required_channels if c not in channels]
+        if missing:
+            raise ValueError(
+                f"the classifier needs channels {list(artifact.required_channels)}; the stream "
+                f"has {list(channels)} (missing {missing})"
+            )
+        self.artifact = artifact
+        #: The stream's columns, in order (:class:`~agents.common.belief.Belief` checks them
+        #: against the environment's).
+        self.channels = tuple(channels)
+
+    def __call__(self) -> OnlineScorer:
+        return OnlineScorer(self.artifact, self.channels)
+
+
+def scorer_factory(artifact: Artifact, channels: Sequence[str] = FT_CHANNELS) -> ScorerFactory:
     """Makes a fresh online scorer of ``artifact`` on a stream of ``channels``."""
-    missing = [c for c in artifact.required_channels if c not in channels]
-    if missing:
-        raise ValueError(
-            f"the classifier needs channels {list(artifact.required_channels)}; the environment "
-            f"observes {list(channels)} (missing {missing})"
-        )
-    return functools.partial(OnlineScorer, artifact, tuple(channels))
+    return ScorerFactory(artifact, channels)
 
 
 def evaluate(
@@ -86,7 +103,7 @@ def evaluate(
         fitted = fit_policies(scorer_factory(artifact), dataset, validation, costs, progress)
     agents_rl = []
     if rl_dir is not None:
-        model, config = rl.load(rl_dir)
+        model, config = rl.load(rl_dir, env_id="CollarScrew-v0")
         if config.stride != STRIDE:
             progress(
                 f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}"

@@ -80,6 +80,7 @@ class BeliefObservation(gym.ObservationWrapper):
         super().__init__(env)
         self.belief = belief
         self.stream_spec = StreamSpec.from_env(env)
+        belief.check_channels(self.stream_spec.channels)
         self.observation_space = spaces.Box(0.0, np.inf, (4,), np.float32)
         self._state = StreamState()
         self.proba, self.ready = np.full(3, 1.0 / 3), False

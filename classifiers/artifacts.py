@@ -34,12 +34,20 @@ from collar_gym.data import CLASSES, DataError, Dataset, Episode
 from collar_gym.preprocessing.pipeline import Pipeline
 from collar_gym.preprocessing.sync import FORCE_CHANNELS
 
-#: Version of the saved layout; bumped when it changes (2: the files' SHA-256 recorded).
-FORMAT_VERSION = 2
-#: Older layouts that still load (1: without checksums).
-READABLE_VERSIONS = (1, 2)
+#: Version of the saved layout; bumped when it changes (2: the files' SHA-256 recorded;
+#: 3: that of ``artifact.json``'s own fields too).
+FORMAT_VERSION = 3
+#: Older layouts that still load (1: without checksums; 2: without the fields' checksum).
+READABLE_VERSIONS = (1, 2, 3)
 #: The files whose SHA-256 ``artifact.json`` records.
 CHECKED_FILES = ("model.pt", "pipeline.json")
+#: The key of ``artifact.json``'s ``sha256`` that holds the hash of its other fields.
+FIELDS_KEY = "fields"
+#: What ``artifact.json`` must hold for the artifact to be rebuilt.
+REQUIRED_FIELDS = (
+    "model", "params", "settings", "length", "n_channels", "classes", "class_names",
+    "period", "priors", "meta",
+)  # fmt: skip
 #: Relative tolerance on the sample period (1 %): a 12 ms recording is not a 10 ms one.
 PERIOD_RTOL = 0.01
 _SETTINGS = (
@@ -56,6 +64,12 @@ _SETTINGS = (
 
 class ArtifactError(DataError):
     """A saved artifact that cannot be used as it is: the message names the file and why."""
+
+
+def _fields_sha256(info: dict[str, Any]) -> str:
+    """SHA-256 of ``artifact.json``'s fields but its checksums, in a canonical JSON text."""
+    fields = {k: v for k, v in info.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()
 
 
 def file_sha256(path: Path) -> str:
@@ -225,6 +239,7 @@ class Artifact:
         torch.save({k: v.cpu() for k, v in clf.model_.state_dict().items()}, path / "model.pt")
         self.pipeline.save(path / "pipeline.json")
         info["sha256"] = {name: file_sha256(path / name) for name in CHECKED_FILES}
+        info["sha256"][FIELDS_KEY] = _fields_sha256(info)
         (path / "artifact.json").write_text(json.dumps(info, indent=1))
         return path
 
@@ -253,7 +268,19 @@ class Artifact:
                 f"unsupported artifact format {version!r}: expected one of {list(READABLE_VERSIONS)}",
                 path=info_path,
             )
+        missing = [k for k in REQUIRED_FIELDS if k not in info]
+        if missing:
+            raise ArtifactError(
+                f"no {', '.join(missing)}: expected the fields {list(REQUIRED_FIELDS)}",
+                path=info_path,
+            )
         recorded = info.get("sha256", {}) if version >= 2 else {}
+        if version >= 3 and recorded.get(FIELDS_KEY) != _fields_sha256(info):
+            raise ArtifactError(
+                "its fields (priors, period, channels...) differ from those saved (their "
+                "SHA-256 recorded in it): the file was edited or damaged; save the artifact again",
+                path=info_path,
+            )
         for name in CHECKED_FILES:
             _check_file(path / name, recorded.get(name))
         pipeline = Pipeline.load(path / "pipeline.json")

@@ -185,6 +185,29 @@ def _files(folder: Path) -> dict[str, tuple[str, int]]:
     }
 
 
+def test_a_belief_refuses_an_environment_of_another_channel_order(trained):
+    # the scorer read the window's columns in its own order: reordered channels gave wrong
+    # beliefs, silently
+    import gymnasium as gym
+
+    from agents.policies import ThresholdPolicy
+    from agents.rl import BeliefObservation
+
+    dataset, artifact, *_ = trained
+    belief = Belief(scorer_factory(artifact))
+    order = ["mx", "my", "mz", "fx", "fy", "fz"]
+    reordered = gym.make("CollarScrew-v0", dataset=dataset, split="test", stride=STRIDE,
+                         window=WINDOW, channels=order)  # fmt: skip
+    message = r"reads the channels \['fx', .*\] in that order; the environment observes \['mx'"
+    with pytest.raises(ValueError, match=message):
+        ThresholdPolicy(belief, 0.5, 1, env=reordered)
+    with pytest.raises(ValueError, match=message):
+        BeliefObservation(reordered, belief)
+    ThresholdPolicy(belief, 0.5, 1, env=make_eval_env(dataset, "test"))  # the default order
+    same = Belief(scorer_factory(artifact, order))
+    ThresholdPolicy(same, 0.5, 1, env=reordered)  # a scorer built for it
+
+
 def test_evaluate_writes_results_figures_and_report(trained):
     dataset, *_, results, tmp_path, _ = trained
     saved = json.loads((tmp_path / "results.json").read_text())

@@ -84,7 +84,34 @@ def test_a_damaged_weight_file_is_refused_by_name(saved, tmp_path, damage):
 def test_the_untouched_copy_loads_and_predicts_the_same(saved, tmp_path):
     path = copy_of(saved, tmp_path)
     info = json.loads((path / "artifact.json").read_text())
-    assert set(info["sha256"]) == {"model.pt", "pipeline.json"}
+    assert set(info["sha256"]) == {"model.pt", "pipeline.json", "fields"}
+    np.testing.assert_array_equal(Artifact.load(path).predict_proba(saved[2]), saved[1])
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda info: info.update(priors=[0.0, 0.0, 1.0]), "its fields .* differ from those saved"),
+        (lambda info: info.update(period=0.010), "its fields .* differ from those saved"),
+        (lambda info: info.pop("model"), r"no model: expected the fields \['model'"),
+    ],
+)
+def test_an_edited_artifact_json_is_refused(saved, tmp_path, edit, message):
+    # the files' checksums did not cover artifact.json itself: edited priors loaded silently
+    path = copy_of(saved, tmp_path)
+    info = json.loads((path / "artifact.json").read_text())
+    edit(info)
+    (path / "artifact.json").write_text(json.dumps(info))
+    with pytest.raises(ArtifactError, match=rf"artifact\.json: {message}"):
+        Artifact.load(path)
+
+
+def test_an_artifact_of_format_2_still_loads(saved, tmp_path):
+    path = copy_of(saved, tmp_path)
+    info = json.loads((path / "artifact.json").read_text())
+    info["format_version"] = 2
+    del info["sha256"]["fields"]
+    (path / "artifact.json").write_text(json.dumps(info))
     np.testing.assert_array_equal(Artifact.load(path).predict_proba(saved[2]), saved[1])
 
 
@@ -131,3 +158,25 @@ def test_agents_evaluate_says_one_line_naming_the_file(saved, tmp_path, damage):
     assert "Traceback" not in output and "Aborted" not in output
     lines = [line for line in output.splitlines() if line.strip()]
     assert len(lines) == 1 and str(path / "model.pt") in " ".join(output.split()), output
+
+
+def test_agents_evaluate_refuses_a_classifier_before_it_replaces_an_earlier_run(saved, tmp_path):
+    # the artifact reads rotz, which the evaluation's environment does not observe: that was
+    # found after the earlier run had been deleted; so was an --rl folder that is no agent
+    from agents.common.run_folder import start_run
+
+    earlier = start_run(tmp_path / "out", "agents evaluate", {}, progress=lambda _: None)
+    (earlier / "results.json").write_text("{}")
+    for extra, message in (([], "the classifier needs channels"),
+                           (["--rl", str(tmp_path / "nowhere")], "no rl.json")):  # fmt: skip
+        classifier = saved[0] if not extra else tmp_path / "ft"
+        if extra and not classifier.exists():  # an artifact of the F/T channels alone
+            art, _ = small_artifact("cnn", epochs=1, channels="ft")
+            art.save(classifier)
+        result = subprocess.run(
+            [COMMAND, "agents", "evaluate", "--classifier", classifier, "--out", earlier, *extra],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        output = result.stdout + result.stderr
+        assert result.returncode == 2 and message in output, output
+        assert "replacing" not in output and (earlier / "results.json").is_file(), output

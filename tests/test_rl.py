@@ -86,6 +86,9 @@ def test_a_saved_config_round_trips_with_every_value_resolved(tmp_path):
         rl.RLConfig.load(tmp_path)
     with pytest.raises(FileNotFoundError, match="no rl.json"):
         rl.RLConfig.load(tmp_path / "nowhere")
+    path.write_text("[1, 2]")
+    with pytest.raises(ValueError, match=r"rl\.json: a JSON list; expected an object"):
+        rl.RLConfig.load(tmp_path)
 
 
 def test_ppo_on_belief_trains_saves_reloads_and_acts_identically(tmp_path):
@@ -106,6 +109,18 @@ def test_ppo_on_belief_trains_saves_reloads_and_acts_identically(tmp_path):
     assert [(r.verdict, r.decision_time) for r in first] == [
         (r.verdict, r.decision_time) for r in again
     ]
+    # a checkpoint loads its own weights, with the run's rl.json from the folder above
+    checkpoint = sorted((tmp_path / "a" / "checkpoints").glob("ppo_*_steps.zip"))[0]
+    early, early_cfg = rl.load(checkpoint)
+    assert early_cfg == cfg and early.num_timesteps < model.num_timesteps
+    assert any(not np.array_equal(p, q)
+               for p, q in zip(parameters(early), parameters(model), strict=True))  # fmt: skip
+    with pytest.raises(ValueError, match="an agent of CollarScrew-v0; expected one trained on "
+                                         "CollarScrewLine-v0"):  # fmt: skip
+        rl.load(tmp_path / "a", env_id="CollarScrewLine-v0")
+    (tmp_path / "a" / "model.zip").rename(tmp_path / "a" / "gone.zip")
+    with pytest.raises(FileNotFoundError, match=r"a/model\.zip: no such model file"):
+        rl.load(tmp_path / "a")
     # the same seed trains the same weights
     twin = rl.train(data, config(), tmp_path / "b", belief=Belief(LevelScorer), progress_bar=False)
     for p, q in zip(parameters(model), parameters(twin), strict=True):

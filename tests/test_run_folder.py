@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from agents.benchmark import run_benchmark
-from agents.common.run_folder import MARKER, start_run
+from agents.common.run_folder import MARKER, check_out, start_run
 from collar_gym.data import Dataset, write_dataset
 from tests.conftest import make_episode
 
@@ -67,6 +67,19 @@ def test_another_command_s_run_a_file_and_a_broken_marker_are_refused(tmp_path):
     (bench / MARKER).write_text("{not json")
     with pytest.raises(FileExistsError, match="unreadable run marker"):
         start_run(bench, "benchmark", {})
+    # below a file: named, not a NotADirectoryError from mkdir
+    with pytest.raises(FileExistsError, match=r"file is a file: .*file/sub/run cannot be made"):
+        start_run(tmp_path / "file" / "sub" / "run", "demo", {})
+
+
+def test_check_out_says_what_would_be_replaced_and_touches_nothing(tmp_path):
+    run = start_run(tmp_path / "rl", "agents train-rl", {})
+    (run / "model.zip").write_text("weights")
+    assert check_out(run, "agents train-rl").startswith("the agents train-rl run started ")
+    assert check_out(tmp_path / "new", "agents train-rl") is None
+    assert (run / "model.zip").is_file() and not (tmp_path / "new").exists()
+    with pytest.raises(FileExistsError, match="holds a 'agents train-rl' run"):
+        check_out(run, "demo")
 
 
 def test_the_benchmark_run_twice_into_one_folder_keeps_only_the_second(tmp_path):

@@ -34,6 +34,11 @@ def _load_classifier(path: Path):
         raise FileNotFoundError(
             f"{path}: no classifier artifact (save one with classifiers.artifacts or run the demo)"
         )
+    if not path.is_dir():
+        raise NotADirectoryError(
+            f"{path} is a file: expected a classifier artifact folder (artifact.json, model.pt, "
+            "pipeline.json)"
+        )
     return Artifact.load(path)
 
 
@@ -54,7 +59,7 @@ def train_rl_command(
     n_envs: Annotated[int, typer.Option(min=1, help="Vectorised environments.")] = 4,
     seed: Annotated[int, seed_option("Seed of SB3, the environments and the weights.")] = 0,
     checkpoint_freq: Annotated[
-        int, typer.Option(min=1, help="Environment steps between checkpoints.")
+        int, typer.Option(min=0, help="Environment steps between checkpoints (0: none).")
     ] = 10_000,
 ) -> None:
     """Train an RL early-stopping agent on the validation part of the training split.
@@ -63,7 +68,7 @@ def train_rl_command(
     the same validation episodes); the window agent reads the environment's raw window.
     """
     from agents import rl
-    from agents.common.run_folder import start_run
+    from agents.common.run_folder import check_out, start_run
     from agents.experiment import scorer_factory
     from agents.validation import (
         STRIDE,
@@ -78,18 +83,22 @@ def train_rl_command(
         algo=algo, observation=observation, total_timesteps=timesteps, n_envs=n_envs, seed=seed,
         stride=STRIDE, window=WINDOW, checkpoint_freq=checkpoint_freq,
     )  # fmt: skip
+    if observation == "belief" and classifier is None:
+        raise ValueError("--observation belief needs --classifier (an artifact folder)")
+    if observation != "belief" and classifier is not None:
+        raise ValueError(f"--observation {observation} reads no classifier: leave out --classifier")
+    factory = scorer_factory(_load_classifier(classifier)) if classifier is not None else None
+    check_out(out, "agents train-rl")  # before the minutes the belief's calibration takes
     dataset = resolve_dataset(data)
     _, validation = split_validation(dataset.split("train"))
     belief = None
-    if observation == "belief":
-        if classifier is None:
-            raise ValueError("--observation belief needs --classifier (an artifact folder)")
+    if factory is not None:
         env = make_eval_env(dataset, "train")
-        belief, _, _ = calibrated_belief(
-            scorer_factory(_load_classifier(classifier)), env, validation, progress=_say
-        )
+        belief, _, _ = calibrated_belief(factory, env, validation, progress=_say)
         env.close()
-    settings = dict(classifier=classifier, data=describe_source(data), config=asdict(config))
+    settings = dict(
+        classifier=classifier, data=describe_source(data), config=asdict(config.resolved())
+    )
     out = start_run(out, "agents train-rl", settings, _say)
     _say(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
@@ -112,12 +121,16 @@ def evaluate_command(
     ),
 ) -> None:
     """Fit the policies on validation and evaluate them all on the test split (and fresh simulations)."""
+    from agents import rl
     from agents.common.run_folder import start_run
     from agents.demo import fresh_simulated_set
-    from agents.experiment import evaluate
+    from agents.experiment import evaluate, scorer_factory
     from collar_gym.sources import describe_source, resolve_dataset
 
     artifact = _load_classifier(classifier)
+    scorer_factory(artifact)  # the channels it needs, checked before anything is replaced
+    if rl_model is not None:
+        rl.load(rl_model, env_id="CollarScrew-v0")
     dataset = resolve_dataset(data)
     source = describe_source(data)
     settings = dict(classifier=classifier, data=source, rl=rl_model, sim_episodes=sim_episodes)
@@ -126,7 +139,7 @@ def evaluate_command(
     meta = {
         "data": source,
         "classifier": str(classifier),
-        "rl": str(rl_model),
+        "rl": None if rl_model is None else str(rl_model),
     }
     evaluate(artifact, dataset, out, rl_model, simulated, progress=_say, meta=meta)
 

@@ -15,7 +15,7 @@ has one (``end()``: :class:`classifiers.streaming.StreamingScorer`'s end head).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -70,10 +70,25 @@ class Belief:
         bias: np.ndarray | None = None,
     ) -> None:
         self.scorer_factory = scorer_factory
+        #: The stream's columns the scorer reads, in order, where its factory says (else None).
+        self.channels: tuple[str, ...] | None = getattr(scorer_factory, "channels", None)
         self.temperature = float(temperature)
         self.bias = None if bias is None else np.asarray(bias, dtype=np.float64)
         self._cache: dict[bytes, tuple[np.ndarray, bool]] = {}
         self._ends: dict[bytes, tuple[np.ndarray | None]] = {}  # final(), by the same key
+
+    def check_channels(self, channels: Sequence[str]) -> None:
+        """Refuse a stream whose columns are not those the scorer reads, in its order.
+
+        :param channels: the environment's channels, in observation order.
+        :raises ValueError: naming both orders (a reordered stream gives wrong beliefs).
+        """
+        if self.channels is not None and tuple(channels) != self.channels:
+            raise ValueError(
+                f"the belief reads the channels {list(self.channels)} in that order; the "
+                f"environment observes {list(channels)}: build the scorer with the "
+                "environment's channels (agents.experiment.scorer_factory(artifact, channels))"
+            )
 
     def raw(self, state: StreamState) -> np.ndarray:
         """The scorer's probabilities (uncalibrated) of the stream in ``state``.

@@ -51,6 +51,9 @@ class VerdictPolicy(ABC):
         """Act on ``env`` from now on (its normalisation, its episodes)."""
         self.env = env
         self.spec = StreamSpec.from_env(env) if self.needs_stream else None
+        belief = getattr(self, "belief", None)
+        if self.spec is not None and belief is not None:
+            belief.check_channels(self.spec.channels)
         return self
 
     def predict(

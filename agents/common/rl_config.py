@@ -240,10 +240,15 @@ class RLConfig:
         except json.JSONDecodeError as error:
             raise ValueError(f"{path}: not JSON ({error})") from None
         known = {f.name for f in fields(cls)}
-        if not isinstance(values, dict) or set(values) - known:
-            unknown = sorted(set(values) - known) if isinstance(values, dict) else values
+        if not isinstance(values, dict):
             raise ValueError(
-                f"{path}: unknown fields {unknown}; expected an object with fields of {sorted(known)}"
+                f"{path}: a JSON {type(values).__name__}; expected an object with fields of "
+                f"{sorted(known)}"
+            )
+        if set(values) - known:
+            raise ValueError(
+                f"{path}: unknown fields {sorted(set(values) - known)}; expected an object with "
+                f"fields of {sorted(known)}"
             )
         try:
             return cls(**values)
@@ -337,12 +342,28 @@ def learn(
     return model
 
 
-def load(path: str | Path) -> tuple[BaseAlgorithm, RLConfig]:
+def load(path: str | Path, env_id: str | None = None) -> tuple[BaseAlgorithm, RLConfig]:
     """A run saved by :func:`learn`: its model and config.
 
-    :param path: the run's folder (or its ``model.zip``).
+    :param path: the run's folder (its ``model.zip``), or a model file of the run: its
+        ``model.zip``, ``last_model.zip`` or a checkpoint in ``checkpoints/`` (the config is
+        the run's ``rl.json``).
+    :param env_id: the environment the caller plays the agent on (None: any).
+    :raises FileNotFoundError: naming the model file or ``rl.json`` that is missing.
+    :raises ValueError: when the agent was trained on another environment than ``env_id``.
     """
     path = Path(path)
-    folder = path.parent if path.suffix == ".zip" else path
+    model_file = path if path.suffix == ".zip" else path / "model.zip"
+    folder = model_file.parent
+    if folder.name == "checkpoints" and not (folder / CONFIG_FILE).is_file():
+        folder = folder.parent
     config = RLConfig.load(folder)
-    return algorithm_class(config.algo).load(folder / "model.zip", device="cpu"), config
+    if env_id is not None and config.env_id != env_id:
+        raise ValueError(
+            f"{folder / CONFIG_FILE}: an agent of {config.env_id}; expected one trained on "
+            f"{env_id} (agents train-rl trains CollarScrew-v0, the benchmark's rl/ folders "
+            "CollarScrewLine-v0)"
+        )
+    if not model_file.is_file():
+        raise FileNotFoundError(f"{model_file}: no such model file (learn() writes model.zip)")
+    return algorithm_class(config.algo).load(model_file, device="cpu"), config

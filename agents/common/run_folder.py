@@ -52,6 +52,35 @@ def _earlier_run(out: Path, command: str) -> str | None:
     return None
 
 
+def check_out(out: str | Path, command: str) -> str | None:
+    """Whether ``out`` may take a new run of ``command``, touching nothing.
+
+    :param out: the output folder.
+    :param command: the command's name, as the marker records it (a key of :data:`LEGACY`).
+    :return: the earlier run a new one would replace (None: nothing to replace).
+    :raises FileExistsError: ``out``, or a folder above it, is a file; ``out`` holds another
+        command's run, or is a folder that is not empty and holds no run of ``command`` (the
+        error names what it holds).
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"{out} is a file: the output of '{command}' is a folder")
+    above = next((p for p in out.parents if p.exists()), None)
+    if above is not None and not above.is_dir():
+        raise FileExistsError(f"{above} is a file: {out} cannot be made a folder below it")
+    if not (out.is_dir() and any(out.iterdir())):
+        return None
+    earlier = _earlier_run(out, command)
+    if earlier is None:
+        names = sorted(p.name for p in out.iterdir())
+        shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+        raise FileExistsError(
+            f"{out} is not empty ({shown}) and holds no '{command}' run: choose an empty "
+            "or new folder"
+        )
+    return earlier
+
+
 def start_run(
     out: str | Path,
     command: str,
@@ -65,21 +94,11 @@ def start_run(
     :param settings: the run's arguments, saved in the marker (JSON: others as text).
     :param progress: receives the line that says an earlier run is replaced.
     :return: ``out`` as a ``Path``.
-    :raises FileExistsError: ``out`` is a file, holds another command's run, or is a
-        folder that is not empty and holds no run of ``command`` (the error names what it holds).
+    :raises FileExistsError: as :func:`check_out`.
     """
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"{out} is a file: the output of '{command}' is a folder")
-    if out.is_dir() and any(out.iterdir()):
-        earlier = _earlier_run(out, command)
-        if earlier is None:
-            names = sorted(p.name for p in out.iterdir())
-            shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
-            raise FileExistsError(
-                f"{out} is not empty ({shown}) and holds no '{command}' run: choose an empty "
-                "or new folder"
-            )
+    earlier = check_out(out, command)
+    if earlier is not None:
         progress(f"{out}: replacing {earlier}")
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)

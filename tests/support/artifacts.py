@@ -41,11 +41,11 @@ def contact_dataset(
 
 
 def small_artifact(
-    model: str = "cnn", epochs: int = 3, sync: bool = True, **kwargs
+    model: str = "cnn", epochs: int = 3, sync: bool = True, channels: str = "ft+rot", **kwargs
 ) -> tuple[Artifact, Dataset]:
     """A classifier trained on :func:`contact_dataset` behind a 96-sample, 16-segment pipeline."""
     data = contact_dataset()
-    pipe = Pipeline(channels="ft+rot", sync=sync, length=96, segments=16, clean=False)
+    pipe = Pipeline(channels=channels, sync=sync, length=96, segments=16, clean=False)
     clf = TimeSeriesClassifier(
         model, epochs=epochs, prefix_augmentation=0.5, seed=0, device="cpu", **kwargs
     )

@@ -104,6 +104,8 @@ def evaluate(
     agents_rl = []
     if rl_dir is not None:
         model, config = rl.load(rl_dir, env_id="CollarScrew-v0")
+        if config.observation == "belief":
+            rl.check_classifier(rl_dir, artifact)
         if config.stride != STRIDE:
             progress(
                 f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}"

@@ -28,8 +28,10 @@ deterministic for a seed (same machine, same threads).
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import gymnasium as gym
 import numpy as np
@@ -45,6 +47,9 @@ from agents.common.rl_config import RLConfig, learn, load
 from agents.common.stream import StreamSpec, StreamState
 from agents.common.wrappers import ReplaySubset
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
+
+if TYPE_CHECKING:
+    from classifiers.artifacts import Artifact
 from collar_gym.data import Dataset
 
 __all__ = [
@@ -193,6 +198,49 @@ def train(
     model = learn(config, env, out, progress_bar)
     env.close()
     return model
+
+
+#: The classifier a belief agent was trained on, beside its ``rl.json``.
+CLASSIFIER_FILE = "classifier.json"
+
+
+def record_classifier(folder: str | Path, artifact: Artifact, path: str | Path | None) -> None:
+    """Write which classifier a belief agent in ``folder`` learned on (its fingerprint).
+
+    :param folder: the agent's run folder.
+    :param artifact: the classifier whose belief the agent observed.
+    :param path: where the artifact was read from, for the message (None: not saved).
+    """
+    record = {"fingerprint": artifact.fingerprint(), "path": None if path is None else str(path)}
+    (Path(folder) / CLASSIFIER_FILE).write_text(json.dumps(record, indent=2) + "\n")
+
+
+def check_classifier(folder: str | Path, artifact: Artifact) -> None:
+    """Refuse to play a belief agent on another classifier's belief than it learned on.
+
+    :param folder: the agent's run folder (or a model file in it).
+    :param artifact: the classifier the agent would be played with.
+    :raises ValueError: when ``folder`` records another classifier (runs saved before the
+        record pass unchecked).
+    """
+    folder = Path(folder)
+    folder = folder.parent if folder.suffix == ".zip" else folder
+    if folder.name == "checkpoints":
+        folder = folder.parent
+    path = folder / CLASSIFIER_FILE
+    if not path.is_file():
+        return
+    try:
+        record = json.loads(path.read_text())
+        fingerprint = record["fingerprint"]
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{path}: not a record of a classifier ({error!r})") from None
+    if fingerprint != artifact.fingerprint():
+        raise ValueError(
+            f"{path}: the agent learned on the belief of another classifier "
+            f"({record.get('path') or 'not saved'}); play it with that one, or train an agent "
+            "on this classifier (agents train-rl)"
+        )
 
 
 class RLPolicy(VerdictPolicy):

@@ -214,6 +214,18 @@ class Artifact:
         """The most probable class code of each episode."""
         return self.predict_proba(data).argmax(axis=1)
 
+    def fingerprint(self) -> str:
+        """SHA-256 of what the artifact computes: its weights, its pre-processing, its period
+        and priors (the same for a saved artifact and the one loaded from it)."""
+        h = hashlib.sha256()
+        for name, tensor in self.classifier.model_.state_dict().items():
+            h.update(name.encode())
+            h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        fixed = {"pipeline": self.pipeline.to_dict(), "period": self.period,
+                 "priors": np.asarray(self.priors).tolist(), "channels": list(self.channels)}  # fmt: skip
+        h.update(json.dumps(fixed, sort_keys=True, default=str).encode())
+        return h.hexdigest()
+
     # -- persistence -------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
         """Write the artifact folder (created if needed); returns its path."""

@@ -20,7 +20,7 @@ from agents.policies import WaitingCost
 from agents.report import _conclusion_text, conclusion, write_report
 from agents.traces import record_traces
 from agents.validation import STRIDE, WINDOW, calibrated_belief, make_eval_env, split_validation
-from classifiers.artifacts import train_artifact
+from classifiers.artifacts import Artifact, train_artifact
 from classifiers.estimator import TimeSeriesClassifier
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import SAMPLE_PERIOD, Dataset
@@ -206,6 +206,27 @@ def test_a_belief_refuses_an_environment_of_another_channel_order(trained):
     ThresholdPolicy(belief, 0.5, 1, env=make_eval_env(dataset, "test"))  # the default order
     same = Belief(scorer_factory(artifact, order))
     ThresholdPolicy(same, 0.5, 1, env=reordered)  # a scorer built for it
+
+
+def test_a_belief_agent_is_played_only_on_the_classifier_it_learned_on(trained, tmp_path):
+    dataset, artifact, rl_dir, *_ = trained
+    rl.record_classifier(rl_dir, artifact, "classifier")
+    rl.check_classifier(rl_dir / "model.zip", artifact)  # its own: accepted
+    other, _ = _another_artifact(dataset)
+    assert other.fingerprint() != artifact.fingerprint()
+    with pytest.raises(ValueError, match="learned on the belief of another classifier"):
+        rl.check_classifier(rl_dir, other)
+    with pytest.raises(ValueError, match="learned on the belief of another classifier"):
+        evaluate(other, dataset, tmp_path / "eval", rl_dir, progress=lambda _: None)
+    saved = other.save(tmp_path / "same")
+    assert Artifact.load(saved).fingerprint() == other.fingerprint()  # saving keeps it
+
+
+def _another_artifact(dataset):
+    train, _ = dataset.train_test_split()
+    fit, _ = split_validation(train)
+    clf = TimeSeriesClassifier("mlp", params={"n_units": 8}, epochs=1, seed=1, device="cpu")
+    return train_artifact(fit, clf, Pipeline(length=200, segments=20, clean=False)), fit
 
 
 def test_evaluate_writes_results_figures_and_report(trained):

@@ -87,7 +87,8 @@ def train_rl_command(
         raise ValueError("--observation belief needs --classifier (an artifact folder)")
     if observation != "belief" and classifier is not None:
         raise ValueError(f"--observation {observation} reads no classifier: leave out --classifier")
-    factory = scorer_factory(_load_classifier(classifier)) if classifier is not None else None
+    artifact = _load_classifier(classifier) if classifier is not None else None
+    factory = scorer_factory(artifact) if artifact is not None else None
     check_out(out, "agents train-rl")  # before the minutes the belief's calibration takes
     dataset = resolve_dataset(data)
     _, validation = split_validation(dataset.split("train"))
@@ -104,6 +105,8 @@ def train_rl_command(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
     )
     rl.train(dataset, config, out, belief=belief, episodes=validation.ids)
+    if artifact is not None:
+        rl.record_classifier(out, artifact, classifier)
     _say(
         f"saved {out / 'model.zip'}; TensorBoard logs in {out / 'tensorboard'}; checkpoints in {out / 'checkpoints'}"
     )
@@ -130,7 +133,8 @@ def evaluate_command(
     artifact = _load_classifier(classifier)
     scorer_factory(artifact)  # the channels it needs, checked before anything is replaced
     if rl_model is not None:
-        rl.load(rl_model, env_id="CollarScrew-v0")
+        if rl.load(rl_model, env_id="CollarScrew-v0")[1].observation == "belief":
+            rl.check_classifier(rl_model, artifact)
     dataset = resolve_dataset(data)
     source = describe_source(data)
     settings = dict(classifier=classifier, data=source, rl=rl_model, sim_episodes=sim_episodes)

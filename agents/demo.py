@@ -102,7 +102,7 @@ def train_classifier(
     if epochs is not None:
         settings["epochs"] = epochs
     progress(
-        f"classifier: {settings['model']} ({settings.get('treatment', 'original')}) {settings['params']} "
+        f"classifier: {settings['model']} (class weights {settings.get('class_weight') or 'none'}) {settings['params']} "
         f"for at most {settings['epochs']} epochs on {len(fit)} episodes"
     )
     clf = TimeSeriesClassifier(**settings, seed=seed, device="cpu")

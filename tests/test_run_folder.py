@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from agents.benchmark import run_benchmark
-from agents.common.run_folder import MARKER, check_out, start_run
+from agents.common.run_folder import MARKER, check_out, refuse_inside_run, start_run
 from collar_gym.data import Dataset, write_dataset
 from tests.conftest import make_episode
 
@@ -80,6 +80,21 @@ def test_check_out_says_what_would_be_replaced_and_touches_nothing(tmp_path):
     assert (run / "model.zip").is_file() and not (tmp_path / "new").exists()
     with pytest.raises(FileExistsError, match="holds a 'agents train-rl' run"):
         check_out(run, "demo")
+    # the demo's own agent folder is part of the demo's run, not a train-rl run to replace
+    demo = start_run(tmp_path / "demo", "demo", {})
+    (demo / "rl").mkdir()
+    for name in ("rl.json", "model.zip"):
+        (demo / "rl" / name).write_text("{}")
+    with pytest.raises(FileExistsError, match=r"demo/rl lies inside the run in .*demo"):
+        refuse_inside_run(demo / "rl")
+    refuse_inside_run(tmp_path / "elsewhere")
+    assert (demo / "rl" / "model.zip").is_file()
+    result = subprocess.run(
+        [str(COMMAND), "agents", "train-rl", "--observation", "window", "--out", str(demo / "rl")],
+        capture_output=True, text=True, env={"COLLAR_GYM_CACHE": str(tmp_path / "cache")},
+    )  # fmt: skip
+    assert result.returncode == 2 and "lies inside the run in" in result.stderr, result.stderr
+    assert (demo / "rl" / "model.zip").read_text() == "{}"
 
 
 def test_the_benchmark_run_twice_into_one_folder_keeps_only_the_second(tmp_path):

@@ -68,7 +68,7 @@ def train_rl_command(
     the same validation episodes); the window agent reads the environment's raw window.
     """
     from agents import rl
-    from agents.common.run_folder import check_out, start_run
+    from agents.common.run_folder import check_out, refuse_inside_run, start_run
     from agents.experiment import scorer_factory
     from agents.validation import (
         STRIDE,
@@ -89,6 +89,7 @@ def train_rl_command(
         raise ValueError(f"--observation {observation} reads no classifier: leave out --classifier")
     artifact = _load_classifier(classifier) if classifier is not None else None
     factory = scorer_factory(artifact) if artifact is not None else None
+    refuse_inside_run(out)
     check_out(out, "agents train-rl")  # before the minutes the belief's calibration takes
     dataset = resolve_dataset(data)
     _, validation = split_validation(dataset.split("train"))
@@ -125,11 +126,12 @@ def evaluate_command(
 ) -> None:
     """Fit the policies on validation and evaluate them all on the test split (and fresh simulations)."""
     from agents import rl
-    from agents.common.run_folder import start_run
+    from agents.common.run_folder import refuse_inside_run, start_run
     from agents.demo import fresh_simulated_set
     from agents.experiment import evaluate, scorer_factory
     from collar_gym.sources import describe_source, resolve_dataset
 
+    refuse_inside_run(out)
     artifact = _load_classifier(classifier)
     scorer_factory(artifact)  # the channels it needs, checked before anything is replaced
     if rl_model is not None:
@@ -172,8 +174,10 @@ def demo_command(
     ] = True,
 ) -> None:
     """The whole task: data, a classifier, every policy, an RL agent, evaluation and report."""
+    from agents.common.run_folder import refuse_inside_run
     from agents.demo import PIN_LEVEL_PROFILE, run_demo
 
+    refuse_inside_run(out)
     run_demo(
         out, data, rl_timesteps, sim_episodes, epochs, seed, progress=_say,
         pin_level=PIN_LEVEL_PROFILE if pin_level else None,
@@ -216,7 +220,9 @@ def benchmark_command(
 ) -> None:
     """The fixed early-decision protocol: every policy on the test split and a fresh simulated set."""
     from agents.benchmark import run_benchmark
+    from agents.common.run_folder import refuse_inside_run
 
+    refuse_inside_run(out)
     overrides: dict = {"rl": False, "new_user": False} if no_rl else {}
     if fresh_episodes is not None:
         overrides["fresh_episodes"] = fresh_episodes

@@ -81,6 +81,22 @@ def check_out(out: str | Path, command: str) -> str | None:
     return earlier
 
 
+def refuse_inside_run(out: str | Path) -> None:
+    """Refuse an output folder inside another run's folder (the demo's ``rl/``): a command
+    run there would replace a part of that run and leave its report describing files that
+    are gone. The commands call it for the user's ``--out``; a run may nest its own (the
+    demo's ``pin_level/`` benchmark).
+
+    :raises FileExistsError: naming the enclosing run's marker.
+    """
+    out = Path(out).absolute()
+    owner = next((p for p in out.parents if (p / MARKER).is_file()), None)
+    if owner is not None:
+        raise FileExistsError(
+            f"{out} lies inside the run in {owner} ({owner / MARKER}): choose a folder outside it"
+        )
+
+
 def start_run(
     out: str | Path,
     command: str,

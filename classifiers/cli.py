@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from collar_gym.cli.console import console
+from collar_gym.cli.console import console, print_error
 from collar_gym.cli.options import DataOption, EpochsOption, out_option, seed_option
 
 
@@ -123,7 +123,7 @@ def study_command(
         int,
         typer.Option(
             min=1,
-            help="Seconds between heartbeats on RDB storages; a trial silent for 3x as long is "
+            help="Seconds between heartbeats on database storages (not SQLite); a trial silent for 3x as long is "
             "failed and retried.",
         ),
     ] = 60,
@@ -146,11 +146,46 @@ def study_command(
     same command on several machines against one PostgreSQL database shares the work
     (README: "Many workers, many machines").
     """
+    options = dict(locals())
+    # imported here: they import torch and Optuna, which other commands need not wait for
+    from classifiers.storage import shown_url
+    from classifiers.workers import WorkersFailed
+
+    try:
+        _study(**options)
+    except KeyboardInterrupt:  # Ctrl-C: one line, not Optuna's and torch's tracebacks
+        shown = shown_url(storage) if storage else f"sqlite:///{out / 'optuna.db'}"
+        print_error(
+            f"interrupted: the finished trials are kept in {shown} and the running ones were "
+            "failed; rerun the same command to resume (they run again, the rest are kept)",
+            prefix="",
+        )
+        raise typer.Exit(130) from None
+    except ValueError as err:
+        print_error(str(err))
+        raise typer.Exit(2) from None
+    except WorkersFailed as err:
+        print_error(str(err))
+        raise typer.Exit(1) from None
+
+
+def _study(
+    profile: str, models: str | None, treatments: str | None, inputs: str | None,
+    trials: int | None, folds: int | None, epochs: int | None, sync: bool | None,
+    length: str | None, segments: int | None, clean: bool | None, data: Path | None,
+    storage: str | None, out: Path, objective: str | None, seed: int | None,
+    max_params: int | None, workers: int, device: str, search_only: bool, report_only: bool,
+    heartbeat: int, estimate: bool, machines: int,
+) -> None:  # fmt: skip
+    """:func:`study_command`'s work, its options as they came.
+
+    :raises ValueError: for a bad option, storage or data, in one line.
+    """
     import optuna
     import torch
 
     from classifiers.placement import worker_device
-    from classifiers.storage import Heartbeat
+    from classifiers.storage import Heartbeat, open_storage
     from classifiers.study import parse_list, profile_config, run_study
     from classifiers.workers import check_parallel_storage
     from collar_gym.sources import describe_source, resolve_dataset
@@ -179,6 +214,12 @@ def study_command(
         config = replace(config, max_params=None)
     if search_only and report_only:
         raise typer.BadParameter("--search-only and --report-only exclude each other")
+    if not estimate:  # refuse a storage or a device that cannot work before the data load
+        check_parallel_storage(storage, workers)
+        for i in range(workers):
+            worker_device(device, i, torch.cuda.device_count())
+        if storage is not None:
+            open_storage(storage, out)
     optuna.logging.set_verbosity(optuna.logging.WARNING)  # our own line per trial instead
     dataset = resolve_dataset(data)
     source = describe_source(data)
@@ -197,20 +238,11 @@ def study_command(
             dataset, config, max_workers=workers, machines=machines, device=device, say=say
         )
         return
-    try:  # refuse a storage or a device that cannot work before anything starts
-        check_parallel_storage(storage, workers)
-        for i in range(workers):
-            worker_device(device, i, torch.cuda.device_count())
-        if report_only:
-            run_study(dataset, config, out, storage, say, meta, device=device, search=False)
-            return
-    except ValueError as err:
-        console.print(f"[red]error:[/red] {err}", highlight=False)
-        raise typer.Exit(2) from None
     run_study(
         dataset, config, out, storage, progress=say, meta=meta, workers=workers,
         device=device, heartbeat=Heartbeat(heartbeat, 3 * heartbeat),
-        source="default" if data is None else str(data), report=not search_only,
+        source="default" if data is None else str(data), search=not report_only,
+        report=not search_only,
     )  # fmt: skip
 
 

@@ -30,12 +30,19 @@ refuses to continue under others.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import hashlib
+import logging
 import os
+import signal
 import socket
+import sys
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -169,6 +176,109 @@ def worker_id(pid: int | None = None) -> str:
     return f"{socket.gethostname()}:{pid or os.getpid()}"
 
 
+#: System attribute of a running trial: the process running it (:func:`process_owner`).
+OWNER = "owner"
+
+
+def _process_start(pid: int) -> str | None:
+    """When process ``pid`` started (clock ticks since boot, from ``/proc``), so that a pid
+    reused by another process is not taken for the one that ran a trial; None where
+    ``/proc`` does not say (no such process, or no ``/proc``)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[19]  # field 22; the name in (...) may hold spaces
+
+
+def process_owner(pid: int | None = None) -> dict[str, Any]:
+    """The host, pid and start of a process (default: this one), recorded on the trials it runs."""
+    pid = pid or os.getpid()
+    return {"host": socket.gethostname(), "pid": pid, "start": _process_start(pid)}
+
+
+def owner_gone(owner: Any) -> bool:
+    """Whether the process that ``owner`` (from :func:`process_owner`) names has ended: only
+    a process of this host can be told (False for another host's, or no owner)."""
+    if not isinstance(owner, dict) or owner.get("host") != socket.gethostname():
+        return False
+    pid = int(owner["pid"])
+    if owner.get("start") is not None and Path("/proc/self/stat").exists():
+        return _process_start(pid) != owner["start"]
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, another user's
+        return False
+    return False
+
+
+class NothingFits(ValueError):
+    """Every configuration drawn for a study was over the parameter budget."""
+
+
+class _QuietInterrupt(logging.Filter):
+    """Drops Optuna's warnings about a trial failed by Ctrl-C (its whole traceback, then its
+    value): the command says in one line what an interrupt kept."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.dropped: str | None = None
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt):
+            self.dropped = text.split(" failed", 1)[0] + " failed with value"
+            return False
+        if self.dropped and text.startswith(self.dropped):
+            self.dropped = None
+            return False
+        return True
+
+
+logging.getLogger("optuna.study._optimize").addFilter(_QuietInterrupt())
+
+
+@contextlib.contextmanager
+def _noticed_interrupts() -> Iterator[Callable[[], None]]:
+    """Ctrl-C that lands while a garbage collection runs a finaliser (SQLAlchemy's, torch's:
+    one runs after every trial) is printed as "Exception ignored" and lost, and the search
+    would go on. Here the SIGINT handler also records it, and the check this yields raises
+    it again (call it at each trial); the lost one is not printed. Only in the main thread
+    with Python's own handler in place (an ignored SIGINT stays ignored).
+
+    :return: the check, which raises :class:`KeyboardInterrupt` once one has arrived.
+    """
+    seen = threading.Event()
+
+    def check() -> None:
+        if seen.is_set():
+            raise KeyboardInterrupt
+
+    main = threading.current_thread() is threading.main_thread()
+    if not main or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield check
+        return
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        seen.set()
+        signal.default_int_handler(signum, frame)
+
+    def unraisable(hook: Any) -> None:
+        if not isinstance(hook.exc_value, KeyboardInterrupt):
+            previous(hook)
+
+    previous = sys.unraisablehook
+    signal.signal(signal.SIGINT, on_sigint)
+    sys.unraisablehook = unraisable
+    try:
+        yield check
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        sys.unraisablehook = previous
+
+
 def model_input_shape(
     inputs: str, preprocessing: dict[str, Any], channels: Sequence[str]
 ) -> tuple[int, int] | None:
@@ -234,6 +344,8 @@ def search(
     :param estimator_cls: the estimator class.
     :param device: where the estimators train (``auto``, ``cpu``, ``cuda``, ``cuda:1``...).
     :return: the study (it may still lack trials that other workers are running).
+    :raises NothingFits: when every one of the 50 x ``n_trials`` configurations drawn was
+        over ``settings.max_params``.
     """
     metric, direction = OBJECTIVES[settings.objective]
     name = study_name(model, treatment, inputs, settings.objective)
@@ -246,8 +358,10 @@ def search(
     )
     _check_settings(study, recorded_settings(model, treatment, inputs, settings, train))
     shape = model_input_shape(inputs, settings.preprocessing, train.channels)
+    oversized: list[int] = []  # parameters of this call's draws over the budget
 
     def objective(trial: optuna.Trial) -> float:
+        interrupted()
         trials = study.get_trials(deepcopy=False)
         try:
             slot = claim_slot(trials, trial.number, n_trials, trial.user_attrs.get(SLOT))
@@ -256,6 +370,8 @@ def search(
             raise optuna.TrialPruned(str(why)) from None
         trial.set_user_attr(SLOT, slot)
         trial.set_user_attr("worker", worker_id())
+        # who runs it: a later run on this host fails it if this process dies mid-trial
+        storage.set_trial_system_attr(trial._trial_id, OWNER, process_owner())
         # the draw depends on the slot only (:mod:`classifiers.slots`)
         study.sampler = slot_sampler(
             settings.seed, slot, attempt(trials, trial.number, slot), default_params(model)
@@ -265,6 +381,7 @@ def search(
         trial.set_user_attr("params", params)
         size = over_budget(model, params, shape, settings.max_params)
         if size is not None:
+            oversized.append(size)
             trial.set_user_attr("over_budget", True)
             raise optuna.TrialPruned(f"{size} parameters, over the budget of {settings.max_params}")
         spec = RunSpec(
@@ -297,21 +414,29 @@ def search(
         return float(np.mean(scores))
 
     def report(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-        if progress is not None and not any(trial.user_attrs.get(k) for k in UNCOUNTED):
-            progress(_progress_line(study, trial))
+        interrupted()
+        if not any(trial.user_attrs.get(k) for k in UNCOUNTED):
+            # a collection takes a sizeable part of a second with torch loaded: only after a
+            # trial that trained (Optuna's gc_after_trial would run it after every draw)
+            gc.collect()
+            if progress is not None:
+                progress(_progress_line(study, trial))
         if not slot_state(study.get_trials(deepcopy=False), n_trials).startable:
             study.stop()  # full, or the last slots are held by trials running elsewhere
 
     state = slot_state(study.get_trials(deepcopy=False), n_trials)
     if state.startable:
         started = time.perf_counter()
-        study.optimize(
-            objective,
-            # over-budget draws cost no training; the bound only ends a budget nothing fits
-            n_trials=None if settings.max_params is None else 50 * n_trials,
-            callbacks=[report],
-            gc_after_trial=True,
-        )
+        # over-budget draws cost no training; the bound only ends a budget nothing fits
+        bound = None if settings.max_params is None else 50 * n_trials
+        with _noticed_interrupts() as interrupted:
+            study.optimize(objective, n_trials=bound, callbacks=[report])
+        if bound is not None and len(oversized) >= bound:
+            raise NothingFits(
+                f"no configuration of {model} fits within --max-params {settings.max_params}: "
+                f"{len(oversized)} draws from its search space were all over it (the smallest "
+                f"has {min(oversized)} parameters); raise --max-params, or pass 0 for no budget"
+            )
         if progress is not None:
             progress(
                 f"[{name}] {n_finished(study)} finished trials, {time.perf_counter() - started:.1f}s"

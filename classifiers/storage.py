@@ -3,7 +3,8 @@
 ``storage=None`` keeps the studies in ``<out>/optuna.db`` (SQLite). Any Optuna storage URL
 works as well: ``sqlite:///path.db``, ``postgresql://user:pw@host/db``,
 ``mysql+pymysql://user:pw@host/db`` (with the database's driver installed) for RDB storage
-with heartbeats (:class:`Heartbeat`), so a trial of a killed worker is failed and retried;
+with heartbeats (:class:`Heartbeat`; not SQLite, which one process uses at a time), so a
+trial of a killed worker is failed and retried;
 or ``journal:PATH`` for an append-only journal file (:class:`optuna.storages.JournalStorage`),
 which several processes on one file system can share without a database server (no
 heartbeats there). Several processes or machines running the same command on one storage
@@ -17,6 +18,7 @@ empty pool in a forked child (SQLAlchemy's recipe for ``os.fork``).
 from __future__ import annotations
 
 import os
+import re
 import warnings
 import weakref
 from dataclasses import dataclass
@@ -31,6 +33,7 @@ from optuna.storages import (
     RetryHeartbeatStaleTrialCallback,
 )
 from optuna.storages.journal import JournalFileBackend
+from sqlalchemy.exc import NoSuchModuleError, SQLAlchemyError
 
 if TYPE_CHECKING:
     from sqlalchemy.engine import Engine
@@ -40,10 +43,29 @@ DEFAULT_DB = "optuna.db"
 
 JOURNAL_PREFIX = "journal:"
 
+#: What ``--storage`` takes, for the one-line error of a storage that cannot be opened.
+EXPECTED = (
+    "expected sqlite:///PATH, postgresql://USER[:PASSWORD]@HOST[:PORT]/DB (or another "
+    "SQLAlchemy database URL whose driver is installed), or journal:PATH"
+)
+
+
+def shown_url(storage: str) -> str:
+    """``storage`` as it may be printed or written to a report: a URL's password masked.
+
+    :param storage: a storage URL or ``journal:PATH``.
+    """
+    # greedy up to the last "@": a password may hold an unencoded "@"
+    return re.sub(r"^([A-Za-z][\w+.-]*://[^:/@]*):.*@", r"\1:***@", storage)
+
+
+def _refused(storage: str, reason: str) -> ValueError:
+    return ValueError(f"--storage {shown_url(storage)}: {reason}; {EXPECTED}")
+
 
 @dataclass(frozen=True)
 class Heartbeat:
-    """Heartbeats of RDB storages: how a dead worker's trial is found and retried.
+    """Heartbeats of database storages other than SQLite: how a dead worker's trial is found and retried.
 
     A running trial's worker records a beat every ``interval`` seconds; a trial without one
     for ``grace`` seconds is failed by the next worker that looks
@@ -69,7 +91,8 @@ def open_storage(
         (``sqlite:///``, ``postgresql://``, ``mysql://``...) or ``journal:PATH``.
     :param out: the output folder, for the default SQLite file.
     :param heartbeat: heartbeat settings of RDB storages.
-    :raises ValueError: for a string that is neither.
+    :raises ValueError: in one line, for a string that is neither or a storage that cannot
+        be opened (no such folder, unknown database kind, missing driver, no server).
     """
     if storage is None:
         Path(out).mkdir(parents=True, exist_ok=True)
@@ -77,28 +100,57 @@ def open_storage(
     if storage.startswith(JOURNAL_PREFIX):
         path = Path(storage[len(JOURNAL_PREFIX) :]).expanduser()
         if not path.name:
-            raise ValueError(f"storage {storage!r}: expected journal:PATH with a file path")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(str(path)))
+            raise _refused(storage, "no file path after journal:")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            return JournalStorage(JournalFileBackend(str(path)))
+        except OSError as err:
+            raise _refused(storage, f"cannot write {path}: {err.strerror or err}") from None
     if "://" not in storage:
-        raise ValueError(
-            f"storage {storage!r}: expected an Optuna storage URL (sqlite:///FILE, "
-            "postgresql://..., mysql://...) or journal:PATH"
-        )
+        raise _refused(storage, "neither a URL nor journal:PATH")
+    _check_sqlite_path(storage)
     # heartbeats let another run retry a trial whose worker died mid-trial (an
-    # "experimental" Optuna feature, stable in use: its warnings are silenced)
+    # "experimental" Optuna feature, stable in use: its warnings are silenced); SQLite has
+    # none: one process uses it, whose dead trials the next run fails at once
+    # (:func:`classifiers.workers.fail_orphaned_trials`)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExperimentalWarning)
-        rdb = RDBStorage(
-            storage,
-            heartbeat_interval=heartbeat.interval,
-            grace_period=heartbeat.grace,
-            heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
+        beats = {} if storage.startswith("sqlite") else {
+            "heartbeat_interval": heartbeat.interval, "grace_period": heartbeat.grace,
+            "heartbeat_stale_trial_callback": RetryHeartbeatStaleTrialCallback(
                 max_retry=heartbeat.max_retry
             ),
-        )
+        }  # fmt: skip
+        try:
+            rdb = RDBStorage(storage, **beats)
+        except (SQLAlchemyError, ImportError) as err:
+            raise _refused(storage, _reason(err)) from None
     _ENGINES.add(rdb.engine)
     return rdb
+
+
+def _check_sqlite_path(storage: str) -> None:
+    """Refuse a SQLite URL without a file (an in-memory database, lost at exit) or whose
+    folder does not exist, before SQLAlchemy's "unable to open database file"."""
+    if not storage.startswith("sqlite:"):
+        return
+    if not storage.startswith("sqlite:///"):
+        raise _refused(storage, "a SQLite file needs three slashes: sqlite:///FILE")
+    path = storage[len("sqlite:///") :].split("?")[0]
+    if not path or path == ":memory:":
+        raise _refused(storage, "no file: the studies would live in memory and be lost at exit")
+    folder = Path(path).expanduser().resolve().parent
+    if not folder.is_dir():
+        raise _refused(storage, f"the folder {folder} does not exist")
+
+
+def _reason(err: BaseException) -> str:
+    """The first line of what the database (driver) said, without SQLAlchemy's wrapping."""
+    if isinstance(err, NoSuchModuleError):
+        return f"unknown database kind ({err})"
+    orig = getattr(err, "orig", None)
+    text = str(orig if orig is not None else err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
 
 
 #: The database engines this process opened: a forked worker process must not use or close

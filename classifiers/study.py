@@ -62,7 +62,7 @@ from classifiers.search import (
     recorded_settings,
     refuse_other_settings,
 )
-from classifiers.storage import Heartbeat, open_storage
+from classifiers.storage import Heartbeat, open_storage, shown_url
 from classifiers.treatments import TREATMENTS
 from classifiers.workers import Source, WorkerJob, grid_studies, run_workers
 from collar_gym.data import CHANNEL_GROUPS, Dataset
@@ -113,6 +113,12 @@ class StudyConfig:
             unknown = [v for v in values if v not in known]
             if unknown:
                 raise ValueError(f"unknown {name} {unknown}: expected some of {list(known)}")
+            # a repeated run would be searched, retrained and t-tested against itself
+            repeated = sorted({v for v in values if values.count(v) > 1})
+            if repeated:
+                raise ValueError(
+                    f"{name} {repeated} given more than once in {list(values)}: name each once"
+                )
         if self.objective not in OBJECTIVES:
             raise ValueError(
                 f"unknown objective {self.objective!r}: expected one of {list(OBJECTIVES)}"
@@ -208,17 +214,20 @@ def run_study(
         hold its trials).
     :param report: False: search only (a later run with ``search=False`` collects the report).
     :return: the content of ``results.json`` (None when ``report`` is False).
-    :raises ValueError: when ``report`` is set and a study lacks trials (or does not exist);
-        when ``search`` and ``report`` are both False.
+    :raises ValueError: when ``storage`` cannot be opened; when a study of the grid in it
+        was run with other settings or data (searching or not); when ``report`` is set and a
+        study lacks trials (or does not exist); when ``search`` and ``report`` are both False.
     """
     if not (search or report):
         raise ValueError("run_study: search=False and report=False leave nothing to do")
     out = Path(out)
     started = time.perf_counter()
-    config, chosen = prepare(dataset, config, progress)
+    config, chosen = prepare(dataset, config, progress)  # before any file is written
+    store = open_storage(storage, out)  # a storage that cannot work, before any training
     out.mkdir(parents=True, exist_ok=True)
+    # a report of studies run with other settings or data would describe other runs
+    _refuse_held_studies(config, dataset, store)
     if search:
-        _refuse_held_studies(config, dataset, open_storage(storage, out))
         job = WorkerJob(
             dataset if source is None or workers == 1 else source, tuple(config.grid), config.trials,
             config.settings, storage, str(out), heartbeat or Heartbeat(), device,
@@ -227,7 +236,7 @@ def run_study(
     if not report:
         return None
     say = progress or (lambda _line: None)
-    studies = _held_studies(config, open_storage(storage, out))
+    studies = _held_studies(config, store)
     train, test = dataset.train_test_split()
     runs = [
         _retrain_best(study, entry, config, train, test, device, out, say)
@@ -241,7 +250,7 @@ def run_study(
         "episodes": f"{len(dataset)} {dataset.class_counts()}; train {len(train)}, test {len(test)}",
         "pre-processing used": chosen.describe(),
         **{k: v for k, v in asdict(config).items()},
-        "storage": storage or f"sqlite:///{(out / 'optuna.db').resolve()}",
+        "storage": shown_url(storage or f"sqlite:///{(out / 'optuna.db').resolve()}"),
         "wall time": f"{wall:.0f} s (this run; trials already in the storage are not re-run)",
     }
     written = write_report(runs, out, header)

@@ -37,7 +37,14 @@ from optuna.trial import TrialState
 
 from classifiers.placement import threads_per_worker, worker_device
 from classifiers.progress import progress_line
-from classifiers.search import SearchSettings, search, study_name, worker_id
+from classifiers.search import (
+    OWNER,
+    SearchSettings,
+    owner_gone,
+    search,
+    study_name,
+    worker_id,
+)
 from classifiers.slots import counted, slot_state
 from classifiers.storage import Heartbeat, open_storage
 from collar_gym.data import Dataset
@@ -221,9 +228,19 @@ def start_method(devices: Sequence[str], threads: int) -> str:
     return "fork" if one_thread_cpu and sys.platform.startswith("linux") else "spawn"
 
 
+class WorkersFailed(RuntimeError):
+    """Worker processes ended abnormally and left the grid incomplete."""
+
+
 def _child(job: WorkerJob, index: int, device: str, threads: int, results: Any) -> None:
     torch.set_num_threads(threads)
-    stats = work(job, index, device, lambda text: print(f"[w{index}] {text}", flush=True))
+    try:
+        stats = work(job, index, device, lambda text: print(f"[w{index}] {text}", flush=True))
+    except ValueError as err:  # a bad setting: the parent says it once, in one line
+        results.put({"index": index, "error": str(err)})
+        return
+    except KeyboardInterrupt:  # Ctrl-C reaches every worker: the parent says what was kept
+        sys.exit(130)
     results.put(asdict(stats))
 
 
@@ -245,22 +262,47 @@ def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[str]) 
 
     :return: the number of trials failed.
     """
-    n = 0
+    return len(_fail_running(job, storage, lambda t: t.user_attrs.get("worker") in dead))
+
+
+def fail_orphaned_trials(job: WorkerJob, storage: BaseStorage) -> list[str]:
+    """Fail, and queue again, the running trials whose process (recorded on the trial by
+    :func:`~classifiers.search.search`) ran on this host and is gone: a run killed before
+    it could fail them itself (``kill -9``, a power cut). Without this a journal or SQLite
+    storage, which have no heartbeat, would hold them running for ever.
+
+    :return: ``study#trial (host:pid)`` of each trial failed.
+    """
+    return [
+        f"{name}#{t.number} ({t.system_attrs[OWNER]['host']}:{t.system_attrs[OWNER]['pid']})"
+        for name, t in _fail_running(job, storage, lambda t: owner_gone(t.system_attrs.get(OWNER)))
+    ]
+
+
+def _fail_running(
+    job: WorkerJob, storage: BaseStorage, dead: Callable[[optuna.trial.FrozenTrial], bool]
+) -> list[tuple[str, optuna.trial.FrozenTrial]]:
+    """Fail the grid's running trials that ``dead`` picks and queue each again (same
+    configuration and slot, at most ``job.heartbeat.max_retry`` times).
+
+    :return: (study name, trial) of each trial failed here.
+    """
+    failed = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExperimentalWarning)
         retry = RetryHeartbeatStaleTrialCallback(max_retry=job.heartbeat.max_retry)
-        for _, study in grid_studies(job.grid, job.settings.objective, storage):
+        for name, study in grid_studies(job.grid, job.settings.objective, storage):
             if study is None:
                 continue
             for t in study.get_trials(states=(TrialState.RUNNING,)):
-                if t.user_attrs.get("worker") in dead:
+                if dead(t):
                     try:
                         if storage.set_trial_state_values(t._trial_id, TrialState.FAIL):
                             retry(study, storage.get_trial(t._trial_id))
-                            n += 1
+                            failed.append((name, t))
                     except optuna.exceptions.UpdateFinishedTrialError:
                         pass  # the heartbeat failed it first
-    return n
+    return failed
 
 
 def run_workers(
@@ -281,13 +323,22 @@ def run_workers(
     :param monitor: seconds between progress lines of the whole grid.
     :param threads: torch threads of each worker process (default: :func:`threads_per_worker`).
     :return: each worker's :class:`WorkerStats`.
-    :raises ValueError: for SQLite with several workers, or a device that is not there.
-    :raises RuntimeError: when workers failed and left the grid incomplete.
+    :raises ValueError: for SQLite with several workers, a device that is not there, or a
+        setting a worker refused (the first such message).
+    :raises WorkersFailed: when workers failed and left the grid incomplete.
+    :raises KeyboardInterrupt: on Ctrl-C, once the workers are stopped and their running
+        trials failed (a rerun runs them again).
     """
     check_parallel_storage(job.storage, workers)
     n_cuda = torch.cuda.device_count()
     devices = [worker_device(job.device, i, n_cuda) for i in range(workers)]
     store = open_storage(job.storage, job.out, job.heartbeat)
+    orphans = fail_orphaned_trials(job, store)
+    if say and orphans:
+        say(
+            f"failed {len(orphans)} trial(s) left running by processes of this host that are "
+            f"gone (a killed run): {', '.join(orphans)}; queued again, same configuration"
+        )
     started = time.perf_counter()
     at_start, total = progress_counts(job, store)
     if say:
@@ -338,21 +389,34 @@ def run_workers(
                 os.environ[k] = v
     collected: dict[int, dict[str, Any]] = {}
     last, shown = time.perf_counter(), -1
-    # until every worker has reported, or the silent ones are gone
-    while len(collected) < len(procs) and (any(p.is_alive() for p in procs) or not results.empty()):
-        try:
-            row = results.get(timeout=1.0)
-            collected[row["index"]] = row
-        except queue.Empty:
-            pass
-        if say and time.perf_counter() - last >= monitor:
-            last = time.perf_counter()
-            done, _ = progress_counts(job, store)
-            if done != shown:
-                shown = done
-                say(progress_line(done, total, at_start, last - started))
+    try:
+        # until every worker has reported, or the silent ones are gone
+        while len(collected) < len(procs) and (
+            any(p.is_alive() for p in procs) or not results.empty()
+        ):
+            try:
+                row = results.get(timeout=1.0)
+                collected[row["index"]] = row
+            except queue.Empty:
+                pass
+            if say and time.perf_counter() - last >= monitor:
+                last = time.perf_counter()
+                done, _ = progress_counts(job, store)
+                if done != shown:
+                    shown = done
+                    say(progress_line(done, total, at_start, last - started))
+    except KeyboardInterrupt:
+        for p in procs:  # a worker started elsewhere than a terminal may not have had it
+            p.terminate()
+        for p in procs:
+            p.join()
+        fail_dead_trials(job, store, [worker_id(p.pid) for p in procs])
+        raise
     for p in procs:
         p.join()
+    errors = [row["error"] for row in collected.values() if "error" in row]
+    if errors:
+        raise ValueError(errors[0])
     stats = []
     for i, p in enumerate(procs):
         row = collected.get(i) or asdict(WorkerStats(i, devices[i], threads))
@@ -367,7 +431,7 @@ def run_workers(
                 f"workers ended abnormally ({codes}); {failed} of their running trials failed and queued again"
             )
         if progress_counts(job, store)[0] < total:
-            raise RuntimeError(
+            raise WorkersFailed(
                 f"workers ended abnormally ({codes}) and the studies are incomplete; rerun the "
                 "same command to resume (finished trials are kept, their trials run again)"
             )

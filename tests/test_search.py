@@ -12,6 +12,7 @@ import torch
 from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import build_model, default_params
 from classifiers.search import (
+    NothingFits,
     SearchSettings,
     _check_settings,
     best_trial,
@@ -130,8 +131,23 @@ def test_other_settings_on_an_existing_study_are_refused(tmp_path, train):
 
 
 def test_bad_storage_is_refused(tmp_path):
-    with pytest.raises(ValueError, match="expected an Optuna storage URL"):
+    with pytest.raises(ValueError, match="neither a URL nor journal:PATH; expected sqlite:///PATH"):
         open_storage("results.db", tmp_path)
+
+
+def test_a_budget_nothing_fits_ends_in_one_error_naming_the_draws(tmp_path, train):
+    settings = SearchSettings(
+        folds=2, epochs=1, preprocessing={"segments": 8, "clean": False}, max_params=10
+    )
+    storage = open_storage(f"journal:{tmp_path / 'j.log'}", tmp_path)
+    with pytest.raises(
+        NothingFits, match=r"no configuration of mlp fits within --max-params 10: 50 draws"
+    ):
+        search(train, "mlp", "original", "ft", 1, storage, settings, None)
+    study = optuna.load_study(
+        study_name=study_name("mlp", "original", "ft", "mounted_precision"), storage=storage
+    )
+    assert n_finished(study) == 0 and len(study.trials) == 50
 
 
 def test_configurations_over_the_parameter_budget_are_redrawn_untrained(tmp_path, train):

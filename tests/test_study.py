@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import optuna
 import pytest
@@ -142,3 +143,25 @@ def test_study_command_on_a_dataset_folder(tmp_path):
     assert (
         json.loads((out / "results.json").read_text())["runs"][0]["cv"] == results["runs"][0]["cv"]
     )
+
+
+def test_a_report_of_studies_run_with_other_settings_or_data_is_refused(tmp_path):
+    config = StudyConfig(
+        models=("mlp",), treatments=("original",), inputs=("ft",), trials=1, folds=2, epochs=1,
+        preprocessing={"segments": 8, "clean": False},
+    )  # fmt: skip
+    dataset = learnable_dataset((36, 14, 10))
+    run_study(dataset, config, tmp_path, progress=None, report=False)
+    other = replace(config, epochs=2, seed=7)
+    with pytest.raises(ValueError, match="epochs: stored 1, asked 2, seed: stored 0, asked 7"):
+        run_study(dataset, other, tmp_path, progress=None, search=False)
+    with pytest.raises(ValueError, match="run with other settings .*data: stored"):
+        run_study(learnable_dataset((36, 14, 10), seed=1), config, tmp_path, None, search=False)
+    assert not (tmp_path / "results.json").exists() and not (tmp_path / "models").exists()
+
+
+def test_a_grid_naming_a_run_twice_is_refused():
+    with pytest.raises(ValueError, match=r"model \['mlp'\] given more than once"):
+        StudyConfig(models=("mlp", "cnn", "mlp"))
+    with pytest.raises(ValueError, match=r"inputs \['ft'\] given more than once"):
+        StudyConfig(inputs=("ft", "ft"))

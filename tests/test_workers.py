@@ -18,7 +18,15 @@ from classifiers.estimator import TimeSeriesClassifier
 from classifiers.models import MODELS
 from classifiers.placement import threads_per_worker, torch_threads, worker_device
 from classifiers.progress import format_seconds, progress_line
-from classifiers.search import SearchSettings, n_finished, search, worker_id
+from classifiers.search import (
+    OWNER,
+    SearchSettings,
+    n_finished,
+    owner_gone,
+    process_owner,
+    search,
+    worker_id,
+)
 from classifiers.slots import counted
 from classifiers.storage import Heartbeat, open_storage
 from classifiers.study import StudyConfig, prepare, run_study
@@ -333,3 +341,40 @@ def test_the_running_trials_of_a_crashed_local_worker_are_failed_and_queued_agai
     assert states == [TrialState.FAIL, TrialState.RUNNING, TrialState.WAITING]
     retry = study.trials[2]
     assert retry.params == study.trials[0].params and retry.user_attrs["slot"] == 0
+
+
+def test_a_rerun_fails_the_trial_a_killed_run_left_running_and_reports(dataset, tmp_path):
+    # a run killed with SIGKILL mid-trial leaves its trial running; the journal has no
+    # heartbeat, so only the owner recorded on the trial tells the next run it is dead
+    config = StudyConfig(
+        models=("mlp",), treatments=("original",), inputs=("ft",), trials=1, folds=2, epochs=1,
+        preprocessing=PRE,
+    )  # fmt: skip
+    url = f"journal:{tmp_path / 'j.log'}"
+    killed = mp.get_context("fork").Process(target=time.sleep, args=(60,))
+    killed.start()
+    storage = open_storage(url, tmp_path)
+    search(dataset.train_test_split()[0], "mlp", "original", "ft", 0, storage,
+           prepare(dataset, config, None)[0].settings, None)  # fmt: skip
+    study = optuna.load_study(study_name=NAME, storage=storage)
+    trial = study.ask()
+    trial.set_user_attr("slot", 0)
+    trial.set_user_attr("worker", worker_id(killed.pid))
+    owner = process_owner(killed.pid)
+    storage.set_trial_system_attr(trial._trial_id, OWNER, owner)
+    assert not owner_gone(owner)
+    os.kill(killed.pid, signal.SIGKILL)
+    killed.join()
+    # only a process of this host that is gone: a live one, or another host's, is kept
+    assert owner_gone(owner) and not owner_gone(process_owner())
+    assert not owner_gone({**owner, "host": "elsewhere"})
+    lines: list[str] = []
+    run_study(dataset, config, tmp_path, url, progress=lines.append)
+    assert any(
+        f"failed 1 trial(s) left running by processes of this host that are gone (a killed run): "
+        f"{NAME}#0 ({worker_id(killed.pid)})" in line
+        for line in lines
+    ), lines
+    states = [t.state for t in optuna.load_study(study_name=NAME, storage=storage).trials]
+    assert states == [TrialState.FAIL, TrialState.COMPLETE]
+    assert (tmp_path / "results.json").exists()

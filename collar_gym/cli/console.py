@@ -24,6 +24,17 @@ err_console = Console(stderr=True)
 DEBUG_ENV = "COLLAR_GYM_DEBUG"
 
 
+def print_error(message: str, prefix: str = "error: ") -> None:
+    """Print one error line on stderr (``message`` shown as it is, not read as markup).
+
+    :param message: what is wrong and what was expected.
+    :param prefix: what starts the line (``error: ``).
+    """
+    err_console.print(
+        f"[bold red]{escape(prefix)}[/]{escape(message)}", highlight=False, soft_wrap=True
+    )
+
+
 def run(typer_app: typer.Typer | Callable[[], object]) -> None:
     """Run a typer app, turning bad-input errors into one clear line and exit code 2."""
     try:
@@ -31,7 +42,5 @@ def run(typer_app: typer.Typer | Callable[[], object]) -> None:
     except (DataError, ValueError, FileNotFoundError, FileExistsError) as error:
         if os.environ.get(DEBUG_ENV) == "1":
             raise
-        err_console.print(
-            f"[bold red]error:[/] {escape(str(error))}", highlight=False, soft_wrap=True
-        )
+        print_error(str(error))
         sys.exit(2)

@@ -62,6 +62,7 @@ from classifiers.slots import (
     counted,
     slot_sampler,
     slot_state,
+    uncounted,
 )
 from collar_gym.data import Dataset, resolve_channels
 from collar_gym.preprocessing import Pipeline
@@ -374,7 +375,11 @@ def search(
         storage.set_trial_system_attr(trial._trial_id, OWNER, process_owner())
         # the draw depends on the slot only (:mod:`classifiers.slots`)
         study.sampler = slot_sampler(
-            settings.seed, slot, attempt(trials, trial.number, slot), default_params(model)
+            settings.seed,
+            slot,
+            attempt(trials, trial.number, slot),
+            default_params(model),
+            uncounted(trials),
         )
         params = search_space(model, trial)
         # as the model takes them (they may differ from trial.params)
@@ -443,7 +448,12 @@ def search(
             )
     elif progress is not None:
         if state.complete:
-            progress(f"[{name}] already holds {state.finished} finished trials; nothing to run")
+            more = state.finished - n_trials
+            progress(
+                f"[{name}] already holds {state.finished} finished trials; nothing to run"
+                + (f" (the report takes slots 0 to {n_trials - 1}: {more} more were searched "
+                   "before)" if more > 0 else "")
+            )  # fmt: skip
         else:
             progress(
                 f"[{name}] {state.finished} finished, {state.running} running elsewhere: "
@@ -452,13 +462,21 @@ def search(
     return study
 
 
-def best_trial(study: optuna.Study) -> optuna.trial.FrozenTrial:
-    """The best complete trial of a study.
+def best_trial(study: optuna.Study, n_trials: int | None = None) -> optuna.trial.FrozenTrial:
+    """The best complete trial of a study (the first of equal ones).
 
-    :raises ValueError: when the study has no complete trial.
+    :param n_trials: choose among the slots ``0 .. n_trials - 1`` only: a study searched
+        with more trials than asked now holds those of an ``n_trials`` study, the same
+        configurations, and more (None: every slot).
+    :raises ValueError: when the study has no such complete trial.
     """
-    if not study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)):
+    complete = [
+        t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        if counted(t) and (n_trials is None or t.user_attrs.get(SLOT, 0) < n_trials)
+    ]  # fmt: skip
+    if not complete:
         raise ValueError(
             f"study {study.study_name!r} has no complete trial to choose a configuration from"
         )
-    return study.best_trial
+    pick = max if study.direction == optuna.study.StudyDirection.MAXIMIZE else min
+    return pick(complete, key=lambda t: t.value)

@@ -137,17 +137,32 @@ def attempt(trials: Sequence[FrozenTrial], number: int, slot: int) -> int:
     )
 
 
+#: Counted trials TPE draws at random before it models the study (Optuna's default).
+TPE_STARTUP = 10
+
+
+def uncounted(trials: Sequence[FrozenTrial]) -> int:
+    """Finished trials kept in the study that do not count (over the budget, surplus)."""
+    return sum(
+        t.state in (TrialState.COMPLETE, TrialState.PRUNED) and not counted(t) for t in trials
+    )
+
+
 def slot_sampler(
-    seed: int, slot: int, attempt: int, defaults: dict[str, Any] | None = None
+    seed: int, slot: int, attempt: int, defaults: dict[str, Any] | None = None, skipped: int = 0
 ) -> optuna.samplers.BaseSampler:
     """The sampler that draws the configuration of one slot's attempt.
 
     :param defaults: the model's default configuration: slot 0's first attempt takes it
         (every parameter it names), so each study starts from a known working configuration
         instead of a random draw that may be degenerate (a 1-unit layer predicts one class).
+    :param skipped: the study's :func:`uncounted` trials. TPE counts every finished trial
+        towards its :data:`TPE_STARTUP` random draws, these too; without them a tight budget
+        would end the random start early, and the draws of the first slots would depend on
+        the history, so on the order the workers finish in.
     """
     entropy = np.random.SeedSequence([seed, slot, attempt]).generate_state(1)[0]
-    sampler = optuna.samplers.TPESampler(seed=int(entropy))
+    sampler = optuna.samplers.TPESampler(seed=int(entropy), n_startup_trials=TPE_STARTUP + skipped)
     if defaults and slot == 0 and attempt == 0:
         with warnings.catch_warnings():  # stable since Optuna 2.4, still flagged experimental
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)

@@ -327,7 +327,7 @@ def _retrain_best(
     :return: the run's entry of ``results.json``.
     """
     model, treatment, inputs = entry
-    best = best_trial(study)
+    best = best_trial(study, config.trials)
     spec = RunSpec(
         model,
         treatment,

@@ -101,6 +101,14 @@ def test_interrupted_study_resumes_keeping_finished_trials(tmp_path, train, kind
     assert best.value == pytest.approx(sum(best.user_attrs["fold_scores"]) / 2)
     search(train, "mlp", "original", "ft", 4, open_storage(url, tmp_path), SETTINGS, lines.append)
     assert "nothing to run" in lines[-1]
+    # asked fewer than it holds: the slots of a study of that size (the same draws), said
+    assert best == study.best_trial
+    first = best_trial(study, 2)
+    assert first.user_attrs["slot"] < 2 and first.value == max(
+        t.value for t in study.trials if t.state.name == "COMPLETE" and t.user_attrs["slot"] < 2
+    )
+    search(train, "mlp", "original", "ft", 2, open_storage(url, tmp_path), SETTINGS, lines.append)
+    assert "the report takes slots 0 to 1: 2 more were searched before" in lines[-1]
 
 
 def test_more_trials_on_the_same_storage_add_to_the_study(tmp_path, train):

@@ -8,7 +8,15 @@ from optuna.distributions import FloatDistribution
 from optuna.trial import TrialState, create_trial
 
 from classifiers.models import MODELS, build_model, default_params, search_space
-from classifiers.slots import Surplus, attempt, claim_slot, slot_sampler, slot_state
+from classifiers.slots import (
+    TPE_STARTUP,
+    Surplus,
+    attempt,
+    claim_slot,
+    slot_sampler,
+    slot_state,
+    uncounted,
+)
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 
@@ -83,6 +91,26 @@ def test_a_slot_draws_the_same_configuration_whoever_draws_it():
 
     assert draw(0, 3, 0) == draw(0, 3, 0)
     assert len({draw(0, 3, 0), draw(0, 4, 0), draw(0, 3, 1), draw(1, 3, 0)}) == 4
+
+
+def test_draws_over_the_budget_do_not_end_tpes_random_start():
+    # TPE counts every finished trial towards its random start: 10 draws set aside over the
+    # budget made slot 1's draw a modelled one, which depends on the study's history
+    space = {"x": FloatDistribution(0, 1)}
+
+    def draw(study, skipped):
+        study.sampler = slot_sampler(0, 1, 0, skipped=skipped)
+        return study.ask(space).params["x"]
+
+    fresh = draw(optuna.create_study(), 0)
+    crowded = optuna.create_study()
+    for _ in range(TPE_STARTUP):
+        trial = crowded.ask(space)
+        trial.set_user_attr("over_budget", True)
+        crowded.tell(trial, state=optuna.trial.TrialState.PRUNED)
+    assert uncounted(crowded.trials) == TPE_STARTUP
+    assert draw(crowded, uncounted(crowded.trials)) == fresh
+    assert draw(crowded, 0) != fresh  # without the correction: TPE's model
 
 
 @pytest.mark.parametrize("model", list(MODELS))

@@ -22,7 +22,7 @@ from classifiers.search import (
     search,
     study_name,
 )
-from classifiers.storage import open_storage
+from classifiers.storage import Heartbeat, open_storage
 from collar_gym.data import Dataset, Episode
 from tests.support.learnable import learnable_dataset
 
@@ -141,6 +141,13 @@ def test_other_settings_on_an_existing_study_are_refused(tmp_path, train):
 def test_bad_storage_is_refused(tmp_path):
     with pytest.raises(ValueError, match="neither a URL nor journal:PATH; expected sqlite:///PATH"):
         open_storage("results.db", tmp_path)
+
+
+def test_sqlite_has_no_heartbeats_and_a_database_server_has(tmp_path, postgres):
+    # one process uses a SQLite file: a heartbeat there only made a rerun wait 3 beats
+    assert open_storage(None, tmp_path).get_heartbeat_interval() is None
+    server = open_storage(postgres.database(), tmp_path, Heartbeat(7, 21))
+    assert server.get_heartbeat_interval() == 7
 
 
 def test_a_budget_nothing_fits_ends_in_one_error_naming_the_draws(tmp_path, train):

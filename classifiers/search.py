@@ -141,6 +141,28 @@ def _check_settings(
     refuse_other_settings(study, recorded)
 
 
+#: User attribute of a study: the heartbeat interval its workers beat at (database servers).
+HEARTBEAT = "heartbeat"
+
+
+def _check_heartbeat(study: optuna.Study, storage: BaseStorage) -> None:
+    """Record the heartbeat a database server's workers beat at, and refuse another: a
+    worker whose grace is shorter than another's interval fails that one's live trials as
+    stale, and the work is done twice (a storage without heartbeats records nothing)."""
+    interval = getattr(storage, "get_heartbeat_interval", lambda: None)()
+    if interval is None:
+        return
+    stored = study.user_attrs.get(HEARTBEAT)
+    if stored is None:
+        study.set_user_attr(HEARTBEAT, interval)
+    elif stored != interval:
+        raise ValueError(
+            f"study {study.study_name!r} is searched with --heartbeat {stored} on this storage, "
+            f"asked {interval}: a worker with a shorter grace would fail the others' live "
+            f"trials as stale; use --heartbeat {stored}"
+        )
+
+
 def refuse_other_settings(study: optuna.Study, recorded: dict[str, Any]) -> None:
     """Refuse a study whose stored settings differ from ``recorded`` (one it lacks differs).
 
@@ -358,6 +380,7 @@ def search(
         load_if_exists=True,
     )
     _check_settings(study, recorded_settings(model, treatment, inputs, settings, train))
+    _check_heartbeat(study, storage)
     shape = model_input_shape(inputs, settings.preprocessing, train.channels)
     oversized: list[int] = []  # parameters of this call's draws over the budget
 

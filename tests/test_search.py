@@ -146,8 +146,22 @@ def test_bad_storage_is_refused(tmp_path):
 def test_sqlite_has_no_heartbeats_and_a_database_server_has(tmp_path, postgres):
     # one process uses a SQLite file: a heartbeat there only made a rerun wait 3 beats
     assert open_storage(None, tmp_path).get_heartbeat_interval() is None
-    server = open_storage(postgres.database(), tmp_path, Heartbeat(7, 21))
+    url = postgres.database()
+    server = open_storage(url, tmp_path, Heartbeat(7, 21))
     assert server.get_heartbeat_interval() == 7
+
+
+def test_workers_of_one_study_beat_at_one_heartbeat(tmp_path, train, postgres):
+    # a worker at --heartbeat 1 failed a live trial of one at 60 as stale and ran it again
+    url = postgres.database()
+    search(train, "mlp", "original", "ft", 1, open_storage(url, tmp_path, Heartbeat(60, 180)),
+           SETTINGS, None)  # fmt: skip
+    with pytest.raises(ValueError, match="searched with --heartbeat 60 on this storage, asked 1"):
+        search(train, "mlp", "original", "ft", 2, open_storage(url, tmp_path, Heartbeat(1, 3)),
+               SETTINGS, None)  # fmt: skip
+    study = search(train, "mlp", "original", "ft", 2,
+                   open_storage(url, tmp_path, Heartbeat(60, 180)), SETTINGS, None)  # fmt: skip
+    assert n_finished(study) == 2
 
 
 def test_a_budget_nothing_fits_ends_in_one_error_naming_the_draws(tmp_path, train):

@@ -81,6 +81,25 @@ def test_simulate_refuses_a_file_as_its_folder(tmp_path):
     assert (tmp_path / "afile").read_text() == "mine"
 
 
+def test_simulate_refuses_before_simulating(tmp_path):
+    # a folder that holds no dataset was refused with --overwrite only after the simulation;
+    # bad simulator settings and seeds are named
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "keep.txt").write_text("mine")
+    runner = CliRunner()
+    for args, message in (
+        (["--out", str(mine), "--overwrite"], "is not a dataset folder (no meta.csv)"),
+        (["--out", str(mine)], "exists and is not empty: pass --overwrite"),
+        (["--out", str(tmp_path / "new"), "--alignment", "inf"], "alignment_duration=inf"),
+        (["--out", str(tmp_path / "new"), "--alignment", "1e12"], "expected at most 3600 s"),
+        (["--out", str(tmp_path / "new"), "--seed", "-1"], "seed=-1: expected an integer seed"),
+    ):
+        result = runner.invoke(app, ["simulate", "--episodes", "400", *args])
+        assert result.exit_code != 0 and message in " ".join(str(result.exception).split()), args
+    assert [p.name for p in mine.iterdir()] == ["keep.txt"] and not (tmp_path / "new").exists()
+
+
 def test_the_plot_marks_only_what_an_episode_holds():
     import matplotlib
 

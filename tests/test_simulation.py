@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -356,3 +357,35 @@ def test_backspin_finds_the_thread_start_from_the_force_signal(simulator):
     assert worn.meta["protocol"]["thread_start_detected"] == 0.0
     rotz = worn.channel("rotz")
     assert rotz.min() == pytest.approx(-FAST.backspin_max_angle, abs=2.0)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"alignment_duration": -5}, "alignment_duration=-5: expected a number 0 or more"),
+        ({"screw_speed": 0}, "screw_speed=0: expected a number above 0"),
+        ({"alignment_duration": float("nan")}, "alignment_duration=nan: expected a finite"),
+        ({"work_origin": (1, 2)}, "work_origin=(1, 2): expected three numbers"),
+        ({"substeps": 2.5}, "substeps=2.5: expected an integer"),
+        ({"p_debris": 0.7, "p_damaged": 0.5}, "p_debris + p_damaged > 1"),
+        ({"clearance_min": 2e-3, "clearance_max": 1e-3}, "clearance_min > clearance_max"),
+        ({"time_jitter": 0.006}, "time_jitter=0.006: expected less than half the period"),
+        ({"alignment_duration": 1e12}, "expected at most 3600 s"),
+    ],
+)
+def test_sim_params_refuse_what_the_physics_cannot_run(changes, message):
+    # these ran on (a negative alignment, a negative timestep) or crashed deep in the
+    # simulator (a zero speed divided by zero, NaN, an impossible allocation)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        SimParams(**changes)
+    with pytest.raises(ValueError, match=r"Conditions.torque_limit=-1: expected above 0"):
+        Conditions(torque_limit=-1)
+    assert SimParams(alignment_duration=20).digest() == SimParams().digest()  # 20 is 20.0
+
+
+def test_time_jitter_keeps_the_samples_in_order():
+    short = SimParams(alignment_duration=0.5, screw_angle=40.0, backspin_max_angle=60.0,
+                      settle=0.2, time_jitter=0.005)  # fmt: skip
+    episode = Simulator(short).run(Conditions(seed=3))
+    steps = np.diff(episode.time)
+    assert (steps > 0).all() and steps.std() > 0  # jittered, never out of order

@@ -32,13 +32,12 @@ def simulate(
 ) -> None:
     """Simulate screwing attempts with MuJoCo; the result is the same for a seed on any core count."""
     from collar_gym.data import write_dataset
+    from collar_gym.data.writer import check_writable_folder
     from collar_gym.simulation import SimParams, class_frequencies, simulate_dataset
 
     params = SimParams() if alignment is None else SimParams(alignment_duration=alignment)
-    if out.exists() and not out.is_dir():
-        raise FileExistsError(f"{out} exists and is not a folder")
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise FileExistsError(f"{out} exists and is not empty: pass --overwrite to replace it")
+    out = out.expanduser()
+    check_writable_folder(out, overwrite, "--overwrite")  # before minutes of simulation
     start = time.perf_counter()
     dataset = simulate_dataset(episodes, seed, workers=workers, progress=True, params=params)
     write_dataset(dataset, out, overwrite=overwrite)

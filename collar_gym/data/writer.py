@@ -151,21 +151,37 @@ def _json_default(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON-serialisable")
 
 
-def _prepare_folder(root: Path, overwrite: bool) -> None:
+def check_writable_folder(
+    root: str | Path, overwrite: bool, option: str = "overwrite=True"
+) -> bool:
+    """Whether :func:`write_dataset` may write into ``root``, touching nothing.
+
+    :param option: how the caller names the overwrite switch, for the message.
+    :return: True when there is a dataset to replace.
+    :raises FileExistsError: ``root`` is a file, or a folder that is not empty and either
+        ``overwrite`` is off or it holds no dataset (no meta.csv).
+    """
+    root = Path(root).expanduser()
     if not root.exists():
-        return
+        return False
     if not root.is_dir():
         raise FileExistsError(f"{root} exists and is not a folder")
     if not any(root.iterdir()):
-        return
+        return False
     if not overwrite:
         raise FileExistsError(
-            f"{root} exists and is not empty: pass overwrite=True to replace the dataset there"
+            f"{root} exists and is not empty: pass {option} to replace the dataset there"
         )
     if not (root / META_FILE).is_file():
         raise FileExistsError(
             f"{root} is not a dataset folder (no {META_FILE}): refusing to overwrite it"
         )
+    return True
+
+
+def _prepare_folder(root: Path, overwrite: bool) -> None:
+    if not check_writable_folder(root, overwrite):
+        return
     (root / META_FILE).unlink()
     shutil.rmtree(root / DATA_DIR, ignore_errors=True)
 

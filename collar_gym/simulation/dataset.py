@@ -158,8 +158,12 @@ def simulate_dataset(
         first ``start`` episodes are at hand: episode ``i`` is the same whatever ``n``).
     :return: the episodes in index order.
     """
-    if n < 1 or not 0 <= start < n:
+    if isinstance(n, bool) or int(n) != n or n < 1:
+        raise ValueError(f"n={n!r}: expected a number of episodes, 1 or more")
+    if not 0 <= start < n:
         raise ValueError(f"n={n}, start={start}: expected 0 <= start < n")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed={seed!r}: expected an integer seed, 0 or more")
     params = params or SimParams()
     conditions = episode_conditions(n, seed, params)
     jobs = [(conditions[i], episode_id(seed, i)) for i in range(start, n)]
@@ -191,9 +195,12 @@ def simulate_dataset(
 def default_key(
     params: SimParams | None = None, n: int = DEFAULT_EPISODES, seed: int = DEFAULT_SEED
 ) -> str:
-    """The cache key of a simulated dataset: simulator version, parameters, size and seed."""
+    """The cache key of a simulated dataset: simulator version, MuJoCo's version (another
+    physics engine build may give other episodes), parameters, size and seed."""
+    import mujoco
+
     params = params or SimParams()
-    return f"sim-v{SIM_VERSION}-{params.digest()}-n{n}-s{seed}"
+    return f"sim-v{SIM_VERSION}-mj{mujoco.__version__}-{params.digest()}-n{n}-s{seed}"
 
 
 def cached_dataset(

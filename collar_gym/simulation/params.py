@@ -16,6 +16,16 @@ from typing import Any
 
 import numpy as np
 
+#: The longest protocol a :class:`SimParams` may describe (s): an hour of 12 ms samples.
+MAX_PROTOCOL_SECONDS = 3600.0
+#: Parameters that may be negative (a position below the pin top, the work origin).
+_SIGNED = ("thread_start", "work_origin")
+#: Parameters that must be above zero (a speed, a step or a mass of 0 divides by zero).
+_POSITIVE = ("timestep", "approach_speed", "backspin_speed", "screw_speed", "pitch", "adm_mass")
+#: (low, high) pairs of a distribution's bounds.
+_RANGES = (("clearance_min", "clearance_max"), ("damage_width_min", "damage_width_max"),
+           ("seat_min", "seat_max"))  # fmt: skip
+
 #: The damage kinds a thread can carry (Conditions.damage_kind).
 DAMAGE_KINDS: tuple[str, ...] = ("none", "debris", "damaged")
 
@@ -149,6 +159,51 @@ class SimParams:
     drift_moment: float = 0.0003
     noise_scale_spread: float = 0.35
 
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "work_origin":
+                if len(value) != 3 or not all(_number(v) for v in value):
+                    raise ValueError(f"SimParams.work_origin={value!r}: expected three numbers (m)")
+                object.__setattr__(self, f.name, tuple(float(v) for v in value))
+            elif f.name == "substeps":
+                if isinstance(value, bool) or int(value) != value or value < 1:
+                    raise ValueError(f"SimParams.substeps={value!r}: expected an integer >= 1")
+                object.__setattr__(self, f.name, int(value))
+            else:
+                if not _number(value):
+                    raise ValueError(f"SimParams.{f.name}={value!r}: expected a finite number")
+                if f.name not in _SIGNED and value < 0 or f.name in _POSITIVE and value <= 0:
+                    bound = "above 0" if f.name in _POSITIVE else "0 or more"
+                    raise ValueError(f"SimParams.{f.name}={value!r}: expected a number {bound}")
+                # 20 and 20.0 are one setting, with one cache key (digest)
+                object.__setattr__(self, f.name, float(value))
+        for low, high in _RANGES:
+            if getattr(self, low) > getattr(self, high):
+                raise ValueError(f"SimParams.{low} > {high}: expected a range, low to high")
+        for name in ("p_debris", "p_damaged"):
+            if getattr(self, name) > 1:
+                raise ValueError(f"SimParams.{name}={getattr(self, name)!r}: expected 0 to 1")
+        if self.p_debris + self.p_damaged > 1:
+            raise ValueError(
+                "SimParams.p_debris + p_damaged > 1: expected probabilities of one draw"
+            )
+        if self.time_jitter >= self.period / 2:
+            raise ValueError(
+                f"SimParams.time_jitter={self.time_jitter!r}: expected less than half the period "
+                f"({self.period / 2:g} s), or the samples would change order"
+            )
+        longest = (
+            self.clearance_max / self.approach_speed + self.alignment_duration
+            + self.backspin_max_angle / self.backspin_speed + self.pause
+            + self.screw_angle / self.screw_speed + self.settle
+        )  # fmt: skip
+        if longest > MAX_PROTOCOL_SECONDS:
+            raise ValueError(
+                f"SimParams: the protocol may run {longest:g} s (approach, alignment, backspin, "
+                f"screwing, settling): expected at most {MAX_PROTOCOL_SECONDS:g} s"
+            )
+
     @property
     def period(self) -> float:
         """The control (and sample) period in seconds."""
@@ -161,6 +216,15 @@ class SimParams:
         """A short hash of every parameter, for cache keys."""
         text = json.dumps(self.to_dict(), sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _number(value: Any) -> bool:
+    """A finite real number (not a bool)."""
+    return (
+        isinstance(value, (int, float, np.integer, np.floating))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )
 
 
 @dataclass
@@ -240,6 +304,18 @@ class Conditions:
             raise ValueError("offset and tilt take two values (x, y)")
         if len(self.ft_bias) != 6 or len(self.ft_drift) != 6:
             raise ValueError("ft_bias and ft_drift take six values (fx, fy, fz, mx, my, mz)")
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "damage_kind":
+                continue
+            if not all(_number(v) for v in (value if isinstance(value, tuple) else (value,))):
+                raise ValueError(f"Conditions.{f.name}={value!r}: expected finite numbers")
+        for name in ("clearance", "friction", "running_torque", "grip_torque", "noise_scale"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"Conditions.{name}={getattr(self, name)!r}: expected 0 or more")
+        for name in ("torque_limit", "gain"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"Conditions.{name}={getattr(self, name)!r}: expected above 0")
 
     @property
     def tilt_angle(self) -> float:

@@ -124,7 +124,13 @@ class LiveEpisode:
         rng = np.random.default_rng(c.seed)
         scale = c.noise_scale * np.array([p.noise_force] * 3 + [p.noise_moment] * 3)
         noise = rng.standard_normal((self._n_max, 6)) * scale
-        self._jitter = rng.normal(0.0, p.time_jitter, self._n_max) if p.time_jitter > 0 else None
+        # clipped within half a period (SimParams refuses a larger spread): the time stamps
+        # keep their order whatever the draw
+        half = 0.49 * p.period
+        self._jitter = (
+            np.clip(rng.normal(0.0, p.time_jitter, self._n_max), -half, half)
+            if p.time_jitter > 0 else None
+        )  # fmt: skip
         times = np.arange(self._n_max)[:, None] * p.period
         self._error = noise + np.asarray(c.ft_bias) + np.asarray(c.ft_drift) * times
 

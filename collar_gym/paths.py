@@ -17,7 +17,14 @@ def cache_dir() -> Path:
     """The cache folder: ``$COLLAR_GYM_CACHE`` or the platform's user cache directory."""
     override = os.environ.get(CACHE_ENV)
     path = Path(override) if override else Path(platformdirs.user_cache_dir("collar-gym"))
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError, PermissionError) as error:
+        where = f"${CACHE_ENV}={override}" if override else f"the cache folder {path}"
+        raise FileExistsError(
+            f"{where}: cannot be made a folder ({error.strerror or error}); expected a "
+            f"writable folder (set ${CACHE_ENV} to another)"
+        ) from None
     return path
 
 

@@ -58,6 +58,25 @@ def test_describe(tmp_path):
         assert expected in out, expected
 
 
+def test_describe_fails_when_every_episode_is_skipped_and_plot_writes_its_name(tmp_path):
+    episodes = [make_episode(f"m{i}", o, 60, seed=i) for i, o in enumerate(["mounted", "jammed"])]
+    root = write_dataset(episodes, tmp_path / "ds")
+    runner = CliRunner()
+    # plot: the PNG goes to the name given, suffix or not (it went to "noext.png" before)
+    result = runner.invoke(app, ["data", "plot", str(root), "--out", str(tmp_path / "noext"),
+                                 "--per-class", "1"])  # fmt: skip
+    assert result.exit_code == 0 and f"wrote {tmp_path / 'noext'}" in result.output, result.output
+    assert (tmp_path / "noext").read_bytes()[:4] == b"\x89PNG" and not (
+        tmp_path / "noext.png"
+    ).exists()
+    result = runner.invoke(app, ["data", "plot", str(root), "--out", str(tmp_path)])
+    assert result.exit_code != 0 and "is a folder: expected the PNG file" in str(result.exception)
+    for name in ("m0", "m1"):
+        (root / "data" / f"{name}.csv").write_text("")
+    result = runner.invoke(app, ["data", "describe", str(root)])
+    assert result.exit_code == 1 and "skipped 2 bad episode(s)" in result.output, result.output
+
+
 def test_bad_data_never_shows_a_traceback(tmp_path):
     """Through the installed console script, as a new user would."""
     root = broken_folder(tmp_path / "ds")

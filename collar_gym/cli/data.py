@@ -26,7 +26,8 @@ def describe(
         bool, typer.Option("--no-cache", help="Parse the CSV files even when cached.")
     ] = False,
 ) -> None:
-    """Class counts, episode lengths, channels and sample period of a dataset."""
+    """Class counts, episode lengths, channels and sample period of a dataset (exit code 1
+    when every episode was skipped as bad)."""
     with warnings.catch_warnings():  # this command prints the load report itself, below
         warnings.simplefilter("ignore", UserWarning)
         dataset = load_dataset(path, on_error="skip", cache=not no_cache)
@@ -69,6 +70,8 @@ def describe(
         )
     for warning in report.warnings if report is not None else ():
         console.print(f"[yellow]warning:[/] {warning}", soft_wrap=True, highlight=False)
+    if not total:  # every listed episode was skipped: nothing was described
+        raise typer.Exit(1)
 
 
 def _min_median_max(values: np.ndarray, fmt: str) -> str:

@@ -68,7 +68,7 @@ def plot_examples(dataset: Dataset, out: Path, per_class: int = 2, seed: int = 0
         fig.legend(handles=handles, loc="lower center", ncol=6, fontsize="small", frameon=False)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
+    fig.savefig(out, dpi=110, format="png")  # to this very name, whatever its suffix
     plt.close(fig)
     return out
 
@@ -112,5 +112,7 @@ def plot(
     """Draw example episodes of each class with phase boundaries and event times (PNG)."""
     from collar_gym.data import load_dataset
 
+    if out.is_dir():
+        raise FileExistsError(f"--out {out} is a folder: expected the PNG file to write")
     written = plot_examples(load_dataset(path), out, per_class, seed)
     console.print(f"wrote {written}", highlight=False)

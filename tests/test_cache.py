@@ -53,6 +53,16 @@ def test_second_load_reads_the_cache_without_parsing(folder, cache, monkeypatch)
         assert a.events == b.events and a.period == b.period
 
 
+def test_loads_alternating_the_cache_keys_each_keep_their_entry(folder, cache, monkeypatch):
+    # one key's load removed the other's entry as stale: every switch parsed the CSV again
+    load_dataset(folder)
+    load_dataset(folder, cache_key="content")
+    assert len(entries(cache)) == 2
+    no_csv_parsing(monkeypatch)
+    for key in ("stat", "content", "stat"):
+        assert len(load_dataset(folder, cache_key=key)) == 3
+
+
 def test_episodes_are_read_only_views_of_one_memory_map(folder, cache):
     ds = load_dataset(folder)
     bases = set()

@@ -98,11 +98,12 @@ class DatasetCache:
     ) -> None:
         self.root = root
         self.cache_key = resolve_cache_key(cache_key)
-        ident = json.dumps(
-            {"version": CACHE_VERSION, "root": str(root.resolve()), "options": options},
-            sort_keys=True,
-        )
-        self.prefix = hashlib.sha256(ident.encode()).hexdigest()[:16]
+        ident = {"version": CACHE_VERSION, "root": str(root.resolve()), "options": options}
+        if self.cache_key != "stat":
+            # its own entries: loads alternating the two keys would each remove the other's
+            # entry as stale and parse the CSV files again (stat entries keep their names)
+            ident["cache_key"] = self.cache_key
+        self.prefix = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
         content = _content_key(root, self.cache_key)
         self.folder = (
             None if content is None else cache_dir() / "datasets" / f"{self.prefix}-{content}"

@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 from agents.cli import app
 from collar_gym.data import cache as data_cache
 from collar_gym.data import load_dataset, write_dataset
+from collar_gym.data.loader import dataset_cache_entry
 from tests.conftest import make_episode
 
 
@@ -135,8 +136,13 @@ def test_validate_cache_checks_every_checksum(folder, cache):
     load_dataset(folder)
     result = CliRunner().invoke(app, ["data", "validate", "--cache", str(folder)])
     assert result.exit_code == 0, result.output
-    assert "cache entry: valid" in result.output
-    path = entry(cache) / "signals.npy"
+    assert "cache entry (on_error=raise, extra_columns=ignore): valid" in result.output
+    # the skipping load's entry (data describe's) is checked too: it was "none" before
+    load_dataset(folder, on_error="skip")
+    result = CliRunner().invoke(app, ["data", "validate", "--cache", str(folder)])
+    assert "cache entry (on_error=skip, extra_columns=ignore): valid" in result.output
+    assert result.output.count("valid, every checksum matches") == 2
+    path = dataset_cache_entry(folder) / "signals.npy"  # the strict load's
     stat = path.stat()
     data = bytearray(path.read_bytes())
     data[-8] ^= 0x01

@@ -113,28 +113,38 @@ def validate(
 
 
 def _check_cache(path: Path) -> list[str]:
-    """Print the state of the folder's cache entry (strict load options); the errors found."""
+    """Print the state of every cache entry of the folder's current content (each load
+    option: ``on_error`` strict or skip, extra columns ignored or kept); the errors found."""
+    import itertools
+
     from collar_gym.data.cache import DatasetCache
 
-    store = DatasetCache(path, {"on_error": "raise", "extra_columns": "ignore"})
-    if store.folder is None or not store.folder.is_dir():
+    errors, found = [], 0
+    for on_error, extra in itertools.product(("raise", "skip"), ("ignore", "keep")):
+        store = DatasetCache(path, {"on_error": on_error, "extra_columns": extra})
+        if store.folder is None or not store.folder.is_dir():
+            continue
+        found += 1
+        which = f"on_error={on_error}, extra_columns={extra}"
+        reason = store.verify()
+        if reason is None:
+            console.print(
+                f"cache entry ({which}): valid, every checksum matches ({store.folder})",
+                highlight=False, soft_wrap=True,
+            )  # fmt: skip
+        else:
+            console.print(
+                f"[red]error[/] cache entry ({which}): {reason}; the next load rebuilds it from "
+                "the CSV files",
+                highlight=False, soft_wrap=True,
+            )  # fmt: skip
+            errors.append(reason)
+    if not found:
         console.print(
             f"cache entry: none for the current content of {path} (nothing to check)",
             highlight=False, soft_wrap=True,
         )  # fmt: skip
-        return []
-    reason = store.verify()
-    if reason is None:
-        console.print(
-            f"cache entry: valid, every checksum matches ({store.folder})",
-            highlight=False, soft_wrap=True,
-        )  # fmt: skip
-        return []
-    console.print(
-        f"[red]error[/] cache entry: {reason}; the next load rebuilds it from the CSV files",
-        highlight=False, soft_wrap=True,
-    )  # fmt: skip
-    return [reason]
+    return errors
 
 
 data_app = typer.Typer(

@@ -82,3 +82,23 @@ def test_workers_end_with_the_parent(tmp_path, how):
         for w in workers:  # a failed run leaves nothing behind either
             if alive(w):
                 os.kill(w, signal.SIGKILL)
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
+def test_a_worker_that_dies_is_one_line(tmp_path):
+    # a killed worker ended in a BrokenProcessPool traceback (and a second one at exit)
+    parent = subprocess.Popen(
+        [COMMAND, "simulate", "--out", tmp_path / "sim", "--episodes", "400", "--workers", "2"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "COLLAR_GYM_CACHE": str(tmp_path / "cache")},
+    )  # fmt: skip
+    try:
+        assert wait_for(lambda: len(children(parent.pid)) == 2, 120), "the workers never started"
+        os.kill(children(parent.pid)[0], signal.SIGKILL)
+        _, err = parent.communicate(timeout=60)
+    finally:
+        parent.kill()
+        parent.wait()
+    assert parent.returncode == 1 and "Traceback" not in err, err
+    assert "error: a simulation worker process died" in " ".join(err.split())
+    assert not (tmp_path / "sim").exists()

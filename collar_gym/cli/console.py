@@ -44,3 +44,8 @@ def run(typer_app: typer.Typer | Callable[[], object]) -> None:
             raise
         print_error(str(error))
         sys.exit(2)
+    except ChildProcessError as error:  # a worker process died: no bad input, but no bug here
+        if os.environ.get(DEBUG_ENV) == "1":
+            raise
+        print_error(str(error))
+        sys.exit(1)

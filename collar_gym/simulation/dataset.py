@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +158,7 @@ def simulate_dataset(
     :param start: simulate only the episodes from this index on (the rest of a set whose
         first ``start`` episodes are at hand: episode ``i`` is the same whatever ``n``).
     :return: the episodes in index order.
+    :raises ChildProcessError: when a worker process died (killed, out of memory).
     """
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise ValueError(f"n={n!r}: expected a number of episodes, 1 or more")
@@ -185,6 +187,12 @@ def simulate_dataset(
                 for episode in pool.map(_simulate_one, jobs, chunksize=chunk):
                     episodes.append(episode)
                     bar.advance()
+            except BrokenProcessPool:
+                _terminate(pool)
+                raise ChildProcessError(
+                    "a simulation worker process died (killed, or out of memory) before its "
+                    "episodes were done; nothing was kept: run it again"
+                ) from None
             except BaseException:  # Ctrl-C included: stop the workers now, not after their queue
                 _terminate(pool)
                 raise

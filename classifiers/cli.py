@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
@@ -169,6 +170,21 @@ def study_command(
         raise typer.Exit(1) from None
 
 
+def _check_out(out: Path) -> None:
+    """Refuse an ``--out`` that cannot become a writable folder, touching nothing.
+
+    :raises FileExistsError: naming ``--out`` and what stands in the way.
+    """
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"--out {out} is a file: expected a folder for the study")
+    above = next((p for p in out.absolute().parents if p.exists()), None)
+    if above is not None and (not above.is_dir() or not os.access(above, os.W_OK | os.X_OK)):
+        what = "a file" if not above.is_dir() else "not writable"
+        raise FileExistsError(f"--out {out}: {above} is {what}, so the folder cannot be made")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        raise FileExistsError(f"--out {out} is not writable: expected a folder the study can write")
+
+
 def _study(
     profile: str, models: str | None, treatments: str | None, inputs: str | None,
     trials: int | None, folds: int | None, epochs: int | None, sync: bool | None,
@@ -215,6 +231,7 @@ def _study(
     if search_only and report_only:
         raise typer.BadParameter("--search-only and --report-only exclude each other")
     if not estimate:  # refuse a storage or a device that cannot work before the data load
+        _check_out(out)
         check_parallel_storage(storage, workers)
         for i in range(workers):
             worker_device(device, i, torch.cuda.device_count())

@@ -126,3 +126,12 @@ def test_ctrl_c_ends_the_command_in_one_line_and_a_rerun_resumes(data, tmp_path)
     assert "interrupted: the finished trials are kept in sqlite:///" in output
     assert "rerun the same command to resume" in output
     assert "Traceback" not in output and "KeyboardInterrupt" not in output
+
+
+def test_an_out_that_cannot_be_a_folder_is_named_before_the_data_loads(data, tmp_path):
+    (tmp_path / "afile").write_text("mine")
+    for out, message in ((tmp_path / "afile", "is a file: expected a folder for the study"),
+                         (tmp_path / "afile" / "sub", "afile is a file, so the folder cannot")):  # fmt: skip
+        result = _study(data, out)
+        assert result.exit_code != 0 and message in str(result.exception), result.output
+    assert (tmp_path / "afile").read_text() == "mine"

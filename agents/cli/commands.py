@@ -105,9 +105,11 @@ def train_rl_command(
     _say(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
     )
-    rl.train(dataset, config, out, belief=belief, episodes=validation.ids)
+    model = rl.train(dataset, config, out, belief=belief, episodes=validation.ids)
     if artifact is not None:
         rl.record_classifier(out, artifact, classifier)
+    if model.num_timesteps != timesteps:  # SB3 learns in whole rollouts (PPO) or env steps
+        _say(f"trained {model.num_timesteps} steps: {timesteps} rounded up to whole rollouts")
     _say(
         f"saved {out / 'model.zip'}; TensorBoard logs in {out / 'tensorboard'}; checkpoints in {out / 'checkpoints'}"
     )

@@ -106,12 +106,22 @@ def test_an_edited_artifact_json_is_refused(saved, tmp_path, edit, message):
         Artifact.load(path)
 
 
-def test_an_artifact_of_format_2_still_loads(saved, tmp_path):
+def saved_as_format(saved, tmp_path: Path, version: int) -> Path:
+    """A copy of the artifact as format ``version`` wrote it (1: no checksums, 2: none of
+    artifact.json's own fields)."""
     path = copy_of(saved, tmp_path)
     info = json.loads((path / "artifact.json").read_text())
-    info["format_version"] = 2
-    del info["sha256"]["fields"]
+    info["format_version"] = version
+    if version == 1:
+        del info["sha256"]
+    else:
+        del info["sha256"]["fields"]
     (path / "artifact.json").write_text(json.dumps(info))
+    return path
+
+
+def test_an_artifact_of_format_2_still_loads(saved, tmp_path):
+    path = saved_as_format(saved, tmp_path, 2)
     np.testing.assert_array_equal(Artifact.load(path).predict_proba(saved[2]), saved[1])
 
 
@@ -134,11 +144,7 @@ def test_a_changed_pipeline_file_is_refused(saved, tmp_path):
 
 
 def test_an_artifact_of_format_1_still_loads(saved, tmp_path):
-    path = copy_of(saved, tmp_path)
-    info = json.loads((path / "artifact.json").read_text())
-    info["format_version"] = 1
-    del info["sha256"]
-    (path / "artifact.json").write_text(json.dumps(info))
+    path = saved_as_format(saved, tmp_path, 1)
     np.testing.assert_array_equal(Artifact.load(path).predict_proba(saved[2]), saved[1])
     nan_in_tensor(path / "model.pt")  # no checksum: the finite check still catches NaN
     with pytest.raises(ArtifactError, match=r"model\.pt: weights .* not finite"):

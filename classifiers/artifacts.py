@@ -8,10 +8,10 @@ An artifact is one folder:
 - ``model.pt``: the PyTorch ``state_dict`` of the fitted model;
 - ``pipeline.json``: the fitted pre-processing (:class:`collar_gym.preprocessing.Pipeline`).
 
-``artifact.json`` records the SHA-256 of ``model.pt`` and ``pipeline.json``; loading
-checks them before reading either, and checks that every weight is finite, so a
-truncated, emptied, overwritten or corrupted file is an :class:`ArtifactError` naming it,
-never a model that loads and predicts wrong numbers.
+``artifact.json`` records the SHA-256 of ``model.pt``, of ``pipeline.json`` and of its own
+fields (format 3); loading checks them before reading either, that no field is missing and
+that every weight is finite, so a truncated, emptied, overwritten, edited or corrupted file
+is an :class:`ArtifactError` naming it, never a model that loads and predicts wrong numbers.
 
 Applying an artifact to episodes checks that they carry the channels it needs and were
 sampled at its period; a mismatch is an error that names it.
@@ -262,7 +262,8 @@ class Artifact:
         :param device: where the model runs (``"cpu"`` by default: online scoring is batch 1).
         :raises ArtifactError: (a :class:`DataError`) naming the file when the folder is not
             a saved artifact or a file of it is missing, empty, changed since it was saved
-            (its SHA-256), unreadable, or holds non-finite weights.
+            (its SHA-256; ``artifact.json``'s own fields too), unreadable, lacks a field, or
+            holds non-finite weights.
         """
         path = Path(path)
         info_path = path / "artifact.json"

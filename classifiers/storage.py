@@ -56,7 +56,9 @@ def shown_url(storage: str) -> str:
     :param storage: a storage URL or ``journal:PATH``.
     """
     # greedy up to the last "@": a password may hold an unencoded "@"
-    return re.sub(r"^([A-Za-z][\w+.-]*://[^:/@]*):.*@", r"\1:***@", storage)
+    shown = re.sub(r"^([A-Za-z][\w+.-]*://[^:/@]*):.*@", r"\1:***@", storage)
+    # a driver's query parameter (postgresql://u@h/db?password=...)
+    return re.sub(r"([?&]password=)[^&]*", r"\1***", shown, flags=re.IGNORECASE)
 
 
 def _refused(storage: str, reason: str) -> ValueError:
@@ -90,7 +92,7 @@ def open_storage(
     :param storage: None (a SQLite file ``optuna.db`` in ``out``), an RDB URL
         (``sqlite:///``, ``postgresql://``, ``mysql://``...) or ``journal:PATH``.
     :param out: the output folder, for the default SQLite file.
-    :param heartbeat: heartbeat settings of RDB storages.
+    :param heartbeat: heartbeat settings of database servers (SQLite has none).
     :raises ValueError: in one line, for a string that is neither or a storage that cannot
         be opened (no such folder, unknown database kind, missing driver, no server).
     """

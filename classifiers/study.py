@@ -207,7 +207,7 @@ def run_study(
     :param workers: search worker processes on this machine (:mod:`classifiers.workers`).
     :param device: ``auto``, ``cpu``, ``cuda`` (one device per worker) or ``cuda:N``; the
         retraining runs on it too.
-    :param heartbeat: heartbeat settings of RDB storages (None: :class:`Heartbeat`'s defaults).
+    :param heartbeat: heartbeat settings of database servers (SQLite has none) (None: :class:`Heartbeat`'s defaults).
     :param source: where worker processes load the episodes from (a folder or
         ``default``: it must give ``dataset``); None sends them ``dataset`` itself.
     :param search: False: no search, report only (every study in ``storage`` must already

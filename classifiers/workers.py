@@ -81,7 +81,7 @@ class WorkerJob:
     :param settings: the studies' settings.
     :param storage: the storage URL or ``journal:PATH`` (None: ``out/optuna.db``).
     :param out: the output folder (for the default storage).
-    :param heartbeat: heartbeat settings of RDB storages.
+    :param heartbeat: heartbeat settings of database servers (SQLite has none).
     :param device: ``auto``, ``cpu``, ``cuda`` or ``cuda:N``, as asked for the run.
     :param poll: seconds between looks at the storage while waiting for other workers.
     """
@@ -157,7 +157,7 @@ def work(
 ) -> WorkerStats:
     """One worker: search every study of the grid until it holds its target (see the module).
 
-    Without heartbeats (journal storage) a worker stops once nothing is left to start: it
+    Without heartbeats (journal, SQLite) a worker stops once nothing is left to start: it
     cannot tell a slow worker from a dead one.
 
     :param job: the run's settings.
@@ -257,7 +257,7 @@ def progress_counts(job: WorkerJob, storage: BaseStorage) -> tuple[int, int]:
 def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[str]) -> int:
     """Fail the running trials of dead workers (``host:pid``) and queue them again.
 
-    The heartbeat does this on RDB storages after its grace period; for the workers of this
+    The heartbeat does this on database servers after its grace period; for the workers of this
     machine the parent knows at once, and the journal storage has no heartbeat at all.
 
     :return: the number of trials failed.

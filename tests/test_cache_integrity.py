@@ -136,12 +136,14 @@ def test_validate_cache_checks_every_checksum(folder, cache):
     load_dataset(folder)
     result = CliRunner().invoke(app, ["data", "validate", "--cache", str(folder)])
     assert result.exit_code == 0, result.output
-    assert "cache entry (on_error=raise, extra_columns=ignore): valid" in result.output
-    # the skipping load's entry (data describe's) is checked too: it was "none" before
+    assert "(on_error=raise, extra_columns=ignore, cache_key=stat): valid" in result.output
+    # the skipping load's entry (data describe's) and the content key's are checked too
     load_dataset(folder, on_error="skip")
+    load_dataset(folder, cache_key="content")
     result = CliRunner().invoke(app, ["data", "validate", "--cache", str(folder)])
-    assert "cache entry (on_error=skip, extra_columns=ignore): valid" in result.output
-    assert result.output.count("valid, every checksum matches") == 2
+    assert "(on_error=skip, extra_columns=ignore, cache_key=stat): valid" in result.output
+    assert "(on_error=raise, extra_columns=ignore, cache_key=content): valid" in result.output
+    assert result.output.count("valid, every checksum matches") == 3
     path = dataset_cache_entry(folder) / "signals.npy"  # the strict load's
     stat = path.stat()
     data = bytearray(path.read_bytes())

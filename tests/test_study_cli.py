@@ -71,6 +71,10 @@ def test_a_password_is_masked_wherever_the_storage_is_shown():
         == "postgresql://postgres:***@db:5432/x"
     )
     assert shown_url("mysql+pymysql://u:p@ss@h/db") == "mysql+pymysql://u:***@h/db"
+    assert (
+        shown_url("postgresql://u@h/db?sslmode=require&password=S3cret&x=1")
+        == "postgresql://u@h/db?sslmode=require&password=***&x=1"
+    )
     for url in ("postgresql://postgres@db/x", "sqlite:///a:b@c.db", "journal:/tmp/a:b@c"):
         assert shown_url(url) == url
 

@@ -49,7 +49,10 @@ def train_rl_command(
     ] = None,
     data: DataOption = None,
     out: Annotated[
-        Path, out_option("Output folder: model.zip, rl.json, checkpoints/, tensorboard/.")
+        Path,
+        out_option(
+            "Output folder: model.zip, rl.json, classifier.json (belief), checkpoints/, tensorboard/."
+        ),
     ] = Path("rl"),
     algo: Annotated[str, typer.Option(help="ppo or dqn.")] = "ppo",
     observation: Annotated[

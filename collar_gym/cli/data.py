@@ -87,7 +87,7 @@ def validate(
         bool,
         typer.Option(
             "--cache",
-            help="Also check the folder's binary cache entry, every episode's checksum included.",
+            help="Also check the folder's binary cache entries, every episode's checksum included.",
         ),
     ] = False,
 ) -> None:
@@ -114,18 +114,20 @@ def validate(
 
 def _check_cache(path: Path) -> list[str]:
     """Print the state of every cache entry of the folder's current content (each load
-    option: ``on_error`` strict or skip, extra columns ignored or kept); the errors found."""
+    option: ``on_error`` strict or skip, extra columns ignored or kept, either cache key);
+    the errors found."""
     import itertools
 
     from collar_gym.data.cache import DatasetCache
 
     errors, found = [], 0
-    for on_error, extra in itertools.product(("raise", "skip"), ("ignore", "keep")):
-        store = DatasetCache(path, {"on_error": on_error, "extra_columns": extra})
+    options = itertools.product(("raise", "skip"), ("ignore", "keep"), ("stat", "content"))
+    for on_error, extra, key in options:
+        store = DatasetCache(path, {"on_error": on_error, "extra_columns": extra}, key)
         if store.folder is None or not store.folder.is_dir():
             continue
         found += 1
-        which = f"on_error={on_error}, extra_columns={extra}"
+        which = f"on_error={on_error}, extra_columns={extra}, cache_key={key}"
         reason = store.verify()
         if reason is None:
             console.print(

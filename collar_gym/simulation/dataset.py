@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import process as _process_module
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -92,6 +93,14 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
             os.kill(pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+    # the pool's manager thread closes its wake-up pipe as it ends; the interpreter's exit
+    # would write to that pipe once more ("Bad file descriptor" printed at exit): wait for
+    # the thread, then take its pipe off the list the exit handler wakes
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None:
+        manager.join(timeout=10)
+        if not manager.is_alive():
+            _process_module._threads_wakeups.pop(manager, None)
 
 
 def _init_worker(params: SimParams, parent: int | None = None) -> None:

@@ -1,4 +1,5 @@
-"""The checks on a data file's values (finite, time increasing, float32 range) and its sampling."""
+"""The checks on a data file's values (finite, time increasing, float32 range) and its sampling,
+and the finite-number check the settings (environment arguments, simulator parameters) share."""
 
 from __future__ import annotations
 
@@ -10,6 +11,14 @@ import numpy as np
 from collar_gym.data.channels import CHANNELS, COLUMNS
 from collar_gym.data.episode import SAMPLE_PERIOD
 from collar_gym.data.errors import DataError
+
+
+def real_number(value: object) -> bool:
+    """A finite int or float, plain or numpy (a bool is not a number here)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        return False
+    return bool(np.isfinite(value))
+
 
 #: A step further than this factor from the median step counts as irregular sampling.
 IRREGULAR_STEP = 0.5

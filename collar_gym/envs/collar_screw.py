@@ -12,6 +12,7 @@ from gymnasium import spaces
 
 from collar_gym.costs import DEFAULT_COSTS, MOUNTED, TaskCosts
 from collar_gym.data import CLASSES, Dataset, Episode, resolve_channels
+from collar_gym.data.value_checks import real_number
 from collar_gym.envs.actions import N_ACTIONS, WAIT, action_index, action_verdict
 from collar_gym.envs.sources import (
     AttemptSource,
@@ -28,13 +29,6 @@ if TYPE_CHECKING:
 Observation = dict[str, np.ndarray]
 #: The observation's bounds: any finite float32 (finite bounds keep the checkers quiet).
 FLOAT_MAX = float(np.finfo(np.float32).max)
-
-
-def real_number(value: Any) -> bool:
-    """A finite int or float, plain or numpy (a bool is not a number here)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
-        return False
-    return bool(np.isfinite(value))
 
 
 def _positive_int(value: Any) -> bool:

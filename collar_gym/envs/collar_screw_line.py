@@ -11,8 +11,9 @@ from gymnasium import spaces
 
 from collar_gym.costs import DEFAULT_LINE_COSTS, MOUNTED, LineCosts
 from collar_gym.data import CLASSES, Episode
+from collar_gym.data.value_checks import real_number
 from collar_gym.envs.actions import N_ACTIONS, WAIT, action_index
-from collar_gym.envs.collar_screw import CollarScrewEnv, Observation, real_number
+from collar_gym.envs.collar_screw import CollarScrewEnv, Observation
 
 #: The cost terms of ``info`` (every step; zero but on the step that ends an attempt,
 #: except ``cost_time``, which is charged as time passes).

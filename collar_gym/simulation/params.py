@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from collar_gym.data.value_checks import real_number
+
 #: The longest protocol a :class:`SimParams` may describe (s): an hour of 12 ms samples.
 MAX_PROTOCOL_SECONDS = 3600.0
 #: Parameters that may be negative (a position below the pin top, the work origin).
@@ -163,7 +165,7 @@ class SimParams:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "work_origin":
-                if len(value) != 3 or not all(_number(v) for v in value):
+                if len(value) != 3 or not all(real_number(v) for v in value):
                     raise ValueError(f"SimParams.work_origin={value!r}: expected three numbers (m)")
                 object.__setattr__(self, f.name, tuple(float(v) for v in value))
             elif f.name == "substeps":
@@ -171,7 +173,7 @@ class SimParams:
                     raise ValueError(f"SimParams.substeps={value!r}: expected an integer >= 1")
                 object.__setattr__(self, f.name, int(value))
             else:
-                if not _number(value):
+                if not real_number(value):
                     raise ValueError(f"SimParams.{f.name}={value!r}: expected a finite number")
                 if f.name not in _SIGNED and value < 0 or f.name in _POSITIVE and value <= 0:
                     bound = "above 0" if f.name in _POSITIVE else "0 or more"
@@ -216,15 +218,6 @@ class SimParams:
         """A short hash of every parameter, for cache keys."""
         text = json.dumps(self.to_dict(), sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:12]
-
-
-def _number(value: Any) -> bool:
-    """A finite real number (not a bool)."""
-    return (
-        isinstance(value, (int, float, np.integer, np.floating))
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-    )
 
 
 @dataclass
@@ -308,7 +301,7 @@ class Conditions:
             value = getattr(self, f.name)
             if f.name == "damage_kind":
                 continue
-            if not all(_number(v) for v in (value if isinstance(value, tuple) else (value,))):
+            if not all(real_number(v) for v in (value if isinstance(value, tuple) else (value,))):
                 raise ValueError(f"Conditions.{f.name}={value!r}: expected finite numbers")
         for name in ("clearance", "friction", "running_torque", "grip_torque", "noise_scale"):
             if getattr(self, name) < 0:

@@ -43,14 +43,14 @@ from stable_baselines3.common.vec_env import VecEnv
 from agents.common.belief import Belief, bayes_verdict
 from agents.common.env_access import base_env
 from agents.common.policies import WAIT, VerdictPolicy, verdict_action
-from agents.common.rl_config import RLConfig, learn, load
+from agents.common.rl_config import RLConfig, learn, load, run_folder
 from agents.common.stream import StreamSpec, StreamState
 from agents.common.wrappers import ReplaySubset
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
+from collar_gym.data import Dataset
 
 if TYPE_CHECKING:
     from classifiers.artifacts import Artifact
-from collar_gym.data import Dataset
 
 __all__ = [
     "ELAPSED_SCALE",
@@ -223,11 +223,7 @@ def check_classifier(folder: str | Path, artifact: Artifact) -> None:
     :raises ValueError: when ``folder`` records another classifier (runs saved before the
         record pass unchecked).
     """
-    folder = Path(folder)
-    folder = folder.parent if folder.suffix == ".zip" else folder
-    if folder.name == "checkpoints":
-        folder = folder.parent
-    path = folder / CLASSIFIER_FILE
+    path = run_folder(folder) / CLASSIFIER_FILE
     if not path.is_file():
         return
     try:

@@ -342,6 +342,16 @@ def learn(
     return model
 
 
+def run_folder(path: str | Path) -> Path:
+    """The folder of a run saved by :func:`learn`, from the folder itself or a model file of
+    it (``model.zip``, ``last_model.zip``, a checkpoint in ``checkpoints/``)."""
+    path = Path(path)
+    folder = path.parent if path.suffix == ".zip" else path
+    if folder.name == "checkpoints" and not (folder / CONFIG_FILE).is_file():
+        return folder.parent
+    return folder
+
+
 def load(path: str | Path, env_id: str | None = None) -> tuple[BaseAlgorithm, RLConfig]:
     """A run saved by :func:`learn`: its model and config.
 
@@ -354,9 +364,7 @@ def load(path: str | Path, env_id: str | None = None) -> tuple[BaseAlgorithm, RL
     """
     path = Path(path)
     model_file = path if path.suffix == ".zip" else path / "model.zip"
-    folder = model_file.parent
-    if folder.name == "checkpoints" and not (folder / CONFIG_FILE).is_file():
-        folder = folder.parent
+    folder = run_folder(path)
     config = RLConfig.load(folder)
     if env_id is not None and config.env_id != env_id:
         raise ValueError(

@@ -41,7 +41,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
 from agents.common.belief import Belief, bayes_verdict
-from agents.common.env_access import base_env
+from agents.common.env_access import env_attribute
 from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.rl_config import RLConfig, learn, load, run_folder
 from agents.common.stream import StreamSpec, StreamState
@@ -275,4 +275,4 @@ class RLPolicy(VerdictPolicy):
         if self.config.actions == "verdict":
             return int(action)
         ready = self.belief.ready(state)
-        return halt_action(int(action), proba, ready, base_env(self.env, index).costs)
+        return halt_action(int(action), proba, ready, env_attribute(self.env, "costs", index))

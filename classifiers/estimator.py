@@ -11,6 +11,7 @@ import torch
 import torch.nn.functional as F
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.model_selection import train_test_split
+from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted
 
 from classifiers.models import MODELS, build_model
@@ -166,15 +167,21 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         if self.val_fraction == 0:
             return idx, idx[:0]
         n_val = max(len(self.classes_), int(round(self.val_fraction * len(y))))
-        if n_val >= len(y):
+        # a class with a single sample stays in the fitted part: held out, it would never be learnt
+        alone = np.bincount(y, minlength=len(self.classes_)) < 2
+        kept, rest = idx[alone[y]], idx[~alone[y]]
+        if n_val >= len(rest):
             raise ValueError(
                 f"{len(y)} series are too few to hold out a validation part of {n_val}"
+                + (f" ({len(kept)} of a class seen once stay in the fitted part)" if len(kept) else "")
             )
-        # stratified where every class can give one sample to each side, else a plain random split
-        stratify = y if np.bincount(y).min() >= 2 else None
-        return train_test_split(
-            idx, test_size=n_val, stratify=stratify, random_state=self.seed, shuffle=True
+        # stratified where every class left can give a sample to each side, else a plain random split
+        n_left = len(np.unique(y[rest]))
+        stratify = y[rest] if len(rest) - n_val >= n_left else None
+        fit_idx, val_idx = train_test_split(
+            rest, test_size=n_val, stratify=stratify, random_state=self.seed, shuffle=True
         )
+        return np.concatenate([fit_idx, kept]), val_idx
 
     # -- training -----------------------------------------------------------------------
     def fit(self, X: np.ndarray, y: np.ndarray) -> TimeSeriesClassifier:
@@ -188,6 +195,7 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         y = np.asarray(y)
         if y.shape != (len(X),):
             raise ValueError(f"y must have one label per series: shape ({len(X)},), got {y.shape}")
+        check_classification_targets(y)
         self.classes_, y_idx = np.unique(y, return_inverse=True)
         if len(self.classes_) < 2:
             raise ValueError(
@@ -202,7 +210,7 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
 
         fit_idx, val_idx = self._split(y_idx)
         X_fit, y_fit, treatment_weights = apply_treatment(
-            self.treatment, X[fit_idx], y_idx[fit_idx], self.seed
+            self.treatment, X[fit_idx], y_idx[fit_idx], self.seed, labels=self.classes_
         )
         weights = self._loss_weights(y_fit, treatment_weights)
 
@@ -336,11 +344,20 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
             x = hold_after(x, lt)
         self.model_.eval()
         with torch.no_grad():
-            return torch.softmax(self._logits(self.model_, x, lt), dim=1).double().cpu().numpy()
+            # in float64, so that each row sums to 1 as scikit-learn's scorers check
+            return torch.softmax(self._logits(self.model_, x, lt).double(), dim=1).cpu().numpy()
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """The most probable class of each series, as labels from ``classes_``."""
-        return self.classes_[self.predict_proba(X).argmax(axis=1)]
+        proba = self.predict_proba(X)  # first: it raises NotFittedError before fit
+        return self.classes_[proba.argmax(axis=1)]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        # series (N, T, C): scikit-learn's common checks of 2-D input do not apply
+        tags.input_tags.two_d_array = False
+        tags.input_tags.three_d_array = True
+        return tags
 
     @property
     def n_params_(self) -> int:

@@ -20,6 +20,9 @@ cannot be interpolated and is refused with an error naming it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 from imblearn.over_sampling import SMOTE
 
@@ -39,12 +42,24 @@ def count_class_weights(y: np.ndarray) -> np.ndarray:
     return len(y) / (len(counts) * counts.astype(np.float64))
 
 
+def _class_name(label: Any) -> str:
+    if isinstance(label, (int, np.integer)) and 0 <= label < len(CLASSES):
+        return repr(CLASSES[int(label)])
+    return repr(label.item() if isinstance(label, np.generic) else label)
+
+
 def smote(
-    X: np.ndarray, y: np.ndarray, targets: dict[int, int], seed: int
+    X: np.ndarray,
+    y: np.ndarray,
+    targets: dict[int, int],
+    seed: int,
+    labels: Sequence[Any] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """SMOTE series ``X`` (N, T, C) until each class ``c`` has ``targets[c]`` samples.
 
     :param targets: the wanted count of every class; each at least the class's count.
+    :param labels: the label each class index of ``y`` stands for, for error messages
+        (default: ``y`` holds the labels, a class index of :data:`CLASSES` named by its name).
     :return: the input series first, then the synthetic ones, as float32 (N', T, C).
     :raises ValueError: for a class to grow that has a single sample.
     """
@@ -54,9 +69,7 @@ def smote(
         return X, y
     tiny = {c: n for c, n in grown.items() if n < 2}
     if tiny:
-        names = ", ".join(
-            repr(CLASSES[c]) if 0 <= c < len(CLASSES) else repr(c) for c in sorted(tiny)
-        )
+        names = ", ".join(_class_name(c if labels is None else labels[c]) for c in sorted(tiny))
         raise ValueError(
             f"SMOTE cannot grow class {names}: a single training sample "
             "(it needs at least 2 to interpolate between)"
@@ -72,7 +85,7 @@ def smote(
 
 
 def apply_treatment(
-    name: str, X: np.ndarray, y: np.ndarray, seed: int = 0
+    name: str, X: np.ndarray, y: np.ndarray, seed: int = 0, labels: Sequence[Any] | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Apply one treatment to a training set.
 
@@ -80,6 +93,8 @@ def apply_treatment(
     :param X: training series, (N, T, C).
     :param y: their class labels, (N,).
     :param seed: seed of SMOTE's random choices.
+    :param labels: the label each class index of ``y`` stands for, for error messages
+        (:func:`smote`).
     :return: ``(X, y, class_weight)``; ``class_weight`` (one weight per sorted class of
         ``y``) only for ``cw``, else None.
     :raises ValueError: for an unknown treatment, mismatched shapes, or a class SMOTE cannot grow.
@@ -98,7 +113,7 @@ def apply_treatment(
         return X, y, count_class_weights(y)
     classes, counts = np.unique(y, return_counts=True)
     majority = int(counts.max())
-    X, y = smote(X, y, {int(c): majority for c in classes}, seed)
+    X, y = smote(X, y, {int(c): majority for c in classes}, seed, labels)
     if name == "synthetic":
-        X, y = smote(X, y, {int(c): SYNTHETIC_FACTOR * majority for c in classes}, seed)
+        X, y = smote(X, y, {int(c): SYNTHETIC_FACTOR * majority for c in classes}, seed, labels)
     return X, y, None

@@ -108,9 +108,9 @@ def test_validation_part_is_real_and_never_treated(monkeypatch: pytest.MonkeyPat
     seen = {}
     real = estimator_module.apply_treatment
 
-    def spy(name, X_fit, y_fit, seed):
+    def spy(name, X_fit, y_fit, seed, labels=None):
         seen["ids"] = set(np.round(X_fit[:, 0, 1] / 100).astype(int))
-        return real(name, X_fit, y_fit, seed)
+        return real(name, X_fit, y_fit, seed, labels)
 
     monkeypatch.setattr(estimator_module, "apply_treatment", spy)
     est = TimeSeriesClassifier("mlp", epochs=1, treatment="balanced", val_fraction=0.25).fit(X, y)
@@ -219,3 +219,52 @@ def test_l2_acts_on_the_dense_head_only(monkeypatch: pytest.MonkeyPatch) -> None
     free = {id(p) for g in groups if g["weight_decay"] == 0.0 for p in g["params"]}
     assert decayed == {id(p) for p in est.model_.head.parameters()}
     assert free == {id(p) for p in est.model_.features.parameters()}
+
+
+def test_unfitted_predict_and_score_raise_not_fitted() -> None:
+    from sklearn.exceptions import NotFittedError
+
+    X, y = separable()
+    est = TimeSeriesClassifier("mlp", params={"n_layers": 1}, epochs=1)
+    for call in (est.predict_proba, est.predict, lambda X: est.score(X, y)):
+        with pytest.raises(NotFittedError):
+            call(X)
+
+
+def test_a_class_seen_once_is_trained_on_and_weighted() -> None:
+    X, y = separable(n=30)
+    y[y == 2] = 1
+    y[-1] = 2  # one jam: held out, no model would learn it and its weight would be missing
+    for seed in range(60):
+        est = TimeSeriesClassifier(seed=seed)
+        est.classes_ = np.unique(y)
+        fit_idx, val_idx = est._split(y)
+        assert len(X) - 1 in fit_idx and len(X) - 1 not in val_idx
+        assert sorted([*fit_idx, *val_idx]) == list(range(len(X)))
+    for kw in ({"treatment": "cw"}, {"class_weight": "balanced"}, {"treatment": "original"}):
+        est = TimeSeriesClassifier("mlp", params={"n_layers": 1}, epochs=1, seed=39, **kw)
+        assert est.fit(X, y).predict_proba(X).shape == (30, 3)
+    with pytest.raises(ValueError, match=r"too few to hold out .*a class seen once"):
+        TimeSeriesClassifier(val_fraction=0.5).fit(X[[0, 4, 5, -1]], np.array([0, 1, 1, 2]))
+
+
+def test_smote_error_names_the_label_not_its_index() -> None:
+    X, y = separable(n=30)
+    y = np.where(y == 1, 0, y)
+    y[np.flatnonzero(y == 2)[1:]] = 0  # labels {0, 2}: 'jammed' seen once (its index is 1)
+    est = TimeSeriesClassifier("mlp", params={"n_layers": 1}, epochs=1, treatment="balanced")
+    with pytest.raises(ValueError, match=r"grow class 'jammed'"):
+        est.fit(X, y)
+    with pytest.raises(ValueError, match=r"grow class 'j'"):
+        est.fit(X, np.where(y == 2, "j", "m"))
+
+
+def test_probabilities_sum_to_one_in_float64_and_targets_are_classes() -> None:
+    X, y = separable()
+    est = TimeSeriesClassifier("mlp", params={"n_layers": 1}, epochs=1).fit(X, y)
+    proba = est.predict_proba(X)
+    assert proba.dtype == np.float64 and np.abs(proba.sum(axis=1) - 1).max() < 1e-12
+    with pytest.raises(ValueError, match="continuous"):
+        est.fit(X, np.linspace(0, 1, len(X)))
+    tags = est.__sklearn_tags__()
+    assert tags.input_tags.three_d_array and not tags.input_tags.two_d_array

@@ -184,3 +184,38 @@ def test_predict_handles_a_batch_like_single_observations(env):
         3,
     ]  # episode 0 mounted, episode 8 jammed, both at the 2nd confident step
     env_b.close()
+
+
+def test_a_policy_binds_a_subprocess_vector_env_as_an_in_process_one():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    results = {}
+    for kind in (DummyVecEnv, SubprocVecEnv):
+        for make in (
+            lambda e: ThresholdPolicy(Belief(LevelScorer), env=e),
+            lambda e: OraclePolicy(env=e),
+        ):
+            venv = kind(
+                [level_env, level_env],
+                **({"start_method": "fork"} if kind is SubprocVecEnv else {}),
+            )
+            venv.seed(0)
+            policy = make(venv)
+            rewards, lengths = evaluate_policy(
+                policy, venv, n_eval_episodes=6, return_episode_rewards=True
+            )
+            results.setdefault(policy.name, []).append((np.round(rewards, 6).tolist(), lengths))
+            venv.close()
+    for name, (in_process, subprocess) in results.items():
+        assert in_process == subprocess, name
+
+
+def test_a_state_not_passed_back_is_named(env):
+    policy = ThresholdPolicy(Belief(LevelScorer), threshold=0.99, k=5, env=env)
+    obs, _ = env.reset(options={"episode": 0})
+    policy.predict(obs)
+    for _ in range(3):
+        obs, *_ = env.step(0)
+    with pytest.raises(ValueError, match="pass back the state predict returned"):
+        policy.predict(obs)

@@ -5,29 +5,50 @@ baselines need them: the oracle (the true outcome and jam onset: a lower bound o
 and the full-length classifier (the paper's setting, which sees the whole recording;
 on the line, the robot knows when its screwing program has finished). They read
 ``env.unwrapped`` (the i-th sub-environment of a vectorised environment), the
-environment's current episode and its position in it.
+environment's current episode and its position in it. The sub-environments of a VecEnv
+in other processes (SB3's ``SubprocVecEnv``) are read through its ``get_attr``.
 """
 
 from __future__ import annotations
+
+from typing import Any
+
+from stable_baselines3.common.vec_env import VecEnv
 
 from collar_gym.data import Episode
 
 
 def base_env(env, index: int = 0):
-    """The unwrapped ``CollarScrewEnv`` behind ``env`` (or behind a VecEnv's ``index``-th)."""
+    """The unwrapped ``CollarScrewEnv`` behind ``env`` (or behind a VecEnv's ``index``-th).
+
+    :raises TypeError: for a VecEnv whose environments live in other processes
+        (read them with :func:`env_attribute`).
+    """
     if hasattr(env, "envs"):
         env = env.envs[index]
+    elif isinstance(env, VecEnv):
+        raise TypeError(
+            f"{type(env).__name__} keeps its environments in other processes; "
+            "read their attributes with env_attribute"
+        )
     return env.unwrapped
+
+
+def env_attribute(env, name: str, index: int = 0) -> Any:
+    """Attribute ``name`` of the ``CollarScrewEnv`` behind ``env`` (or a VecEnv's ``index``-th)."""
+    if isinstance(env, VecEnv) and not hasattr(env, "envs"):
+        return env.get_attr(name, indices=[index])[0]
+    return getattr(base_env(env, index), name)
 
 
 def current_episode(env, index: int = 0) -> Episode:
     """The episode the environment replays now (replay source)."""
-    return base_env(env, index).episode
+    return env_attribute(env, "episode", index)
 
 
 def is_last_step(env, index: int = 0) -> bool:
     """Whether the current observation shows the recording's last sample."""
-    return base_env(env, index).at_end
+    return env_attribute(env, "at_end", index)
 
 
 def episode_ids(env, index: int = 0) -> list[str]:
@@ -37,4 +58,4 @@ def episode_ids(env, index: int = 0) -> list[str]:
 
 def sample_period(env, index: int = 0) -> float:
     """Seconds between two samples of the environment's episodes."""
-    return base_env(env, index).period
+    return env_attribute(env, "period", index)

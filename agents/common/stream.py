@@ -36,14 +36,13 @@ class StreamSpec:
 
         :param env: the environment, a wrapper around it, or a vectorised environment.
         """
-        from agents.common.env_access import base_env, sample_period
+        from agents.common.env_access import env_attribute
 
-        base = base_env(env)
         return cls(
-            mean=np.asarray(base.mean, dtype=np.float64),
-            std=np.asarray(base.std, dtype=np.float64),
-            period=sample_period(env),
-            channels=tuple(base.channels),
+            mean=np.asarray(env_attribute(env, "mean"), dtype=np.float64),
+            std=np.asarray(env_attribute(env, "std"), dtype=np.float64),
+            period=float(env_attribute(env, "period")),
+            channels=tuple(env_attribute(env, "channels")),
         )
 
     def samples_seen(self, elapsed: float) -> int:
@@ -72,7 +71,8 @@ class StreamState:
         :param spec: the environment's normalisation.
         :param signals: the (window, C) normalised window, newest row last.
         :param elapsed: seconds of the newest sample.
-        :raises ValueError: when more samples are new than the window shows (stride > window).
+        :raises ValueError: when more samples are new than the window shows (stride > window,
+            or a state that was not passed back).
         """
         n_now = spec.samples_seen(elapsed)
         new = n_now - self.n_seen
@@ -80,6 +80,12 @@ class StreamState:
             raise ValueError(
                 f"elapsed time went back ({n_now} < {self.n_seen} samples): "
                 "pass episode_start=True at the start of each episode"
+            )
+        if new > len(signals) and self.n_seen == 0:
+            raise ValueError(
+                f"a fresh stream state at {elapsed:.3f} s, past the {len(signals)}-sample window: "
+                "pass back the state predict returned (action, state = policy.predict(obs, state, "
+                "episode_start)); the policy keeps the stream seen so far in it"
             )
         if new > len(signals):
             raise ValueError(

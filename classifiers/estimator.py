@@ -173,7 +173,11 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         if n_val >= len(rest):
             raise ValueError(
                 f"{len(y)} series are too few to hold out a validation part of {n_val}"
-                + (f" ({len(kept)} of a class seen once stay in the fitted part)" if len(kept) else "")
+                + (
+                    f" ({len(kept)} of a class seen once stay in the fitted part)"
+                    if len(kept)
+                    else ""
+                )
             )
         # stratified where every class left can give a sample to each side, else a plain random split
         n_left = len(np.unique(y[rest]))

@@ -114,11 +114,32 @@ def validate(
 
 def _check_cache(path: Path) -> list[str]:
     """Print the state of every cache entry of the folder's current content (each load
-    option: ``on_error`` strict or skip, extra columns ignored or kept, either cache key);
-    the errors found."""
+    option: ``on_error`` strict or skip, extra columns ignored or kept, either cache key):
+    every checksum, and its episodes against the CSV files parsed anew; the errors found."""
     import itertools
+    import warnings
 
-    from collar_gym.data.cache import DatasetCache
+    from collar_gym.data import DataError
+    from collar_gym.data.cache import BrokenEntry, DatasetCache
+    from collar_gym.data.loader import parse_dataset
+
+    parsed: dict[tuple[str, str], object] = {}
+
+    def differs(store: DatasetCache, on_error: str, extra: str) -> str | None:
+        if (on_error, extra) not in parsed:
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # the problems are listed above
+                    parsed[on_error, extra] = parse_dataset(path, on_error, extra)
+            except DataError as error:
+                parsed[on_error, extra] = error
+        fresh = parsed[on_error, extra]
+        if isinstance(fresh, DataError):
+            return f"the CSV files no longer load in this mode ({fresh})"
+        try:
+            return store.differs_from(fresh)
+        except BrokenEntry as error:
+            return str(error)
 
     errors, found = [], 0
     options = itertools.product(("raise", "skip"), ("ignore", "keep"), ("stat", "content"))
@@ -129,7 +150,16 @@ def _check_cache(path: Path) -> list[str]:
         found += 1
         which = f"on_error={on_error}, extra_columns={extra}, cache_key={key}"
         reason = store.verify()
-        if reason is None:
+        stale = differs(store, on_error, extra) if reason is None else None
+        if stale is not None:
+            console.print(
+                f"[red]error[/] cache entry ({which}): stale, {stale}: a load still serves it "
+                "(its key sees the same sizes and modification times); delete "
+                f"{store.folder} or load with cache_key='content'",
+                highlight=False, soft_wrap=True,
+            )  # fmt: skip
+            errors.append(f"stale cache entry {store.folder}")
+        elif reason is None:
             console.print(
                 f"cache entry ({which}): valid, every checksum matches ({store.folder})",
                 highlight=False, soft_wrap=True,

@@ -50,7 +50,7 @@ from collar_gym.data.layout import DATA_DIR, EXTRA_META_KEY, META_FILE
 from collar_gym.paths import cache_dir
 
 #: Bump when the entry format or the loader's output changes: older entries are then ignored.
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 #: Environment variable choosing the default cache key: ``stat`` or ``content``.
 CACHE_KEY_ENV = "COLLAR_GYM_CACHE_KEY"
 CacheKey = Literal["stat", "content"]
@@ -160,11 +160,48 @@ class DatasetCache:
             return str(error)
         return None
 
+    def differs_from(self, fresh: Dataset) -> str | None:
+        """How the entry differs from ``fresh``, the folder parsed anew, or None when it holds
+        the same episodes (a ``stat`` key cannot see an edit that keeps sizes and mtimes).
+
+        :raises BrokenEntry: for an entry that cannot be read.
+        """
+        cached = _read_entry(self.folder, self.root)
+        if cached.ids != fresh.ids:
+            return f"it holds {len(cached)} episodes, the CSV files {len(fresh)} (or other ids)"
+        for old, new in zip(cached, fresh, strict=True):
+            for name in ("outcome", "period", "events", "source", "channels"):
+                if getattr(old, name) != getattr(new, name):
+                    return f"episode {old.id!r}: its {name} differs from the CSV files'"
+            for name in ("signals", "time", "phases"):
+                a, b = getattr(old, name), getattr(new, name)
+                if (a is None) != (b is None) or (a is not None and not np.array_equal(a, b)):
+                    return f"episode {old.id!r}: its {name} differ from the CSV files'"
+            if not _same_meta(old.meta, new.meta):
+                return f"episode {old.id!r}: its metadata differ from the CSV files'"
+        return None
+
     def _remove_stale(self) -> None:
         """Drop this folder's entries for older contents (a mapped file stays readable on POSIX)."""
         for entry in self.folder.parent.glob(f"{self.prefix}-*"):
             if entry != self.folder and ".tmp-" not in entry.name:
                 shutil.rmtree(entry, ignore_errors=True)
+
+
+def _same_meta(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    if a.keys() != b.keys():
+        return False
+    for key, value in a.items():
+        other = b[key]
+        if isinstance(value, dict) and isinstance(other, dict):
+            if not _same_meta(value, other):
+                return False
+        elif isinstance(value, np.ndarray) or isinstance(other, np.ndarray):
+            if not np.array_equal(np.asarray(value), np.asarray(other)):
+                return False
+        elif value != other:
+            return False
+    return True
 
 
 def _place(tmp: Path, folder: Path, root: Path) -> bool:

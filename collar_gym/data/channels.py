@@ -22,6 +22,10 @@ FT_CHANNELS: tuple[str, ...] = ("fx", "fy", "fz", "mx", "my", "mz")
 #: robot's z axis during screwing, so the KUKA "A" angle (``rotz``, degrees) carries it.
 ROTATION_CHANNEL = "rotz"
 
+#: The pose's Euler angles (degrees). The controller reports each in (-180, 180], so a
+#: turn past 180 jumps by 360 between two samples; the loader unwraps them.
+ANGLE_CHANNELS: tuple[str, ...] = ("rotx", "roty", "rotz")
+
 #: Named channel groups accepted wherever channels are selected.
 CHANNEL_GROUPS: dict[str, tuple[str, ...]] = {
     "ft": FT_CHANNELS,

@@ -10,13 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from collar_gym.data.channels import COLUMNS
+from collar_gym.data.channels import ANGLE_CHANNELS, CHANNELS, COLUMNS
 from collar_gym.data.csvtext import delimiter_problem, parse_number, read_text
 from collar_gym.data.errors import DataError
 from collar_gym.data.layout import ExtraColumns
 from collar_gym.data.value_checks import Problems, check_values, sampling_warnings
 
 _HEADER_DOC = ",".join(COLUMNS)
+_ANGLES = [CHANNELS.index(c) for c in ANGLE_CHANNELS]
 
 
 @dataclass
@@ -71,10 +72,21 @@ def read_episode_file(path: Path, extra_columns: ExtraColumns = "ignore") -> Fil
     errors = problems.close()
     if errors:
         return FileCheck(None, errors)
+    table.signals[:, _ANGLES] = unwrap_angles(table.signals[:, _ANGLES])
     warns = sampling_warnings(table.time, lines, path)
     if extra_columns == "keep" and len(names) > len(COLUMNS):
         table.extra = _parse_extra(body, names)
     return FileCheck(table, [], warns)
+
+
+def unwrap_angles(angles: np.ndarray) -> np.ndarray:
+    """Angle columns (T, k) in degrees with their 360-degree wraps removed.
+
+    The controller reports each Euler angle in (-180, 180]: a turn past 180 jumps by 360
+    between two samples 12 ms apart, which no robot turns, so a step of more than 180 is
+    taken as a wrap (numpy's ``unwrap``). A continuous angle comes back bit for bit.
+    """
+    return np.unwrap(angles.astype(np.float64), period=360.0, axis=0).astype(angles.dtype)
 
 
 def _parse_header(header: str, path: Path) -> tuple[list[str], list[DataError]]:
@@ -146,11 +158,11 @@ def _parse_slow(body: str, names: list[str], columns: list[int], problems: Probl
     rows, lines = [], []
     reader = csv.reader(io.StringIO(body))
     for fields in reader:
-        if not fields:
-            continue
+        if not any(f.strip() for f in fields):
+            continue  # a blank line, or one of spaces
         line = reader.line_num + 1
-        if len(fields) == n + 1 and fields[-1] == "":
-            fields.pop()
+        if len(fields) != n and fields[-1].strip() == "":
+            fields.pop()  # the trailing comma of the lab's recording code, spaces around it or not
         if len(fields) != n:
             problems.add(
                 "rows with a wrong field count",
@@ -181,7 +193,7 @@ def _parse_slow(body: str, names: list[str], columns: list[int], problems: Probl
 
 def _parse_extra(body: str, names: list[str]) -> dict[str, np.ndarray]:
     """The extra columns, each a float64 array, or a str array when not all numeric."""
-    rows = [f for f in csv.reader(io.StringIO(body)) if f]
+    rows = [f for f in csv.reader(io.StringIO(body)) if any(c.strip() for c in f)]
     extra = {}
     for j, name in enumerate(names):
         if name in COLUMNS:

@@ -10,7 +10,9 @@ trailing column from a trailing comma, a UTF-8 byte-order mark, CRLF line ends, 
 lines, extra columns (ignored by default; ``extra_columns="keep"`` stores each one in
 ``episode.meta["extra"][name]`` as a float64 array, or a str array when it is not
 numeric); the id column of ``meta.csv`` under common names (:data:`~collar_gym.data.meta_csv.ID_COLUMNS`, values
-with or without ``.csv``) matched to the file stems (exactly, else ignoring case); the
+with or without ``.csv``; of two such columns the one whose cells name the files) matched to the
+file stems (exactly, else ignoring case and Unicode normalisation, :func:`file_key`; a file is
+matched to one row only); the
 label column under common names (:data:`~collar_gym.data.meta_csv.LABEL_COLUMNS`) and spellings (``Mounted``,
 ``MOUNTED``, ``not mounted``, ``NotMounted``, ``Jammed``...). A file in ``data/`` that
 ``meta.csv`` does not list is reported by name (:attr:`~collar_gym.data.LoadReport.unlisted`) and not used.
@@ -50,6 +52,7 @@ Reading is split by concern: :mod:`~collar_gym.data.meta_csv` (meta.csv),
 
 from __future__ import annotations
 
+import unicodedata
 from typing import Literal
 
 from collar_gym.data.episode import PHASES
@@ -59,6 +62,13 @@ ExtraColumns = Literal["ignore", "keep"]
 
 META_FILE = "meta.csv"
 DATA_DIR = "data"
+
+
+def file_key(name: str) -> str:
+    """A file name as the loader's loose match compares it: case and the Unicode
+    normalisation ignored (a macOS zip stores names decomposed, an editor composed)."""
+    return unicodedata.normalize("NFC", name).casefold()
+
 
 #: Phase-boundary columns of the project's schema, by phase code.
 PHASE_COLUMNS: tuple[str, ...] = tuple(f"{p}_start" for p in PHASES)

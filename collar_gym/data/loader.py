@@ -16,6 +16,7 @@ from collar_gym.data.episode_file import EpisodeTable, read_episode_file
 from collar_gym.data.layout import EXTRA_META_KEY, ExtraColumns, OnError
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import MetaRow, read_meta
+from collar_gym.data.value_checks import mixed_periods
 
 #: load_dataset's defaults, shared with :func:`dataset_cache_entry` so both name one entry.
 DEFAULT_ON_ERROR: OnError = "raise"
@@ -54,7 +55,7 @@ def load_dataset(
     store = _cache(root, on_error, extra_columns, cache_key) if cache else None
     dataset = store.load() if store is not None else None
     if dataset is None:
-        dataset = _parse_dataset(root, on_error, extra_columns)
+        dataset = parse_dataset(root, on_error, extra_columns)
         dataset = store.store(dataset) if store is not None else read_only(dataset)
     _warn(dataset.report)
     return dataset
@@ -89,7 +90,8 @@ def _cache(
     return DatasetCache(root, {"on_error": on_error, "extra_columns": extra_columns}, cache_key)
 
 
-def _parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) -> Dataset:
+def parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) -> Dataset:
+    """The dataset parsed from its CSV files, the cache left alone (:func:`load_dataset`'s options)."""
     rows = read_meta(root)
     report = LoadReport(unlisted=match_files(rows, list_data_files(root), root))
     episodes = []
@@ -107,6 +109,9 @@ def _parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) -
             continue
         report.warnings.extend(str(w) for w in check.warnings)
         episodes.append(_episode(row, check.table))
+    mixed = mixed_periods([e.period for e in episodes])
+    if mixed is not None:
+        report.warnings.append(f"{root}: {mixed}")
     return Dataset(episodes, root=str(root), report=report)
 
 

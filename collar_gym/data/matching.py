@@ -7,7 +7,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from collar_gym.data.errors import DataError
-from collar_gym.data.layout import DATA_DIR
+from collar_gym.data.layout import DATA_DIR, file_key
 from collar_gym.data.meta_csv import MetaRow
 
 
@@ -29,21 +29,28 @@ def match_files(rows: list[MetaRow], files: dict[str, Path], root: Path) -> list
 
     :return: the names of the entries of ``data/`` that no row lists, sorted.
     """
-    by_lower = defaultdict(list)
+    loose = defaultdict(list)
     for name in files:
-        by_lower[name.lower()].append(name)
-    used = set()
+        loose[file_key(name)].append(name)
+    used: dict[str, MetaRow] = {}  # file name -> the meta.csv row that took it
     for row in rows:
         if not row.id:
             continue
         name = f"{row.id}.csv"
-        if name not in files and len(by_lower.get(name.lower(), [])) == 1:
-            name = by_lower[name.lower()][0]
-        if name in files and files[name].is_file():
+        if name not in files and len(loose.get(file_key(name), [])) == 1:
+            name = loose[file_key(name)][0]
+        if name in used and used[name].id != row.id:  # one file for two ids, loaded once
+            row.errors.append(DataError(
+                f"episode {row.id!r} (line {row.line} of meta.csv) matches the data file "
+                f"{DATA_DIR}/{name}, which line {used[name].line} ({used[name].id!r}) already "
+                "takes: ids that differ only in case or Unicode form name one file",
+                files[name],
+            ))  # fmt: skip
+        elif name in files and files[name].is_file():
             row.file = files[name]
-            used.add(name)
+            used.setdefault(name, row)
         elif name in files:  # there, but no readable file: say what is in its place, once
-            used.add(name)
+            used.setdefault(name, row)
             row.errors.append(DataError(
                 f"episode {row.id!r} (line {row.line} of meta.csv): {_not_a_file(files[name])}",
                 files[name],

@@ -17,11 +17,13 @@ from collar_gym.data.csvtext import delimiter_problem, parse_number, read_text
 from collar_gym.data.episode import EVENTS, Outcome
 from collar_gym.data.errors import DataError
 from collar_gym.data.layout import (
+    DATA_DIR,
     EVENT_PREFIX,
     EXTRA_META_KEY,
     META_FILE,
     META_JSON_COLUMN,
     PHASE_COLUMNS,
+    file_key,
 )
 
 #: Names accepted for the id column of meta.csv, in order of preference (case,
@@ -73,6 +75,28 @@ def _match_column(header_keys: list[str], aliases: Iterable[str]) -> int | None:
     return None
 
 
+def _id_column(keys: list[str], rows: list[list[str]], root: Path) -> int | None:
+    """The id column: of the columns named like one (:data:`ID_COLUMNS`), the one whose
+    cells name the most files of ``data/`` (a running number beside the file names loses),
+    the first by the names' order on a tie."""
+    candidates = [keys.index(_key(a)) for a in ID_COLUMNS if _key(a) in keys]
+    if len(candidates) < 2:
+        return candidates[0] if candidates else None
+    folder = root / DATA_DIR
+    stems = {file_key(p.stem) for p in folder.glob("*.csv")} if folder.is_dir() else set()
+
+    def matches(col: int) -> int:
+        return sum(len(fields) > col and file_key(_id_of(fields[col])) in stems for fields in rows)
+
+    return max(candidates, key=lambda col: (matches(col), -candidates.index(col)))
+
+
+def _id_of(cell: str) -> str:
+    """An id cell as a file stem: a folder part and a ``.csv`` suffix dropped."""
+    name = cell.strip().replace("\\", "/").rsplit("/", 1)[-1]
+    return name[:-4] if name.lower().endswith(".csv") else name
+
+
 def read_meta(root: Path) -> list[MetaRow]:
     """Read ``meta.csv``: one :class:`MetaRow` per listed episode, problems attached to rows.
 
@@ -99,7 +123,8 @@ def read_meta(root: Path) -> list[MetaRow]:
         header.pop()
     _check_names(header, path)
     keys = [_key(h) for h in header]
-    id_col = _match_column(keys, ID_COLUMNS)
+    lines = [(reader.line_num, fields) for fields in reader if any(f.strip() for f in fields)]
+    id_col = _id_column(keys, [fields for _, fields in lines], root)
     label_col = _match_column(keys, LABEL_COLUMNS)
     for col, what, aliases in ((id_col, "id", ID_COLUMNS), (label_col, "label", LABEL_COLUMNS)):
         if col is None:
@@ -108,11 +133,7 @@ def read_meta(root: Path) -> list[MetaRow]:
                 f"found {', '.join(header)}",
                 path, row=1,
             )  # fmt: skip
-    rows = []
-    for fields in reader:
-        if not any(f.strip() for f in fields):
-            continue
-        rows.append(_meta_row(reader.line_num, fields, header, id_col, label_col, path))
+    rows = [_meta_row(line, fields, header, id_col, label_col, path) for line, fields in lines]
     if not rows:
         raise DataError("meta.csv has a header but lists no episodes", path, row=1)
     _mark_duplicates(rows, header[id_col], path)
@@ -146,8 +167,7 @@ def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:
             DataError(f"the row has {len(fields)} fields: the header has {len(header)}", path, line)
         )
         fields = fields + [""] * (len(header) - len(fields))
-    raw_id = fields[id_col].strip().replace("\\", "/").rsplit("/", 1)[-1]
-    row.id = raw_id[:-4] if raw_id.lower().endswith(".csv") else raw_id
+    row.id = _id_of(fields[id_col])
     if not row.id:
         row.errors.append(
             DataError("empty id: expected the stem of a file in data/", path, line, header[id_col])

@@ -10,11 +10,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from collar_gym.data.episode_file import read_episode_file
+from collar_gym.data.episode_file import FileCheck, read_episode_file
 from collar_gym.data.errors import DataError
 from collar_gym.data.layout import DATA_DIR
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import read_meta
+from collar_gym.data.value_checks import mixed_periods
 
 Severity = Literal["error", "warning"]
 
@@ -73,17 +74,27 @@ def validate_dataset(path: str | Path) -> list[Problem]:
                 problems += _file_problems(file, root)
         return problems
     unlisted = match_files(rows, files, root)
+    periods = []
     for row in rows:
         problems += [_problem(e, root) for e in row.errors]
         if row.file is not None:
-            problems += _file_problems(row.file, root)
+            check = read_episode_file(row.file)
+            problems += _check_problems(check, root)
+            if check.table is not None and not row.errors:
+                periods.append(row.period if row.period is not None else check.table.period)
+    mixed = mixed_periods(periods)
+    if mixed is not None:
+        problems.append(Problem(DATA_DIR, mixed, severity="warning"))
     if unlisted:
         problems.append(Problem(DATA_DIR, unlisted_message(unlisted), severity="warning"))
     return problems
 
 
 def _file_problems(file: Path, root: Path) -> list[Problem]:
-    check = read_episode_file(file)
+    return _check_problems(read_episode_file(file), root)
+
+
+def _check_problems(check: FileCheck, root: Path) -> list[Problem]:
     return [_problem(e, root) for e in check.errors] + [
         _problem(w, root, "warning") for w in check.warnings
     ]

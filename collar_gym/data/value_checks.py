@@ -4,6 +4,7 @@ and the finite-number check the settings (environment arguments, simulator param
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,8 @@ def real_number(value: object) -> bool:
 
 #: A step further than this factor from the median step counts as irregular sampling.
 IRREGULAR_STEP = 0.5
+#: Seconds: a median time step above it is taken for time written in another unit.
+SLOWEST_STEP = 0.5
 #: Problems of one kind listed per file before the rest are counted in one line.
 MAX_LISTED = 10
 
@@ -93,17 +96,38 @@ def check_values(
 
 
 def sampling_warnings(time: np.ndarray, lines: np.ndarray, path: Path) -> list[DataError]:
-    """A warning when some time steps stray far from the median step."""
+    """Warnings for a median step too slow for seconds (time in milliseconds?) and for
+    time steps that stray far from the median step."""
     steps = np.diff(time)
     if steps.size < 2:
         return []
     median = float(np.median(steps))
+    slow = []
+    if median > SLOWEST_STEP:
+        slow = [DataError(
+            f"the median time step is {median:.6g} s, a force/torque recording slower than "
+            f"one sample per {SLOWEST_STEP:g} s: is time in milliseconds? expected seconds "
+            f"(the public dataset's step is {SAMPLE_PERIOD:g} s)",
+            path, row=int(lines[1]), column="time",
+        )]  # fmt: skip
     irregular = np.flatnonzero(np.abs(steps - median) > IRREGULAR_STEP * median)
     if not irregular.size:
-        return []
+        return slow
     first = int(irregular[0])
-    return [DataError(
+    return slow + [DataError(
         f"irregular sampling: {irregular.size} of {steps.size} time steps differ from the median "
         f"step {median:.6g} s by more than {IRREGULAR_STEP:.0%} (first: {steps[first]:.6g} s)",
         path, row=int(lines[first + 1]), column="time",
     )]  # fmt: skip
+
+
+def mixed_periods(periods: Sequence[float]) -> str | None:
+    """The warning for a dataset whose episodes have more than one sample period, else None."""
+    counts = Counter(periods)
+    if len(counts) < 2:
+        return None
+    listed = ", ".join(f"{p:g} s: {n}" for p, n in counts.most_common())
+    return (
+        f"the episodes have {len(counts)} sample periods ({listed}): expected one clock "
+        "for a dataset; windows and strides count samples"
+    )

@@ -133,3 +133,22 @@ def test_validate_cache_finds_an_edit_the_stat_key_cannot_see(tmp_path):
     os.utime(file, ns=(before.st_atime_ns, before.st_mtime_ns))
     result = CliRunner().invoke(app, ["data", "validate", str(root), "--cache"])
     assert result.exit_code == 0 and "stale" not in result.output, result.output
+
+
+def test_a_file_without_velocity_columns_gets_the_pose_derivative(tmp_path):
+    full = turning_file().splitlines()
+    keep = len(COLUMNS) - 6  # time, the pose and F/T: the header ends at mz, with its comma
+    cut = [",".join(line.split(",")[:keep]) + "," for line in full]
+    make_folder(tmp_path / "ds", "id,outcome\na,mounted\n", {"a.csv": "\n".join(cut) + "\n"})
+    dataset = load_dataset(tmp_path / "ds")
+    (note,) = dataset.report.warnings
+    assert "1 data file(s) have no velocity columns" in note
+    episode = dataset[0]
+    assert np.allclose(episode.channel("vrotz"), 5.0 / 0.012, rtol=1e-3)  # the unwrapped turn
+    assert np.allclose(episode.channel("vx"), 0.1 / 0.012, rtol=1e-3)
+    (problem,) = validate_dataset(tmp_path / "ds")
+    assert problem.severity == "warning" and "no velocity columns" in problem.reason
+    partial = [",".join(line.split(",")[:-1]) for line in full]  # vrotz alone missing
+    make_folder(tmp_path / "ds2", "id,outcome\na,mounted\n", {"a.csv": "\n".join(partial) + "\n"})
+    with pytest.raises(DataError, match="missing required column vrotz"):
+        load_dataset(tmp_path / "ds2")

@@ -22,6 +22,11 @@ FT_CHANNELS: tuple[str, ...] = ("fx", "fy", "fz", "mx", "my", "mz")
 #: robot's z axis during screwing, so the KUKA "A" angle (``rotz``, degrees) carries it.
 ROTATION_CHANNEL = "rotz"
 
+#: The pose (mm and degrees) and its velocities, in column order: a file without any
+#: velocity column gets them derived from the pose.
+POSE_CHANNELS: tuple[str, ...] = ("x", "y", "z", "rotx", "roty", "rotz")
+VELOCITY_CHANNELS: tuple[str, ...] = ("vx", "vy", "vz", "vrotx", "vroty", "vrotz")
+
 #: The pose's Euler angles (degrees). The controller reports each in (-180, 180], so a
 #: turn past 180 jumps by 360 between two samples; the loader unwraps them.
 ANGLE_CHANNELS: tuple[str, ...] = ("rotx", "roty", "rotz")

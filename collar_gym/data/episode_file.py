@@ -10,7 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from collar_gym.data.channels import ANGLE_CHANNELS, CHANNELS, COLUMNS
+from collar_gym.data.channels import (
+    ANGLE_CHANNELS,
+    CHANNELS,
+    COLUMNS,
+    POSE_CHANNELS,
+    VELOCITY_CHANNELS,
+)
 from collar_gym.data.csvtext import delimiter_problem, parse_number, read_text
 from collar_gym.data.errors import DataError
 from collar_gym.data.layout import ExtraColumns
@@ -18,6 +24,8 @@ from collar_gym.data.value_checks import Problems, check_values, sampling_warnin
 
 _HEADER_DOC = ",".join(COLUMNS)
 _ANGLES = [CHANNELS.index(c) for c in ANGLE_CHANNELS]
+_POSE = [CHANNELS.index(c) for c in POSE_CHANNELS]
+_VELOCITIES = [CHANNELS.index(c) for c in VELOCITY_CHANNELS]
 
 
 @dataclass
@@ -32,11 +40,16 @@ class EpisodeTable:
 
 @dataclass
 class FileCheck:
-    """The outcome of reading one data file: its table when it is usable, and the problems."""
+    """The outcome of reading one data file: its table when it is usable, and the problems.
+
+    :param derived_velocities: whether the file had no velocity column, so that the
+        table's velocities are the pose's derivative (:func:`pose_velocities`).
+    """
 
     table: EpisodeTable | None
     errors: list[DataError] = field(default_factory=list)
     warnings: list[DataError] = field(default_factory=list)
+    derived_velocities: bool = False
 
 
 def read_episode_file(path: Path, extra_columns: ExtraColumns = "ignore") -> FileCheck:
@@ -62,21 +75,38 @@ def read_episode_file(path: Path, extra_columns: ExtraColumns = "ignore") -> Fil
         return FileCheck(None, header_errors)
     if not body.strip():
         return FileCheck(None, [DataError("the file has a header but no data rows", path, row=1)])
-    columns = [names.index(c) for c in COLUMNS]
+    derive = not any(c in names for c in VELOCITY_CHANNELS)
+    wanted = [c for c in COLUMNS if c in names]
+    columns = [names.index(c) for c in wanted]
     problems = Problems(path)
     parsed = _parse_fast(body, len(names), columns)
     if parsed is None:
-        parsed = _parse_slow(body, names, columns, problems)
+        parsed = _parse_slow(body, names, wanted, columns, problems)
     values, reported, lines = parsed
+    if derive:  # zeros in place of the velocities until the pose is checked and unwrapped
+        at = [COLUMNS.index(c) for c in VELOCITY_CHANNELS]
+        values = np.insert(values, [at[0]] * len(at), 0.0, axis=1)
+        if reported is not None:
+            reported = np.insert(reported, [at[0]] * len(at), False, axis=1)
     table = EpisodeTable(*check_values(values, reported, lines, problems))
     errors = problems.close()
     if errors:
         return FileCheck(None, errors)
     table.signals[:, _ANGLES] = unwrap_angles(table.signals[:, _ANGLES])
+    if derive:
+        table.signals[:, _VELOCITIES] = pose_velocities(table.signals[:, _POSE], table.time)
     warns = sampling_warnings(table.time, lines, path)
-    if extra_columns == "keep" and len(names) > len(COLUMNS):
+    if extra_columns == "keep" and any(n not in COLUMNS for n in names):
         table.extra = _parse_extra(body, names)
-    return FileCheck(table, [], warns)
+    return FileCheck(table, [], warns, derive)
+
+
+def pose_velocities(pose: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """The pose's velocities (mm/s and degrees/s), for a file that records none: central
+    differences over the time stamps (one-sided at the ends), as numpy's ``gradient``."""
+    if len(time) < 2:
+        return np.zeros_like(pose)
+    return np.gradient(pose.astype(np.float64), time, axis=0).astype(pose.dtype)
 
 
 def unwrap_angles(angles: np.ndarray) -> np.ndarray:
@@ -105,6 +135,8 @@ def _parse_header(header: str, path: Path) -> tuple[list[str], list[DataError]]:
                 DataError(f"the header names column {name!r} {n} times", path, row=1, column=name)
             )
     missing = [c for c in COLUMNS if c not in names]
+    if set(missing) == set(VELOCITY_CHANNELS):
+        missing = []  # no velocity column at all: derived from the pose
     if missing:
         s = "s" if len(missing) > 1 else ""
         errors.append(DataError(
@@ -118,7 +150,7 @@ def _parse_header(header: str, path: Path) -> tuple[list[str], list[DataError]]:
 def _parse_fast(body: str, n_fields: int, columns: list[int]):
     """numpy's C parser, after a vectorised check of every row's field count.
 
-    :return: (values (T, 19) float64, reported mask, file line of each row), or None when
+    :return: (values (T, len(columns)) float64, reported mask, file line of each row), or None when
         the file needs the slow path (quotes, wrong field counts, unparsable cells).
     """
     if '"' in body:
@@ -152,7 +184,9 @@ def _parse_fast(body: str, n_fields: int, columns: list[int]):
     return values, None, lines
 
 
-def _parse_slow(body: str, names: list[str], columns: list[int], problems: Problems):
+def _parse_slow(
+    body: str, names: list[str], wanted: list[str], columns: list[int], problems: Problems
+):
     """The csv module, cell by cell: reports every bad row and cell (bad cells become NaN)."""
     n = len(names)
     rows, lines = [], []
@@ -171,7 +205,7 @@ def _parse_slow(body: str, names: list[str], columns: list[int], problems: Probl
             )
         rows.append(fields)
         lines.append(line)
-    values = np.full((len(rows), len(COLUMNS)), np.nan)
+    values = np.full((len(rows), len(wanted)), np.nan)
     reported = np.zeros(values.shape, dtype=bool)
     for r, fields in enumerate(rows):
         for j, c in enumerate(columns):
@@ -183,9 +217,7 @@ def _parse_slow(body: str, names: list[str], columns: list[int], problems: Probl
                 reported[r, j] = True
                 cell = fields[c].strip()
                 what = "an empty cell" if not cell else f"{cell!r} is not a number"
-                problems.add(
-                    "non-numeric cells", f"{what}: expected a number", lines[r], COLUMNS[j]
-                )
+                problems.add("non-numeric cells", f"{what}: expected a number", lines[r], wanted[j])
             else:
                 values[r, j] = number
     return values, reported, np.asarray(lines, dtype=np.int64)

@@ -16,7 +16,7 @@ from collar_gym.data.episode_file import EpisodeTable, read_episode_file
 from collar_gym.data.layout import EXTRA_META_KEY, ExtraColumns, OnError
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import MetaRow, read_meta
-from collar_gym.data.value_checks import mixed_periods
+from collar_gym.data.value_checks import derived_velocities, mixed_periods
 
 #: load_dataset's defaults, shared with :func:`dataset_cache_entry` so both name one entry.
 DEFAULT_ON_ERROR: OnError = "raise"
@@ -94,7 +94,7 @@ def parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) ->
     """The dataset parsed from its CSV files, the cache left alone (:func:`load_dataset`'s options)."""
     rows = read_meta(root)
     report = LoadReport(unlisted=match_files(rows, list_data_files(root), root))
-    episodes = []
+    episodes, derived = [], 0
     for row in rows:
         errors = row.errors
         check = None
@@ -108,7 +108,10 @@ def parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) ->
             report.skipped.append((row.id or f"meta.csv line {row.line}", f"{errors[0]}{more}"))
             continue
         report.warnings.extend(str(w) for w in check.warnings)
+        derived += check.derived_velocities
         episodes.append(_episode(row, check.table))
+    if derived:
+        report.warnings.append(f"{root}: {derived_velocities(derived)}")
     mixed = mixed_periods([e.period for e in episodes])
     if mixed is not None:
         report.warnings.append(f"{root}: {mixed}")

@@ -15,7 +15,7 @@ from collar_gym.data.errors import DataError
 from collar_gym.data.layout import DATA_DIR
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import read_meta
-from collar_gym.data.value_checks import mixed_periods
+from collar_gym.data.value_checks import derived_velocities, mixed_periods
 
 Severity = Literal["error", "warning"]
 
@@ -74,17 +74,20 @@ def validate_dataset(path: str | Path) -> list[Problem]:
                 problems += _file_problems(file, root)
         return problems
     unlisted = match_files(rows, files, root)
-    periods = []
+    periods, derived = [], 0
     for row in rows:
         problems += [_problem(e, root) for e in row.errors]
         if row.file is not None:
             check = read_episode_file(row.file)
             problems += _check_problems(check, root)
+            derived += check.derived_velocities
             if check.table is not None and not row.errors:
                 periods.append(row.period if row.period is not None else check.table.period)
     mixed = mixed_periods(periods)
     if mixed is not None:
         problems.append(Problem(DATA_DIR, mixed, severity="warning"))
+    if derived:
+        problems.append(Problem(DATA_DIR, derived_velocities(derived), severity="warning"))
     if unlisted:
         problems.append(Problem(DATA_DIR, unlisted_message(unlisted), severity="warning"))
     return problems

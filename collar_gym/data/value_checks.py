@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from collar_gym.data.channels import CHANNELS, COLUMNS
+from collar_gym.data.channels import CHANNELS, COLUMNS, VELOCITY_CHANNELS
 from collar_gym.data.episode import SAMPLE_PERIOD
 from collar_gym.data.errors import DataError
 
@@ -130,4 +130,12 @@ def mixed_periods(periods: Sequence[float]) -> str | None:
     return (
         f"the episodes have {len(counts)} sample periods ({listed}): expected one clock "
         "for a dataset; windows and strides count samples"
+    )
+
+
+def derived_velocities(n_files: int) -> str:
+    """The remark for ``n_files`` data files without velocity columns."""
+    return (
+        f"{n_files} data file(s) have no velocity columns ({', '.join(VELOCITY_CHANNELS)}): "
+        "derived from the pose, central differences over the time stamps"
     )

@@ -156,7 +156,7 @@ def fit_policies(
     """
     env = make_eval_env(dataset, "train", costs)
     belief, traces, calibration = calibrated_belief(scorer_factory, env, validation, progress)
-    waiting = WaitingCost.fit(traces, belief.calibrate, costs)
+    waiting = WaitingCost.from_traces(traces, belief.calibrate, costs)
     search = []
     for threshold in THRESHOLDS:
         for k in KS:

@@ -9,7 +9,7 @@ and the past (its taps lie 0, d, ..., 8 d blocks back; before the stream began, 
 block's value), and the PPV is an exponential average over the blocks seen so far, so a
 stream costs O(1) work per block (:class:`ConvolutionState`: a ring buffer of the last
 :data:`HISTORY` blocks). The pieces are fitted once, on the training streams
-(:meth:`RandomConvolutions.fit`); the filter bank
+(:meth:`RandomConvolutions.from_streams`); the filter bank
 (:class:`~classifiers.stream_features.FilterBank`) appends their PPVs to its outputs.
 """
 
@@ -69,7 +69,9 @@ class RandomConvolutions:
         return len(self.biases)
 
     @classmethod
-    def fit(cls, relative: Sequence[np.ndarray], n_kernels: int, seed: int) -> RandomConvolutions:
+    def from_streams(
+        cls, relative: Sequence[np.ndarray], n_kernels: int, seed: int
+    ) -> RandomConvolutions:
         """Draw ``n_kernels`` kernels, dilations and channel sums, and fit the
         standardisation and the biases on training streams.
 

@@ -307,7 +307,7 @@ def train_model(
             "needs every training recording's last block (or end_iterations 0)"
         )
     convolutions = (
-        RandomConvolutions.fit([relative_means(f) for f in features], settings.kernels,
+        RandomConvolutions.from_streams([relative_means(f) for f in features], settings.kernels,
                                settings.kernel_seed)
         if settings.kernels else None
     )  # fmt: skip

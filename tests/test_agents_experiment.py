@@ -58,10 +58,10 @@ class FitSpy:
         wrap(Pipeline, "fit", "classifier", lambda self, dataset, *a, **k: dataset.ids)
         wrap(Pipeline, "fit_select", "classifier", lambda self, dataset: dataset.ids)
         wrap(agents.validation, "calibrate", "calibration", lambda traces: _trace_ids(traces))
-        fit_waiting = WaitingCost.fit.__func__
+        fit_waiting = WaitingCost.from_traces.__func__
         mp.setattr(
             WaitingCost,
-            "fit",
+            "from_traces",
             classmethod(
                 lambda cls, traces, *a, **k: (
                     record("waiting cost", _trace_ids(traces)),

@@ -121,7 +121,7 @@ def test_onsets_are_on_the_environment_clock_when_a_recording_starts_late():
 
 def test_cost_aware_waits_while_vague_and_aborts_jams_at_once(env):
     belief = Belief(LevelScorer)
-    waiting = WaitingCost.fit(record_traces(env, belief))
+    waiting = WaitingCost.from_traces(record_traces(env, belief))
     results = run_policy(env, CostAwarePolicy(belief, waiting))
     for r in results:
         assert r.verdict == r.label
@@ -136,7 +136,7 @@ def test_waiting_cost_table_by_hand():
     # one mounted episode, steps every 1 s: vague, vague, confident mounted
     proba = np.array([[0.6, 0.25, 0.15], [0.6, 0.25, 0.15], [0.995, 0.003, 0.002]])
     trace = BeliefTrace("a", 0, np.array([0.0, 1.0, 2.0]), proba, duration=2.0)
-    w = WaitingCost.fit([trace], time_bin=10.0, shrinkage=0.0)
+    w = WaitingCost.from_traces([trace], time_bin=10.0, shrinkage=0.0)
     # the vague Bayes verdict is "jammed" (0.6·2 + 0.25·0.5 = 1.325 < 1.65 < 2.75): cost 2 on a
     # mounted episode; the confident one is "mounted": cost 0. The 0.3 s horizon rounds up to 1 step.
     assert w.step_seconds == 1.0 and w.horizons[0] == 1
@@ -154,7 +154,7 @@ def test_waiting_cost_counts_damage_after_onset():
     # a jam whose onset is at 1 s, confidently called from the start: waiting only adds damage
     proba = np.tile([0.001, 0.001, 0.998], (4, 1))
     trace = BeliefTrace("j", 2, np.array([0.0, 1.0, 2.0, 3.0]), proba, duration=3.0, onset=1.0)
-    w = WaitingCost.fit([trace], time_bin=10.0, shrinkage=0.0)
+    w = WaitingCost.from_traces([trace], time_bin=10.0, shrinkage=0.0)
     group = int(WaitingCost.group(proba[0]))
     # horizon 1 from t = 0, 1, 2 (t = 3 is clamped: no wait): damage 0, 0.1, 0.1, 0; time 0.005 x 1, 1, 1, 0
     assert w.table[0, group, 0] == pytest.approx((0.005 + 0.105 + 0.105 + 0.0) / 4)

@@ -36,7 +36,7 @@ def test_kernels_are_minirockets():
 
 def test_responses_are_the_causal_convolution_padded_with_the_first_block():
     relative = _relative()
-    conv = RandomConvolutions.fit(relative, 30, seed=1)
+    conv = RandomConvolutions.from_streams(relative, 30, seed=1)
     state = ConvolutionState(conv, len(relative))
     got = side_by_side(state.respond, relative, conv.n_kernels)
     for x, out in zip(relative, got, strict=True):
@@ -52,7 +52,7 @@ def test_responses_are_the_causal_convolution_padded_with_the_first_block():
 
 def test_side_by_side_equals_one_stream_at_a_time_bit_for_bit():
     relative = _relative(4)
-    conv = RandomConvolutions.fit(relative, 40, seed=2)
+    conv = RandomConvolutions.from_streams(relative, 40, seed=2)
     together = side_by_side(ConvolutionState(conv, 4).push, relative, conv.n_kernels)
     for x, t in zip(relative, together, strict=True):
         state = ConvolutionState(conv, 1)
@@ -66,7 +66,7 @@ def test_side_by_side_equals_one_stream_at_a_time_bit_for_bit():
 
 def test_ppv_is_the_exponential_share_of_responses_above_the_bias():
     relative = _relative(1)
-    conv = RandomConvolutions.fit(relative, 10, seed=3)
+    conv = RandomConvolutions.from_streams(relative, 10, seed=3)
     responses = side_by_side(ConvolutionState(conv, 1).respond, relative, 10)[0]
     ppv = side_by_side(ConvolutionState(conv, 1).push, relative, 10)[0]
     positive = (responses > conv.biases).astype(float)
@@ -79,7 +79,7 @@ def test_ppv_is_the_exponential_share_of_responses_above_the_bias():
 
 def test_later_blocks_do_not_change_earlier_outputs():
     x = _relative(1)[0]
-    conv = RandomConvolutions.fit([x], 20, seed=4)
+    conv = RandomConvolutions.from_streams([x], 20, seed=4)
     changed = x.copy()
     changed[10:] += 5.0
     a = side_by_side(ConvolutionState(conv, 1).push, [x], 20)[0]
@@ -89,9 +89,9 @@ def test_later_blocks_do_not_change_earlier_outputs():
 
 def test_fit_is_seeded_read_only_and_puts_biases_inside_the_responses():
     relative = _relative()
-    a = RandomConvolutions.fit(relative, 25, seed=5)
-    b = RandomConvolutions.fit(relative, 25, seed=5)
-    c = RandomConvolutions.fit(relative, 25, seed=6)
+    a = RandomConvolutions.from_streams(relative, 25, seed=5)
+    b = RandomConvolutions.from_streams(relative, 25, seed=5)
+    c = RandomConvolutions.from_streams(relative, 25, seed=6)
     assert all(np.array_equal(getattr(a, k), getattr(b, k)) for k in vars(a))
     assert not np.array_equal(a.biases, c.biases)
     assert set(np.unique(a.mixing)) <= {0.0, 1.0} and np.all(a.mixing.sum(axis=0) >= 1)
@@ -101,13 +101,13 @@ def test_fit_is_seeded_read_only_and_puts_biases_inside_the_responses():
     share = (responses > a.biases).mean(axis=0)  # the share above each bias: 1 - its level
     assert np.all((share >= 1 - BIAS_LEVELS[1] - 0.02) & (share <= 1 - BIAS_LEVELS[0] + 0.02))
     with pytest.raises(ValueError, match="at least 1"):
-        RandomConvolutions.fit(relative, 0, seed=0)
+        RandomConvolutions.from_streams(relative, 0, seed=0)
 
 
 def test_the_bank_appends_the_ppvs_and_the_process_columns_read_them(small_dataset):
     channels = INPUTS["ft+kin"]
     features = [block_features(s) for s in episode_streams(small_dataset, channels)][:4]
-    conv = RandomConvolutions.fit([relative_means(f) for f in features], 12, seed=0)
+    conv = RandomConvolutions.from_streams([relative_means(f) for f in features], 12, seed=0)
     plain, with_conv = FilterBank(channels, 0), FilterBank(channels, 0, conv)
     assert with_conv.width == plain.width + 12
     extra = with_conv.columns("process")
@@ -124,11 +124,11 @@ def test_streams_run_in_groups_give_what_one_state_for_all_gives(small_dataset, 
     channels = INPUTS["ft+kin"]
     features = [block_features(s) for s in episode_streams(small_dataset, channels)][:5]
     relative = [relative_means(f) for f in features]
-    whole = RandomConvolutions.fit(relative, 12, seed=0)
+    whole = RandomConvolutions.from_streams(relative, 12, seed=0)
     bank = FilterBank(channels, len(features), whole)
     together = side_by_side(bank.push, features, bank.width)  # one state for all five
     monkeypatch.setattr(random_convolutions, "STREAMS_AT_ONCE", 2)  # groups of 2, 2 and 1
-    grouped = RandomConvolutions.fit(relative, 12, seed=0)
+    grouped = RandomConvolutions.from_streams(relative, 12, seed=0)
     assert np.array_equal(grouped.biases, whole.biases)  # its responses came in groups too
     for a, b in zip(filter_bank(features, channels, whole), together, strict=True):
         assert np.array_equal(a, b)

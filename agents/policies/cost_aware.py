@@ -57,7 +57,7 @@ class WaitingCost:
     group = staticmethod(belief_group)
 
     @classmethod
-    def fit(
+    def from_traces(
         cls,
         traces: Sequence[BeliefTrace],
         calibrate: Callable[[np.ndarray], np.ndarray] | None = None,

@@ -28,8 +28,7 @@ def confusion(y_true: np.ndarray, y_pred: np.ndarray) -> np.ndarray:
     :param y_pred: predicted class indices, as many as ``y_true``.
     :raises ValueError: for arrays of different lengths or class indices outside 0..2.
     """
-    y_true = np.asarray(y_true, dtype=np.int64).ravel()
-    y_pred = np.asarray(y_pred, dtype=np.int64).ravel()
+    y_true, y_pred = _indices(y_true, "true labels"), _indices(y_pred, "predictions")
     if y_true.shape != y_pred.shape:
         raise ValueError(f"{len(y_true)} true labels but {len(y_pred)} predictions")
     k = len(CLASSES)
@@ -39,6 +38,17 @@ def confusion(y_true: np.ndarray, y_pred: np.ndarray) -> np.ndarray:
                 f"{name} hold class indices outside 0..{k - 1}: {sorted(set(y.tolist()))}"
             )
     return np.bincount(y_true * k + y_pred, minlength=k * k).reshape(k, k)
+
+
+def _indices(y: np.ndarray, name: str) -> np.ndarray:
+    """Class indices as int64, refusing what a cast would silently turn into an index."""
+    y = np.asarray(y).ravel()
+    if y.dtype.kind in "iub":
+        return y.astype(np.int64)
+    if y.dtype.kind == "f" and np.all(np.isfinite(y)) and np.all(y == np.round(y)):
+        return y.astype(np.int64)
+    shown = sorted(set(y.tolist()), key=str)[:5]
+    raise ValueError(f"{name} must be class indices 0..{len(CLASSES) - 1}, got {shown}")
 
 
 def _ratio(num: float, den: float) -> float:

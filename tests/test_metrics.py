@@ -55,8 +55,20 @@ def test_absent_class_left_out_of_balanced_accuracy():
 
 @pytest.mark.parametrize(
     ("y_true", "y_pred", "match"),
-    [([0, 1], [0], "2 true labels but 1 predictions"), ([0, 3], [0, 0], "outside 0..2")],
+    [
+        ([0, 1], [0], "2 true labels but 1 predictions"),
+        ([0, 3], [0, 0], "outside 0..2"),
+        ([0, 1.7], [0, 1], r"true labels must be class indices 0..2, got \[0.0, 1.7\]"),
+        ([0, 1], ["mounted", "jammed"], "predictions must be class indices"),
+    ],
 )
 def test_bad_input_is_refused(y_true, y_pred, match):
     with pytest.raises(ValueError, match=match):
         task_metrics(y_true, y_pred)
+
+
+def test_integral_floats_are_indices():
+    assert (
+        confusion(np.array(Y_TRUE, dtype=float), Y_PRED).tolist()
+        == confusion(Y_TRUE, Y_PRED).tolist()
+    )

@@ -152,3 +152,17 @@ def test_a_file_without_velocity_columns_gets_the_pose_derivative(tmp_path):
     make_folder(tmp_path / "ds2", "id,outcome\na,mounted\n", {"a.csv": "\n".join(partial) + "\n"})
     with pytest.raises(DataError, match="missing required column vrotz"):
         load_dataset(tmp_path / "ds2")
+
+
+def test_ignored_columns_are_named_once_for_the_dataset(tmp_path):
+    lines = (HEADER + "\n" + rows_text()).splitlines()
+    text = "\n".join([lines[0] + ",temperature"] + [line + ",21.5" for line in lines[1:]]) + "\n"
+    make_folder(
+        tmp_path / "ds", "id,outcome\na,mounted\nb,jammed\n", {"a.csv": text, "b.csv": text}
+    )
+    (note,) = load_dataset(tmp_path / "ds").report.warnings
+    assert "ignored: temperature (2 file(s))" in note and "extra_columns='keep'" in note
+    kept = load_dataset(tmp_path / "ds", extra_columns="keep")
+    assert kept.report.warnings == [] and kept[0].meta["extra"]["temperature"][0] == 21.5
+    (problem,) = validate_dataset(tmp_path / "ds")
+    assert problem.severity == "warning" and "temperature" in problem.reason

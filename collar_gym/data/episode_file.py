@@ -44,12 +44,14 @@ class FileCheck:
 
     :param derived_velocities: whether the file had no velocity column, so that the
         table's velocities are the pose's derivative (:func:`pose_velocities`).
+    :param extra_names: the file's columns beyond the layout's, in header order.
     """
 
     table: EpisodeTable | None
     errors: list[DataError] = field(default_factory=list)
     warnings: list[DataError] = field(default_factory=list)
     derived_velocities: bool = False
+    extra_names: tuple[str, ...] = ()
 
 
 def read_episode_file(path: Path, extra_columns: ExtraColumns = "ignore") -> FileCheck:
@@ -96,9 +98,10 @@ def read_episode_file(path: Path, extra_columns: ExtraColumns = "ignore") -> Fil
     if derive:
         table.signals[:, _VELOCITIES] = pose_velocities(table.signals[:, _POSE], table.time)
     warns = sampling_warnings(table.time, lines, path)
-    if extra_columns == "keep" and any(n not in COLUMNS for n in names):
+    extra_names = tuple(n for n in names if n not in COLUMNS)
+    if extra_columns == "keep" and extra_names:
         table.extra = _parse_extra(body, names)
-    return FileCheck(table, [], warns, derive)
+    return FileCheck(table, [], warns, derive, extra_names)
 
 
 def pose_velocities(pose: np.ndarray, time: np.ndarray) -> np.ndarray:

@@ -7,7 +7,7 @@ A dataset is a folder::
 
 **Tolerant** where real files vary: column names in any case and any order, an empty
 trailing column from a trailing comma, a UTF-8 byte-order mark, CRLF line ends, blank
-lines, extra columns (ignored by default; ``extra_columns="keep"`` stores each one in
+lines, extra columns (ignored by default, named in one warning; ``extra_columns="keep"`` stores each one in
 ``episode.meta["extra"][name]`` as a float64 array, or a str array when it is not
 numeric); the id column of ``meta.csv`` under common names (:data:`~collar_gym.data.meta_csv.ID_COLUMNS`, values
 with or without ``.csv``; of two such columns the one whose cells name the files) matched to the

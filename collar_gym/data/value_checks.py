@@ -139,3 +139,12 @@ def derived_velocities(n_files: int) -> str:
         f"{n_files} data file(s) have no velocity columns ({', '.join(VELOCITY_CHANNELS)}): "
         "derived from the pose, central differences over the time stamps"
     )
+
+
+def ignored_columns(names: Counter[str]) -> str:
+    """The remark for data columns beyond the layout's, by the number of files holding each."""
+    listed = ", ".join(f"{name} ({n} file(s))" for name, n in names.most_common())
+    return (
+        f"columns beyond the layout's, ignored: {listed}; extra_columns='keep' keeps them "
+        "in episode.meta['extra']"
+    )

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from collar_gym.data.episode import CLASSES
+from collar_gym.data.value_checks import real_number
 
 MOUNTED, NOT_MOUNTED, JAMMED = 0, 1, 2
 
@@ -72,13 +73,19 @@ class LineCosts:
     retry_value: float = 1.5
 
     def __post_init__(self) -> None:
-        for name, value in self.__dict__.items():
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"LineCosts.{name} must be finite and non-negative, got {value}")
+        for name, value in list(self.__dict__.items()):
+            if not real_number(value) or value < 0:
+                raise ValueError(
+                    f"LineCosts.{name} must be finite and non-negative (a number, not a bool), "
+                    f"got {value!r}"
+                )
+            if name != "max_aborts":
+                object.__setattr__(self, name, float(value))
         if int(self.max_aborts) != self.max_aborts or self.max_aborts < 1:
             raise ValueError(
-                f"LineCosts.max_aborts must be a positive integer, got {self.max_aborts}"
+                f"LineCosts.max_aborts must be a positive integer, got {self.max_aborts!r}"
             )
+        object.__setattr__(self, "max_aborts", int(self.max_aborts))
 
     def abort_cost(self) -> np.ndarray:
         """(3, 3) cost of each abort procedure (column) on each true outcome (row), collar excluded.
@@ -190,19 +197,25 @@ class TaskCosts:
     damage_cost: float = DEFAULT_LINE_COSTS.damage_cost
 
     def __post_init__(self) -> None:
-        m = np.asarray(self.matrix, dtype=np.float64)
+        try:
+            m = np.asarray(self.matrix, dtype=np.float64)
+        except (TypeError, ValueError) as error:
+            raise ValueError(
+                f"TaskCosts.matrix must be a {len(CLASSES)}x{len(CLASSES)} array of numbers, "
+                f"got {self.matrix!r}"
+            ) from error
         if m.shape != (len(CLASSES), len(CLASSES)):
             raise ValueError(f"cost matrix must be {len(CLASSES)}x{len(CLASSES)}, got {m.shape}")
         if not np.all(np.isfinite(m)) or np.any(m < 0):
             raise ValueError("cost matrix entries must be finite and non-negative")
         for name in ("time_cost", "damage_cost"):
             value = getattr(self, name)
-            if (
-                not isinstance(value, (int, float, np.number))
-                or not np.isfinite(value)
-                or value < 0
-            ):
-                raise ValueError(f"TaskCosts.{name} must be finite and non-negative, got {value!r}")
+            if not real_number(value) or value < 0:
+                raise ValueError(
+                    f"TaskCosts.{name} must be finite and non-negative (a number, not a bool), "
+                    f"got {value!r}"
+                )
+            object.__setattr__(self, name, float(value))
         object.__setattr__(self, "matrix", m)
 
     def expected_cost(self, y_true: np.ndarray, y_pred: np.ndarray) -> float:

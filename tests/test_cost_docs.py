@@ -6,6 +6,7 @@ import ast
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
@@ -76,3 +77,31 @@ def test_readme_quotes_the_default_costs():
     damage_cost = re.search(r"`damage_cost` \(([\d.]+)/s\)", text)
     assert time_cost and float(time_cost.group(1)) == DEFAULT_COSTS.time_cost
     assert damage_cost and float(damage_cost.group(1)) == DEFAULT_COSTS.damage_cost
+
+
+def bayes_verdict_costs(dataset) -> dict[str, float]:
+    """The base rates' Bayes verdict's expected cost on each part of the dataset's split."""
+    costs = {}
+    for part in ("train", "test", "all"):
+        labels = [e.label for e in dataset.split(part)]
+        shares = np.bincount(labels, minlength=len(M)) / len(labels)
+        costs[part] = float((shares @ M).min())
+    return costs
+
+
+def check_readme_bayes_figures(costs: dict[str, float]) -> None:
+    """The README's figures for the Bayes verdict are those of the parts it names."""
+    text = " ".join((ROOT / "README.md").read_text().split())
+    quoted = re.search(r"Bayes verdict \(([\d.]+) on the default data's test split", text)
+    assert quoted, "the README no longer quotes the Bayes verdict's cost on the test split"
+    assert float(quoted.group(1)) == round(costs["test"], 2), (quoted.group(0), costs)
+    others = re.search(r"test split, ([\d.]+) on its train split and on the whole dataset\)", text)
+    assert others, "the README no longer quotes the train split's and the whole dataset's"
+    assert float(others.group(1)) == round(costs["train"], 2) == round(costs["all"], 2), costs
+
+
+@pytest.mark.slow
+def test_readme_bayes_verdict_figures_are_the_default_data_s():
+    from collar_gym.simulation import default_dataset
+
+    check_readme_bayes_figures(bayes_verdict_costs(default_dataset(progress=False)))

@@ -156,3 +156,70 @@ def test_non_finite_samples_name_the_episode(small_dataset):
 def test_missing_dataset_folder(tmp_path):
     with pytest.raises((DataError, FileNotFoundError), match="nowhere"):
         gym.make("collar_gym:CollarScrew-v0", dataset=tmp_path / "nowhere")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"time_cost": "abc"}, "TaskCosts.time_cost must be finite and non-negative (a number, "
+                               "not a bool), got 'abc'"),
+        ({"time_cost": [1]}, "TaskCosts.time_cost must be finite and non-negative (a number, "
+                             "not a bool), got [1]"),
+        ({"time_cost": np.array([0.1, 0.2])}, "TaskCosts.time_cost must be finite"),
+        ({"time_cost": True}, "TaskCosts.time_cost must be finite and non-negative (a number, "
+                              "not a bool), got True"),
+        ({"damage_cost": np.True_}, "TaskCosts.damage_cost must be finite"),
+        ({"damage_cost": "0.1"}, "TaskCosts.damage_cost must be finite"),
+    ],
+)  # fmt: skip
+def test_cost_arguments_that_are_not_numbers_are_named(small_dataset, kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        CollarScrewEnv(dataset=small_dataset, **kwargs)
+
+
+def test_cost_arguments_that_are_numbers_are_taken(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset, time_cost=np.float32(0.25), damage_cost=1)
+    assert env.costs.time_cost == 0.25 and type(env.costs.time_cost) is float
+    assert env.costs.damage_cost == 1.0 and type(env.costs.damage_cost) is float
+
+
+@pytest.mark.parametrize("options", [{"epsiode": 3}, {"episode": 0, "seed": 1}, {"retries": []}])
+def test_unknown_reset_options_are_refused(small_dataset, options):
+    env = CollarScrewEnv(dataset=small_dataset, split="test")
+    env.reset(seed=0)
+    unknown = next(k for k in options if k != "episode")
+    with pytest.raises(
+        ValueError,
+        match=rf"unknown reset option\(s\) '{unknown}': the accepted ones are 'episode'$",
+    ):
+        env.reset(options=options)
+    with pytest.raises(RuntimeError, match="call reset"):  # refused: no episode runs
+        env.step(0)
+    assert env.reset(options={})[1]["episode_id"] in env.dataset.ids  # an empty dict is none
+
+
+def test_reset_options_must_be_a_dict(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset, split="test")
+    with pytest.raises(
+        ValueError, match=r"options=\['episode'\]: expected a dict \(keys 'episode'"
+    ):
+        env.reset(options=["episode"])
+
+
+def test_accessors_before_the_first_reset_say_so(small_dataset):
+    env = CollarScrewEnv(dataset=small_dataset, render_mode="rgb_array")
+    reads = {
+        "at_end": lambda: env.at_end,
+        "in_contact": lambda: env.in_contact,
+        "played_episode()": env.played_episode,
+        "render()": env.render,
+    }
+    for name, read in reads.items():
+        with pytest.raises(
+            RuntimeError,
+            match=rf"^{re.escape(name)} needs an episode and none has started: call reset\(\)",
+        ):
+            read()
+    assert env.episode is None  # documented: None until an episode is replayed
+    env.reset(seed=0)
+    assert env.at_end is False and env.played_episode() is env.episode

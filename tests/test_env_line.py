@@ -277,3 +277,26 @@ def test_reward_sequence_of_seeded_pins(small_dataset):
         )
     finally:
         del jam.events["jam_onset"]
+
+
+def test_unknown_reset_options_are_refused(small_dataset):
+    env = gym.make(ENV_ID, dataset=small_dataset, window=8, stride=25).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(
+        ValueError,
+        match=r"unknown reset option\(s\) 'retry': the accepted ones are 'episode', 'retries'$",
+    ):
+        env.reset(options={"episode": 0, "retry": [1, 2]})
+    with pytest.raises(RuntimeError, match="call reset"):  # refused: no pin is worked on
+        env.step(0)
+    env.reset(options={"episode": 0, "retries": [1]})  # the documented ones still work
+
+
+def test_masks_and_at_end_before_the_first_reset_say_so(small_dataset):
+    env = gym.make(ENV_ID, dataset=small_dataset, window=8, stride=25).unwrapped
+    with pytest.raises(RuntimeError, match=r"^action_masks\(\) needs an episode .*call reset"):
+        env.action_masks()
+    with pytest.raises(RuntimeError, match=r"^at_end needs an episode .*call reset"):
+        _ = env.at_end
+    env.reset(seed=0)
+    assert env.action_masks()[0] and env.at_end is False

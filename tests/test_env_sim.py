@@ -174,3 +174,51 @@ def test_checker_renders_the_sim_source(small_dataset):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
+
+
+def test_played_episode_leaves_a_running_attempt_running(small_dataset):
+    """Reading the whole attempt mid-way plays a copy out: the agent's attempt goes on, and
+    ends, rewards included, as the same attempt does where nobody looked."""
+
+    def rollout(peek_at: int | None) -> tuple:
+        env = make_env(small_dataset, stride=100)
+        env.reset(seed=1)
+        trace, peeked, terminated = [], None, False
+        while not terminated:
+            if len(trace) == peek_at:
+                peeked = env.played_episode()
+                assert not env.at_end  # the attempt still runs
+            obs, reward, terminated, _, info = env.step(0)
+            trace.append((obs["signals"], reward, info["elapsed"]))
+        assert info["committed"] is False  # it ran to its end, not to the peek
+        return trace, peeked, env.played_episode(), info
+
+    alone, _, whole, end = rollout(None)
+    trace, peeked, played, peek_end = rollout(3)
+    assert len(trace) == len(alone) > 5
+    for (a, ra, ea), (b, rb, eb) in zip(alone, trace, strict=True):
+        np.testing.assert_array_equal(a, b)
+        assert ra == rb and ea == eb
+    assert peek_end["decision_time"] == end["decision_time"]
+    assert peek_end["outcome"] == end["outcome"] == peeked.outcome.value
+    for episode in (peeked, played):  # the copy's play-out is the attempt's own
+        np.testing.assert_array_equal(episode.signals, whole.signals)
+        assert episode.events == whole.events and episode.id == whole.id
+
+
+def test_split_is_checked_for_the_live_source_too(small_dataset):
+    from collar_gym.envs.collar_screw_line import CollarScrewLineEnv
+
+    with pytest.raises(ValueError, match="unknown split 'bogus': expected 'train', 'test' or"):
+        make_env(small_dataset, split="bogus")
+    with pytest.raises(ValueError, match="unknown split 12"):
+        CollarScrewLineEnv(source="sim", dataset=small_dataset, sim_params=SHORT, split=12)
+    assert make_env(small_dataset, split="test").source == "sim"
+
+
+def test_the_live_source_s_accessors_before_the_first_reset(small_dataset):
+    env = make_env(small_dataset)
+    for read in (lambda: env.at_end, lambda: env.in_contact, env.played_episode):
+        with pytest.raises(RuntimeError, match=r"needs an episode .*call reset\(\) first"):
+            read()
+    assert env.episode is None

@@ -72,3 +72,102 @@ def test_a_time_limit_truncates_as_in_sync_vector_env(dataset):
             np.testing.assert_array_equal(a, b)
         truncated += int(out_n[3].sum())
     assert truncated >= 6  # every fifth step of each copy: four waits, then the reset
+
+
+def _assert_same_obs(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_reset_mask_resets_only_the_selected_envs_as_sync_vector_env(dataset):
+    kwargs = dict(dataset=dataset, split="all", window=8, stride=3)
+    native = CollarScrewVectorEnv(3, **kwargs)
+    sync = SyncVectorEnv(
+        [lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs) for _ in range(3)]
+    )
+    native.reset(seed=1)
+    sync.reset(seed=1)
+    rng = np.random.default_rng(4)
+    masked = 0
+    for k in range(200):
+        if k % 7 == 3:
+            mask = rng.random(3) < 0.5
+            mask[rng.integers(3)] = True
+            options = {"reset_mask": mask}
+            seed = None if k % 2 else [10 * k + i for i in range(3)]
+            obs_n, info_n = native.reset(seed=seed, options=options)
+            obs_s, info_s = sync.reset(seed=seed, options={"reset_mask": mask.copy()})
+            assert "reset_mask" in options  # the caller's dict is left as it is
+            _assert_same_obs(obs_n, obs_s)
+            assert_same_info(info_n, info_s)
+            np.testing.assert_array_equal(info_n["_episode_id"], mask)
+            masked += 1
+        actions = np.where(rng.random(3) < 0.9, 0, rng.integers(1, 4, size=3))
+        out_n, out_s = native.step(actions), sync.step(actions)
+        _assert_same_obs(out_n[0], out_s[0])
+        for a, b in zip(out_n[1:4], out_s[1:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+        assert_same_info(out_n[4], out_s[4])
+    assert masked > 20
+    native.close()
+    sync.close()
+
+
+def test_a_masked_reset_keeps_the_others_and_clears_the_autoreset(dataset):
+    envs = CollarScrewVectorEnv(3, dataset=dataset, split="all", window=8, stride=3)
+    envs.reset(seed=0)
+    for _ in range(3):
+        envs.step(np.zeros(3, int))
+    obs, _, terminated, _, _ = envs.step(np.array([1, 0, 0]))  # env 0 ends: autoreset next
+    assert terminated.tolist() == [True, False, False]
+    before = obs["elapsed"].ravel().copy()
+    obs, info = envs.reset(options={"reset_mask": np.array([True, False, True])})
+    assert obs["elapsed"].ravel().tolist() == [0.0, before[1], 0.0]
+    assert info["_elapsed"].tolist() == [True, False, True]
+    # env 0 was reset by the mask: its next step is a step (a wait's time cost), not a reset
+    _, rewards, _, _, info = envs.step(np.zeros(3, int))
+    assert rewards[0] < 0 and info["elapsed"][0] > 0
+
+
+@pytest.mark.parametrize(
+    ("mask", "error", "message"),
+    [
+        ([True, False], TypeError, r"options\['reset_mask'\]=\[True, False\]: expected a numpy"),
+        (
+            np.array([1, 0]),
+            TypeError,
+            r"of dtype int64: expected a numpy bool array of shape \(2,\)",
+        ),
+        (np.array([True, False, True]), ValueError, r"of shape \(3,\): expected .* shape \(2,\)"),
+        (np.array([1, 0, 1]), ValueError, r"of shape \(3,\)"),
+        (np.zeros(2, bool), ValueError, "selects nothing: .*with at least one True"),
+    ],
+)
+def test_a_bad_reset_mask_is_refused_as_sync_vector_env_refuses_it(dataset, mask, error, message):
+    kwargs = dict(dataset=dataset, split="all", window=8, stride=3)
+    native = CollarScrewVectorEnv(2, **kwargs)
+    sync = SyncVectorEnv([lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs)] * 2)
+    with pytest.raises(error, match=message):
+        native.reset(options={"reset_mask": mask})
+    with pytest.raises(error):  # the same kind of error
+        sync.reset(options={"reset_mask": mask})
+
+
+@pytest.mark.parametrize("actions", [[0, 0], [0, 0, 0, 0], [[0], [0], [0]], 0])
+def test_step_refuses_another_number_of_actions(dataset, actions):
+    envs = CollarScrewVectorEnv(3, dataset=dataset, split="all", window=8, stride=3)
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=r"expected 3 actions, one per environment"):
+        envs.step(np.array(actions))
+
+
+def test_make_vec_refuses_wrappers_in_the_native_mode_only(dataset):
+    """What the README and the docstring say: wrappers need ``vectorization_mode="sync"``."""
+    wrappers = [gym.wrappers.FlattenObservation]
+    with pytest.raises(gym.error.Error, match="wrappers"):
+        gym.make_vec("collar_gym:CollarScrew-v0", 2, wrappers=wrappers, dataset=dataset)
+    envs = gym.make_vec("collar_gym:CollarScrew-v0", 2, vectorization_mode="sync",
+                        wrappers=wrappers, dataset=dataset, split="all", window=8)  # fmt: skip
+    assert envs.reset(seed=0)[0].shape == (2, 8 * 6 + 1)
+    envs.close()

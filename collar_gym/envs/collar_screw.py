@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from collar_gym.costs import DEFAULT_COSTS, MOUNTED, TaskCosts
-from collar_gym.data import CLASSES, Dataset, Episode, resolve_channels
+from collar_gym.data import CLASSES, Dataset, Episode, check_split, resolve_channels
 from collar_gym.data.value_checks import real_number
 from collar_gym.envs.actions import N_ACTIONS, WAIT, action_index, action_verdict
 from collar_gym.envs.sources import (
@@ -29,11 +29,35 @@ if TYPE_CHECKING:
 Observation = dict[str, np.ndarray]
 #: The observation's bounds: any finite float32 (finite bounds keep the checkers quiet).
 FLOAT_MAX = float(np.finfo(np.float32).max)
+#: The keys ``reset(options=...)`` reads; any other is refused.
+RESET_OPTIONS: tuple[str, ...] = ("episode",)
 
 
 def _positive_int(value: Any) -> bool:
     """An integer, or an integral float, of at least 1."""
     return real_number(value) and int(value) == value and value >= 1
+
+
+def check_reset_options(options: Any, accepted: Sequence[str]) -> dict[str, Any]:
+    """A copy of ``reset``'s ``options`` (empty for None), or an error naming what is wrong.
+
+    :param options: what ``reset(options=...)`` was given.
+    :param accepted: the keys the environment reads.
+    :raises ValueError: for anything but a dict or None, or a key not in ``accepted`` (a
+        misspelt key would otherwise be ignored, and the reset do something else).
+    """
+    if options is None:
+        return {}
+    names = ", ".join(repr(k) for k in accepted)
+    if not isinstance(options, dict):
+        raise ValueError(f"options={options!r}: expected a dict (keys {names}) or None")
+    unknown = [k for k in options if k not in accepted]
+    if unknown:
+        raise ValueError(
+            f"unknown reset option(s) {', '.join(repr(k) for k in unknown)}: the accepted "
+            f"ones are {names}"
+        )
+    return dict(options)
 
 
 class CollarScrewEnv(gym.Env[Observation, int]):
@@ -130,15 +154,19 @@ class CollarScrewEnv(gym.Env[Observation, int]):
 
     ``reward = -(cost_verdict + cost_time + cost_damage)``; an episode's return is minus
     ``matrix[true, verdict] + time_cost * decision_time + damage_cost * max(0,
-    decision_time - jam_onset)``.
+    decision_time - jam_onset)``. Time and damage stop at the decision, an accept's too:
+    the rest of an accepted recording is not charged here, where the pin level
+    (:meth:`LineCosts.attempt_cost <collar_gym.costs.LineCosts.attempt_cost>`,
+    ``CollarScrewLine-v0``) charges an accepted attempt's time and damage to its end.
 
     ## Starting State
     ``reset`` starts an episode with its first sample seen: ``signals`` is zeros but for
     its last row, ``elapsed`` is 0. Replay draws the episodes of the split in a random
     order, a new permutation of the split each pass, from the environment's RNG;
     ``reset(options={"episode": i_or_id})`` picks one by integer position in
-    :attr:`dataset` or by id instead (``None``: the next one of the order). The simulator
-    draws each attempt's conditions (misalignment, friction, thread...) from the
+    :attr:`dataset` or by id instead (``None``: the next one of the order); ``"episode"`` is
+    the one option, any other key is refused (a misspelt one would replay another episode).
+    The simulator draws each attempt's conditions (misalignment, friction, thread...) from the
     environment's RNG. ``reset(seed=s)`` reproduces the sequence of episodes and
     observations exactly, for both sources. ``reset``'s ``info`` holds ``phase``,
     ``episode_id`` and ``elapsed``.
@@ -171,13 +199,13 @@ class CollarScrewEnv(gym.Env[Observation, int]):
     |---------------|-----------------------|-------------|-------------|
     | `source`      | str                   | `"replay"`  | `"replay"`: episodes of `dataset`; `"sim"`: live MuJoCo simulation |
     | `dataset`     | str, path, `Dataset` or None | `None` | episodes to replay (a folder in the public layout or a `Dataset`); None: `$COLLAR_GYM_DATA` or the embedded simulated dataset. For `"sim"` it only provides the normalisation statistics |
-    | `split`       | str                   | `"train"`   | `"train"`, `"test"` or `"all"` of the dataset's seeded stratified 80/20 split (replay) |
+    | `split`       | str                   | `"train"`   | `"train"`, `"test"` or `"all"` of the dataset's seeded stratified 80/20 split (replay; checked for `"sim"` too, which replays nothing) |
     | `channels`    | str or list of str    | `"ft"`      | a channel group (`"ft"`, `"ft+rot"`, `"all"`) or channel names (see the table above) |
     | `window`      | int                   | `64`        | samples per observation: 0.77 s at 12 ms, about the span of a torque blip or of a thread start dropping in, and short enough for a small MLP |
     | `stride`      | int                   | `1`         | samples a *wait* advances (1 = one 12 ms RSI cycle); larger values shorten episodes for RL |
     | `costs`       | `TaskCosts` or None   | `None`      | cost matrix and time weights; None: :data:`~collar_gym.costs.DEFAULT_COSTS` |
-    | `time_cost`   | float or None         | `None`      | cost per second waited; None: `costs.time_cost` (0.005 by default: a 60 s recording costs 0.3, under a sixth of a false alarm) |
-    | `damage_cost` | float or None         | `None`      | cost per second screwed after a jam's onset; None: `costs.damage_cost` (0.1 by default: 20 s on a jam cost a false alarm) |
+    | `time_cost`   | float or None         | `None`      | cost per second waited (a finite non-negative number, not a bool, as `TaskCosts` checks); None: `costs.time_cost` (0.005 by default: a 60 s recording costs 0.3, under a sixth of a false alarm) |
+    | `damage_cost` | float or None         | `None`      | cost per second screwed after a jam's onset (checked as `time_cost`); None: `costs.damage_cost` (0.1 by default: 20 s on a jam cost a false alarm) |
     | `sim_params`  | `SimParams` or None   | `None`      | protocol and model parameters of the simulator (`"sim"` only); None: the lab's protocol |
     | `render_mode` | str or None           | `None`      | `"rgb_array"`: replay draws the signals seen so far with the decision marked; sim renders the MuJoCo scene (the decision's once the episode is over) |
 
@@ -203,9 +231,13 @@ class CollarScrewEnv(gym.Env[Observation, int]):
     environment (reward 0). Tested: ``CollarScrewVectorEnv`` gives ``SyncVectorEnv``'s
     observations, rewards, terminations, truncations and infos (with their ``_key`` masks)
     step for step through autoresets, and truncates as it does under ``max_episode_steps``
-    (``tests/test_env_vector.py``); ``"sync"`` and
+    (``tests/test_env_vector.py``); as there, ``reset(options={"reset_mask": mask})`` resets
+    only the environments a (num_envs,) bool array selects, and ``step`` refuses another
+    number of actions than ``num_envs``. ``"sync"`` and
     ``"async"`` run with seeded resets (``tests/test_env_conformance.py``). The async
-    workers memory-map one shared table for a dataset folder.
+    workers memory-map one shared table for a dataset folder. Gymnasium refuses
+    ``gym.make_vec(..., wrappers=[...])`` with the native vector env (its default mode
+    here); ``vectorization_mode="sync"`` (or ``"async"``) wraps each copy.
 
     ## Citation
     The task, its data and its classifiers follow the paper (README, "Citing"):
@@ -221,7 +253,15 @@ class CollarScrewEnv(gym.Env[Observation, int]):
 
     ## Version History
     * v0: Initial version. Fixed since: with ``source="sim"``, ``info["phase"]`` is the
-      newest sample's phase, as in replay (it was the next sample's).
+      newest sample's phase, as in replay (it was the next sample's); ``played_episode()``
+      on a running simulated attempt plays a copy out and leaves the attempt running (it
+      ended it, the next wait then ending the episode as an accepted "mounted");
+      ``split`` is checked for ``source="sim"`` too; ``reset`` refuses option keys other
+      than ``"episode"`` (they were ignored); ``time_cost`` and ``damage_cost`` refuse
+      bools and non-numbers by name; ``at_end``, ``in_contact`` and ``played_episode()``
+      before the first ``reset`` raise a ``RuntimeError`` saying so; the native vector env
+      honours ``options["reset_mask"]`` (it reset every environment) and refuses a wrong
+      number of actions (extra ones were dropped).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -242,6 +282,7 @@ class CollarScrewEnv(gym.Env[Observation, int]):
     ) -> None:
         if source not in ("replay", "sim"):
             raise ValueError(f"unknown source {source!r}: expected 'replay' or 'sim'")
+        check_split(split)  # for both sources: the live one takes no split, but a typo is one
         for name, value in (("window", window), ("stride", stride)):
             if not _positive_int(value):
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
@@ -263,10 +304,11 @@ class CollarScrewEnv(gym.Env[Observation, int]):
                     f"sim_params={sim_params!r}: expected a SimParams, with source='sim'"
                 )
         costs = costs if costs is not None else DEFAULT_COSTS
+        # TaskCosts checks the overrides (numbers, not bools, finite, non-negative)
         self.costs = TaskCosts(
             matrix=costs.matrix,
-            time_cost=costs.time_cost if time_cost is None else float(time_cost),
-            damage_cost=costs.damage_cost if damage_cost is None else float(damage_cost),
+            time_cost=costs.time_cost if time_cost is None else time_cost,
+            damage_cost=costs.damage_cost if damage_cost is None else damage_cost,
         )
         self._matrix: list[list[float]] = self.costs.matrix.tolist()
         self._time_cost = self.costs.time_cost
@@ -312,11 +354,16 @@ class CollarScrewEnv(gym.Env[Observation, int]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Observation, dict[str, Any]]:
-        """Start an episode; ``options={"episode": position_or_id}`` picks one (replay)."""
-        super().reset(seed=seed)
+        """Start an episode; ``options={"episode": position_or_id}`` picks one (replay).
+
+        :param seed: seeds the environment's RNG (the order of replay, the simulator's draws).
+        :param options: None, or ``{"episode": position_or_id}``; any other key is refused.
+        :raises ValueError: for an unknown option or an episode the split does not hold.
+        """
         self._over = True  # until the source has started an attempt (it may refuse the options)
+        choice = check_reset_options(options, RESET_OPTIONS).get("episode")
+        super().reset(seed=seed)
         source = self._source
-        choice = (options or {}).get("episode")
         self._episode_id = source.start(self.np_random, choice, seed is not None)
         self._over = False
         self._verdict = None
@@ -376,9 +423,17 @@ class CollarScrewEnv(gym.Env[Observation, int]):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode: pass render_mode='rgb_array'")
             return None
-        if self._episode_id is None:
-            raise RuntimeError("nothing to render yet: call reset() first")
+        self.require_episode("render()")
         return self._source.frame(self._verdict, self._over)
+
+    def require_episode(self, what: str) -> None:
+        """Refuse to read the attempt before the first ``reset``, with a message naming ``what``.
+
+        :param what: what was asked for (``"render()"``, ``"at_end"``...).
+        :raises RuntimeError: before the first episode has started.
+        """
+        if self._episode_id is None:
+            raise RuntimeError(f"{what} needs an episode and none has started: call reset() first")
 
     def _observation(self) -> Observation:
         elapsed = np.array([self._source.elapsed], dtype=np.float32)
@@ -393,7 +448,11 @@ class CollarScrewEnv(gym.Env[Observation, int]):
 
     @property
     def at_end(self) -> bool:
-        """Whether the latest observation shows the recording's last sample."""
+        """Whether the latest observation shows the recording's last sample.
+
+        :raises RuntimeError: before the first ``reset``.
+        """
+        self.require_episode("at_end")
         return self._source.at_end()
 
     @property
@@ -403,7 +462,11 @@ class CollarScrewEnv(gym.Env[Observation, int]):
 
     @property
     def in_contact(self) -> bool:
-        """Whether the newest sample is at or past the first contact (True where unknown)."""
+        """Whether the newest sample is at or past the first contact (True where unknown).
+
+        :raises RuntimeError: before the first ``reset``.
+        """
+        self.require_episode("in_contact")
         return self._source.in_contact()
 
     def episode_position(self, choice: Any, option: str = "episode") -> int:
@@ -416,5 +479,12 @@ class CollarScrewEnv(gym.Env[Observation, int]):
 
     def played_episode(self) -> Episode:
         """The current attempt's whole episode: the recording, or the simulated attempt
-        played out to its end as if nobody intervened (what its outcome is read from)."""
+        played out to its end as if nobody intervened (what its outcome is read from).
+
+        Read-only: while a simulated attempt still runs, a copy of it is played out (once per
+        attempt) and the attempt goes on where it was.
+
+        :raises RuntimeError: before the first ``reset``.
+        """
+        self.require_episode("played_episode()")
         return self._source.played_episode()

@@ -13,7 +13,12 @@ from collar_gym.costs import DEFAULT_LINE_COSTS, MOUNTED, LineCosts
 from collar_gym.data import CLASSES, Episode
 from collar_gym.data.value_checks import real_number
 from collar_gym.envs.actions import N_ACTIONS, WAIT, action_index
-from collar_gym.envs.collar_screw import CollarScrewEnv, Observation
+from collar_gym.envs.collar_screw import (
+    RESET_OPTIONS,
+    CollarScrewEnv,
+    Observation,
+    check_reset_options,
+)
 
 #: The cost terms of ``info`` (every step; zero but on the step that ends an attempt,
 #: except ``cost_time``, which is charged as time passes).
@@ -101,8 +106,8 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
     As ``CollarScrew-v0``; ``reset(options={"episode": i_or_id, "retries": [ids]})`` picks
     the pin's first recorded attempt and the attempts that follow aborts (replay; when the
     list runs out, or without it, they come from the environment's own order;
-    :func:`retry_plan` draws such lists). ``reset``'s ``info`` is ``CollarScrew-v0``'s
-    with ``attempt`` 0.
+    :func:`retry_plan` draws such lists); any other option key is refused. ``reset``'s
+    ``info`` is ``CollarScrew-v0``'s with ``attempt`` 0.
 
     ## Episode End
     ### Termination
@@ -150,7 +155,11 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
     the README's "Citing" gives the BibTeX.
 
     ## Version History
-    * v0: Initial version.
+    * v0: Initial version. Fixed since: ``reset`` refuses option keys other than
+      ``"episode"`` and ``"retries"`` (they were ignored); ``split`` is checked for
+      ``source="sim"`` too; ``LineCosts`` refuses bools and non-numbers by name;
+      :meth:`action_masks` and :attr:`at_end` before the first ``reset`` raise a
+      ``RuntimeError`` saying so.
     """
 
     metadata = CollarScrewEnv.metadata
@@ -193,10 +202,15 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Observation, dict[str, Any]]:
-        """Start a pin; ``options``: ``episode`` (its first attempt), ``retries`` (see above)."""
-        super().reset(seed=seed)
+        """Start a pin; ``options``: ``episode`` (its first attempt), ``retries`` (see above).
+
+        :param seed: seeds the environment's RNG (passed on to the attempt's environment).
+        :param options: None, or a dict of ``episode`` and ``retries``; any other key is refused.
+        :raises ValueError: for an unknown option, or an attempt the split does not hold.
+        """
         self._over = True  # until an attempt has started (the options may be refused)
-        options = dict(options or {})
+        options = check_reset_options(options, (*RESET_OPTIONS, "retries"))
+        super().reset(seed=seed)
         retries = options.pop("retries", [])
         if isinstance(retries, (str, bytes)) or not isinstance(retries, Sequence):
             raise ValueError(
@@ -263,7 +277,11 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
         return self._observation(obs, aborts), reward, self._over, False, info
 
     def action_masks(self) -> np.ndarray:
-        """(4,) bools: waiting always, verdicts only from the attempt's first contact on."""
+        """(4,) bools: waiting always, verdicts only from the attempt's first contact on.
+
+        :raises RuntimeError: before the first ``reset``.
+        """
+        self.attempt_env.require_episode("action_masks()")
         contact = self.attempt_env.in_contact
         return np.array([True, contact, contact, contact])
 

@@ -11,6 +11,7 @@ owns how it does so: :class:`ReplaySource` slices a precomputed table
 
 from __future__ import annotations
 
+import copy
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -97,7 +98,10 @@ class AttemptSource(ABC):
 
     @abstractmethod
     def played_episode(self) -> Episode:
-        """The whole attempt: the recording, or the live one played out to its end."""
+        """The whole attempt: the recording, or the live one played out to its end.
+
+        Read-only: the attempt goes on where it was (the live source plays a copy out).
+        """
 
     @abstractmethod
     def frame(self, verdict: str | None, over: bool) -> np.ndarray:
@@ -276,6 +280,7 @@ class SimSource(AttemptSource):
         self.buffer = LiveWindow(channels, self.normaliser, window)
         self.live: LiveEpisode | None = None
         self._decision_frame: np.ndarray | None = None
+        self._played: Episode | None = None  # the running attempt played out by a copy
 
     def start(self, rng: Generator, choice: Any, reseeded: bool) -> str:
         from collar_gym.simulation import Conditions
@@ -285,6 +290,7 @@ class SimSource(AttemptSource):
         conditions = Conditions.sample(rng, self.simulator.params)
         episode_id = f"sim-{conditions.seed:010d}"
         self.live = self.simulator.start(conditions, episode_id)
+        self._played = None
         self.buffer.clear()
         self.buffer.push(self.live.step())
         self.elapsed = 0.0
@@ -324,7 +330,15 @@ class SimSource(AttemptSource):
         return None
 
     def played_episode(self) -> Episode:
-        return self.live.finish()
+        live = self.live
+        if live.done:
+            return live.finish()
+        # a running attempt: play a copy out, so the agent's attempt goes on where it was (the
+        # copy gives the same episode: the simulation is deterministic given its conditions,
+        # and its noise is drawn up front); kept, as the attempt's end does not change
+        if self._played is None:
+            self._played = copy.deepcopy(live).finish()
+        return self._played
 
     def frame(self, verdict: str | None, over: bool) -> np.ndarray:
         # after a verdict the simulator has played the attempt out: show the decision's scene

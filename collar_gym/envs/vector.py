@@ -6,7 +6,9 @@ on its own (one implementation of the task); this class only batches. Gymnasium'
 through generic, type-dispatched helpers on each step, which costs more than a replay step
 itself; here the observation is written into preallocated arrays and the info keys every
 step carries are gathered one key at a time. The results match ``SyncVectorEnv``'s
-(``NEXT_STEP`` autoreset, the same info layout with ``_key`` masks), which a test checks.
+(``NEXT_STEP`` autoreset, the same info layout with ``_key`` masks, partial resets with
+``options["reset_mask"]``), which tests check. ``gym.make_vec`` refuses ``wrappers=`` with
+this native entry point; ``vectorization_mode="sync"`` wraps each copy instead.
 """
 
 from __future__ import annotations
@@ -75,27 +77,53 @@ class CollarScrewVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Reset every environment; an int ``seed`` seeds environment ``i`` with ``seed + i``."""
+        """Reset every environment, or those ``options["reset_mask"]`` selects.
+
+        :param seed: None, an int (environment ``i`` is seeded with ``seed + i``) or one seed
+            per environment (only the selected ones are used).
+        :param options: passed to each environment reset, but for ``reset_mask``: a (num_envs,)
+            bool array selecting the environments to reset, as in ``SyncVectorEnv``; the others
+            keep their episode and observation, and the infos hold the reset ones' only (their
+            ``_key`` masks say which). The caller's dict is left as it is.
+        :raises TypeError: for a ``reset_mask`` that is not a bool numpy array (as
+            ``SyncVectorEnv``).
+        :raises ValueError: for a ``reset_mask`` of another shape or selecting nothing, or a
+            seed list of another length.
+        """
         if seed is None or isinstance(seed, int):
             seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
         else:
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
-        infos = []
+        mask = self._all
+        if options is not None and "reset_mask" in options:
+            options = dict(options)  # not the caller's: it keeps its mask
+            mask = self._reset_mask(options.pop("reset_mask"))
+        infos: list[dict[str, Any] | None] = [None] * self.num_envs
         for i, (env, s) in enumerate(zip(self.envs, seeds, strict=True)):
-            obs, info = env.reset(seed=s, options=options)
-            self._put(i, obs)
-            infos.append(info)
-        self._autoreset[:] = False
+            if mask[i]:
+                obs, infos[i] = env.reset(seed=s, options=options)
+                self._put(i, obs)
+        self._autoreset[mask] = False
         return self._observation(), self._batch(infos)
 
     def step(
         self, actions: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Step every environment; one that ended on the last call is reset instead."""
+        """Step every environment; one that ended on the last call is reset instead.
+
+        :param actions: one action per environment, shape ``(num_envs,)``.
+        :raises ValueError: for another number of actions.
+        """
         infos = []
-        actions = np.asarray(actions).tolist()  # plain ints: the env's fast path
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs,):
+            raise ValueError(
+                f"actions of shape {actions.shape}: expected {self.num_envs} actions, one per "
+                f"environment (shape ({self.num_envs},))"
+            )
+        actions = actions.tolist()  # plain ints: the env's fast path
         autoreset = self._autoreset.tolist()
         for i, env in enumerate(self.envs):
             if autoreset[i]:
@@ -124,6 +152,21 @@ class CollarScrewVectorEnv(VectorEnv):
         for env in self.envs:
             env.close()
 
+    def _reset_mask(self, mask: Any) -> np.ndarray:
+        """``options["reset_mask"]`` once checked as ``SyncVectorEnv`` checks it."""
+        n = self.num_envs
+        expected = f"expected a numpy bool array of shape ({n},) with at least one True"
+        # SyncVectorEnv's checks, in its order and with its kinds of error
+        if not isinstance(mask, np.ndarray):
+            raise TypeError(f"options['reset_mask']={mask!r}: {expected}")
+        if mask.shape != (n,):
+            raise ValueError(f"options['reset_mask'] of shape {mask.shape}: {expected}")
+        if mask.dtype != np.bool_:
+            raise TypeError(f"options['reset_mask'] of dtype {mask.dtype}: {expected}")
+        if not mask.any():
+            raise ValueError(f"options['reset_mask']={mask!r} selects nothing: {expected}")
+        return mask
+
     def _put(self, i: int, obs: dict[str, np.ndarray]) -> None:
         self._signals[i] = obs["signals"]
         self._elapsed[i] = obs["elapsed"]
@@ -133,11 +176,15 @@ class CollarScrewVectorEnv(VectorEnv):
             return {"signals": self._signals.copy(), "elapsed": self._elapsed.copy()}
         return {"signals": self._signals, "elapsed": self._elapsed}
 
-    def _batch(self, infos: list[dict[str, Any]]) -> dict[str, Any]:
-        """Sub-environment infos in ``SyncVectorEnv``'s layout: arrays and ``_key`` masks."""
+    def _batch(self, infos: list[dict[str, Any] | None]) -> dict[str, Any]:
+        """Sub-environment infos in ``SyncVectorEnv``'s layout: arrays and ``_key`` masks.
+
+        :param infos: each environment's info, None for one not reset (a masked reset).
+        """
         batched: dict[str, Any] = {}
         first = infos[0]
-        for key in STEP_KEYS:
+        every = all(info is not None for info in infos)
+        for key in STEP_KEYS if every else ():
             if key in first and all(key in info for info in infos):
                 value = first[key]
                 dtype = type(value) if type(value) in (int, float, bool) else object
@@ -145,7 +192,7 @@ class CollarScrewVectorEnv(VectorEnv):
                 batched[f"_{key}"] = self._all.copy()
         done = batched.keys() & set(STEP_KEYS)
         for i, info in enumerate(infos):
-            if len(info) == len(done):  # nothing but the keys gathered above
+            if info is None or len(info) == len(done):  # not reset, or only the keys above
                 continue
             for key in info.keys() - done:
                 value = info[key]

@@ -65,7 +65,9 @@ def test_public_layout_variants_load(tmp_path):
             and episode.phases is None
         )
     assert ds[0].meta == {"operator": "ann"} and ds[1].meta == {}
-    assert ds.report.clean
+    assert not ds.report.skipped and not ds.report.unlisted
+    (note,) = ds.report.warnings  # b.csv's column beyond the layout's, named once
+    assert "ignored: extra (1 file(s))" in note
     kept = load_dataset(tmp_path, cache=False, extra_columns="keep")
     np.testing.assert_array_equal(kept[1].meta["extra"]["extra"], np.full(5, 7.0))
 

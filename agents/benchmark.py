@@ -22,7 +22,9 @@ Protocol :data:`PROTOCOL_VERSION`:
    committing early only "jammed" (:class:`~agents.stopping.JamsFirst`), the baselines;
    RL agents (:mod:`agents.rl_line`) on the pin level, each the model of the lowest
    expected pin cost on held-out validation pins (protocol 3 scored them on one seeded
-   retry draw); aeon's peer early classifiers
+   retry draw), its environments seeded ``1000 * seed + i`` and its advice fitted without
+   its validation pins (protocol 5 seeded them ``seed + i`` whatever its ``env_seed``, and
+   fitted the advice on every decision episode); aeon's peer early classifiers
    (:mod:`agents.peers`). Beside them, not a row: a new user's PPO
    (:mod:`agents.new_user`, SB3's defaults straight on ``CollarScrewLine-v0``, the README's
    example), trained on the dataset's training split and played on its test split.
@@ -79,7 +81,7 @@ from classifiers.numerics import caveat, compatible_mkl, numerics
 from classifiers.streaming import DEFAULT_SETTINGS, INPUTS, TrainSettings, cross_fit
 from collar_gym.data import Dataset
 
-PROTOCOL_VERSION = 5
+PROTOCOL_VERSION = 6
 FRESH_SEED = 20_250_505
 FRESH_EPISODES = 1000
 TRAIN_SIM_SEED = 31_337
@@ -434,8 +436,6 @@ def run_benchmark(
         for form, f in formulations.items():
             fitted = fit_rules(fit_traces, f)
             fitted_forms[form] = fitted.formulation
-            if form == "pin":
-                advice = fitted.rules["lsmc"]  # the RL agents' advice (agents.rl_line)
             fitted_info[form] = {
                 "retry_value": fitted.formulation.retry_value,
                 "threshold": {"threshold": fitted.rules["threshold"].threshold, "k": fitted.rules["threshold"].k},
@@ -477,11 +477,11 @@ def run_benchmark(
 
             t0 = time.perf_counter()
             agents = rl_line.train_agents(
-                fit_traces, deciding, config, out / "rl", progress=progress, advice=advice
+                fit_traces, deciding, config, out / "rl", progress=progress
             )
             for set_name, eps in sets.items():
                 tr = set_traces[(inputs, set_name)]
-                for agent_name, (agent, run) in agents.items():
+                for agent_name, (agent, run, advice) in agents.items():
                     steps, verdicts = rl_line.agent_decisions(
                         agent, eps, tr, fitting, config=run, advice=advice
                     )

@@ -6,7 +6,8 @@ observation by the calibrated belief of the streaming model at the last
 :data:`HISTORY` steps, the elapsed time, the process phase (one-hot), the attempts
 aborted so far and whether the first contact has been seen; with the ``"trajectory+lsmc"``
 observation (:data:`LINE_DEFAULTS`) also the advice of the least-squares stopping rule
-fitted on the same traces (:func:`fit_advice`): its regressed cost of stopping now minus
+fitted on the run's fitting traces (:func:`fit_advice`; its validation pins left out, so the
+model is chosen on pins the advice never saw): its regressed cost of stopping now minus
 its regressed cost-to-go, and the first. The agent still learns when to abort; the advice
 is a summary of the belief it would otherwise have to regress from its own noisy returns
 (with it, PPO seed 0 left the poor optimum it had kept on the benchmark's data). While
@@ -60,7 +61,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.common.forks import side_by_side
-from agents.common.rl_config import RLConfig, learn, load
+from agents.common.rl_config import RLConfig, learn, load, refuse_earlier_run
 from agents.scoring import pin_expectation
 from agents.stopping import Formulation, LeastSquaresStopping, fit_rules
 from agents.trace_arrays import STRIDE, TraceArrays
@@ -77,6 +78,9 @@ OBS_SIZE = 3 * HISTORY + 1 + len(PHASES) + 1 + 1 + 1
 ADVICE_SIZE = 2
 #: The unit of the regressed cost of stopping in the observation (pin costs run to about 10).
 STOP_COST_UNIT = 4.0
+#: The file of a run's advice (the ``"trajectory+lsmc"`` observation's rule).
+ADVICE_FILE = "advice.npz"
+
 #: The pin level's hyperparameters, where they differ from :class:`RLConfig`'s defaults.
 LINE_DEFAULTS: dict = dict(
     env_id="CollarScrewLine-v0", algo="maskable_ppo", observation="trajectory+lsmc", actions="halt",
@@ -204,7 +208,8 @@ class BeliefTrajectory(gym.Wrapper):
             obs, reward, terminated, truncated, info = self.env.step(action)
             total, n = total + float(reward), n + 1
             info["belief_step"] = self._k  # the step this action was taken at
-            self._follow(info, info["attempt_ended"])
+            # the pin's last step shows where it ended, not a next attempt's start
+            self._follow(info, info["attempt_ended"] and not terminated)
             if action != 0 or n >= self.repeat or terminated or truncated or info["attempt_ended"]:
                 return self._obs(obs), total, terminated, truncated, info
             if self.jams_first and self.env.unwrapped.at_end:  # its one chance to abort otherwise
@@ -300,6 +305,19 @@ def fit_advice(traces: TraceArrays) -> LeastSquaresStopping:
     return fit_rules(traces, Formulation("pin")).rules["lsmc"]
 
 
+def load_advice(folder: str | Path) -> LeastSquaresStopping | None:
+    """The advice a run saved (:data:`ADVICE_FILE`), or None when its observation reads none."""
+    path = Path(folder) / ADVICE_FILE
+    if not path.is_file():
+        return None
+    with np.load(path) as saved:
+        return LeastSquaresStopping(
+            Formulation("pin", retry_value=float(saved["retry_value"])),
+            saved["stop_coef"],
+            saved["wait_coef"],
+        )
+
+
 def _advice(config: RLConfig, advice: LeastSquaresStopping | None) -> LeastSquaresStopping | None:
     """The advice the run's observation reads (None for ``"trajectory"``)."""
     if config.observation != "trajectory+lsmc":
@@ -307,7 +325,7 @@ def _advice(config: RLConfig, advice: LeastSquaresStopping | None) -> LeastSquar
     if advice is None:
         raise ValueError(
             "the 'trajectory+lsmc' observation reads the least-squares rule the agent was "
-            "trained with: pass it as advice (fit_advice(fitting traces))"
+            "trained with: pass it as advice (load_advice(the run's folder))"
         )
     return advice
 
@@ -328,7 +346,8 @@ def train(
     :param out: the run's folder.
     :param progress: receives a line.
     :param advice: the ``"trajectory+lsmc"`` observation's rule (None: :func:`fit_advice`
-        on ``traces``); play the agent with the same one (:func:`agent_decisions`).
+        on the fitting part of ``traces``, the validation pins left out); saved as
+        :data:`ADVICE_FILE`: play the agent with it (:func:`load_advice`, :func:`agent_decisions`).
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
@@ -339,16 +358,12 @@ def train(
             f"not {config.env_id} with {config.stride} and {config.window}"
         )
     out = Path(out)
+    refuse_earlier_run(out)
     out.mkdir(parents=True, exist_ok=True)
-    if config.observation != "trajectory+lsmc":
-        advice = None
-    elif advice is None:
-        advice = fit_advice(traces)
-    if advice is not None:
-        np.savez(out / "advice.npz", stop_coef=advice.stop_coef, wait_coef=advice.wait_coef)
     mask = config.algo == "dqn"
     env_seed = config.resolved().env_seed
     callbacks: list[BaseCallback] = []
+    fitting_traces = traces
     if config.eval_freq:
         try:  # the same stratified split as the dataset's train/test split, seeded by the run
             episodes, held = episodes.train_test_split(config.seed, config.validation_fraction)
@@ -361,6 +376,9 @@ def train(
         held_ids = {e.id for e in held}
         rows = [i for i, eid in enumerate(traces.ids) if eid in held_ids]
         held_traces = traces.subset(rows)
+        fitting_traces = traces.subset(
+            [i for i, eid in enumerate(traces.ids) if eid not in held_ids]
+        )
 
         def evaluate(model: BaseAlgorithm) -> tuple[float, float]:
             return expected_agent_cost(model, list(held), held_traces, list(episodes),
@@ -369,6 +387,13 @@ def train(
         callbacks.append(
             SelectOnValidation(evaluate, config.eval_freq, out / "best_model.zip", progress)
         )
+    if config.observation != "trajectory+lsmc":
+        advice = None
+    elif advice is None:
+        advice = fit_advice(fitting_traces)
+    if advice is not None:
+        np.savez(out / ADVICE_FILE, stop_coef=advice.stop_coef, wait_coef=advice.wait_coef,
+                 retry_value=advice.formulation.retry_value)  # fmt: skip
 
     def one(i: int):
         def make():
@@ -442,9 +467,8 @@ def train_agents(
     config,
     out: Path,
     progress=print,
-    advice: LeastSquaresStopping | None = None,
     processes: int | None = None,
-) -> dict[str, tuple[BaseAlgorithm, RLConfig]]:
+) -> dict[str, tuple[BaseAlgorithm, RLConfig, LeastSquaresStopping | None]]:
     """The benchmark's agents, each with its run: MaskablePPO for each seed of
     ``config.rl_seeds`` (wait / abort, :data:`LINE_DEFAULTS`), and DQN for the first when
     ``config.dqn``; trained side by side (:func:`~agents.common.forks.side_by_side`), each
@@ -452,10 +476,9 @@ def train_agents(
 
     :param traces: the held-out beliefs of ``episodes`` (out-of-fold for fitting episodes).
     :param episodes: the episodes the agents play (the benchmark's decision episodes).
-    :param advice: the least-squares rule fitted on ``traces`` (None: :func:`fit_advice`).
     :param processes: agents trained at once (None: one per core this process may use).
+    :return: by agent name, its model, its run and its advice (:func:`load_advice`).
     """
-    advice = advice if advice is not None else fit_advice(traces)  # once for every agent
     episodes = Dataset(list(episodes))
     runs = {f"rl_ppo_s{seed}": (line_config(total_timesteps=config.rl_timesteps, seed=seed),
                                 f"ppo_s{seed}") for seed in config.rl_seeds}  # fmt: skip
@@ -469,12 +492,15 @@ def train_agents(
     def job(run: RLConfig, folder: str) -> Callable[[], None]:
         def one() -> None:  # side by side, each line says whose it is
             train(run, episodes, traces, out / folder,
-                  lambda line: progress(f"  [{folder}] {line.strip()}"), advice)  # fmt: skip
+                  lambda line: progress(f"  [{folder}] {line.strip()}"))  # fmt: skip
 
         return one
 
     side_by_side({name: job(run, folder) for name, (run, folder) in runs.items()}, processes)
-    return {name: (load(out / folder)[0], run) for name, (run, folder) in runs.items()}
+    return {
+        name: (load(out / folder)[0], run, load_advice(out / folder))
+        for name, (run, folder) in runs.items()
+    }
 
 
 def expected_agent_cost(

@@ -34,6 +34,7 @@ from agents.rl_line import (
     expected_agent_cost,
     fit_advice,
     line_config,
+    load_advice,
     make_line_env,
     train,
 )
@@ -108,7 +109,7 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert "Jam visibility" in report and "| ft+kin | 0.5 |" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000
-    assert results["protocol"]["version"] == PROTOCOL_VERSION == 5
+    assert results["protocol"]["version"] == PROTOCOL_VERSION == 6
     assert results["protocol"]["n_deciding"] == results["protocol"]["n_fitting"] == 24
 
 
@@ -193,10 +194,10 @@ def test_rl_rows_integrate_the_retries_as_the_agent_decides_them(tmp_path, bench
         calls[len(traces)] = (agent, episodes, traces, fitting, config, advice, out)
         return out
 
-    four_actions = line_config(actions="verdict")
+    four_actions = line_config(actions="verdict", observation="trajectory")
     monkeypatch.setattr(
         rl_line, "train_agents",
-        lambda *a, **k: {"rl_ppo_s0": (_AbortFirstAcceptRetries(), four_actions)},
+        lambda *a, **k: {"rl_ppo_s0": (_AbortFirstAcceptRetries(), four_actions, None)},
     )  # fmt: skip
     monkeypatch.setattr(rl_line, "agent_decisions", decisions)
     results = run_benchmark(tmp_path, data, "tiny", fresh=fresh, progress=lambda _: None,
@@ -262,14 +263,18 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     assert validation["best_mean_cost"] == best
     assert (tmp_path / "ppo" / "last_model.zip").exists()
     assert any((tmp_path / "ppo" / "tensorboard").iterdir())
-    # the default observation reads the least-squares rule fitted on the training traces
-    advice = fit_advice(traces)
-    saved = np.load(tmp_path / "ppo" / "advice.npz")
-    assert np.array_equal(saved["stop_coef"], advice.stop_coef)
-    assert np.array_equal(saved["wait_coef"], advice.wait_coef)
-    # the kept model's validation cost is its expected pin cost on the held-out pins
+    # the default observation reads the least-squares rule fitted on the fitting traces, the
+    # validation pins left out, and saved with the run
     fit, held = data.train_test_split(config.seed, config.validation_fraction)
     held_traces = traces.subset([traces.ids.index(e.id) for e in held])
+    advice = fit_advice(traces.subset([traces.ids.index(e.id) for e in fit]))
+    saved = load_advice(tmp_path / "ppo")
+    assert np.array_equal(saved.stop_coef, advice.stop_coef)
+    assert np.array_equal(saved.wait_coef, advice.wait_coef)
+    assert saved.formulation == advice.formulation
+    with pytest.raises(FileExistsError, match="holds a run already"):
+        train(config, data, traces, tmp_path / "ppo", progress=lambda _: None)
+    # the kept model's validation cost is its expected pin cost on the held-out pins
     cost, first_aborts = expected_agent_cost(agent, list(held), held_traces, list(fit),
                                              config=config, advice=advice)  # fmt: skip
     assert cost == pytest.approx(validation["best_mean_cost"], rel=1e-12)
@@ -550,6 +555,7 @@ def test_the_demo_profile_trains_one_ppo_agent_and_no_dqn(tmp_path, bench_data, 
     trained = []  # in this process (processes=1), so that the list sees every run
     monkeypatch.setattr(rl_line, "train", lambda run, *a, **k: trained.append(run))
     monkeypatch.setattr(rl_line, "load", lambda folder: (folder, None))
+    monkeypatch.setattr(rl_line, "load_advice", lambda folder: None)
     demo = PROFILES["demo"]
     agents = rl_line.train_agents(traces, list(data), demo, tmp_path, progress=lambda _: None,
                                   processes=1)  # fmt: skip
@@ -578,9 +584,9 @@ def test_agents_trained_side_by_side_are_those_trained_one_after_the_other(tmp_p
     together = rl_line.train_agents(traces, list(data), config, tmp_path / "together",
                                     progress=lambda _: None, processes=3)  # fmt: skip
     assert list(apart) == list(together) == ["rl_ppo_s0", "rl_ppo_s1", "rl_dqn_s0"]
-    for name, (agent, run) in apart.items():
-        other, other_run = together[name]
-        assert run == other_run
+    for name, (agent, run, advice) in apart.items():
+        other, other_run, other_advice = together[name]
+        assert run == other_run and np.array_equal(advice.stop_coef, other_advice.stop_coef)
         for a, b in zip(agent.policy.parameters(), other.policy.parameters(), strict=True):
             assert torch.equal(a, b), name
     assert any(line.startswith("  [ppo_s1] RL: maskable_ppo seed 1") for line in lines)
@@ -616,3 +622,21 @@ def test_a_child_fits_gradient_boosting_after_the_parent_did(tmp_path):
         "fit()"
     )
     assert children_finish(setup, "fit()", tmp_path) == ["done0", "done1"]
+
+
+def test_a_pins_last_observation_shows_where_it_ended(bench_data):
+    data, _ = bench_data
+    traces = trace_arrays(
+        list(data), model=train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    )
+    steps = np.arange(traces.cal.shape[1], dtype=np.float64)[None, :, None]  # each step its own
+    traces = replace(traces, cal=np.broadcast_to(steps / 1e4, traces.cal.shape).copy())
+    env = make_line_env(data, traces, 1.0, mask=False, repeat=1)
+    obs, info = env.reset(seed=1)
+    terminated = False
+    while not terminated:  # wait: every attempt is accepted at its end, the pin's only one
+        obs, _, terminated, _, info = env.step(0)
+    row = traces.ids.index(info["episode_id"])
+    k = min(info["belief_step"] + 1, int(traces.last[row]))
+    newest = obs[3 * (HISTORY - 1) : 3 * HISTORY]
+    assert np.allclose(newest, traces.cal[row, k]) and k > 0

@@ -157,10 +157,10 @@ def test_bad_configuration_is_refused():
         rl.RLConfig(reward_scale=0.25)
     with pytest.raises(ValueError, match="action_repeat 4, eval_freq 0: CollarScrew-v0"):
         rl.RLConfig(action_repeat=4)
-    with pytest.raises(ValueError, match="action_repeat must be a positive integer"):
+    with pytest.raises(ValueError, match="action_repeat must be at least 1, got 0"):
         rl.RLConfig(env_id="CollarScrewLine-v0", algo="dqn", observation="trajectory",
                     action_repeat=0)  # fmt: skip
-    with pytest.raises(ValueError, match="validation_fraction"):
+    with pytest.raises(ValueError, match=r"validation_fraction must be a number in \(0, 1\)"):
         rl.RLConfig(validation_fraction=1.0)
     with pytest.raises(ValueError, match="belief"):
         rl.make_env(level_dataset(), config(), belief=None)
@@ -195,3 +195,54 @@ def test_halting_refuses_an_action_outside_its_two(small_dataset, action):
     halting = rl.HaltingActions(CollarScrewEnv(dataset=small_dataset))
     with pytest.raises(ValueError, match=r"invalid action .*expected 0 \(wait\) or 1 \(commit\)"):
         halting.action(action)
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("gamma", 1.5, r"gamma must be a number in \(0, 1\], got 1.5"),
+        ("learning_rate", -1, r"learning_rate must be a number in \(0, inf\)"),
+        ("learning_rate", float("nan"), "learning_rate must be a number"),
+        ("n_epochs", 0, "n_epochs must be at least 1, got 0"),
+        ("n_steps", 1, "n_steps must be at least 2"),
+        ("batch_size", 0, "batch_size must be at least 2"),
+        ("clip_range", -0.2, "clip_range must be a number in"),
+        ("gae_lambda", 2, r"gae_lambda must be a number in \[0, 1\]"),
+        ("exploration_initial_eps", 3, "exploration_initial_eps must be a number"),
+        ("net_arch", [0], "net_arch must be a list of positive integers"),
+        ("net_arch", "64", "net_arch must be a list of positive integers"),
+        ("seed", 1.5, "seed must be an integer, got 1.5"),
+        ("total_timesteps", True, "total_timesteps must be an integer, got True"),
+        ("n_envs", "4", "n_envs must be an integer, got '4'"),
+        ("jams_first", "no", "jams_first must be true or false, got 'no'"),
+        ("wait_bias", float("nan"), "wait_bias must be a number"),
+        ("stride", -5, "stride must be at least 1"),
+    ],
+)
+def test_every_hyperparameter_is_checked_by_name(field, value, message, tmp_path):
+    with pytest.raises(ValueError, match=message):
+        rl.RLConfig(**{field: value})
+    saved = json.loads(json.dumps(rl.RLConfig().resolved().__dict__))
+    (tmp_path / "rl.json").write_text(json.dumps({**saved, field: value}))
+    with pytest.raises(ValueError, match=message):  # a hand-edited rl.json as well
+        rl.RLConfig.load(tmp_path)
+
+
+def test_env_seed_seeds_the_environments_the_model_learns_on():
+    from agents.common.rl_config import make_model
+
+    def first_episodes(seeds: int | None = None, **kw) -> list[str]:
+        run = config(**kw)
+        venv = rl.make_env(level_dataset(), run, belief=Belief(LevelScorer))
+        if seeds is None:
+            make_model(run, venv)  # SB3 seeds its environments with the model's seed here
+        else:  # the reference: environment i seeded seeds + i, no model
+            venv.seed(seeds)
+        venv.reset()
+        ids = [info["episode_id"] for info in venv.reset_infos]
+        venv.close()
+        return ids
+
+    assert first_episodes(env_seed=7) == first_episodes(7) != first_episodes(0)
+    assert first_episodes(env_seed=7, seed=3) == first_episodes(7)
+    assert first_episodes() == first_episodes(0) and first_episodes(seed=3) == first_episodes(3)

@@ -22,12 +22,15 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
+import numpy as np
 import torch
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import TqdmExperimentalWarning
+
+from collar_gym.data.value_checks import real_number
 
 #: The algorithms each environment's agents train with.
 ALGORITHMS: dict[str, tuple[str, ...]] = {
@@ -41,6 +44,30 @@ OBSERVATIONS: dict[str, tuple[str, ...]] = {
 }
 #: The run's config, beside ``model.zip``.
 CONFIG_FILE = "rl.json"
+
+
+#: Integer fields: the least value, and whether None (derived) is allowed.
+_INTEGERS: dict[str, tuple[int, bool]] = {
+    "total_timesteps": (1, False), "n_envs": (1, False), "seed": (0, False), "env_seed": (0, True),
+    "stride": (1, False), "window": (1, False), "action_repeat": (1, False),
+    "checkpoint_freq": (0, False), "eval_freq": (0, False), "n_steps": (2, True),
+    "batch_size": (2, True), "n_epochs": (1, False), "buffer_size": (1, False),
+    "learning_starts": (0, True), "train_freq": (1, False), "gradient_steps": (1, False),
+    "target_update_interval": (1, False),
+}  # fmt: skip
+#: Real fields: low, high, whether each bound is excluded, and whether None (derived) is allowed.
+_REALS: dict[str, tuple[float, float, bool, bool, bool]] = {
+    "reward_scale": (0.0, math.inf, True, True, False),
+    "validation_fraction": (0.0, 1.0, True, True, False),
+    "learning_rate": (0.0, math.inf, True, True, False), "gamma": (0.0, 1.0, True, False, False),
+    "max_grad_norm": (0.0, math.inf, True, True, True),
+    "gae_lambda": (0.0, 1.0, False, False, False), "clip_range": (0.0, math.inf, True, True, False),
+    "ent_coef": (0.0, math.inf, False, True, False), "vf_coef": (0.0, math.inf, False, True, False),
+    "wait_bias": (-math.inf, math.inf, True, True, False), "tau": (0.0, 1.0, True, False, False),
+    "exploration_fraction": (0.0, 1.0, False, False, False),
+    "exploration_initial_eps": (0.0, 1.0, False, False, False),
+    "exploration_final_eps": (0.0, 1.0, False, False, False),
+}  # fmt: skip
 
 
 @dataclass
@@ -143,6 +170,7 @@ class RLConfig:
     exploration_final_eps: float = 0.02
 
     def __post_init__(self) -> None:
+        self._check_values()
         if self.env_id not in ALGORITHMS:
             raise ValueError(
                 f"unknown env_id {self.env_id!r}: expected one of {sorted(ALGORITHMS)}"
@@ -165,22 +193,6 @@ class RLConfig:
             raise ValueError(
                 f"stride {self.stride} exceeds window {self.window}: agents would miss samples"
             )
-        if self.total_timesteps < 1 or self.n_envs < 1 or self.checkpoint_freq < 0:
-            raise ValueError(
-                f"total_timesteps ({self.total_timesteps}) and n_envs ({self.n_envs}) must be "
-                f"at least 1, checkpoint_freq ({self.checkpoint_freq}) at least 0"
-            )
-        if not (math.isfinite(self.reward_scale) and self.reward_scale > 0):
-            raise ValueError(f"reward_scale must be a positive number, got {self.reward_scale!r}")
-        if int(self.action_repeat) != self.action_repeat or self.action_repeat < 1:
-            raise ValueError(
-                f"action_repeat must be a positive integer, got {self.action_repeat!r}"
-            )
-        if self.eval_freq < 0 or not 0.0 < self.validation_fraction < 1.0:
-            raise ValueError(
-                f"eval_freq ({self.eval_freq}) must be at least 0 and validation_fraction "
-                f"({self.validation_fraction}) between 0 and 1"
-            )
         if self.env_id == "CollarScrew-v0" and (self.action_repeat != 1 or self.eval_freq):
             raise ValueError(
                 f"action_repeat {self.action_repeat}, eval_freq {self.eval_freq}: CollarScrew-v0's "
@@ -192,6 +204,35 @@ class RLConfig:
             raise ValueError(
                 f"reward_scale {self.reward_scale}: CollarScrew-v0 pays its costs unscaled (1)"
             )
+
+    def _check_values(self) -> None:
+        """Each field's type and range, named (a hand-edited ``rl.json`` goes through here)."""
+        for name, (low, optional) in _INTEGERS.items():
+            value = getattr(self, name)
+            if optional and value is None:
+                continue
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"RLConfig.{name} must be an integer, got {value!r}")
+            if value < low:
+                raise ValueError(f"RLConfig.{name} must be at least {low}, got {value!r}")
+        for name, (low, high, low_open, high_open, optional) in _REALS.items():
+            value = getattr(self, name)
+            if optional and value is None:
+                continue
+            inside = real_number(value) and (
+                (value > low if low_open else value >= low)
+                and (value < high if high_open else value <= high)
+            )
+            if not inside:
+                bounds = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+                raise ValueError(f"RLConfig.{name} must be a number in {bounds}, got {value!r}")
+        if not isinstance(self.jams_first, (bool, np.bool_)):
+            raise ValueError(f"RLConfig.jams_first must be true or false, got {self.jams_first!r}")
+        arch = self.net_arch
+        if not isinstance(arch, (list, tuple)) or not all(
+            isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1 for n in arch
+        ):
+            raise ValueError(f"RLConfig.net_arch must be a list of positive integers, got {arch!r}")
 
     @property
     def is_ppo(self) -> bool:
@@ -296,7 +337,23 @@ def make_model(config: RLConfig, env: VecEnv, tensorboard_log: str | None = None
     if c.wait_bias:
         with torch.no_grad():  # a prior for waiting (see agents.rl)
             model.policy.action_net.bias[0] += c.wait_bias
+    # SB3 seeds the environments seed + i when it takes the model's seed; the run's own
+    # environment seeds (env_seed + i) are applied at learn's first reset instead
+    env.seed(c.env_seed)
     return model
+
+
+def refuse_earlier_run(out: Path) -> None:
+    """Refuse a folder that holds a run already: its files would mix with the new run's
+    (its monitor logs in the learning curve, its validation history, its checkpoints).
+
+    :raises FileExistsError: naming the folder's ``rl.json``.
+    """
+    if (out / CONFIG_FILE).exists():
+        raise FileExistsError(
+            f"{out / CONFIG_FILE}: the folder holds a run already; give another folder or "
+            "delete this one"
+        )
 
 
 def learn(
@@ -308,6 +365,7 @@ def learn(
 ) -> BaseAlgorithm:
     """Train ``config``'s model on ``env``; write ``rl.json`` (first), ``model.zip``,
     ``tensorboard/`` and, every ``checkpoint_freq`` steps, ``checkpoints/`` into ``out``.
+    The environments are seeded ``env_seed + i`` (resolved: ``seed + i`` unless given).
 
     :param config: the run's config.
     :param env: the vectorised environment, built for ``config``.
@@ -317,6 +375,7 @@ def learn(
     :return: the trained model.
     """
     out = Path(out)
+    refuse_earlier_run(out)
     out.mkdir(parents=True, exist_ok=True)
     config.save(out)
     model = make_model(config, env, str(out / "tensorboard"))

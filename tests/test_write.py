@@ -8,7 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from collar_gym.data import Episode, load_dataset, write_dataset
+from collar_gym.data import CHANNELS, Episode, load_dataset, write_dataset
+from collar_gym.data.channels import ANGLE_CHANNELS
 from tests.conftest import make_episode
 from tests.support.folders import HEADER
 
@@ -47,7 +48,8 @@ def test_round_trip_is_lossless(tmp_path):
                 np.testing.assert_array_equal(b.phases, a.phases)
             assert b.events == a.events
             assert b.meta == a.meta
-        assert loaded.report.clean
+        (note,) = loaded.report.warnings  # episode x1's own period, beside the others'
+        assert "2 sample periods (0.012 s: 3, 0.0125 s: 1)" in note
 
 
 @settings(
@@ -60,6 +62,9 @@ def test_round_trip_is_lossless(tmp_path):
     steps=arrays(np.float64, 7, elements=st.floats(1e-6, 10.0)),
 )
 def test_any_finite_values_round_trip_bit_for_bit(tmp_path, signals, steps):
+    # the angles within +-89 degrees: no step of more than 180, which the loader unwraps
+    angles = [CHANNELS.index(c) for c in ANGLE_CHANNELS]
+    signals[:, angles] = np.clip(signals[:, angles], -89.0, 89.0)
     episode = Episode("h", "jammed", signals, np.cumsum(steps))
     write_dataset([episode], tmp_path / "h", overwrite=True)
     loaded = load_dataset(tmp_path / "h", cache=False)[0]

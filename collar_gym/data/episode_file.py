@@ -119,7 +119,8 @@ def unwrap_angles(angles: np.ndarray) -> np.ndarray:
     between two samples 12 ms apart, which no robot turns, so a step of more than 180 is
     taken as a wrap (numpy's ``unwrap``). A continuous angle comes back bit for bit.
     """
-    return np.unwrap(angles.astype(np.float64), period=360.0, axis=0).astype(angles.dtype)
+    unwrapped = np.unwrap(angles.astype(np.float64), period=360.0, axis=0).astype(angles.dtype)
+    return np.where(unwrapped == angles, angles, unwrapped)  # -0.0 stays -0.0, not 0.0 + -0.0
 
 
 def _parse_header(header: str, path: Path) -> tuple[list[str], list[DataError]]:

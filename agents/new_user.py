@@ -69,7 +69,7 @@ def train_and_score(
     :param timesteps: PPO's environment steps.
     :param stride: samples a wait advances.
     :param out: where SB3 logs and the model (``model.zip``) go (None: SB3's own default).
-    :return: ``seed``, ``timesteps``, ``stride``, ``train_seconds``, ``mean_cost`` and
+    :return: ``seed``, ``timesteps``, ``stride``, ``train_seconds``, ``n_pins``, ``mean_cost`` and
         ``always_mounted_cost`` (per pin, on the same pins), ``first_verdicts`` (class:
         count), ``first_verdicts_by_outcome`` (outcome: {verdict: count}),
         ``median_first_decision_s``, ``one_verdict`` (the class every first attempt got,

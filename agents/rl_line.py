@@ -106,7 +106,9 @@ class BeliefTrajectory(gym.Wrapper):
 
     :param env: a ``CollarScrewLine-v0`` replaying the episodes of ``traces``.
     :param traces: calibrated beliefs on the step grid of the environment's stride.
-    :param mask: turn verdicts before the first contact into "wait" (for DQN).
+    :param mask: turn every action :meth:`action_masks` masks into "wait" (for DQN, which
+        takes no masks): aborts before the first contact, "mounted" always, and with
+        ``jams_first`` an early abort that is not the jam's.
     :param repeat: environment steps one "wait" covers (it stops early where the attempt
         ends); ``info["belief_step"]`` is the belief step of the last step it covered.
     :param halt: two actions, wait or abort, the abort taking the procedure of the lower
@@ -338,8 +340,10 @@ def train(
     progress: Callable[[str], None] = print,
     advice: LeastSquaresStopping | None = None,
 ) -> BaseAlgorithm:
-    """Train one agent; write ``rl.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``
-    (and, for the ``"trajectory+lsmc"`` observation, ``advice.npz``: its rule's coefficients).
+    """Train one agent; write ``rl.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``,
+    ``monitor_<i>.monitor.csv`` (each copy's pins), with ``eval_freq`` also ``last_model.zip``
+    and ``validation.json`` (the held-out pins' costs), and, for the ``"trajectory+lsmc"``
+    observation, ``advice.npz`` (its rule: :func:`load_advice`).
 
     :param config: the run (``env_id`` ``"CollarScrewLine-v0"``: see :func:`line_config`).
     :param episodes: the episodes replayed; ``traces``: their beliefs.

@@ -84,7 +84,8 @@ class RLConfig:
         wait / abort with the belief's cheaper abort procedure) or ``"verdict"`` (the
         environment's actions); the ``"window"`` observation, which has no belief, sets
         ``"verdict"``.
-    :param total_timesteps: environment steps in all.
+    :param total_timesteps: the agent's steps in all (environment steps; on the pin level
+        decisions, each covering up to ``action_repeat`` belief steps).
     :param n_envs: vectorised environments.
     :param seed: seeds SB3 and the weights.
     :param env_seed: the first environment's seed (environment ``i`` gets ``env_seed + i``),
@@ -98,7 +99,7 @@ class RLConfig:
     :param jams_first: abort before the recording's last step only as "jammed"
         (``CollarScrewLine-v0`` only; :class:`agents.rl_line.BeliefTrajectory`).
     :param checkpoint_freq: environment steps between checkpoints (0: none).
-    :param eval_freq: environment steps between evaluations of the deterministic policy on
+    :param eval_freq: the agent's steps (as ``total_timesteps``) between evaluations of the deterministic policy on
         held-out validation pins, keeping the best model (``CollarScrewLine-v0`` only; 0:
         none, the last model is kept).
     :param validation_fraction: the fitting episodes held out for those evaluations (the
@@ -274,7 +275,8 @@ class RLConfig:
         path = Path(folder) / CONFIG_FILE
         if not path.is_file():
             raise FileNotFoundError(
-                f"{path}: no {CONFIG_FILE} next to the model (train it with agents train-rl)"
+                f"{path}: no {CONFIG_FILE} next to the model: not a run's folder (agents train-rl, "
+                "rl.train and rl_line.train write one)"
             )
         try:
             values = json.loads(path.read_text())

@@ -1,9 +1,31 @@
-"""Argument types shared by the benchmark scripts (imported from beside them)."""
+"""Argument handling shared by the benchmark scripts (imported from beside them)."""
 
 from __future__ import annotations
 
 import argparse
 from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collar_gym.data import Dataset
+
+
+class _DefaultsShown(argparse.ArgumentDefaultsHelpFormatter):
+    """Appends ``(default: ...)`` to every option's help but those defaulting to None, whose
+    help says in words what they fall back on."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None:
+            return action.help
+        return super()._get_help_string(action)
+
+
+def parser_for(doc: str) -> argparse.ArgumentParser:
+    """A script's parser: its docstring's first paragraph as the description, and every
+    option's default shown in ``--help``."""
+    return argparse.ArgumentParser(
+        description=" ".join(doc.split("\n\n")[0].split()), formatter_class=_DefaultsShown
+    )
 
 
 def at_least(minimum: int) -> Callable[[str], int]:
@@ -36,3 +58,16 @@ def number_at_least(minimum: float) -> Callable[[str], float]:
         return value
 
     return parse
+
+
+def load_data(parser: argparse.ArgumentParser, name: str, path: str | None) -> Dataset:
+    """:func:`~collar_gym.sources.resolve_dataset` of ``path``, or the parser's one-line error
+    naming the argument ``name`` when it cannot be loaded (a missing or broken folder)."""
+    # imported when called: the scripts that load no dataset need not import its code
+    from collar_gym.data import DataError
+    from collar_gym.sources import resolve_dataset
+
+    try:
+        return resolve_dataset(path)
+    except (DataError, OSError) as error:
+        parser.error(f"{name}: {error}")

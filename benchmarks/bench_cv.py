@@ -10,33 +10,37 @@ the splits and the scoring. Both come from the same run.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import torch
-from arguments import at_least  # beside this script
+from arguments import at_least, load_data, parser_for  # beside this script
 
 from classifiers.cv import RunSpec, cross_validate
-from collar_gym.sources import resolve_dataset
+from classifiers.models import MODELS
+from classifiers.study import INPUT_SETS
+from classifiers.treatments import TREATMENTS
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    parser = parser_for(__doc__)
     parser.add_argument(
         "--data", default=None, help="dataset folder (default: the embedded default dataset)"
     )
-    parser.add_argument("--model", default="cnn")
-    parser.add_argument("--treatment", default="balanced")
-    parser.add_argument("--inputs", default="ft")
-    parser.add_argument("--folds", type=at_least(2), default=10)
-    parser.add_argument("--epochs", type=at_least(1), default=10)
-    parser.add_argument("--segments", type=at_least(1), default=50)
-    parser.add_argument("--threads", type=at_least(1), default=torch.get_num_threads())
+    parser.add_argument("--model", choices=tuple(MODELS), default="cnn", help="the model")
+    parser.add_argument(
+        "--treatment", choices=TREATMENTS, default="balanced", help="the class-imbalance treatment"
+    )
+    parser.add_argument("--inputs", choices=INPUT_SETS, default="ft", help="the channel group")
+    parser.add_argument("--folds", type=at_least(2), default=10, help="cross-validation folds")
+    parser.add_argument("--epochs", type=at_least(1), default=10, help="most epochs per fold")
+    parser.add_argument("--segments", type=at_least(1), default=50, help="PAA segments")
+    parser.add_argument("--threads", type=at_least(1), default=torch.get_num_threads(),
+                        help="torch threads (torch's own number here)")  # fmt: skip
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
     start = time.perf_counter()
-    dataset = resolve_dataset(args.data)
+    dataset = load_data(parser, "--data", args.data)
     train, _ = dataset.train_test_split()
     print(
         f"data: {len(dataset)} episodes ({time.perf_counter() - start:.1f}s to load); training part {len(train)}"

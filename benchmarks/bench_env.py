@@ -21,14 +21,13 @@ embedded default dataset, generated and cached on first use).
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing as mp
 import time
 from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
-from arguments import at_least  # beside this script
+from arguments import at_least, load_data, parser_for  # beside this script
 
 ENV_ID = "collar_gym:CollarScrew-v0"
 WORKERS = 8
@@ -184,7 +183,7 @@ def vector_rates(dataset: str | None, mode: str, steps: int, rounds: int) -> Non
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    parser = parser_for(__doc__)
     parser.add_argument(
         "--dataset", default=None, help="dataset folder (default: the default dataset)"
     )
@@ -197,8 +196,10 @@ def main() -> None:
     parser.add_argument(
         "--rounds", type=at_least(1), default=3, help="repeats of each measurement (best kept)"
     )
-    parser.add_argument("--skip-memory", action="store_true")
+    parser.add_argument("--skip-memory", action="store_true", help="skip the memory measurement")
     args = parser.parse_args()
+    if args.dataset is not None:  # a folder that cannot be loaded: one line, before any work
+        load_data(parser, "--dataset", args.dataset)
 
     single_rates(args.dataset, args.steps, args.rounds)  # also stores the dataset's shared table
     native_rates(args.dataset, args.vec_steps, args.rounds)

@@ -17,8 +17,12 @@ runs on the calling thread with one thread). On a shared machine the wall-time p
 the time other processes held the core (preemption), the CPU-time p99 what the step itself
 costs, which is the wall time on a dedicated core; the goal is judged on the CPU time and
 both are printed. Times are in ms and as a fraction of the 12 ms control cycle (goal: p99
-<= 0.1 cycle for all but the largest ViT), with ``update`` also against a reference
-measured in the same run: the pipeline's own ``transform_prefix`` on a full-length stream.
+<= 0.1 cycle for all but the largest ViT, an absolute goal), and against references measured
+in the same run: ``update``'s p99 against the pipeline's own ``transform_prefix`` on a fixed
+60 s stream (whatever ``--seconds``), ``forward``'s p99 against a fixed one-thread torch
+workload (``Linear(128, 128)`` on a (1, 200, 128) input, :data:`REFERENCE_WIDTH`), and
+``seg p99`` against ``forward``'s p50. Both paths are warmed up untimed first
+(:data:`WARM_UP` forward passes, and a stream until :data:`WARM_UP` segments completed).
 
 Run: ``python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
 [--no-trace] [--only vit,cnn] [--episodes 3]``
@@ -26,7 +30,6 @@ Run: ``python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
@@ -34,10 +37,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from arguments import at_least, number_at_least  # beside this script
+from arguments import at_least, number_at_least, parser_for  # beside this script
 
 from classifiers import Artifact, OnlineScorer, TimeSeriesClassifier
 from classifiers.estimator import hold_after
+from classifiers.models import MODELS
 from collar_gym.data import CHANNELS, CLASSES, SAMPLE_PERIOD, Dataset, Episode
 from collar_gym.preprocessing.pipeline import DEFAULT_LENGTH, DEFAULT_SEGMENTS, Pipeline
 
@@ -46,6 +50,14 @@ CYCLE_MS = SAMPLE_PERIOD * 1000
 CONTACT = 100
 #: The shortest stream that completes a segment after its contact (``seg p99`` needs one).
 MIN_SECONDS = round((CONTACT + DEFAULT_LENGTH // DEFAULT_SEGMENTS) * SAMPLE_PERIOD, 3)
+#: The length of the stream of ``update``'s reference (fixed: the ratio means the same always).
+REFERENCE_SECONDS = 60.0
+#: Untimed calls before the timed ones: forward passes, and segments streamed through update
+#: (the first calls of a traced module run cold, 3-9 ms).
+WARM_UP = 10
+#: The fixed torch workload ``forward`` is compared with: a linear layer of this width on
+#: every row of a (1, 200, width) input, on one thread.
+REFERENCE_WIDTH = 128
 
 #: Representative configurations, sized like the paper's chosen models where it gives
 #: their parameter counts (MLP 7.31 M, CNN 94.4 k, Transformer 10.3 k, ViT 16.7 M).
@@ -91,21 +103,50 @@ def decide(net: torch.nn.Module, x: torch.Tensor, lengths: torch.Tensor) -> torc
 
 
 def load_configs(path: Path | None) -> dict[str, tuple[str, dict]]:
-    """``{model: params}``, or a study's ``results.json`` (the first run of each model)."""
+    """``{model: params}``, or a study's ``results.json`` (the first run of each model).
+
+    :raises OSError: when the file cannot be read.
+    :raises ValueError: when it is not JSON of either form.
+    """
     if path is None:
         return CONFIGS
     data = json.loads(path.read_text())
-    if "runs" in data:
-        chosen: dict[str, tuple[str, dict]] = {}
-        for run in data["runs"]:
-            chosen.setdefault(run["model"], (run["model"], run["params"]))
-        return chosen
-    return {name: (name, params) for name, params in data.items()}
+    try:
+        if "runs" in data:
+            found = [(run["model"], run["params"]) for run in data["runs"]]
+        else:
+            found = list(data.items())
+    except (AttributeError, KeyError, TypeError) as error:
+        raise ValueError(
+            f"expected {{model: params}} or a study's results.json ({error!r})"
+        ) from None
+    chosen: dict[str, tuple[str, dict]] = {}
+    for model, params in found:
+        if not (isinstance(model, str) and model in MODELS and isinstance(params, dict)):
+            raise ValueError(
+                f"{model!r}: {params!r}: expected a model of {list(MODELS)} and its params"
+            )
+        chosen.setdefault(model, (model, params))
+    if not chosen:
+        raise ValueError("no configuration in it")
+    return chosen
+
+
+def reference_ms(repeats: int) -> float:
+    """The median thread-CPU ms of the fixed torch workload (see :data:`REFERENCE_WIDTH`)."""
+    g = torch.Generator().manual_seed(0)  # its own generator: the models' draws stay as they were
+    x, w, b = (torch.randn(*shape, generator=g) for shape in
+               ((1, 200, REFERENCE_WIDTH), (REFERENCE_WIDTH, REFERENCE_WIDTH), (REFERENCE_WIDTH,)))  # fmt: skip
+    with torch.inference_mode():
+        times = [timed(torch.nn.functional.linear, x, w, b)[1] for _ in range(repeats + WARM_UP)]
+    return float(np.median(times[WARM_UP:])) / 1e6
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--params", type=Path, default=None, help="JSON of chosen configurations")
+    parser = parser_for(__doc__)
+    parser.add_argument("--params", type=Path, default=None, help="JSON of chosen "
+                        "configurations, {model: params} or a study's results.json (default: "
+                        "the representative configurations)")  # fmt: skip
     parser.add_argument(
         "--repeats", type=at_least(1), default=300, help="forward passes timed per model"
     )
@@ -118,34 +159,16 @@ def main() -> None:
     parser.add_argument(
         "--no-trace", action="store_true", help="score with the module, not its trace"
     )
-    parser.add_argument("--only", default=None, help="comma-separated configurations to run")
+    parser.add_argument("--only", default=None, help="comma-separated configurations to run "
+                        "(default: all)")  # fmt: skip
     parser.add_argument(
         "--episodes", type=at_least(1), default=3, help="episodes streamed per model"
     )
     args = parser.parse_args()
-    torch.set_num_threads(1)
-
-    train = Dataset([stream_episode(i, CLASSES[i % 3]) for i in range(6)])
-    pipe = Pipeline(channels="ft+rot", clean=False)
-    X, y = pipe.fit_select(train)
-    streams = [stream_episode(99 + i, "mounted", args.seconds) for i in range(args.episodes)]
-    stream = streams[0]
-    prefix = stream.signals[:4600]  # the stream's first 4600 samples, or all of a shorter one
-    ref = [timed(pipe.transform_prefix, prefix, stream.channels, False)[1] for _ in range(50)]
-    ref_ms = float(np.median(ref)) / 1e6
-    print(f"input {X.shape[1]} x {X.shape[2]}; cycle {CYCLE_MS:.0f} ms; torch threads {torch.get_num_threads()}; "
-          f"reference transform_prefix({len(prefix)} samples) {ref_ms:.3f} ms cpu; load average {os.getloadavg()[0]:.1f} "
-          f"on {os.cpu_count()} CPUs")  # fmt: skip
-    print(
-        "times in ms; wall = elapsed, cpu = this thread's CPU time; goal judged on cpu p99 of update; "
-        f"update {'through the module' if args.no_trace else 'through the trace'}"
-    )
-    header = (
-        f"{'config':<20} {'params':>10} {'fwd p50':>8} {'fwd p99':>8} {'fwd wall99':>10} "
-        f"{'upd p50':>8} {'upd p99':>8} {'upd wall99':>10} {'p99/cycle':>9} {'upd/ref':>7} {'seg p99':>8}  goal"
-    )
-    print(header)
-    configs = load_configs(args.params)
+    try:
+        configs = load_configs(args.params)
+    except (OSError, ValueError) as error:
+        parser.error(f"--params {args.params}: {error}")
     if args.only:
         unknown = sorted(set(args.only.split(",")) - configs.keys())
         if unknown:
@@ -153,6 +176,31 @@ def main() -> None:
                 f"--only {args.only}: no configuration {unknown}; expected of {sorted(configs)}"
             )
         configs = {k: configs[k] for k in args.only.split(",")}
+    torch.set_num_threads(1)
+
+    train = Dataset([stream_episode(i, CLASSES[i % 3]) for i in range(6)])
+    pipe = Pipeline(channels="ft+rot", clean=False)
+    X, y = pipe.fit_select(train)
+    streams = [stream_episode(99 + i, "mounted", args.seconds) for i in range(args.episodes)]
+    fixed = stream_episode(98, "mounted", REFERENCE_SECONDS).signals
+    ref = [timed(pipe.transform_prefix, fixed, streams[0].channels, False)[1] for _ in range(50)]
+    ref_ms = float(np.median(ref)) / 1e6
+    torch_ms = reference_ms(args.repeats)
+    print(f"input {X.shape[1]} x {X.shape[2]}; cycle {CYCLE_MS:.0f} ms; torch threads {torch.get_num_threads()}; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")  # fmt: skip
+    print(f"references (median cpu ms): ref = transform_prefix of a {REFERENCE_SECONDS:g} s stream "
+          f"({len(fixed)} samples) {ref_ms:.3f}; tref = Linear({REFERENCE_WIDTH}, "
+          f"{REFERENCE_WIDTH}) on 200 rows {torch_ms:.3f}")  # fmt: skip
+    print(
+        "times in ms; wall = elapsed, cpu = this thread's CPU time; goal judged on cpu p99 of update; "
+        f"update {'through the module' if args.no_trace else 'through the trace'}"
+    )
+    header = (
+        f"{'config':<20} {'params':>10} {'fwd p50':>8} {'fwd p99':>8} {'fwd wall99':>10} "
+        f"{'f99/tref':>8} {'upd p50':>8} {'upd p99':>8} {'upd wall99':>10} {'p99/cycle':>9} "
+        f"{'upd/ref':>7} {'seg p99':>8} {'s99/f50':>7}  goal"
+    )
+    print(header)
     for name, (model, params) in configs.items():
         clf = TimeSeriesClassifier(model, params, epochs=1, val_fraction=0.0, device="cpu").fit(
             X, y
@@ -164,15 +212,19 @@ def main() -> None:
         fwd_wall, fwd_cpu = [], []
         with torch.inference_mode():
             state = net.step(x[:, :100])[1] if net.incremental else None
-            for r in range(args.repeats + 10):
+            for r in range(args.repeats + WARM_UP):
                 if net.incremental:
                     w, c = timed(net.step, x[:, 100:101], state)
                 else:
                     w, c = timed(decide, net, x, lengths)
-                if r >= 10:  # warm-up
+                if r >= WARM_UP:
                     fwd_wall.append(w)
                     fwd_cpu.append(c)
-        scorer = OnlineScorer(art, stream.channels, trace=not args.no_trace)
+        scorer = OnlineScorer(art, streams[0].channels, trace=not args.no_trace)
+        for s in streams[0].signals:  # untimed warm-up
+            scorer.update(s)
+            if scorer.k >= WARM_UP:
+                break
         upd_wall, upd_cpu, seg_cpu = [], [], []
         for episode in streams:
             scorer.reset()
@@ -188,8 +240,9 @@ def main() -> None:
         fw99, uw99, s99 = (percentiles(t)[1] for t in (fwd_wall, upd_wall, seg_cpu))
         ok = "met" if u99 <= 0.1 * CYCLE_MS else "MISSED"
         print(
-            f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {fw99:>10.3f} {u50:>8.3f} "
-            f"{u99:>8.3f} {uw99:>10.3f} {u99 / CYCLE_MS:>9.3f} {u99 / ref_ms:>7.2f} {s99:>8.3f}  {ok}",
+            f"{name:<20} {clf.n_params_:>10,} {f50:>8.3f} {f99:>8.3f} {fw99:>10.3f} "
+            f"{f99 / torch_ms:>8.2f} {u50:>8.3f} {u99:>8.3f} {uw99:>10.3f} {u99 / CYCLE_MS:>9.3f} "
+            f"{u99 / ref_ms:>7.2f} {s99:>8.3f} {s99 / f50:>7.2f}  {ok}",
             flush=True,
         )
 

@@ -10,14 +10,13 @@ ones only the cheap checks), in the same run. Goal: cached load under 1 s, check
 
 from __future__ import annotations
 
-import argparse
 import os
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from arguments import at_least  # beside this script
+from arguments import at_least, parser_for  # beside this script
 from rich.progress import track
 
 from collar_gym.data import CHANNELS, CLASSES, Episode, load_dataset, write_dataset
@@ -45,9 +44,9 @@ def timed(label: str, fn):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--episodes", type=at_least(1), default=479)
-    parser.add_argument("--rows", type=at_least(2), default=5000)
+    parser = parser_for(__doc__)
+    parser.add_argument("--episodes", type=at_least(1), default=479, help="synthetic episodes")
+    parser.add_argument("--rows", type=at_least(2), default=5000, help="mean rows an episode")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench_load_") as tmp:
         os.environ["COLLAR_GYM_CACHE"] = str(Path(tmp) / "cache")

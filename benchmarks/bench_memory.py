@@ -14,10 +14,13 @@ split plus ``--extra`` simulated episodes of the benchmark's extra fitting seed,
    through), whose in-memory table normalises every episode (statistics fitted on its
    training split).
 
-Each reports its peak resident memory (``ru_maxrss``). Printed: the peaks, the float32
-inputs the network is trained on (blocks x inputs read x 4 bytes: what training must
-hold), training's extra memory (train peak minus data peak) as a multiple of them, and the
-environment's extra memory (env peak minus load peak) as a multiple of its float32 table.
+Each reports its own peak resident memory (``VmHWM`` of ``/proc/self/status``: a fresh
+interpreter's starts at its exec; a child's ``ru_maxrss`` would also count its parent's
+peak). Printed: the peaks, the float32 inputs the network is trained on (blocks x
+inputs read x 4 bytes: what training must hold), training's extra memory (train peak minus
+data peak) as a multiple of them, the training time as a multiple of the data role's block
+features pass on the same episodes, and the environment's extra memory (env
+peak minus load peak) as a multiple of its float32 table.
 
     python benchmarks/bench_memory.py [--extra 1000] [--inputs ft+kin]
 """
@@ -26,12 +29,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import subprocess
 import sys
 import time
 
-from arguments import at_least  # beside this script
+from arguments import at_least, parser_for  # beside this script
 
 
 def episodes(extra: int, seed: int, cached: int) -> list:
@@ -44,6 +46,15 @@ def episodes(extra: int, seed: int, cached: int) -> list:
         # benchmark's cached ``cached`` where they suffice
         train += list(cached_dataset(max(extra, cached), seed))[:extra]
     return train
+
+
+def peak_bytes() -> int:
+    """This process's peak resident memory since its exec (Linux's ``VmHWM``)."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024  # in kB
+    raise RuntimeError("no VmHWM in /proc/self/status: the peak needs Linux")
 
 
 def worker(role: str, extra: int, inputs: str, seed: int, cached: int) -> dict:
@@ -64,17 +75,19 @@ def worker(role: str, extra: int, inputs: str, seed: int, cached: int) -> dict:
             # the table the environment built (cached per dataset object), not a second one
             table, _ = memory_table(dataset, dataset, env.channels, BLOCK)
             out["table_bytes"] = table.data.nbytes
-        return out | {"peak_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+        return out | {"peak_bytes": peak_bytes()}
     from classifiers.stream_features import block_features
     from classifiers.streaming import INPUTS, episode_streams, train_model
 
+    start = time.perf_counter()
     features = [block_features(s) for s in episode_streams(data, INPUTS[inputs])]
+    out["features_seconds"] = time.perf_counter() - start  # the data's: training's reference
     out["blocks"] = sum(len(f) for f in features)
     if role == "train":
         start = time.perf_counter()
         model = train_model(data, inputs)
         out |= {"seconds": time.perf_counter() - start, "inputs_read": len(model.columns)}
-    return out | {"peak_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+    return out | {"peak_bytes": peak_bytes()}
 
 
 def measure(role: str, extra: int, inputs: str) -> dict:
@@ -85,16 +98,17 @@ def measure(role: str, extra: int, inputs: str) -> dict:
     cached = BenchmarkConfig().policy_episodes  # the default run caches this many of the seed
     flags = ["--worker", role, "--extra", str(extra), "--inputs", inputs,
              "--seed", str(TRAIN_SIM_SEED), "--cached", str(cached)]  # fmt: skip
-    done = subprocess.run(
-        [sys.executable, __file__, *flags], check=True, capture_output=True, text=True
-    )
+    # stdout carries the figures; stderr passes through, so a child's error is seen
+    done = subprocess.run([sys.executable, __file__, *flags], stdout=subprocess.PIPE, text=True)
+    if done.returncode:
+        sys.exit(f"the {role} measurement failed (exit status {done.returncode}): see above")
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     from classifiers.streaming import INPUTS
 
-    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    parser = parser_for(__doc__)
     parser.add_argument("--extra", type=at_least(0), default=1000, help="simulated episodes added")
     parser.add_argument(
         "--inputs", choices=sorted(INPUTS), default="ft+kin", help="the belief's input set"
@@ -117,7 +131,8 @@ def main() -> None:
     extra_bytes = train["peak_bytes"] - data["peak_bytes"]
     print(f"{train['episodes']} episodes, {train['blocks']} blocks, {train['inputs_read']} inputs")
     print(f"  data peak   {data['peak_bytes'] / gib:6.2f} GiB")
-    print(f"  train peak  {train['peak_bytes'] / gib:6.2f} GiB (training {train['seconds']:.0f} s)")
+    print(f"  train peak  {train['peak_bytes'] / gib:6.2f} GiB (training {train['seconds']:.0f} s = "
+          f"{train['seconds'] / data['features_seconds']:.1f}x the data's block features pass)")  # fmt: skip
     print(f"  float32 inputs {inputs_bytes / gib:6.2f} GiB; training's extra memory "
           f"{extra_bytes / gib:.2f} GiB = {extra_bytes / inputs_bytes:.1f}x the inputs")  # fmt: skip
     print("loading the episodes (load), then building a replay environment of them all (env) ...",

@@ -9,21 +9,22 @@ the figure that says what one core does. Goal: a 60 s episode in at most 0.3 s o
 
 from __future__ import annotations
 
-import argparse
 import copy
 import time
 
 import mujoco
 import numpy as np
-from arguments import at_least  # beside this script
+from arguments import at_least, parser_for  # beside this script
 
 from collar_gym.simulation import Simulator, episode_conditions
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
-    parser.add_argument("--episodes", type=at_least(1), default=6)
-    parser.add_argument("--seed", type=int, default=0)
+    parser = parser_for(__doc__)
+    parser.add_argument("--episodes", type=at_least(1), default=6, help="episodes simulated")
+    parser.add_argument(
+        "--seed", type=at_least(0), default=0, help="seed of the episodes' conditions"
+    )
     args = parser.parse_args()
 
     sim = Simulator()

@@ -15,15 +15,14 @@ of the jam onsets as a fraction of the screwing phase (0 = its start, 1 = its en
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Callable
 
 import numpy as np
+from arguments import load_data, parser_for  # beside this script
 from sklearn.metrics import roc_auc_score
 
 from collar_gym.data import CHANNELS, PHASES, Dataset, Outcome
-from collar_gym.sources import resolve_dataset
 
 #: Per-episode summary statistics of one channel (x: the channel, n_last: samples in 1 s).
 STATISTICS: dict[str, Callable[[np.ndarray, int], float]] = {
@@ -71,15 +70,17 @@ def onset_fractions(dataset: Dataset) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=" ".join(__doc__.split("\n\n")[0].split()))
+    parser = parser_for(__doc__)
     parser.add_argument("folder", nargs="?", help="a dataset folder (default: the default data)")
-    parser.add_argument("--channels", default="fx,fy,fz,mx,my,mz")
+    parser.add_argument(
+        "--channels", default="fx,fy,fz,mx,my,mz", help="comma-separated F/T channels"
+    )
     args = parser.parse_args(argv)
     channels = args.channels.split(",")
     unknown = [c for c in channels if c not in CHANNELS]
     if unknown:
         parser.error(f"--channels {args.channels}: unknown {unknown}; expected of {list(CHANNELS)}")
-    dataset = resolve_dataset(args.folder)
+    dataset = load_data(parser, "folder", args.folder)
     table = separability(dataset, channels)
     names = list(STATISTICS)
     print(f"{dataset}: folded ROC AUC, jammed vs rest (1.0 = one number separates them)")

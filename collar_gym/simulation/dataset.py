@@ -244,7 +244,7 @@ def cached_dataset(
     folder = root / default_key(params, n, seed)
     if not (folder / "meta.csv").exists():
         # one process generates, the others wait for it (the lock is released at exit too)
-        with open(folder.with_suffix(".lock"), "w") as lock:
+        with open(folder.parent / (folder.name + ".lock"), "w") as lock:  # the key has dots
             fcntl.flock(lock, fcntl.LOCK_EX)
             if not (folder / "meta.csv").exists():
                 head = _cached_beginning(root, params, n, seed)

@@ -200,6 +200,11 @@ class BeliefTrajectory(gym.Wrapper):
         return verdict_action((NOT_MOUNTED, JAMMED)[int(np.argmin(belief @ self._abort))])
 
     def step(self, action):
+        if not self.action_space.contains(action):  # with halt any other value aborted
+            raise ValueError(
+                f"action {action!r} is not in the action space {self.action_space} "
+                f"({'wait or abort' if self.halt else 'wait or a verdict'})"
+            )
         action = int(action)
         if self.mask and action != 0 and not self.action_masks()[action]:
             action = 0

@@ -640,3 +640,15 @@ def test_a_pins_last_observation_shows_where_it_ended(bench_data):
     k = min(info["belief_step"] + 1, int(traces.last[row]))
     newest = obs[3 * (HISTORY - 1) : 3 * HISTORY]
     assert np.allclose(newest, traces.cal[row, k]) and k > 0
+
+
+def test_an_action_outside_the_space_is_refused(bench_data):
+    data, _ = bench_data
+    traces = trace_arrays(
+        list(data), model=train_model(data, "ft", TrainSettings(epochs=1, hidden=8))
+    )
+    env = make_line_env(data, traces, 1.0, mask=False, halt=True)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action 3 is not in the action space Discrete\(2\)"):
+        env.step(3)  # aborted before: any non-zero value did
+    env.step(np.int64(0))

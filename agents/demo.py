@@ -294,7 +294,7 @@ def run_demo(
         f"RL: {config.algo.upper()} on the belief observation, {rl_timesteps} steps on {len(validation)} validation episodes"
     )
     rl.train(dataset, config, out / "rl", belief=fitted.belief, episodes=validation.ids)
-    rl.record_classifier(out / "rl", artifact, out / "classifier")
+    rl.record_classifier(out / "rl", artifact, out / "classifier", fitted.belief)
     stage("rl", t0)
 
     simulated = None

@@ -15,7 +15,10 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from agents import figures, rl
+from agents.common.belief import Belief
 from agents.evaluation import evaluate_policies, results_table, sweep_thresholds
 from agents.policies import ThresholdPolicy
 from agents.report import conclusions, write_report
@@ -104,17 +107,15 @@ def evaluate(
     agents_rl = []
     if rl_dir is not None:
         model, config = rl.load(rl_dir, env_id="CollarScrew-v0")
+        belief = None
         if config.observation == "belief":
             rl.check_classifier(rl_dir, artifact)
+            belief = _agent_belief(rl_dir, fitted.belief, progress)
         if config.stride != STRIDE:
             progress(
                 f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}"
             )
-        agents_rl.append(
-            rl.RLPolicy(
-                model, config, belief=fitted.belief if config.observation == "belief" else None
-            )
-        )
+        agents_rl.append(rl.RLPolicy(model, config, belief=belief))
     policies = fitted.policies(agents_rl)
     sets = {"test": (dataset, "test", None)}
     if simulated is not None:
@@ -174,3 +175,21 @@ def evaluate(
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float))
     progress(f"wrote {out / 'results.json'}, {out / 'report.md'} and figures")
     return results
+
+
+def _agent_belief(rl_dir: Path, fitted: Belief, progress: Callable[[str], None]) -> Belief:
+    """The belief an RL agent observes: its classifier's calibrated as when it learned (the
+    folder's record), else, for a run saved before the record held it, this run's."""
+    recorded = rl.recorded_belief(rl_dir, fitted.scorer_factory)
+    if recorded is None:
+        progress(f"note: {rl_dir} records no calibration: the agent reads this run's belief")
+        return fitted
+    same = recorded.temperature == fitted.temperature and (
+        (recorded.bias is None and fitted.bias is None)
+        or (
+            recorded.bias is not None
+            and fitted.bias is not None
+            and np.array_equal(recorded.bias, fitted.bias)
+        )
+    )
+    return fitted if same else recorded  # the same calibration: share the scored prefixes

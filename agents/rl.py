@@ -29,7 +29,7 @@ deterministic for a seed (same machine, same threads).
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -40,7 +40,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
-from agents.common.belief import Belief, bayes_verdict
+from agents.common.belief import Belief, Scorer, bayes_verdict
 from agents.common.env_access import env_attribute
 from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.rl_config import RLConfig, learn, load, run_folder
@@ -204,15 +204,44 @@ def train(
 CLASSIFIER_FILE = "classifier.json"
 
 
-def record_classifier(folder: str | Path, artifact: Artifact, path: str | Path | None) -> None:
-    """Write which classifier a belief agent in ``folder`` learned on (its fingerprint).
+def record_classifier(
+    folder: str | Path, artifact: Artifact, path: str | Path | None, belief: Belief
+) -> None:
+    """Write which classifier a belief agent in ``folder`` learned on (its fingerprint) and
+    the calibration of the belief it observed.
 
     :param folder: the agent's run folder.
     :param artifact: the classifier whose belief the agent observed.
     :param path: where the artifact was read from, for the message (None: not saved).
+    :param belief: the calibrated belief it observed (its temperature and bias are saved).
     """
-    record = {"fingerprint": artifact.fingerprint(), "path": None if path is None else str(path)}
+    record = {
+        "fingerprint": artifact.fingerprint(),
+        "path": None if path is None else str(path),
+        "calibration": {
+            "temperature": belief.temperature,
+            "bias": None if belief.bias is None else belief.bias.tolist(),
+        },
+    }
     (Path(folder) / CLASSIFIER_FILE).write_text(json.dumps(record, indent=2) + "\n")
+
+
+def recorded_belief(folder: str | Path, factory: Callable[[], Scorer]) -> Belief | None:
+    """The belief a belief agent learned on: ``factory``'s scorer with the calibration its
+    folder records (None for a run saved before the calibration was recorded).
+
+    :raises ValueError: for a record whose calibration is not a temperature and a bias.
+    """
+    path = run_folder(folder) / CLASSIFIER_FILE
+    if not path.is_file():
+        return None
+    calibration = json.loads(path.read_text()).get("calibration")
+    if calibration is None:
+        return None
+    try:
+        return Belief(factory, float(calibration["temperature"]), calibration["bias"])
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path}: not a calibration ({error!r})") from None
 
 
 def check_classifier(folder: str | Path, artifact: Artifact) -> None:

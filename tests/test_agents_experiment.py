@@ -8,6 +8,7 @@ import inspect
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -210,7 +211,7 @@ def test_a_belief_refuses_an_environment_of_another_channel_order(trained):
 
 def test_a_belief_agent_is_played_only_on_the_classifier_it_learned_on(trained, tmp_path):
     dataset, artifact, rl_dir, *_ = trained
-    rl.record_classifier(rl_dir, artifact, "classifier")
+    rl.record_classifier(rl_dir, artifact, "classifier", Belief(scorer_factory(artifact)))
     rl.check_classifier(rl_dir / "model.zip", artifact)  # its own: accepted
     other, _ = _another_artifact(dataset)
     assert other.fingerprint() != artifact.fingerprint()
@@ -422,3 +423,23 @@ def test_demo_keeps_the_candidate_of_least_validation_cost():
 
     assert choose_candidate({"a": fitted(1.2), "b": fitted(0.8), "c": fitted(0.9)}) == "b"
     assert choose_candidate({"a": fitted(0.8), "b": fitted(0.8)}) == "a"
+
+
+def test_a_belief_agent_reads_the_calibration_it_learned_with(trained, tmp_path):
+    from agents.experiment import _agent_belief
+
+    _, artifact, rl_dir, *_ = trained
+    factory = scorer_factory(artifact)
+    learned = Belief(factory, temperature=2.5, bias=np.array([0.1, -0.2, 0.3]))
+    rl.record_classifier(rl_dir, artifact, "classifier", learned)
+    recorded = rl.recorded_belief(rl_dir / "model.zip", factory)
+    assert recorded.temperature == 2.5 and recorded.bias.tolist() == [0.1, -0.2, 0.3]
+    other = Belief(factory, temperature=1.1)  # what a run on other data would calibrate
+    lines: list[str] = []
+    played = _agent_belief(rl_dir, other, lines.append)
+    assert (played.temperature, played.bias.tolist(), lines) == (2.5, [0.1, -0.2, 0.3], [])
+    same = Belief(factory, temperature=2.5, bias=np.array([0.1, -0.2, 0.3]))
+    assert _agent_belief(rl_dir, same, lines.append) is same  # its scored prefixes shared
+    (rl_dir / "classifier.json").write_text('{"fingerprint": "x", "path": null}')
+    assert _agent_belief(rl_dir, other, lines.append) is other  # saved before the record
+    assert "records no calibration" in lines[0]

@@ -110,7 +110,7 @@ def train_rl_command(
     )
     model = rl.train(dataset, config, out, belief=belief, episodes=validation.ids)
     if artifact is not None:
-        rl.record_classifier(out, artifact, classifier)
+        rl.record_classifier(out, artifact, classifier, belief)
     if model.num_timesteps != timesteps:  # SB3 learns in whole rollouts (PPO) or env steps
         _say(f"trained {model.num_timesteps} steps: {timesteps} rounded up to whole rollouts")
     _say(

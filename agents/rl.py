@@ -74,7 +74,7 @@ def belief_features(proba: np.ndarray, elapsed: float) -> np.ndarray:
     return np.concatenate([proba, [elapsed / ELAPSED_SCALE]]).astype(np.float32)
 
 
-class BeliefObservation(gym.ObservationWrapper):
+class BeliefObservation(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Replace ``CollarScrew-v0``'s observation by the classifier's belief and the elapsed time.
 
     :param env: a ``CollarScrew-v0`` environment (possibly wrapped).
@@ -82,7 +82,8 @@ class BeliefObservation(gym.ObservationWrapper):
     """
 
     def __init__(self, env: gym.Env, belief: Belief) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, belief=belief)  # env.spec
+        gym.ObservationWrapper.__init__(self, env)
         self.belief = belief
         self.stream_spec = StreamSpec.from_env(env)
         belief.check_channels(self.stream_spec.channels)
@@ -102,7 +103,7 @@ class BeliefObservation(gym.ObservationWrapper):
         return belief_features(self.proba, elapsed)
 
 
-class HaltingActions(gym.ActionWrapper):
+class HaltingActions(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """``Discrete(2)`` over a :class:`BeliefObservation`: 0 waits, 1 commits the belief's verdict.
 
     The verdict is the class of least expected cost under the current calibrated belief.
@@ -112,7 +113,8 @@ class HaltingActions(gym.ActionWrapper):
     """
 
     def __init__(self, env: gym.Env, costs: TaskCosts | None = None) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, costs=costs)  # env.spec
+        gym.ActionWrapper.__init__(self, env)
         self.costs = costs if costs is not None else env.unwrapped.costs
         self.action_space = spaces.Discrete(2)
 

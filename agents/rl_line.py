@@ -101,7 +101,7 @@ def line_config(**overrides: Any) -> RLConfig:
     return RLConfig(**values)
 
 
-class BeliefTrajectory(gym.Wrapper):
+class BeliefTrajectory(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """``CollarScrewLine-v0`` seen through the belief trajectory (see the module docstring).
 
     :param env: a ``CollarScrewLine-v0`` replaying the episodes of ``traces``.
@@ -134,7 +134,16 @@ class BeliefTrajectory(gym.Wrapper):
         advice: LeastSquaresStopping | None = None,
         jams_first: bool = False,
     ) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(
+            self,
+            traces=traces,
+            mask=mask,
+            repeat=repeat,
+            halt=halt,
+            advice=advice,
+            jams_first=jams_first,
+        )  # what env.spec records of the wrapper
+        gym.Wrapper.__init__(self, env)
         self.jams_first = jams_first
         if int(repeat) != repeat or repeat < 1:
             raise ValueError(f"repeat must be a positive integer, got {repeat!r}")

@@ -246,3 +246,19 @@ def test_env_seed_seeds_the_environments_the_model_learns_on():
     assert first_episodes(env_seed=7) == first_episodes(7) != first_episodes(0)
     assert first_episodes(env_seed=7, seed=3) == first_episodes(7)
     assert first_episodes() == first_episodes(0) and first_episodes(seed=3) == first_episodes(3)
+
+
+def test_the_wrappers_keep_the_environments_spec():
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    from agents.common.wrappers import ReplaySubset
+
+    wrapped = rl.HaltingActions(
+        rl.BeliefObservation(ReplaySubset(level_env(), ["e001", "e005"]), Belief(LevelScorer))
+    )
+    check_env(wrapped)  # Gymnasium's checker recreates the environment from its spec
+    names = [w.name for w in wrapped.spec.additional_wrappers]
+    assert names[-3:] == ["ReplaySubset", "BeliefObservation", "HaltingActions"]
+    again = gym.make(wrapped.spec)
+    assert again.reset(seed=4)[1]["episode_id"] == wrapped.reset(seed=4)[1]["episode_id"]

@@ -9,7 +9,7 @@ import gymnasium as gym
 import numpy as np
 
 
-class ReplaySubset(gym.Wrapper):
+class ReplaySubset(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Replay only some episodes of the environment's split, in a seeded random order.
 
     The environment keeps the normalisation of its whole dataset's training split, so an
@@ -21,7 +21,8 @@ class ReplaySubset(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, episode_ids: Sequence[str]) -> None:
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, episode_ids=episode_ids)  # env.spec
+        gym.Wrapper.__init__(self, env)
         known = set(env.unwrapped.dataset.ids)
         unknown = [i for i in episode_ids if i not in known]
         if not episode_ids or unknown:

@@ -356,7 +356,7 @@ def train(
 ) -> BaseAlgorithm:
     """Train one agent; write ``rl.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``,
     ``monitor_<i>.monitor.csv`` (each copy's pins), with ``eval_freq`` also ``last_model.zip``
-    and ``validation.json`` (the held-out pins' costs), and, for the ``"trajectory+lsmc"``
+    and ``validation.json`` (the held-out pins' ids and costs), and, for the ``"trajectory+lsmc"``
     observation, ``advice.npz`` (its rule: :func:`load_advice`).
 
     :param config: the run (``env_id`` ``"CollarScrewLine-v0"``: see :func:`line_config`).
@@ -436,7 +436,8 @@ def train(
             select.path.replace(out / "model.zip")
             model = type(model).load(out / "model.zip", device="cpu")
             (out / "validation.json").write_text(json.dumps(
-                {"pins": len(held), "history": select.history, "best_mean_cost": select.best},
+                {"pins": len(held), "ids": [e.id for e in held], "history": select.history,
+                 "best_mean_cost": select.best},
                 indent=2))  # fmt: skip
             progress(f"  RL: kept the model of validation cost {select.best:.3f}")
     venv.close()

@@ -266,6 +266,7 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     # the default observation reads the least-squares rule fitted on the fitting traces, the
     # validation pins left out, and saved with the run
     fit, held = data.train_test_split(config.seed, config.validation_fraction)
+    assert validation["ids"] == [e.id for e in held]
     held_traces = traces.subset([traces.ids.index(e.id) for e in held])
     advice = fit_advice(traces.subset([traces.ids.index(e.id) for e in fit]))
     saved = load_advice(tmp_path / "ppo")

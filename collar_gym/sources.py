@@ -39,3 +39,19 @@ def describe_source(path: str | Path | None = None) -> str:
     if real is not None:
         return f"{real} (${DATA_ENV})"
     return "the embedded default dataset (simulated on first use, then cached)"
+
+
+def dataset_folder(path: str | Path | None = None) -> Path:
+    """The folder :func:`resolve_dataset` reads: ``path``, else ``$COLLAR_GYM_DATA``, else the
+    simulated default dataset's (simulated into the user cache on first use).
+
+    :param path: as for :func:`resolve_dataset`.
+    """
+    if path is not None:
+        return Path(path)
+    real = real_data_dir()
+    if real is not None:
+        return real
+    from collar_gym.simulation import default_dataset
+
+    return Path(default_dataset().root)

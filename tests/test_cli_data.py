@@ -135,3 +135,21 @@ def test_the_plot_marks_only_what_an_episode_holds():
     assert _draw(a, recorded) == set()  # real data: no phases or events to put in the legend
     assert _draw(b, simulated) >= {"first_contact", "jam_onset"}
     plt.close(fig)
+
+
+def test_the_data_commands_take_the_folder_as_the_others_do(tmp_path, monkeypatch):
+    root = write_dataset([make_episode("a", "mounted", 40)], tmp_path / "ds")
+    for args in (["--data", str(root)], []):
+        if not args:  # no folder: $COLLAR_GYM_DATA, as for every command's --data
+            monkeypatch.setenv("COLLAR_GYM_DATA", str(root))
+        result = CliRunner().invoke(app, ["data", "describe", *args])
+        assert result.exit_code == 0 and "mounted     │        1" in result.output, result.output
+        result = CliRunner().invoke(app, ["data", "validate", *args])
+        assert result.exit_code == 0 and f"{root}: valid" in result.output, result.output
+        out = tmp_path / f"plot{len(args)}.png"
+        result = CliRunner().invoke(app, ["data", "plot", *args, "--out", str(out)])
+        assert result.exit_code == 0 and out.exists(), result.output
+    other = tmp_path / "other"
+    result = CliRunner().invoke(app, ["data", "describe", str(root), "--data", str(other)])
+    words = " ".join(w for w in result.output.split() if w != "│")  # rich's box, wrapped
+    assert result.exit_code == 2 and "give the folder once" in words, words

@@ -15,19 +15,23 @@ import typer
 from rich.table import Table
 
 from collar_gym.cli.console import console
-from collar_gym.cli.options import DatasetArgument
+from collar_gym.cli.options import DataOption, DatasetArgument, chosen_folder
 from collar_gym.cli.plot import plot
 from collar_gym.data import CLASSES, load_dataset, validate_dataset
 
 
 def describe(
-    path: DatasetArgument,
+    path: DatasetArgument = None,
+    data: DataOption = None,
     no_cache: Annotated[
         bool, typer.Option("--no-cache", help="Parse the CSV files even when cached.")
     ] = False,
 ) -> None:
     """Class counts, episode lengths, channels and sample period of a dataset (exit code 1
     when every episode was skipped as bad)."""
+    from collar_gym.sources import dataset_folder
+
+    path = dataset_folder(chosen_folder(path, data))
     with warnings.catch_warnings():  # this command prints the load report itself, below
         warnings.simplefilter("ignore", UserWarning)
         dataset = load_dataset(path, on_error="skip", cache=not no_cache)
@@ -82,7 +86,8 @@ def _min_median_max(values: np.ndarray, fmt: str) -> str:
 
 
 def validate(
-    path: DatasetArgument,
+    path: DatasetArgument = None,
+    data: DataOption = None,
     cache: Annotated[
         bool,
         typer.Option(
@@ -92,6 +97,9 @@ def validate(
     ] = False,
 ) -> None:
     """Check every episode and list every problem; exit code 0 when there are no errors."""
+    from collar_gym.sources import dataset_folder
+
+    path = dataset_folder(chosen_folder(path, data))
     problems = validate_dataset(path)
     errors = [p for p in problems if p.severity == "error"]
     for p in problems:

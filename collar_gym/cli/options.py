@@ -14,8 +14,26 @@ import typer
 
 from collar_gym.paths import DATA_ENV
 
-#: The dataset folder a ``data`` command reads.
-DatasetArgument = Annotated[Path, typer.Argument(help="Dataset folder holding meta.csv and data/.")]
+#: The dataset folder a ``data`` command reads (None: its ``--data``, else as :data:`DataOption`).
+DatasetArgument = Annotated[
+    Path | None,
+    typer.Argument(
+        help=f"Dataset folder holding meta.csv and data/ (or --data). Default: ${DATA_ENV} if "
+        "set, else the embedded simulated dataset.",
+        show_default=False,
+    ),
+]
+
+
+def chosen_folder(path: Path | None, data: Path | None) -> Path | None:
+    """The folder a ``data`` command was given, as its argument or as ``--data`` (None: neither).
+
+    :raises typer.BadParameter: when both are given and differ.
+    """
+    if path is not None and data is not None and path != data:
+        raise typer.BadParameter(f"{path} and --data {data}: give the folder once")
+    return path if path is not None else data
+
 
 #: ``--data``: the dataset a command works on (None: :func:`collar_gym.sources.resolve_dataset`).
 DataOption = Annotated[

@@ -13,7 +13,13 @@ import numpy as np
 import typer
 
 from collar_gym.cli.console import console
-from collar_gym.cli.options import DatasetArgument, out_option, seed_option
+from collar_gym.cli.options import (
+    DataOption,
+    DatasetArgument,
+    chosen_folder,
+    out_option,
+    seed_option,
+)
 from collar_gym.data import CLASSES, EVENTS, PHASES, Dataset
 
 _PHASE_COLOURS = {"alignment": "#e8eef7", "backspin": "#fdf1dc", "screwing": "#e6f4e6"}
@@ -104,15 +110,16 @@ def _draw(ax, episode) -> set[str]:
 
 
 def plot(
-    path: DatasetArgument,
+    path: DatasetArgument = None,
+    data: DataOption = None,
     out: Annotated[Path, out_option("PNG file to write.")] = Path("episodes.png"),
     per_class: Annotated[int, typer.Option("--per-class", min=1, help="Examples per class.")] = 2,
     seed: Annotated[int, seed_option("Picks the examples.")] = 0,
 ) -> None:
     """Draw example episodes of each class with phase boundaries and event times (PNG)."""
-    from collar_gym.data import load_dataset
+    from collar_gym.sources import resolve_dataset
 
     if out.is_dir():
         raise FileExistsError(f"--out {out} is a folder: expected the PNG file to write")
-    written = plot_examples(load_dataset(path), out, per_class, seed)
+    written = plot_examples(resolve_dataset(chosen_folder(path, data)), out, per_class, seed)
     console.print(f"wrote {written}", highlight=False)

@@ -38,13 +38,27 @@ def test_scale_floor_keeps_near_identical_lengths():
     assert clean_outliers(Dataset(eps), channels="ft")[1].removed_ids == ["much_longer"]
 
 
+def test_a_class_whose_recordings_end_early_keeps_its_short_ones():
+    """Attempts that never seat stop anywhere in a spread of lengths below a tight cluster of
+    full-length ones: a ratio, not a count of samples, tells a recording cut short."""
+    rng = np.random.default_rng(0)
+    lengths = [int(n) for n in rng.integers(5577, 5677, 30)] + list(range(4600, 5500, 90))
+    eps = [
+        make_episode(f"n{i:02d}", "not_mounted", length=n, seed=i) for i, n in enumerate(lengths)
+    ]
+    assert clean_outliers(Dataset(eps), channels="ft")[1].n_removed == 0
+    eps.append(make_episode("cut", "not_mounted", length=2000, seed=99))  # cut to a third
+    assert clean_outliers(Dataset(eps), channels="ft")[1].removed_ids == ["cut"]
+
+
 def test_report_lists_the_injected_length_outlier():
     eps = dataset_with()
     eps[7] = make_episode("long", "mounted", length=900, seed=99)
     kept, report = clean_outliers(Dataset(eps), channels="ft")
     assert report.removed_ids == ["long"]
     (rec,) = report.records
-    assert rec.feature == "length" and rec.value == 900 and rec.z > 3.5 and rec.group == "mounted"
+    assert rec.feature == "length" and rec.value == pytest.approx(900) and rec.z > 3.5
+    assert rec.group == "mounted" and rec.median == pytest.approx(202)
     assert "length (samples) = 900" in rec.reason
     assert "long" not in kept.ids and len(kept) == len(eps) - 1
     assert kept.ids == [e.id for e in eps if e.id != "long"]  # order kept

@@ -8,8 +8,7 @@ from collar_gym.preprocessing.length import Pad, fix_length
 from collar_gym.preprocessing.normalise import MIN_STD, Normaliser
 from collar_gym.preprocessing.outliers import (
     MIN_GROUP_SIZE,
-    MIN_SCALE_LOG_RANGE,
-    MIN_SCALE_SAMPLES,
+    MIN_SCALE_LOG,
     OUTLIER_THRESHOLD,
     OutlierRecord,
     OutlierReport,
@@ -38,7 +37,7 @@ from collar_gym.preprocessing.sync import (
 
 __all__ = [
     "BASELINE_SAMPLES", "CONTACT_K", "CONTACT_THRESHOLD_N", "DEFAULT_CHANNELS", "DEFAULT_LENGTH",
-    "DEFAULT_SEGMENTS", "FORCE_CHANNELS", "MIN_CONTACT_SAMPLES", "MIN_GROUP_SIZE", "MIN_SCALE_LOG_RANGE", "MIN_SCALE_SAMPLES", "MIN_STD", "OUTLIER_THRESHOLD",
+    "DEFAULT_SEGMENTS", "FORCE_CHANNELS", "MIN_CONTACT_SAMPLES", "MIN_GROUP_SIZE", "MIN_SCALE_LOG", "MIN_STD", "OUTLIER_THRESHOLD",
     "Normaliser", "OutlierRecord", "OutlierReport", "Pad", "Pipeline", "StreamingTransform",
     "clean_outliers", "complete_rows", "contact_deviation", "contact_time", "first_contact_index", "fix_length", "paa",
     "prefix_rows", "robust_z", "synchronise",

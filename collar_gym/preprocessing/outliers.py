@@ -4,8 +4,12 @@ The rule (Iglewicz and Hoaglin's modified z-score, threshold 3.5): for each feat
 ``z = 0.6745 * (value - median) / MAD``; an episode whose ``|z|`` exceeds the threshold
 for any feature is removed. The features are
 
-- ``length``: the number of samples of the episode (after synchronisation, when the
-  pipeline synchronises), catching recordings cut short or left running;
+- ``length``: ``log10`` of the number of samples of the episode (after synchronisation,
+  when the pipeline synchronises), catching recordings cut short or left running. A ratio
+  too: a class whose recordings end anywhere within a spread of lengths (attempts that
+  never seat stop at various points) keeps its shorter ones, where a difference in samples
+  against a tight cluster of full-length recordings cut a quarter of the default data's
+  not-mounted training episodes;
 - ``range:<channel>``: ``log10`` of the channel's range (max - min), for each chosen
   channel, catching dead, saturated or spiking sensors. Ranges are scale quantities,
   so they are compared as ratios (log): twice as large and half as large are as unusual.
@@ -17,11 +21,11 @@ the rare class the task cares most about. A group of fewer than ``min_group`` (d
 and MAD are too unstable (with 3 values the MAD is the smaller of two gaps, and the
 other episode gets an arbitrarily large z). When the MAD is 0, the mean absolute
 deviation (times 1.2533) stands in for it; when both are 0 the feature is constant and
-flags nothing. The scale never goes below a floor per feature (:data:`MIN_SCALE_SAMPLES`
-samples for the length, :data:`MIN_SCALE_LOG_RANGE` for a log range), so that when nearly
-every episode has the same length an episode a few samples longer is not an outlier:
-with the floors a length must be off by more than 3.5 * 83 samples (about 3.5 s) and a
-range by more than a factor 10**(3.5 * 0.05), about 1.5. Cleaning is for training data: fit the statistics on what is given,
+flags nothing. The scale never goes below a floor (:data:`MIN_SCALE_LOG`, in log10), so
+that when nearly every episode has the same length an episode a few samples longer is not
+an outlier: with the floor a length or a range must be off by more than a factor
+10**(3.5 * 0.05), about 1.5, from its group's median. The report gives lengths
+in samples. Cleaning is for training data: fit the statistics on what is given,
 never on test data, and never drop test episodes.
 """
 
@@ -39,10 +43,8 @@ from collar_gym.data import CLASSES, Dataset, resolve_channels
 OUTLIER_THRESHOLD = 3.5
 #: The fewest episodes of a reference group for its outliers to be tested.
 MIN_GROUP_SIZE = 10
-#: Floor of the length's robust scale, in samples (1 s at 12 ms).
-MIN_SCALE_SAMPLES = 83.0
-#: Floor of a log10 range's robust scale.
-MIN_SCALE_LOG_RANGE = 0.05
+#: Floor of a feature's robust scale (each is a log10: of the length, of a range).
+MIN_SCALE_LOG = 0.05
 
 
 @dataclass(frozen=True)
@@ -154,7 +156,7 @@ def robust_z(values: np.ndarray, min_scale: float | np.ndarray = 0.0) -> np.ndar
 
 
 def _features(dataset: Dataset, channels: Sequence[str]) -> np.ndarray:
-    """Per-episode feature matrix (N, 1 + C): length, then log10 range per channel."""
+    """Per-episode feature matrix (N, 1 + C): log10 length, then log10 range per channel."""
     idx = [dataset.channels.index(c) for c in channels]
     rows = []
     for ep in dataset:
@@ -164,7 +166,7 @@ def _features(dataset: Dataset, channels: Sequence[str]) -> np.ndarray:
         spread = s.max(axis=0) - s.min(axis=0)
         # A flat channel (range 0) gets a very small log range, so it stands out unless
         # it is flat in most episodes, where the MAD fallback makes it a constant feature.
-        rows.append(np.concatenate([[len(ep)], np.log10(np.maximum(spread, 1e-12))]))
+        rows.append(np.concatenate([[np.log10(len(ep))], np.log10(np.maximum(spread, 1e-12))]))
     return np.array(rows, dtype=np.float64)
 
 
@@ -197,7 +199,7 @@ def clean_outliers(
     if len(dataset) == 0:
         return dataset, report
     values = _features(dataset, names)
-    floors = np.array([MIN_SCALE_SAMPLES] + [MIN_SCALE_LOG_RANGE] * len(names))
+    floors = np.full(1 + len(names), MIN_SCALE_LOG)
     labels = dataset.labels
     groups = (
         [(CLASSES[c], np.flatnonzero(labels == c)) for c in range(len(CLASSES))]
@@ -216,12 +218,14 @@ def clean_outliers(
         med = np.median(sub, axis=0)
         for row, col in zip(*np.nonzero(np.abs(z) > threshold), strict=True):
             i = int(members[row])
+            # lengths reported in samples, ranges as their log10
+            shown = (lambda v: 10.0**v) if col == 0 else (lambda v: v)
             flagged.setdefault(i, []).append(
                 OutlierRecord(
                     episode_id=dataset[i].id,
                     feature=features[col],
-                    value=float(sub[row, col]),
-                    median=float(med[col]),
+                    value=float(shown(sub[row, col])),
+                    median=float(shown(med[col])),
                     z=float(z[row, col]),
                     group=group,
                 )

@@ -28,8 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from collar_gym.data import Dataset
-from collar_gym.preprocessing import DEFAULT_LENGTH, DEFAULT_SEGMENTS, Pipeline, synchronise
+from collar_gym.data import Dataset, resolve_channels
+from collar_gym.preprocessing import (
+    DEFAULT_LENGTH,
+    DEFAULT_SEGMENTS,
+    Pipeline,
+    clean_outliers,
+    synchronise,
+)
 
 #: The paper's values of the steps the study resolves (the Pipeline's defaults).
 PAPER_PREPROCESSING: dict[str, Any] = {
@@ -106,6 +112,7 @@ def resolve_preprocessing(
     notes: list[str] = []
     shortest, median = int(lengths.min()), float(np.median(lengths))
     which = "the shortest training episode" + (" after synchronisation" if params["sync"] else "")
+    which += " that outlier cleaning keeps" if params["clean"] else ""
     if length == "auto":
         params["length"] = shortest
         notes.append(f"length auto: {shortest}, {which}")
@@ -141,21 +148,21 @@ def resolve_preprocessing(
 
 
 def _lengths(train: Dataset, probe: Pipeline, asked: bool) -> np.ndarray:
-    """Training episodes' lengths after synchronisation (when on); a clear error when it fails."""
+    """Training episodes' lengths after synchronisation (when on), of those outlier cleaning
+    keeps (when on: a recording cut short that cleaning removes must not set the length of
+    all); a clear error when synchronisation fails."""
     if not probe.sync:
-        return np.array([len(e) for e in train])
-    lengths, failures = [], []
+        return _kept_lengths(train, probe)
+    synced, failures = [], []
     for e in train:
         try:
-            lengths.append(
-                len(
-                    synchronise(
-                        e,
-                        probe.contact_threshold,
-                        probe.contact_k,
-                        probe.baseline_samples,
-                        probe.min_contact_samples,
-                    )
+            synced.append(
+                synchronise(
+                    e,
+                    probe.contact_threshold,
+                    probe.contact_k,
+                    probe.baseline_samples,
+                    probe.min_contact_samples,
                 )
             )
         except ValueError as error:
@@ -167,4 +174,17 @@ def _lengths(train: Dataset, probe: Pipeline, asked: bool) -> np.ndarray:
             f"contact (e.g. {failures[0]}); recordings that start in contact or never touch "
             "cannot be synchronised: pass --no-sync (sync=False), or remove those episodes"
         )
-    return np.array(lengths)
+    return _kept_lengths(Dataset(synced, train.root), probe)
+
+
+def _kept_lengths(episodes: Dataset, probe: Pipeline) -> np.ndarray:
+    if probe.clean:
+        try:
+            channels = resolve_channels(probe.channels, episodes.channels)
+        except ValueError as error:
+            raise ConfigError(f"channels {probe.channels!r}: {error}") from None
+        kept, _ = clean_outliers(
+            episodes, channels, probe.outlier_threshold, probe.outlier_by_class
+        )
+        episodes = kept if len(kept) else episodes  # none kept: the fit says so, naming why
+    return np.array([len(e) for e in episodes])

@@ -6,6 +6,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from sklearn.base import clone
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.validation import check_is_fitted
 
 from collar_gym.data import CHANNELS, DataError, Dataset
 from collar_gym.preprocessing import DEFAULT_LENGTH, DEFAULT_SEGMENTS, Pipeline
@@ -67,7 +69,19 @@ def test_scikit_learn_clone_and_set_params():
     pipe = small_pipeline(channels=("fz", "mz"), length=np.int64(300), clean=False).fit(data)
     copy = clone(pipe)
     assert copy.get_params() == pipe.get_params() and not copy.fitted
-    assert copy.get_params()["channels"] == ["fz", "mz"] and type(copy.length) is int
+    assert copy.get_params()["channels"] == ("fz", "mz") and copy.length == 300  # as given
+    assert json.loads(json.dumps(pipe.to_dict()))["params"]["channels"] == ["fz", "mz"]
+    assert (
+        Pipeline.from_dict(pipe.to_dict()).transform(data).tobytes()
+        == pipe.transform(data).tobytes()
+    )
+    clone(clone(pipe).set_params(channels=("fx", "mz"), segments=np.int64(10)))  # no "modifies"
+    with pytest.raises(NotFittedError):
+        check_is_fitted(copy)
+    with pytest.raises(ValueError, match="segments must be an integer, got 2.5"):
+        small_pipeline(segments=2.5)
+    with pytest.raises(ValueError, match="length must be an integer, got True"):
+        small_pipeline(length=True)
     np.testing.assert_array_equal(copy.fit(data).transform(data), pipe.transform(data))
     assert copy.set_params(segments=10) is copy and copy.get_params()["segments"] == 10
     assert copy.fit(data).transform(data).shape == (len(data), 10, 2)
@@ -123,7 +137,7 @@ def test_fit_names_the_episodes_that_never_touch():
         match=r"(?s)1 of 7 training episodes cannot be synchronised.*episode air: no first contact",
     ):
         small_pipeline().fit(data)
-    with pytest.raises(RuntimeError, match="not fitted"):
+    with pytest.raises(NotFittedError, match="not fitted"):
         small_pipeline().transform(data)
 
 

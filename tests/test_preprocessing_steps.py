@@ -5,6 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from sklearn.exceptions import NotFittedError
 
 from collar_gym.preprocessing import Normaliser, fix_length, paa
 
@@ -117,7 +118,7 @@ def test_normaliser_statistics_are_numpys_over_the_joined_samples_bit_for_bit(la
 
 
 def test_normaliser_errors():
-    with pytest.raises(RuntimeError, match="not fitted"):
+    with pytest.raises(NotFittedError, match="not fitted"):
         Normaliser().transform(np.ones((2, 2)))
     norm = Normaliser().fit([np.ones((3, 2))])
     with pytest.raises(ValueError, match="expected 2 channels"):

@@ -144,3 +144,16 @@ def test_a_bad_length_is_a_usage_error(short_folder, tmp_path):
     assert (
         result.exit_code == 2 and "expected a positive number of samples or 'auto'" in result.output
     )
+
+
+def test_the_automatic_length_is_not_set_by_a_recording_cleaning_removes():
+    from tests.support.contact import contact_dataset
+
+    episodes = list(contact_dataset())
+    episodes[0] = contact_episode(
+        "cut", "mounted", contact=40, length=60, seed=0
+    )  # 20 after contact
+    resolved = resolve_preprocessing(Dataset(episodes), inputs=("ft",))
+    assert resolved.params["length"] > 20 and "that outlier cleaning keeps" in resolved.describe()
+    unclean = resolve_preprocessing(Dataset(episodes), inputs=("ft",), requested={"clean": False})
+    assert unclean.params["length"] == 20  # without cleaning the cut recording is kept: its length

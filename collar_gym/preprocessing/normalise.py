@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from sklearn.exceptions import NotFittedError
 
 #: Standard deviations below this are treated as a constant channel (std set to 1).
 MIN_STD = 1e-8
@@ -62,7 +63,7 @@ class Normaliser:
 
     def _check(self, x: np.ndarray) -> np.ndarray:
         if not self.fitted:
-            raise RuntimeError("the normaliser is not fitted: call fit() on training data first")
+            raise NotFittedError("the normaliser is not fitted: call fit() on training data first")
         x = np.asarray(x)
         if x.shape[-1] != len(self.mean_):
             raise ValueError(

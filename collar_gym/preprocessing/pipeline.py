@@ -42,8 +42,10 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.exceptions import NotFittedError
 
 from collar_gym.data import DataError, Dataset, Episode, resolve_channels
+from collar_gym.data.value_checks import real_number
 from collar_gym.preprocessing.length import Pad, fix_length
 from collar_gym.preprocessing.normalise import Normaliser
 from collar_gym.preprocessing.outliers import OUTLIER_THRESHOLD, OutlierReport, clean_outliers
@@ -103,42 +105,48 @@ class Pipeline(TransformerMixin, BaseEstimator):
         outlier_threshold: float = OUTLIER_THRESHOLD,
         outlier_by_class: bool = True,
     ) -> None:
-        # converted to JSON types as given; a value already converted is kept as it is, so
-        # that scikit-learn's clone finds its own parameters back
-        self.channels = channels if isinstance(channels, str | list) else list(channels)
-        self.sync = bool(sync)
-        self.clean = bool(clean)
-        self.length = None if length is None else int(length)
-        self.segments = None if segments is None else int(segments)
+        # stored as given (scikit-learn's clone and set_params), checked here and in fit
+        self.channels = channels
+        self.sync = sync
+        self.clean = clean
+        self.length = length
+        self.segments = segments
         self.pad: Pad = pad
-        self.normalise = bool(normalise)
-        self.contact_threshold = float(contact_threshold)
-        self.contact_k = float(contact_k)
-        self.baseline_samples = int(baseline_samples)
-        self.min_contact_samples = int(min_contact_samples)
-        self.outlier_threshold = float(outlier_threshold)
-        self.outlier_by_class = bool(outlier_by_class)
+        self.normalise = normalise
+        self.contact_threshold = contact_threshold
+        self.contact_k = contact_k
+        self.baseline_samples = baseline_samples
+        self.min_contact_samples = min_contact_samples
+        self.outlier_threshold = outlier_threshold
+        self.outlier_by_class = outlier_by_class
         self._check_params()
-        # Fitted state.
-        self.input_channels_: tuple[str, ...] | None = None
-        self.channels_: tuple[str, ...] | None = None
-        self.normaliser_ = Normaliser()
-        self.report_: OutlierReport | None = None
-        self.kept_ids_: list[str] | None = None
 
     # ------------------------------------- parameters (get_params, set_params, repr: BaseEstimator's)
     def _check_params(self) -> None:
         """The checks of the constructor, run again by :meth:`fit` after ``set_params``."""
-        if self.length is not None and self.length < 1:
-            raise ValueError(f"length must be at least 1 or None, got {self.length}")
-        if self.segments is not None and self.segments < 1:
-            raise ValueError(f"segments must be at least 1 or None, got {self.segments}")
+        for name in ("length", "segments", "baseline_samples", "min_contact_samples"):
+            value = getattr(self, name)
+            if value is None and name in ("length", "segments"):
+                continue
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"{name} must be an integer, got {value!r}")
+            if value < 1:
+                raise ValueError(f"{name} must be at least 1, got {value!r}")
+        for name in ("contact_threshold", "contact_k", "outlier_threshold"):
+            if not real_number(getattr(self, name)):
+                raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
+        for name in ("sync", "clean", "normalise", "outlier_by_class"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.pad not in ("edge", "zero"):
             raise ValueError(f"unknown pad mode {self.pad!r}: expected 'edge' or 'zero'")
 
     @property
     def fitted(self) -> bool:
-        return self.channels_ is not None
+        return hasattr(self, "channels_")
+
+    def __sklearn_is_fitted__(self) -> bool:
+        return self.fitted
 
     @property
     def steps(self) -> int | None:
@@ -153,7 +161,7 @@ class Pipeline(TransformerMixin, BaseEstimator):
 
     def _check_fitted(self) -> None:
         if not self.fitted:
-            raise RuntimeError("the pipeline is not fitted: call fit() on training data first")
+            raise NotFittedError("the pipeline is not fitted: call fit() on training data first")
 
     # ----------------------------------------------------------------- steps
     def _sync(self, episode: Episode) -> Episode:
@@ -306,11 +314,13 @@ class Pipeline(TransformerMixin, BaseEstimator):
         The prefix is synchronised like a whole episode (the contact detector is causal,
         so it finds the same contact once it has been passed by ``min_contact_samples``).
 
-        - ``pad=True`` (for fixed-input models: MLP, CNN, ViT): the prefix is treated as a
-          short episode, padded with its last sample to ``length``, so the output has the
-          shape of :meth:`transform_episode`. Training on prefixes cut this way (prefix
-          augmentation) matches what the model sees online. Before contact the output is
-          the training mean of every channel (zeros when normalised): no information yet.
+        - ``pad=True`` (for fixed-input models: MLP, CNN, Transformer, ViT): the prefix is
+          treated as a short episode, padded with its last sample to ``length``, so the
+          output has the shape of :meth:`transform_episode`; the partial segment at its end
+          is averaged over what it holds. Before contact the output is the training mean of
+          every channel (zeros when normalised). Not what the online scorer and prefix
+          augmentation feed a model: they hold the last complete row
+          (:func:`classifiers.estimator.hold_after`), the rows of ``pad=False``.
         - ``pad=False`` (for causal models: LSTM, causal convolutions): only the segments
           whose span has been fully seen, ``L' = floor(min(t', length) * segments / length)``
           rows for ``t'`` samples after contact; they equal the first ``L'`` rows of
@@ -357,7 +367,17 @@ class Pipeline(TransformerMixin, BaseEstimator):
                 "report": None if self.report_ is None else self.report_.to_dict(),
                 "kept_ids": list(self.kept_ids_),
             }
-        return {"format_version": FORMAT_VERSION, "params": self.get_params(), "state": state}
+        return {"format_version": FORMAT_VERSION, "params": self._json_params(), "state": state}
+
+    def _json_params(self) -> dict[str, Any]:
+        """:meth:`get_params` in JSON types (numpy numbers and tuples as given are allowed)."""
+        params = self.get_params()
+        for name, value in params.items():
+            if isinstance(value, np.generic):
+                params[name] = value.item()
+        if not isinstance(params["channels"], str):
+            params["channels"] = list(params["channels"])
+        return params
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Pipeline:

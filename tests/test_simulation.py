@@ -371,6 +371,13 @@ def test_backspin_finds_the_thread_start_from_the_force_signal(simulator):
         ({"clearance_min": 2e-3, "clearance_max": 1e-3}, "clearance_min > clearance_max"),
         ({"time_jitter": 0.006}, "time_jitter=0.006: expected less than half the period"),
         ({"alignment_duration": 1e12}, "expected at most 3600 s"),
+        # these passed and then divided by zero in the simulator or the thread
+        ({"adm_stiffness_axial": 0}, "adm_stiffness_axial=0: expected a number above 0"),
+        ({"strip_overlap": 0.8}, "min_overlap >= strip_overlap: expected min_overlap below"),
+        ({"backspin_window": 0}, "backspin_window=0.0: expected at least one sample period"),
+        ({"damage_width_min": 0}, "damage_width_min=0: expected a number above 0"),
+        # the approach runs clearance_max plus about 7.2 mm: 3952 s at 2.5 um/s, not 1000 s
+        ({"approach_speed": 2.5e-6}, "the protocol may run 3952.47 s"),
     ],
 )
 def test_sim_params_refuse_what_the_physics_cannot_run(changes, message):
@@ -383,9 +390,36 @@ def test_sim_params_refuse_what_the_physics_cannot_run(changes, message):
     assert SimParams(alignment_duration=20).digest() == SimParams().digest()  # 20 is 20.0
 
 
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"damage_width": 0.0}, "Conditions.damage_width=0.0: expected above 0"),
+        ({"seed": 1.5}, "Conditions.seed=1.5: expected an integer, 0 or more"),
+        ({"seed": -1}, "Conditions.seed=-1: expected an integer, 0 or more"),
+        ({"seed": True}, "Conditions.seed=True: expected an integer, 0 or more"),
+    ],
+)
+def test_conditions_refuse_what_the_simulator_cannot_run(changes, message):
+    # a damage width of 0 divided by zero in the thread's bind; a fractional or negative seed
+    # failed only when the episode started
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Conditions(**changes)
+    assert Conditions(seed=np.int64(3)).seed == 3
+
+
+def test_simulate_dataset_refuses_a_fractional_count_or_start():
+    # n=2.0 passed the check, then range() raised a TypeError
+    with pytest.raises(ValueError, match=re.escape("n=2.0: expected an integer number")):
+        simulate_dataset(2.0, workers=1, progress=False)
+    with pytest.raises(ValueError, match=re.escape("start=0.5: expected an integer")):
+        simulate_dataset(2, workers=1, progress=False, start=0.5)
+
+
 def test_time_jitter_keeps_the_samples_in_order():
     short = SimParams(alignment_duration=0.5, screw_angle=40.0, backspin_max_angle=60.0,
                       settle=0.2, time_jitter=0.005)  # fmt: skip
     episode = Simulator(short).run(Conditions(seed=3))
     steps = np.diff(episode.time)
     assert (steps > 0).all() and steps.std() > 0  # jittered, never out of order
+    # the recording starts at 0 (the first stamp was jittered too, negative for some seeds)
+    assert episode.time[0] == 0.0

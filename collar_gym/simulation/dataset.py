@@ -169,8 +169,10 @@ def simulate_dataset(
     :return: the episodes in index order.
     :raises ChildProcessError: when a worker process died (killed, out of memory).
     """
-    if isinstance(n, bool) or int(n) != n or n < 1:
-        raise ValueError(f"n={n!r}: expected a number of episodes, 1 or more")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n={n!r}: expected an integer number of episodes, 1 or more")
+    if isinstance(start, bool) or not isinstance(start, (int, np.integer)):
+        raise ValueError(f"start={start!r}: expected an integer episode index")
     if not 0 <= start < n:
         raise ValueError(f"n={n}, start={start}: expected 0 <= start < n")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:

@@ -22,11 +22,21 @@ from collar_gym.data.value_checks import real_number
 MAX_PROTOCOL_SECONDS = 3600.0
 #: Parameters that may be negative (a position below the pin top, the work origin).
 _SIGNED = ("thread_start", "work_origin")
-#: Parameters that must be above zero (a speed, a step or a mass of 0 divides by zero).
-_POSITIVE = ("timestep", "approach_speed", "backspin_speed", "screw_speed", "pitch", "adm_mass")
-#: (low, high) pairs of a distribution's bounds.
+#: Parameters that must be above zero (a speed, a step, a mass or a stiffness of 0 divides
+#: by zero; a damage width of 0 too, and a torque limit of 0 leaves the drive no torque).
+_POSITIVE = ("timestep", "approach_speed", "backspin_speed", "screw_speed", "pitch", "adm_mass",
+             "adm_stiffness_axial", "damage_width_min", "torque_limit")  # fmt: skip
+#: (low, high) pairs of a distribution's bounds (low may equal high: a fixed value).
 _RANGES = (("clearance_min", "clearance_max"), ("damage_width_min", "damage_width_max"),
            ("seat_min", "seat_max"))  # fmt: skip
+#: (low, high) pairs that must differ: the strip band ``strip_overlap - min_overlap`` divides.
+_STRICT_RANGES = (("min_overlap", "strip_overlap"),)
+
+#: Model geometry (m), as in the MJCF: height of the collar's bottom face above the pin top at
+#: flange height ``qz = 0``, height of the crest geom's centre above that face, crest radius.
+COLLAR_Z0 = 0.005
+CREST_Z = 0.00175
+CREST_RADIUS = 0.0002
 
 #: The damage kinds a thread can carry (Conditions.damage_kind).
 DAMAGE_KINDS: tuple[str, ...] = ("none", "debris", "damaged")
@@ -36,9 +46,12 @@ DAMAGE_KINDS: tuple[str, ...] = ("none", "debris", "damaged")
 class SimParams:
     """Everything that is the same for every episode. All fields are configurable.
 
-    Protocol (the lab's control scripts): approach, alignment under admittance control with a
-    light axial preload, backspin until the thread start is detected from the signals, then
-    screwing at ``screw_speed`` through ``screw_angle``.
+    Protocol: approach, alignment under admittance control with a light axial preload, backspin
+    until the thread start is detected from the signals, then screwing at ``screw_speed``
+    through ``screw_angle``. From the lab's public control scripts (``shared/REFERENCE.md``):
+    the 20 s alignment, the admittance gains, 300 deg at 10 deg/s. The project's assumptions:
+    the approach speed, the preload, the backspin speed, limit and detector, the pause, the
+    settling, the torque limit and the grip torque.
     """
 
     # --- integration -------------------------------------------------------------------
@@ -52,7 +65,8 @@ class SimParams:
     approach_speed: float = 0.002
     #: Duration of the alignment ("adjust") phase after the approach (s); the lab used 20 s.
     alignment_duration: float = 20.0
-    #: Light axial preload the trajectory asks for at the taught point (N).
+    #: Light axial preload the trajectory asks for at the taught point (N); the z servo in
+    #: series takes part of the offset, so about 8.5 N reaches the pin at the end of alignment.
     preload: float = 10.0
     #: Backspin (reverse) rotation speed (deg/s).
     backspin_speed: float = 30.0
@@ -119,7 +133,8 @@ class SimParams:
     noise_moment: float = 0.004
     #: Pin location in the robot's work frame (mm), added to the reported pose.
     work_origin: tuple[float, float, float] = (712.4, -85.2, 301.7)
-    #: Standard deviation of sample-time jitter (s); 0 keeps the exact 12 ms grid.
+    #: Standard deviation of sample-time jitter (s); 0 keeps the exact 12 ms grid. The first
+    #: sample stays at 0 s.
     time_jitter: float = 0.0
 
     # --- distributions of the per-episode factors (see Conditions.sample) ----------------
@@ -183,6 +198,14 @@ class SimParams:
         for low, high in _RANGES:
             if getattr(self, low) > getattr(self, high):
                 raise ValueError(f"SimParams.{low} > {high}: expected a range, low to high")
+        for low, high in _STRICT_RANGES:
+            if getattr(self, low) >= getattr(self, high):
+                raise ValueError(f"SimParams.{low} >= {high}: expected {low} below {high}")
+        if self.backspin_window < self.period * (1.0 - 1e-9):
+            raise ValueError(
+                f"SimParams.backspin_window={self.backspin_window!r}: expected at least one "
+                f"sample period ({self.period:g} s), the detector's level is a mean over it"
+            )
         for name in ("p_debris", "p_damaged"):
             if getattr(self, name) > 1:
                 raise ValueError(f"SimParams.{name}={getattr(self, name)!r}: expected 0 to 1")
@@ -195,8 +218,10 @@ class SimParams:
                 f"SimParams.time_jitter={self.time_jitter!r}: expected less than half the period "
                 f"({self.period / 2:g} s), or the samples would change order"
             )
+        # the approach runs from clearance_max down to the taught point (nominal fixture)
+        z_start, z_final = self.approach_heights(self.clearance_max)
         longest = (
-            self.clearance_max / self.approach_speed + self.alignment_duration
+            (z_start - z_final) / self.approach_speed + self.alignment_duration
             + self.backspin_max_angle / self.backspin_speed + self.pause
             + self.screw_angle / self.screw_speed + self.settle
         )  # fmt: skip
@@ -205,6 +230,16 @@ class SimParams:
                 f"SimParams: the protocol may run {longest:g} s (approach, alignment, backspin, "
                 f"screwing, settling): expected at most {MAX_PROTOCOL_SECONDS:g} s"
             )
+
+    def approach_heights(self, clearance: float, fixture_z: float = 0.0) -> tuple[float, float]:
+        """Flange heights ``qz`` (m) where the approach starts and ends: ``clearance`` above the
+        pin top, and the taught point (the thread start's rest height, lowered by the preload
+        over the axial stiffness, plus the fixture's error ``fixture_z``). The approach runs
+        ``clearance`` plus about 7.2 mm with the defaults."""
+        z_rest = self.thread_start - 0.5 * self.pitch + CREST_RADIUS - CREST_Z - COLLAR_Z0
+        z_start = clearance - COLLAR_Z0
+        z_final = z_rest - self.preload / self.adm_stiffness_axial + fixture_z
+        return z_start, z_final
 
     @property
     def period(self) -> float:
@@ -297,6 +332,10 @@ class Conditions:
             raise ValueError("offset and tilt take two values (x, y)")
         if len(self.ft_bias) != 6 or len(self.ft_drift) != 6:
             raise ValueError("ft_bias and ft_drift take six values (fx, fy, fz, mx, my, mz)")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise ValueError(f"Conditions.seed={self.seed!r}: expected an integer, 0 or more")
+        if self.seed < 0:
+            raise ValueError(f"Conditions.seed={self.seed!r}: expected an integer, 0 or more")
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "damage_kind":
@@ -306,7 +345,7 @@ class Conditions:
         for name in ("clearance", "friction", "running_torque", "grip_torque", "noise_scale"):
             if getattr(self, name) < 0:
                 raise ValueError(f"Conditions.{name}={getattr(self, name)!r}: expected 0 or more")
-        for name in ("torque_limit", "gain"):
+        for name in ("torque_limit", "gain", "damage_width"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"Conditions.{name}={getattr(self, name)!r}: expected above 0")
 

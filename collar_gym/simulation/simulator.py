@@ -24,8 +24,8 @@ import mujoco
 import numpy as np
 
 from collar_gym.data import CHANNELS, PHASES, Episode, Outcome
-from collar_gym.simulation.params import Conditions, SimParams
-from collar_gym.simulation.thread import CREST_RADIUS, Thread
+from collar_gym.simulation.params import COLLAR_Z0, CREST_RADIUS, CREST_Z, Conditions, SimParams
+from collar_gym.simulation.thread import Thread
 
 #: Bumped whenever a change alters simulated episodes (part of the default data's cache key).
 SIM_VERSION = "2"
@@ -33,9 +33,9 @@ SIM_VERSION = "2"
 MODEL_PATH = Path(__file__).with_name("assets") / "collar_pin.xml"
 
 #: Height of the collar's bottom face above the pin top at flange height ``qz = 0`` (m).
-_COLLAR_Z0 = 0.005
+_COLLAR_Z0 = COLLAR_Z0
 #: Height of the crest geom's centre above the collar's bottom face (m).
-_CREST_Z = 0.00175
+_CREST_Z = CREST_Z
 _ALIGN, _BACKSPIN, _SCREW = range(3)
 
 
@@ -50,7 +50,8 @@ def load_model(params: SimParams | None = None) -> mujoco.MjModel:
 class Simulator:
     """Simulates screwing attempts with one set of parameters.
 
-    :param params: protocol and model parameters (defaults: the lab's protocol).
+    :param params: protocol and model parameters (defaults: :class:`SimParams`, the lab's
+        published values where known, the project's assumptions elsewhere).
     """
 
     def __init__(self, params: SimParams | None = None) -> None:
@@ -102,9 +103,7 @@ class LiveEpisode:
         self._bend_axis = (c.tilt[0] / tilt, c.tilt[1] / tilt) if tilt > 0 else (0.0, 0.0)
 
         # protocol timing: approach from `clearance` above the pin to the taught point
-        z_rest = p.thread_start - 0.5 * p.pitch + CREST_RADIUS - _CREST_Z - _COLLAR_Z0
-        self._z_start = c.clearance - _COLLAR_Z0
-        self._z_final = z_rest - p.preload / p.adm_stiffness_axial + c.fixture_z
+        self._z_start, self._z_final = p.approach_heights(c.clearance, c.fixture_z)
         self._t_align = (self._z_start - self._z_final) / p.approach_speed + p.alignment_duration
         longest = (
             self._t_align + p.backspin_max_angle / p.backspin_speed + p.pause
@@ -125,12 +124,14 @@ class LiveEpisode:
         scale = c.noise_scale * np.array([p.noise_force] * 3 + [p.noise_moment] * 3)
         noise = rng.standard_normal((self._n_max, 6)) * scale
         # clipped within half a period (SimParams refuses a larger spread): the time stamps
-        # keep their order whatever the draw
+        # keep their order whatever the draw; the first stays at 0, the recording's start
         half = 0.49 * p.period
         self._jitter = (
             np.clip(rng.normal(0.0, p.time_jitter, self._n_max), -half, half)
             if p.time_jitter > 0 else None
         )  # fmt: skip
+        if self._jitter is not None:
+            self._jitter[0] = 0.0
         times = np.arange(self._n_max)[:, None] * p.period
         self._error = noise + np.asarray(c.ft_bias) + np.asarray(c.ft_drift) * times
 
@@ -353,10 +354,15 @@ class LiveEpisode:
           collar): it can neither be screwed on nor backed off;
         * **mounted**: otherwise, if the thread engaged and the collar seated on the structure
           or advanced along the pin by at least ``min_advance`` since engagement (a seated
-          collar may end with the drive stalled or slipping in the gripper: it is tight);
+          collar may end with the drive stalled or slipping in the gripper: it is tight). The
+          rule does not check ``thread.stripped``: a thread that strips after the collar
+          advanced ``min_advance`` or seated is mounted (a known gap, kept: changing it
+          changes the data);
         * **not mounted**: otherwise (never engaged, rode over the thread start, engaged too
-          late to advance, stripped, slipped in the gripper on a stiff collar, or never centred
-          on the pin).
+          late to advance, stripped before it advanced or seated, slipped in the gripper on a
+          stiff collar, or never centred on the pin).
+
+        The bind is :meth:`Thread.binding` at the final rotation, which ignores a strip.
         """
         d, p, th = self.data, self.params, self.thread
         wrist = float(d.qpos[3])

@@ -54,11 +54,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from collar_gym.simulation.params import Conditions, SimParams
+from collar_gym.simulation.params import CREST_RADIUS, Conditions, SimParams
+
+__all__ = ["CREST_RADIUS", "TWO_PI", "Thread", "ThreadOutput"]
 
 TWO_PI = 2.0 * math.pi
-#: Radius of the crest geom (m), as in the MJCF.
-CREST_RADIUS = 0.0002
 
 
 @dataclass
@@ -171,7 +171,11 @@ class Thread:
         return self.c.clamp_rate * math.degrees(max(0.0, phi - self.phi_seat))
 
     def binding(self, phi: float) -> float:
-        """Torque beyond the prevailing torque at engaged rotation ``phi`` (rad), in N·m."""
+        """Torque beyond the prevailing torque at engaged rotation ``phi`` (rad), in N·m.
+
+        The law itself: it ignores a strip (:meth:`update` applies no bind once stripped), so
+        the outcome's ``bind_nm`` and ``jam_onset`` can report a bind on a stripped collar.
+        """
         bind = 0.0
         if self.bind_slope > 0.0:
             bind += self.bind_slope * max(0.0, phi - math.radians(self.c.cross_delay))

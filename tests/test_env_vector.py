@@ -171,3 +171,26 @@ def test_make_vec_refuses_wrappers_in_the_native_mode_only(dataset):
                         wrappers=wrappers, dataset=dataset, split="all", window=8)  # fmt: skip
     assert envs.reset(seed=0)[0].shape == (2, 8 * 6 + 1)
     envs.close()
+
+
+def test_call_get_attr_and_set_attr_as_sync_vector_env(dataset):
+    kwargs = dict(dataset=dataset, split="all", window=8, stride=3)
+    native = CollarScrewVectorEnv(3, **kwargs)
+    sync = SyncVectorEnv(
+        [lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs) for _ in range(3)]
+    )
+    native.reset(seed=2)
+    sync.reset(seed=2)
+    for _ in range(5):
+        native.step(np.zeros(3, dtype=np.int64))
+        sync.step(np.zeros(3, dtype=np.int64))
+    assert native.get_attr("at_end") == sync.get_attr("at_end")
+    assert native.call("episode_position", "v003") == sync.call("episode_position", "v003")
+    assert [e.id for e in native.get_attr("episode")] == [e.id for e in sync.get_attr("episode")]
+    native.set_attr("note", [1, 2, 3])
+    native.set_attr("same", "x")
+    assert native.get_attr("note") == (1, 2, 3) and native.get_attr("same") == ("x",) * 3
+    with pytest.raises(ValueError, match="2 values for 3 environments"):
+        native.set_attr("note", [1, 2])
+    native.close()
+    sync.close()

@@ -7,7 +7,7 @@ through generic, type-dispatched helpers on each step, which costs more than a r
 itself; here the observation is written into preallocated arrays and the info keys every
 step carries are gathered one key at a time. The results match ``SyncVectorEnv``'s
 (``NEXT_STEP`` autoreset, the same info layout with ``_key`` masks, partial resets with
-``options["reset_mask"]``), which tests check. ``gym.make_vec`` refuses ``wrappers=`` with
+``options["reset_mask"]``, ``call``, ``get_attr`` and ``set_attr``), which tests check. ``gym.make_vec`` refuses ``wrappers=`` with
 this native entry point; ``vectorization_mode="sync"`` wraps each copy instead.
 """
 
@@ -147,6 +147,31 @@ class CollarScrewVectorEnv(VectorEnv):
 
     def render(self) -> tuple[np.ndarray | None, ...]:
         return tuple(env.render() for env in self.envs)
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Each sub-environment's ``name``: called with the arguments when it is a method,
+        else its value (as ``SyncVectorEnv.call``)."""
+        found = [env.get_wrapper_attr(name) for env in self.envs]
+        return tuple(f(*args, **kwargs) if callable(f) else f for f in found)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """Each sub-environment's attribute ``name`` (as ``SyncVectorEnv.get_attr``)."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Set ``name`` on every sub-environment: one value each from a list or tuple of
+        ``num_envs``, else the same value for all (as ``SyncVectorEnv.set_attr``).
+
+        :raises ValueError: for a list or tuple of another length.
+        """
+        if not isinstance(values, list | tuple):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(
+                f"set_attr({name!r}): {len(values)} values for {self.num_envs} environments"
+            )
+        for env, value in zip(self.envs, values, strict=True):
+            env.set_wrapper_attr(name, value)
 
     def close_extras(self, **kwargs: Any) -> None:
         for env in self.envs:

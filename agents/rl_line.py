@@ -528,7 +528,8 @@ def expected_agent_cost(
     traces: TraceArrays,
     fitting=(),
     n_envs: int = 64,
-    config: RLConfig | None = None,
+    *,
+    config: RLConfig,
     advice: LeastSquaresStopping | None = None,
 ) -> tuple[float, float]:
     """The agent's mean pin cost on ``episodes``, its retries integrated out as the
@@ -539,7 +540,9 @@ def expected_agent_cost(
     :param episodes: the set's episodes, ``traces`` their beliefs; the other parameters as
         :func:`agent_decisions`'s.
     """
-    steps, verdicts = agent_decisions(model, episodes, traces, fitting, n_envs, config, advice)
+    steps, verdicts = agent_decisions(
+        model, episodes, traces, fitting, n_envs, config=config, advice=advice
+    )
     expected = pin_expectation(traces, steps, verdicts, Formulation("pin"))
     return float(expected.costs.mean()), float(np.mean(verdicts[0] != MOUNTED))
 
@@ -550,7 +553,8 @@ def agent_decisions(
     traces: TraceArrays,
     fitting=(),
     n_envs: int = 64,
-    config: RLConfig | None = None,
+    *,
+    config: RLConfig,
     advice: LeastSquaresStopping | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Each episode's decision as a pin's attempt ``k``, for every ``k < max_aborts``: the
@@ -572,8 +576,8 @@ def agent_decisions(
         its normalisation, which the belief observation does not read).
     :param n_envs: environments played side by side, all acting in one batched forward per
         step.
-    :param config: the agent's run, for its action repeat, actions and observation (None:
-        :func:`line_config`'s).
+    :param config: the agent's run, for its action repeat, actions and observation (a
+        four-action agent played with a two-action run's environment would not fit it).
     :param advice: the rule the agent was trained with, for the ``"trajectory+lsmc"``
         observation.
     :return: (max_aborts, N) decision steps and verdicts, row ``k`` for attempt ``k``.
@@ -615,7 +619,6 @@ def _player(model, episodes, traces, fitting, n_envs, config, advice):
     from agents.batched import run_pins
 
     data = Dataset(list(fitting) + list(episodes))
-    config = config or line_config()
     advice = _advice(config, advice)
     envs = [
         make_line_env(data, traces, 1.0, True, config.action_repeat, config.actions == "halt",

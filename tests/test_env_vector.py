@@ -18,6 +18,15 @@ def dataset() -> Dataset:
     )
 
 
+def native_and_sync(n: int, **kwargs) -> tuple[CollarScrewVectorEnv, SyncVectorEnv]:
+    """The native vector env and Gymnasium's SyncVectorEnv of ``n`` copies, alike."""
+    native = CollarScrewVectorEnv(n, **kwargs)
+    sync = SyncVectorEnv(
+        [lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs) for _ in range(n)]
+    )
+    return native, sync
+
+
 def assert_same_info(a: dict, b: dict) -> None:
     assert a.keys() == b.keys()
     for key in a:
@@ -33,10 +42,7 @@ def test_make_vec_uses_the_native_vector_env(dataset):
 
 def test_native_matches_sync_vector_env_with_autoreset(dataset):
     kwargs = dict(dataset=dataset, split="all", window=8, stride=3)
-    native = CollarScrewVectorEnv(4, **kwargs)
-    sync = SyncVectorEnv(
-        [lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs) for _ in range(4)]
-    )
+    native, sync = native_and_sync(4, **kwargs)
     obs_n, info_n = native.reset(seed=7)
     obs_s, info_s = sync.reset(seed=7)
     for key in obs_n:
@@ -82,10 +88,7 @@ def _assert_same_obs(a: dict, b: dict) -> None:
 
 def test_reset_mask_resets_only_the_selected_envs_as_sync_vector_env(dataset):
     kwargs = dict(dataset=dataset, split="all", window=8, stride=3)
-    native = CollarScrewVectorEnv(3, **kwargs)
-    sync = SyncVectorEnv(
-        [lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs) for _ in range(3)]
-    )
+    native, sync = native_and_sync(3, **kwargs)
     native.reset(seed=1)
     sync.reset(seed=1)
     rng = np.random.default_rng(4)
@@ -146,8 +149,7 @@ def test_a_masked_reset_keeps_the_others_and_clears_the_autoreset(dataset):
 )
 def test_a_bad_reset_mask_is_refused_as_sync_vector_env_refuses_it(dataset, mask, error, message):
     kwargs = dict(dataset=dataset, split="all", window=8, stride=3)
-    native = CollarScrewVectorEnv(2, **kwargs)
-    sync = SyncVectorEnv([lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs)] * 2)
+    native, sync = native_and_sync(2, **kwargs)
     with pytest.raises(error, match=message):
         native.reset(options={"reset_mask": mask})
     with pytest.raises(error):  # the same kind of error
@@ -175,10 +177,7 @@ def test_make_vec_refuses_wrappers_in_the_native_mode_only(dataset):
 
 def test_call_get_attr_and_set_attr_as_sync_vector_env(dataset):
     kwargs = dict(dataset=dataset, split="all", window=8, stride=3)
-    native = CollarScrewVectorEnv(3, **kwargs)
-    sync = SyncVectorEnv(
-        [lambda: gym.make("collar_gym:CollarScrew-v0", **kwargs) for _ in range(3)]
-    )
+    native, sync = native_and_sync(3, **kwargs)
     native.reset(seed=2)
     sync.reset(seed=2)
     for _ in range(5):

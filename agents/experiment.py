@@ -15,8 +15,6 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import numpy as np
-
 from agents import figures, rl
 from agents.common.belief import Belief
 from agents.evaluation import evaluate_policies, results_table, sweep_thresholds
@@ -184,12 +182,9 @@ def _agent_belief(rl_dir: Path, fitted: Belief, progress: Callable[[str], None])
     if recorded is None:
         progress(f"note: {rl_dir} records no calibration: the agent reads this run's belief")
         return fitted
-    same = recorded.temperature == fitted.temperature and (
-        (recorded.bias is None and fitted.bias is None)
-        or (
-            recorded.bias is not None
-            and fitted.bias is not None
-            and np.array_equal(recorded.bias, fitted.bias)
-        )
-    )
-    return fitted if same else recorded  # the same calibration: share the scored prefixes
+
+    def calibration(belief: Belief) -> tuple:
+        return belief.temperature, None if belief.bias is None else tuple(belief.bias)
+
+    # the same calibration: share the prefixes the evaluation's belief has scored
+    return fitted if calibration(recorded) == calibration(fitted) else recorded

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from collections import Counter
 from pathlib import Path
 from typing import Literal
 
@@ -17,7 +16,7 @@ from collar_gym.data.episode_file import EpisodeTable, read_episode_file
 from collar_gym.data.layout import EXTRA_META_KEY, ExtraColumns, OnError
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import MetaRow, read_meta
-from collar_gym.data.value_checks import derived_velocities, ignored_columns, mixed_periods
+from collar_gym.data.value_checks import DatasetRemarks
 
 #: load_dataset's defaults, shared with :func:`dataset_cache_entry` so both name one entry.
 DEFAULT_ON_ERROR: OnError = "raise"
@@ -95,7 +94,7 @@ def parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) ->
     """The dataset parsed from its CSV files, the cache left alone (:func:`load_dataset`'s options)."""
     rows = read_meta(root)
     report = LoadReport(unlisted=match_files(rows, list_data_files(root), root))
-    episodes, derived, ignored = [], 0, Counter()
+    episodes, remarks = [], DatasetRemarks()
     for row in rows:
         errors = row.errors
         check = None
@@ -109,16 +108,10 @@ def parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) ->
             report.skipped.append((row.id or f"meta.csv line {row.line}", f"{errors[0]}{more}"))
             continue
         report.warnings.extend(str(w) for w in check.warnings)
-        derived += check.derived_velocities
-        ignored.update(check.extra_names if extra_columns == "ignore" else ())
         episodes.append(_episode(row, check.table))
-    if derived:
-        report.warnings.append(f"{root}: {derived_velocities(derived)}")
-    if ignored:
-        report.warnings.append(f"{root}: {ignored_columns(ignored)}")
-    mixed = mixed_periods([e.period for e in episodes])
-    if mixed is not None:
-        report.warnings.append(f"{root}: {mixed}")
+        kept = () if extra_columns == "keep" else check.extra_names
+        remarks.add(episodes[-1].period, check.derived_velocities, kept)
+    report.warnings.extend(f"{root}: {line}" for line in remarks.messages())
     return Dataset(episodes, root=str(root), report=report)
 
 

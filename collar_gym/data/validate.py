@@ -6,7 +6,6 @@ first bad episode and reports unusable parts (a missing meta.csv) next to the re
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -16,7 +15,7 @@ from collar_gym.data.errors import DataError
 from collar_gym.data.layout import DATA_DIR
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
 from collar_gym.data.meta_csv import read_meta
-from collar_gym.data.value_checks import derived_velocities, ignored_columns, mixed_periods
+from collar_gym.data.value_checks import DatasetRemarks
 
 Severity = Literal["error", "warning"]
 
@@ -75,23 +74,16 @@ def validate_dataset(path: str | Path) -> list[Problem]:
                 problems += _file_problems(file, root)
         return problems
     unlisted = match_files(rows, files, root)
-    periods, derived, ignored = [], 0, Counter()
+    remarks = DatasetRemarks()
     for row in rows:
         problems += [_problem(e, root) for e in row.errors]
         if row.file is not None:
             check = read_episode_file(row.file)
             problems += _check_problems(check, root)
-            derived += check.derived_velocities
-            ignored.update(check.extra_names)
-            if check.table is not None and not row.errors:
-                periods.append(row.period if row.period is not None else check.table.period)
-    mixed = mixed_periods(periods)
-    if mixed is not None:
-        problems.append(Problem(DATA_DIR, mixed, severity="warning"))
-    if derived:
-        problems.append(Problem(DATA_DIR, derived_velocities(derived), severity="warning"))
-    if ignored:
-        problems.append(Problem(DATA_DIR, ignored_columns(ignored), severity="warning"))
+            if check.table is not None and not row.errors:  # an episode the loader would load
+                period = row.period if row.period is not None else check.table.period
+                remarks.add(period, check.derived_velocities, check.extra_names)
+    problems += [Problem(DATA_DIR, line, severity="warning") for line in remarks.messages()]
     if unlisted:
         problems.append(Problem(DATA_DIR, unlisted_message(unlisted), severity="warning"))
     return problems

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -121,30 +122,43 @@ def sampling_warnings(time: np.ndarray, lines: np.ndarray, path: Path) -> list[D
     )]  # fmt: skip
 
 
-def mixed_periods(periods: Sequence[float]) -> str | None:
-    """The warning for a dataset whose episodes have more than one sample period, else None."""
-    counts = Counter(periods)
-    if len(counts) < 2:
-        return None
-    listed = ", ".join(f"{p:g} s: {n}" for p, n in counts.most_common())
-    return (
-        f"the episodes have {len(counts)} sample periods ({listed}): expected one clock "
-        "for a dataset; windows and strides count samples"
-    )
+@dataclass
+class DatasetRemarks:
+    """The remarks on a dataset as a whole, gathered file by file (the loader and the
+    validator alike): episodes of several sample periods, files without velocity columns,
+    data columns beyond the layout's that are ignored."""
 
+    periods: list[float] = field(default_factory=list)
+    derived_velocities: int = 0
+    ignored: Counter[str] = field(default_factory=Counter)
 
-def derived_velocities(n_files: int) -> str:
-    """The remark for ``n_files`` data files without velocity columns."""
-    return (
-        f"{n_files} data file(s) have no velocity columns ({', '.join(VELOCITY_CHANNELS)}): "
-        "derived from the pose, central differences over the time stamps"
-    )
+    def add(self, period: float, derived_velocities: bool, ignored: Sequence[str]) -> None:
+        """One loaded episode: its sample period, whether its velocities were derived, and
+        the columns of its file that were ignored."""
+        self.periods.append(period)
+        self.derived_velocities += derived_velocities
+        self.ignored.update(ignored)
 
-
-def ignored_columns(names: Counter[str]) -> str:
-    """The remark for data columns beyond the layout's, by the number of files holding each."""
-    listed = ", ".join(f"{name} ({n} file(s))" for name, n in names.most_common())
-    return (
-        f"columns beyond the layout's, ignored: {listed}; extra_columns='keep' keeps them "
-        "in episode.meta['extra']"
-    )
+    def messages(self) -> list[str]:
+        """One line per remark, none when there is nothing to say."""
+        out = []
+        counts = Counter(self.periods)
+        if len(counts) > 1:
+            listed = ", ".join(f"{p:g} s: {n}" for p, n in counts.most_common())
+            out.append(
+                f"the episodes have {len(counts)} sample periods ({listed}): expected one "
+                "clock for a dataset; windows and strides count samples"
+            )
+        if self.derived_velocities:
+            out.append(
+                f"{self.derived_velocities} data file(s) have no velocity columns "
+                f"({', '.join(VELOCITY_CHANNELS)}): derived from the pose, central differences "
+                "over the time stamps"
+            )
+        if self.ignored:
+            listed = ", ".join(f"{name} ({n} file(s))" for name, n in self.ignored.most_common())
+            out.append(
+                f"columns beyond the layout's, ignored: {listed}; extra_columns='keep' keeps "
+                "them in episode.meta['extra']"
+            )
+        return out

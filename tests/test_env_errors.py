@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -223,3 +224,12 @@ def test_accessors_before_the_first_reset_say_so(small_dataset):
     assert env.episode is None  # documented: None until an episode is replayed
     env.reset(seed=0)
     assert env.at_end is False and env.played_episode() is env.episode
+
+
+def test_a_window_longer_than_every_episode_is_said(small_dataset):
+    longest = max(len(e) for e in small_dataset)
+    with pytest.warns(UserWarning, match=rf"window={longest + 1} .*longest episode .*\({longest}"):
+        CollarScrewEnv(dataset=small_dataset, window=longest + 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        CollarScrewEnv(dataset=small_dataset, window=longest)

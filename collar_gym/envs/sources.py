@@ -12,6 +12,7 @@ owns how it does so: :class:`ReplaySource` slices a precomputed table
 from __future__ import annotations
 
 import copy
+import warnings
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -161,6 +162,17 @@ class ReplaySource(AttemptSource):
     ) -> None:
         positions = split_positions(data, split)
         self.dataset = data.subset(positions)
+        longest = max(len(e) for e in data)
+        if window > longest:
+            # the table pads every episode with window - 1 zero rows, so its memory grows
+            # with the window while the observations gain only padding
+            warnings.warn(
+                f"window={window} samples is longer than the longest episode of the dataset "
+                f"({longest} samples): every observation is zero padding up to {window} rows, "
+                f"and the replay table holds {window - 1} padding rows for each of its "
+                f"{len(data)} episodes",
+                stacklevel=4,
+            )
         if cache_entry is None:
             self.table, self.normaliser = memory_table(data, train, channels, window)
         else:

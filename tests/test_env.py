@@ -36,7 +36,8 @@ def hand_dataset() -> Dataset:
 
 
 def make_env(dataset: Dataset, **kwargs) -> CollarScrewEnv:
-    return CollarScrewEnv(dataset=dataset, **{"split": "all", **kwargs})
+    # a window within the hand-written episodes' 34 samples, unless a test sets its own
+    return CollarScrewEnv(dataset=dataset, **{"split": "all", "window": 16, **kwargs})
 
 
 def start(env: CollarScrewEnv, episode_id: str):

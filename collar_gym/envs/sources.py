@@ -168,7 +168,7 @@ class ReplaySource(AttemptSource):
             # with the window while the observations gain only padding
             warnings.warn(
                 f"window={window} samples is longer than the longest episode of the dataset "
-                f"({longest} samples): every observation is zero padding up to {window} rows, "
+                f"({longest} samples): every observation is partly zero padding, "
                 f"and the replay table holds {window - 1} padding rows for each of its "
                 f"{len(data)} episodes",
                 stacklevel=4,

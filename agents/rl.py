@@ -22,8 +22,10 @@ commit as soon as the belief rests on evidence (both measured, neither good: see
 report). DQN explores with epsilon-greedy.
 
 Every hyperparameter is in :class:`~agents.common.rl_config.RLConfig`, saved resolved as
-``rl.json`` next to the SB3 model (``model.zip``); :func:`load` reads both back. Training is
-deterministic for a seed (same machine, same threads).
+``rl.json`` next to the SB3 model (``model.zip``); :func:`load` reads both back. Beside
+them ``episodes.json`` records the dataset folder and the ids of the episodes the agent
+learned on, so a run can be traced to its data. Training is deterministic for a seed (same
+machine, same threads).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
 from agents.common.belief import Belief, Scorer, bayes_verdict
-from agents.common.env_access import env_attribute
+from agents.common.env_access import env_attribute, episode_ids
 from agents.common.policies import WAIT, VerdictPolicy, verdict_action
 from agents.common.rl_config import RLConfig, learn, load, run_folder
 from agents.common.stream import StreamSpec, StreamState
@@ -183,11 +185,13 @@ def train(
     episodes: Sequence[str] | None = None,
     progress_bar: bool = True,
 ) -> BaseAlgorithm:
-    """Train an agent on ``dataset``'s training split; write the config, checkpoints, TensorBoard logs, the model.
+    """Train an agent on ``dataset``'s training split; write the config, the episodes'
+    ids, checkpoints, TensorBoard logs, the model.
 
     :param dataset: the whole dataset.
     :param config: what to train (``env_id`` ``"CollarScrew-v0"``).
-    :param out: folder for ``rl.json``, ``model.zip``, ``checkpoints/`` and ``tensorboard/``.
+    :param out: folder for ``rl.json``, ``episodes.json`` (the dataset's folder and the ids
+        learned on), ``model.zip``, ``checkpoints/`` and ``tensorboard/``.
     :param belief: the classifier's calibrated belief (``"belief"`` observation).
     :param episodes: learn on these ids of the training split only (the validation episodes
         for the belief agent); None: the whole training split.
@@ -197,7 +201,8 @@ def train(
     if config.env_id != "CollarScrew-v0":
         raise ValueError(f"agents.rl trains on CollarScrew-v0, not {config.env_id}")
     env = make_env(dataset, config, belief, "train", episodes)
-    model = learn(config, env, out, progress_bar)
+    ids = episode_ids(env) if episodes is None else list(episodes)
+    model = learn(config, env, out, progress_bar, episodes=ids, dataset=dataset.root)
     env.close()
     return model
 
@@ -232,18 +237,20 @@ def recorded_belief(folder: str | Path, factory: Callable[[], Scorer]) -> Belief
     """The belief a belief agent learned on: ``factory``'s scorer with the calibration its
     folder records (None for a run saved before the calibration was recorded).
 
-    :raises ValueError: for a record whose calibration is not a temperature and a bias.
+    :raises ValueError: naming the file when it is not JSON, or its calibration is not a
+        temperature and a bias.
     """
     path = run_folder(folder) / CLASSIFIER_FILE
     if not path.is_file():
         return None
-    calibration = json.loads(path.read_text()).get("calibration")
-    if calibration is None:
-        return None
     try:
+        record = json.loads(path.read_text())
+        calibration = record.get("calibration")
+        if calibration is None:
+            return None
         return Belief(factory, float(calibration["temperature"]), calibration["bias"])
-    except (KeyError, TypeError, ValueError) as error:
-        raise ValueError(f"{path}: not a calibration ({error!r})") from None
+    except (AttributeError, KeyError, TypeError, ValueError) as error:
+        raise ValueError(f"{path}: not a record of a calibration ({error!r})") from None
 
 
 def check_classifier(folder: str | Path, artifact: Artifact) -> None:

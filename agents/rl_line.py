@@ -61,7 +61,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.common.forks import side_by_side
-from agents.common.rl_config import RLConfig, learn, load, refuse_earlier_run
+from agents.common.rl_config import RLConfig, learn, load, refuse_earlier_run, save_model
 from agents.scoring import pin_expectation
 from agents.stopping import Formulation, LeastSquaresStopping, fit_rules
 from agents.trace_arrays import STRIDE, TraceArrays
@@ -308,7 +308,7 @@ class SelectOnValidation(BaseCallback):
         self.history.append({"step": step, "mean_cost": cost, "first_abort_rate": first_abort_rate})
         if cost < self.best:
             self.best = cost
-            self.model.save(self.path)
+            save_model(self.model, self.path)
         self.say(
             f"    validation at {self.num_timesteps} steps: mean pin cost {cost:.3f} "
             f"(best {self.best:.3f})"
@@ -322,16 +322,33 @@ def fit_advice(traces: TraceArrays) -> LeastSquaresStopping:
 
 
 def load_advice(folder: str | Path) -> LeastSquaresStopping | None:
-    """The advice a run saved (:data:`ADVICE_FILE`), or None when its observation reads none."""
+    """The advice a run saved (:data:`ADVICE_FILE`), or None when its observation reads none.
+
+    :param folder: the run's folder.
+    :raises FileNotFoundError: naming the file when the run's observation reads advice
+        (``rl.json``) and the file is missing.
+    :raises ValueError: naming the file when it is not an advice (truncated, damaged).
+    """
     path = Path(folder) / ADVICE_FILE
     if not path.is_file():
+        if RLConfig.load(folder).observation == "trajectory+lsmc":
+            raise FileNotFoundError(
+                f"{path}: missing; the run's 'trajectory+lsmc' observation reads the advice "
+                "train() saved there: train the agent again"
+            )
         return None
-    with np.load(path) as saved:
-        return LeastSquaresStopping(
-            Formulation("pin", retry_value=float(saved["retry_value"])),
-            saved["stop_coef"],
-            saved["wait_coef"],
-        )
+    try:
+        with np.load(path) as saved:
+            return LeastSquaresStopping(
+                Formulation("pin", retry_value=float(saved["retry_value"])),
+                saved["stop_coef"],
+                saved["wait_coef"],
+            )
+    except Exception as error:  # noqa: BLE001 - a damaged npz fails in many ways (BadZipFile...)
+        raise ValueError(
+            f"{path}: not a saved advice ({type(error).__name__}: {error}); expected the "
+            "arrays stop_coef, wait_coef and retry_value: train the agent again"
+        ) from None
 
 
 def _advice(config: RLConfig, advice: LeastSquaresStopping | None) -> LeastSquaresStopping | None:
@@ -354,7 +371,8 @@ def train(
     progress: Callable[[str], None] = print,
     advice: LeastSquaresStopping | None = None,
 ) -> BaseAlgorithm:
-    """Train one agent; write ``rl.json``, ``model.zip``, ``tensorboard/``, ``learning_curve.png``,
+    """Train one agent; write ``rl.json``, ``episodes.json`` (the ids of the episodes it
+    learned on, the validation pins left out), ``model.zip``, ``tensorboard/``, ``learning_curve.png``,
     ``monitor_<i>.monitor.csv`` (each copy's pins), with ``eval_freq`` also ``last_model.zip``
     and ``validation.json`` (the held-out pins' ids and costs), and, for the ``"trajectory+lsmc"``
     observation, ``advice.npz`` (its rule: :func:`load_advice`).
@@ -429,7 +447,8 @@ def train(
         f"  RL: {config.algo} seed {config.seed}, {config.total_timesteps} steps, {config.n_envs} envs"
     )
     with torch_threads(1):  # small networks: one thread is faster
-        model = learn(config, venv, out, callbacks=callbacks)
+        model = learn(config, venv, out, callbacks=callbacks, episodes=episodes.ids,
+                      dataset=episodes.root)  # fmt: skip
         if callbacks:  # the selected model is the run's model; the last one stays beside it
             select = callbacks[0]
             (out / "model.zip").replace(out / "last_model.zip")

@@ -13,6 +13,9 @@ fields (format 3); loading checks them before reading either, that no field is m
 that every weight is finite, so a truncated, emptied, overwritten, edited or corrupted file
 is an :class:`ArtifactError` naming it, never a model that loads and predicts wrong numbers.
 
+A save writes the folder whole beside its place and renames it there, so a save that stops
+midway (killed, disk full) leaves the earlier artifact, or none, never a mix of two.
+
 Applying an artifact to episodes checks that they carry the channels it needs and were
 sampled at its period; a mismatch is an error that names it.
 """
@@ -21,6 +24,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -41,6 +46,8 @@ FORMAT_VERSION = 3
 READABLE_VERSIONS = (1, 2, 3)
 #: The files whose SHA-256 ``artifact.json`` records.
 CHECKED_FILES = ("model.pt", "pipeline.json")
+#: The files of an artifact's folder.
+ARTIFACT_FILES = ("artifact.json", *CHECKED_FILES)
 #: The key of ``artifact.json``'s ``sha256`` that holds the hash of its other fields.
 FIELDS_KEY = "fields"
 #: What ``artifact.json`` must hold for the artifact to be rebuilt.
@@ -228,9 +235,44 @@ class Artifact:
 
     # -- persistence -------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write the artifact folder (created if needed); returns its path."""
+        """Write the artifact folder; returns its path.
+
+        The files are written into a temporary folder beside ``path``, which is then renamed
+        into place: a save that stops midway leaves ``path`` as it was. An earlier artifact
+        there is replaced whole.
+
+        :param path: the artifact's folder: new, empty, or holding an earlier artifact.
+        :raises FileExistsError: when ``path`` is a file, or a folder holding other files
+            than an artifact's (named), which the replacement would delete.
+        """
         path = Path(path)
-        path.mkdir(parents=True, exist_ok=True)
+        if path.exists() and not path.is_dir():
+            raise FileExistsError(f"{path} is a file: an artifact is a folder")
+        held = sorted(p.name for p in path.iterdir()) if path.is_dir() else []
+        other = [name for name in held if name not in ARTIFACT_FILES]
+        if other:
+            raise FileExistsError(
+                f"{path} holds {other}: expected a new or empty folder, or one of an earlier "
+                f"artifact ({', '.join(ARTIFACT_FILES)}), which the save replaces"
+            )
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        shutil.rmtree(tmp, ignore_errors=True)  # left by a killed process of this pid
+        tmp.mkdir(parents=True)
+        try:
+            self._write(tmp)
+            if path.is_dir() and any(path.iterdir()):
+                aside = tmp.with_name(f"{tmp.name}-earlier")
+                path.rename(aside)  # the earlier artifact out of the way, whole
+                tmp.rename(path)
+                shutil.rmtree(aside)
+            else:
+                tmp.replace(path)  # replaces an empty folder too
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        return path
+
+    def _write(self, path: Path) -> None:
+        """Write the artifact's files into the folder ``path``, ``artifact.json`` last."""
         clf = self.classifier
         info = {
             "format_version": FORMAT_VERSION,
@@ -253,7 +295,6 @@ class Artifact:
         info["sha256"] = {name: file_sha256(path / name) for name in CHECKED_FILES}
         info["sha256"][FIELDS_KEY] = _fields_sha256(info)
         (path / "artifact.json").write_text(json.dumps(info, indent=1))
-        return path
 
     @classmethod
     def load(cls, path: str | Path, device: str = "cpu") -> Artifact:

@@ -267,6 +267,8 @@ def test_rl_agent_trains_saves_its_config_and_is_evaluated_in_batches(tmp_path, 
     # validation pins left out, and saved with the run
     fit, held = data.train_test_split(config.seed, config.validation_fraction)
     assert validation["ids"] == [e.id for e in held]
+    # the episodes it learned on: the fitting ones, the validation pins left out
+    assert json.loads((tmp_path / "ppo" / "episodes.json").read_text())["ids"] == fit.ids
     held_traces = traces.subset([traces.ids.index(e.id) for e in held])
     advice = fit_advice(traces.subset([traces.ids.index(e.id) for e in fit]))
     saved = load_advice(tmp_path / "ppo")

@@ -4,9 +4,12 @@
 reward scale), what it observes and may do, the seeds, and every hyperparameter of its
 algorithm. The few left ``None`` are derived from the run's length or the algorithm
 (:meth:`RLConfig.resolved`); a run trains with the resolved config and saves it, so
-``rl.json`` lists every value the run used. :func:`make_model` is the one place a
+``rl.json`` lists every value the run used, and ``episodes.json`` (:data:`EPISODES_FILE`)
+the ids of the episodes it learned on. :func:`make_model` is the one place a
 hyperparameter reaches Stable-Baselines3, :func:`learn` the one training loop, and
-:func:`load` reads a saved run back.
+:func:`load` reads a saved run back: a ``rl.json`` that lacks a field (written before the
+field existed, whose default may not be how that agent was trained) or a ``model.zip``
+that cannot be read is an error naming the file.
 
 The episode-level agent (:mod:`agents.rl`) plays ``CollarScrew-v0`` with the defaults
 below; the pin-level agents (:mod:`agents.rl_line`) play ``CollarScrewLine-v0`` with
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -44,6 +48,9 @@ OBSERVATIONS: dict[str, tuple[str, ...]] = {
 }
 #: The run's config, beside ``model.zip``.
 CONFIG_FILE = "rl.json"
+#: The ids of the episodes a run learned on, beside ``rl.json``: ``{"dataset": its folder
+#: or null, "ids": [...]}``, written with it before training starts.
+EPISODES_FILE = "episodes.json"
 
 
 #: Integer fields: the least value, and whether None (derived) is allowed.
@@ -293,6 +300,15 @@ class RLConfig:
                 f"{path}: unknown fields {sorted(set(values) - known)}; expected an object with "
                 f"fields of {sorted(known)}"
             )
+        missing = sorted(known - set(values))
+        if missing:
+            # a run saves every field: one missing was written before the field existed, and
+            # its default today may not be how that agent was trained (before ``actions``,
+            # a belief agent had the four actions that "halt" now reads as two)
+            raise ValueError(
+                f"{path}: no {', '.join(missing)}: written by an earlier collar-gym, before "
+                "these fields were saved; train the agent again"
+            )
         try:
             return cls(**values)
         except (TypeError, ValueError) as error:
@@ -358,28 +374,55 @@ def refuse_earlier_run(out: Path) -> None:
         )
 
 
+def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
+    """Save ``model`` as the zip ``path`` through a temporary file renamed into place, so a
+    run killed while saving leaves the earlier file (or none), never half a model.
+
+    :param model: the SB3 model.
+    :param path: the model file (``model.zip``, ``best_model.zip``).
+    :return: ``path`` as a ``Path``.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            model.save(f)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
 def learn(
     config: RLConfig,
     env: VecEnv,
     out: str | Path,
     progress_bar: bool = False,
     callbacks: Sequence[BaseCallback] = (),
+    *,
+    episodes: Sequence[str],
+    dataset: str | Path | None = None,
 ) -> BaseAlgorithm:
-    """Train ``config``'s model on ``env``; write ``rl.json`` (first), ``model.zip``,
-    ``tensorboard/`` and, every ``checkpoint_freq`` steps, ``checkpoints/`` into ``out``.
-    The environments are seeded ``env_seed + i`` (resolved: ``seed + i`` unless given).
+    """Train ``config``'s model on ``env``; write ``rl.json`` and ``episodes.json`` (first),
+    ``model.zip``, ``tensorboard/`` and, every ``checkpoint_freq`` steps, ``checkpoints/``
+    into ``out``. The environments are seeded ``env_seed + i`` (resolved: ``seed + i``
+    unless given).
 
     :param config: the run's config.
     :param env: the vectorised environment, built for ``config``.
     :param out: the run's folder (created).
     :param progress_bar: show SB3's progress bar.
     :param callbacks: more SB3 callbacks (e.g. :class:`agents.rl_line.SelectOnValidation`).
+    :param episodes: the ids of the episodes ``env`` replays, recorded as :data:`EPISODES_FILE`.
+    :param dataset: the folder they were loaded from, recorded with them (None: not known).
     :return: the trained model.
     """
     out = Path(out)
     refuse_earlier_run(out)
     out.mkdir(parents=True, exist_ok=True)
     config.save(out)
+    record = {"dataset": None if dataset is None else str(dataset), "ids": list(episodes)}
+    (out / EPISODES_FILE).write_text(json.dumps(record, indent=1) + "\n")
     model = make_model(config, env, str(out / "tensorboard"))
     chain = list(callbacks)
     if config.checkpoint_freq:
@@ -399,7 +442,7 @@ def learn(
             progress_bar=progress_bar,
             tb_log_name=config.algo,
         )
-    model.save(out / "model.zip")
+    save_model(model, out / "model.zip")
     return model
 
 
@@ -421,7 +464,9 @@ def load(path: str | Path, env_id: str | None = None) -> tuple[BaseAlgorithm, RL
         the run's ``rl.json``).
     :param env_id: the environment the caller plays the agent on (None: any).
     :raises FileNotFoundError: naming the model file or ``rl.json`` that is missing.
-    :raises ValueError: when the agent was trained on another environment than ``env_id``.
+    :raises ValueError: when the agent was trained on another environment than ``env_id``,
+        or naming the file when ``rl.json`` is not a full config (:meth:`RLConfig.load`) or
+        the model file cannot be read (truncated, damaged, not a model of its algorithm).
     """
     path = Path(path)
     model_file = path if path.suffix == ".zip" else path / "model.zip"
@@ -435,4 +480,11 @@ def load(path: str | Path, env_id: str | None = None) -> tuple[BaseAlgorithm, RL
         )
     if not model_file.is_file():
         raise FileNotFoundError(f"{model_file}: no such model file (learn() writes model.zip)")
-    return algorithm_class(config.algo).load(model_file, device="cpu"), config
+    try:
+        model = algorithm_class(config.algo).load(model_file, device="cpu")
+    except Exception as error:  # noqa: BLE001 - a damaged zip fails in many ways (AssertionError...)
+        raise ValueError(
+            f"{model_file}: not a readable {config.algo} model ({type(error).__name__}: {error}); "
+            "the file was damaged or its run stopped while writing it: train the agent again"
+        ) from None
+    return model, config

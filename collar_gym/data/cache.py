@@ -10,7 +10,8 @@ An entry lives in ``cache_dir()/datasets/<folder key>-<content key>/``:
 
 The ``.npy`` files are memory-mapped read-only: episodes are views into them, so processes
 loading the same folder share one copy in the page cache. An entry is written to a
-temporary folder and renamed into place, so concurrent loads never see half an entry.
+temporary folder and renamed into place, so concurrent loads never see half an entry; the
+temporary folder of a process killed while writing is removed by the next store of the folder.
 
 **Integrity.** Every load checks an entry cheaply: the index's own checksum, the ``.npy``
 headers (dtype, shape) against the index, each file's size against its header, and that
@@ -182,10 +183,27 @@ class DatasetCache:
         return None
 
     def _remove_stale(self) -> None:
-        """Drop this folder's entries for older contents (a mapped file stays readable on POSIX)."""
+        """Drop this folder's entries for older contents (a mapped file stays readable on POSIX)
+        and the temporary folders of processes that died writing one (killed mid-store)."""
         for entry in self.folder.parent.glob(f"{self.prefix}-*"):
-            if entry != self.folder and ".tmp-" not in entry.name:
-                shutil.rmtree(entry, ignore_errors=True)
+            if entry == self.folder:
+                continue
+            if ".tmp-" in entry.name:  # <entry>.tmp-<pid> or <entry>.tmp-broken-<pid>
+                pid = entry.name.rpartition("-")[2]
+                if not pid.isdigit() or _alive(int(pid)):
+                    continue
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` runs (one of another user's counts)."""
+    try:
+        os.kill(pid, 0)
+    except (ProcessLookupError, OverflowError):  # none, or beyond any pid
+        return False
+    except PermissionError:  # another user's
+        return True
+    return True
 
 
 def _same_meta(a: dict[str, Any], b: dict[str, Any]) -> bool:

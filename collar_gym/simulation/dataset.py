@@ -14,6 +14,7 @@ import sys
 import tempfile
 import threading
 import time
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures import process as _process_module
@@ -24,7 +25,7 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from collar_gym.data import Dataset, Episode
+from collar_gym.data import DataError, Dataset, Episode, load_dataset, write_dataset
 from collar_gym.paths import cache_dir
 from collar_gym.simulation.params import Conditions, SimParams
 from collar_gym.simulation.simulator import SIM_VERSION, Simulator
@@ -233,54 +234,83 @@ def cached_dataset(
 
     The folder ``cache_dir()/simulated/<key>`` holds it in the public layout. One process
     generates it under a file lock while concurrent first uses wait; it is written to a
-    temporary folder and renamed into place, so no reader ever sees half of it. A cached set
-    of the same simulator, parameters and seed with fewer episodes is its beginning (episode
-    ``i`` is the same whatever ``n``): the largest is loaded and only the rest simulated
-    (said when ``progress``).
+    temporary folder and renamed into place, so no reader ever sees half of it (the
+    temporary folder a killed generation leaves is removed by the next one of the set). A
+    cached set that no longer loads (a file of it truncated or damaged) is said in a warning
+    and simulated again. A cached set of the same simulator, parameters and seed with fewer
+    episodes is its beginning (episode ``i`` is the same whatever ``n``): the largest that
+    loads is loaded and only the rest simulated (said when ``progress``).
     """
-    from collar_gym.data import load_dataset, write_dataset
-
     params = params or SimParams()
     root = cache_dir() / "simulated"
     root.mkdir(parents=True, exist_ok=True)
     folder = root / default_key(params, n, seed)
-    if not (folder / "meta.csv").exists():
-        # one process generates, the others wait for it (the lock is released at exit too)
-        with open(folder.parent / (folder.name + ".lock"), "w") as lock:  # the key has dots
-            fcntl.flock(lock, fcntl.LOCK_EX)
+    found = _load_cached(folder)
+    if isinstance(found, Dataset):
+        return found
+    # one process generates, the others wait for it (the lock is released at exit too)
+    with open(folder.parent / (folder.name + ".lock"), "w") as lock:  # the key has dots
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        found = _load_cached(folder)
+        if isinstance(found, Dataset):  # another process generated it meanwhile
+            return found
+        if found is not None:
+            warnings.warn(
+                f"the cached simulated set {folder} does not load ({found}): simulating it again",
+                stacklevel=2,
+            )
+            shutil.rmtree(folder)
+        for stale in root.glob(f".{folder.name}.tmp-*"):  # a killed generation's, under the lock
+            shutil.rmtree(stale, ignore_errors=True)
+        head = _cached_beginning(root, params, n, seed)
+        if head is not None and progress:
+            print(f"simulating: the first {len(head)} of {n} episodes are cached "
+                  f"({Path(head.root).name}); simulating the rest", flush=True)  # fmt: skip
+        done = [] if head is None else list(head)
+        dataset = Dataset(done + list(simulate_dataset(
+            n, seed, workers=workers, progress=progress, params=params, start=len(done)
+        )))  # fmt: skip
+        tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.tmp-", dir=root))
+        try:
+            write_dataset(dataset, tmp / "data", overwrite=True)
+            os.replace(tmp / "data", folder)
+        except OSError:  # the folder appeared meanwhile (copied in by hand): keep it
             if not (folder / "meta.csv").exists():
-                head = _cached_beginning(root, params, n, seed)
-                if head is not None and progress:
-                    print(f"simulating: the first {len(head)} of {n} episodes are cached "
-                          f"({Path(head.root).name}); simulating the rest", flush=True)  # fmt: skip
-                done = [] if head is None else list(head)
-                dataset = Dataset(done + list(simulate_dataset(
-                    n, seed, workers=workers, progress=progress, params=params, start=len(done)
-                )))  # fmt: skip
-                tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
-                write_dataset(dataset, tmp / "data", overwrite=True)
-                try:
-                    os.replace(tmp / "data", folder)
-                except OSError:  # the folder appeared meanwhile (copied in by hand): keep it
-                    if not (folder / "meta.csv").exists():
-                        raise
-                finally:
-                    shutil.rmtree(tmp, ignore_errors=True)
+                raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
     return load_dataset(folder)
 
 
-def _cached_beginning(root: Path, params: SimParams, n: int, seed: int) -> Dataset | None:
-    """The largest complete cached set of ``params`` and ``seed`` with fewer than ``n``
-    episodes (see :func:`cached_dataset`), loaded; None when there is none."""
-    from collar_gym.data import load_dataset
+def _load_cached(folder: Path) -> Dataset | DataError | None:
+    """The cached set in ``folder``: None when there is none, the error when it does not load."""
+    if not (folder / "meta.csv").exists():
+        return None
+    try:
+        return load_dataset(folder)
+    except DataError as error:
+        return error
 
+
+def _cached_beginning(root: Path, params: SimParams, n: int, seed: int) -> Dataset | None:
+    """The largest cached set of ``params`` and ``seed`` with fewer than ``n`` episodes that
+    loads (see :func:`cached_dataset`; one that does not is said and passed over); None
+    when there is none."""
     sizes = []
     for path in root.iterdir():
         found = re.search(r"-n(\d+)-", path.name)
         m = int(found.group(1)) if found else 0
         if 0 < m < n and path.name == default_key(params, m, seed) and (path / "meta.csv").exists():
             sizes.append((m, path))
-    return load_dataset(max(sizes)[1]) if sizes else None
+    for _, path in sorted(sizes, reverse=True):
+        loaded = _load_cached(path)
+        if isinstance(loaded, Dataset):
+            return loaded
+        warnings.warn(
+            f"the cached simulated set {path} does not load ({loaded}): not reusing it",
+            stacklevel=3,
+        )
+    return None
 
 
 def default_dataset(progress: bool = True) -> Dataset:

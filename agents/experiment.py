@@ -17,6 +17,7 @@ from pathlib import Path
 
 from agents import figures, rl
 from agents.common.belief import Belief
+from agents.common.rl_config import trained_ids
 from agents.evaluation import evaluate_policies, results_table, sweep_thresholds
 from agents.policies import ThresholdPolicy
 from agents.report import conclusions, write_report
@@ -109,6 +110,13 @@ def evaluate(
         if config.observation == "belief":
             rl.check_classifier(rl_dir, artifact)
             belief = _agent_belief(rl_dir, fitted.belief, progress)
+        seen = set(trained_ids(rl_dir) or ()) & set(dataset.split("test").ids)
+        if seen:
+            progress(
+                f"note: the RL agent learned on {len(seen)} of the test split's episodes "
+                f"({', '.join(sorted(seen)[:3])}{', ...' if len(seen) > 3 else ''}): its "
+                "test figures are not held out"
+            )
         if config.stride != STRIDE:
             progress(
                 f"note: the RL agent was trained with stride {config.stride}, evaluated at {STRIDE}"

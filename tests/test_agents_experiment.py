@@ -6,6 +6,7 @@ import contextlib
 import hashlib
 import inspect
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ import agents.experiment
 import agents.validation
 from agents import demo, rl
 from agents.common import Belief
+from agents.common.rl_config import EPISODES_FILE, trained_ids
 from agents.experiment import evaluate, scorer_factory
 from agents.policies import WaitingCost
 from agents.report import _conclusion_text, conclusion, write_report
@@ -443,3 +445,22 @@ def test_a_belief_agent_reads_the_calibration_it_learned_with(trained, tmp_path)
     (rl_dir / "classifier.json").write_text('{"fingerprint": "x", "path": null}')
     assert _agent_belief(rl_dir, other, lines.append) is other  # saved before the record
     assert "records no calibration" in lines[0]
+
+
+def test_evaluate_says_when_the_agent_learned_on_test_episodes(trained, tmp_path):
+    dataset, artifact, rl_dir, validation, *_ = trained
+    assert trained_ids(rl_dir / "model.zip") == validation.ids  # rl.train records them
+    leaky = tmp_path / "rl"
+    shutil.copytree(rl_dir, leaky)
+    test_ids = dataset.split("test").ids
+    (leaky / EPISODES_FILE).write_text(json.dumps({"dataset": None, "ids": test_ids[:2]}))
+    lines: list[str] = []
+    evaluate(artifact, dataset, tmp_path / "eval", leaky, progress=lines.append)
+    said = [line for line in lines if "learned on" in line]
+    assert said == [
+        f"note: the RL agent learned on 2 of the test split's episodes "
+        f"({', '.join(sorted(test_ids[:2]))}): its test figures are not held out"
+    ]
+    (leaky / EPISODES_FILE).write_text('{"ids": "x"}')
+    with pytest.raises(ValueError, match=r"episodes\.json: not a record of episodes"):
+        trained_ids(leaky)

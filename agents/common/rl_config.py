@@ -393,6 +393,28 @@ def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
     return path
 
 
+def trained_ids(folder: str | Path) -> list[str] | None:
+    """The ids of the episodes a run learned on (its :data:`EPISODES_FILE`), or None for a
+    run saved before the file was written.
+
+    :param folder: the run's folder, or a model file of it (:func:`run_folder`).
+    :raises ValueError: naming the file when it is not a record of ids.
+    """
+    path = run_folder(folder) / EPISODES_FILE
+    if not path.is_file():
+        return None
+    try:
+        ids = json.loads(path.read_text())["ids"]
+        if not (isinstance(ids, list) and all(isinstance(i, str) for i in ids)):
+            raise TypeError(f"ids is {type(ids).__name__}, not a list of strings")
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(
+            f"{path}: not a record of episodes ({error!r}); expected "
+            '{"dataset": ..., "ids": [...]}'
+        ) from None
+    return ids
+
+
 def learn(
     config: RLConfig,
     env: VecEnv,

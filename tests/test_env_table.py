@@ -54,6 +54,16 @@ def test_a_broken_table_is_rebuilt_with_a_warning(folder):
     assert np.isfinite(env.reset(seed=0)[0]["signals"]).all()
 
 
+def test_a_table_of_the_wrong_shape_is_rebuilt_with_a_warning(folder):
+    CollarScrewEnv(dataset=folder, window=16)
+    (table,) = (folder.parent / "cache" / "datasets").glob("*/env/*/table.npy")
+    good = np.load(table)
+    np.save(table, good[:-1])  # a readable array, one row short
+    with pytest.warns(UserWarning, match=r"table\.npy holds float32 .*expected float32"):
+        env = CollarScrewEnv(dataset=folder, window=16)
+    np.testing.assert_array_equal(env._source.table.data, good)
+
+
 def test_envs_given_one_dataset_object_share_its_table(small_dataset):
     first = CollarScrewEnv(dataset=small_dataset, window=16)
     second = CollarScrewEnv(dataset=small_dataset, window=16, split="test")

@@ -166,6 +166,12 @@ def shared_table(
         try:
             stats = json.loads(stats_file.read_text())
             data = np.asarray(np.load(table_file, mmap_mode="r"))
+            expected = (int(lengths.sum()) + len(lengths) * (window - 1), len(channels))
+            if data.shape != expected or data.dtype != np.float32:
+                raise ValueError(
+                    f"{table_file} holds {data.dtype} {data.shape}, expected float32 {expected} "
+                    "for these episodes and window"
+                )
             data.flags.writeable = False
             return ReplayTable(data, lengths, window), Normaliser.from_dict(stats)
         except (OSError, ValueError, KeyError) as error:

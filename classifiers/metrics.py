@@ -7,6 +7,13 @@ Zero divisions are settled explicitly, the way the paper's tables read:
   trustworthy "mounted", the paper's 0.00 rows),
 - the recall of a class absent from the batch is 0 as well, and balanced accuracy
   averages the recalls of the classes present only.
+
+Such a 0 is not a measured one: :func:`undefined_metrics` names, from the confusion
+matrix, the metrics of a batch that are settled so, and the study says so wherever it shows
+them (the trial lines, the report's Table 2 marks them). They stay numbers, not NaN: the
+search's objective is the fold mean, which a NaN would make undefined (Optuna fails such a
+trial, and the slot's seeded draw would give the same configuration again), and for the
+paper's objective a model that never says "mounted" is rightly the worst.
 """
 
 from __future__ import annotations
@@ -83,6 +90,24 @@ def task_metrics(
     out["expected_cost"] = costs.expected_cost(np.asarray(y_true), np.asarray(y_pred))
     out["confusion"] = cm.tolist()
     return out
+
+
+def undefined_metrics(confusion: list[list[int]] | np.ndarray) -> list[str]:
+    """The metrics of a batch that are a zero division settled as 0 (see the module).
+
+    :param confusion: the batch's confusion matrix (rows true class, columns verdict), as
+        :func:`task_metrics` returns it.
+    :return: names among :data:`SCALAR_METRICS`: ``precision_<class>`` of a class never
+        predicted (``mounted_precision`` when it is "mounted"), ``recall_<class>`` of a
+        class absent (``jammed_recall`` for "jammed"), ``accuracy`` and
+        ``balanced_accuracy`` of an empty batch.
+    """
+    cm = np.asarray(confusion)
+    out = [f"precision_{c}" for i, c in enumerate(CLASSES) if cm[:, i].sum() == 0]
+    out += [f"recall_{c}" for i, c in enumerate(CLASSES) if cm[i].sum() == 0]
+    aliases = {MOUNTED_PRECISION: "precision_mounted", JAMMED_RECALL: "recall_jammed"}
+    out = [alias for alias, name in aliases.items() if name in out] + out
+    return out + (["accuracy", "balanced_accuracy"] if cm.sum() == 0 else [])
 
 
 #: The scalar metrics :func:`task_metrics` returns, in a stable order for tables.

@@ -7,7 +7,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
+from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION, undefined_metrics
 from classifiers.report_runs import (
     INPUT_LABELS,
     MODEL_LABELS,
@@ -40,8 +40,33 @@ def markdown_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> str:
     return "\n".join(lines)
 
 
+#: The mark of a figure settled as 0 where it is undefined (:func:`marked`).
+UNDEFINED_MARK = "†"
+
+#: What :data:`UNDEFINED_MARK` means, said under a table that holds one.
+UNDEFINED_NOTE = (
+    f'{UNDEFINED_MARK}k/n: undefined in k of the n folds (a zero division: no "mounted" '
+    "verdict for Pr, no jammed episode for Re), counted as 0 there, the paper's reading; "
+    f"{UNDEFINED_MARK} alone: so on the test part."
+)
+
+
+def marked(metric: str, confusions: Sequence[Sequence[Sequence[int]]]) -> str:
+    """The mark of a figure whose metric is undefined in some of its batches: ``†k/n`` (or
+    ``†`` for one batch), empty where it is defined in every one.
+
+    :param metric: a metric of :func:`~classifiers.metrics.task_metrics`.
+    :param confusions: the confusion matrix of each batch (fold) the figure averages.
+    """
+    k = sum(metric in undefined_metrics(c) for c in confusions)
+    if not k:
+        return ""
+    return f" {UNDEFINED_MARK}" + (f"{k}/{len(confusions)}" if len(confusions) > 1 else "")
+
+
 def table2(runs: list[Run], part: str = "cv") -> str:
-    """Mounted precision and jammed recall per model x treatment, one block per input set.
+    """Mounted precision and jammed recall per model x treatment, one block per input set,
+    figures settled as 0 where undefined marked (:func:`marked`, :data:`UNDEFINED_NOTE`).
 
     :param part: ``cv`` (mean ± std over folds, the paper's Table 2) or ``test``.
     """
@@ -61,16 +86,18 @@ def table2(runs: list[Run], part: str = "cv") -> str:
                     cells += ["–", "–"]
                 elif part == "cv":
                     cells += [
-                        _mean_std(r["cv"][MOUNTED_PRECISION]),
-                        _mean_std(r["cv"][JAMMED_RECALL]),
+                        _mean_std(r["cv"][metric]) + marked(metric, r["cv"]["confusion"])
+                        for metric in (MOUNTED_PRECISION, JAMMED_RECALL)
                     ]
                 else:
                     cells += [
-                        f"{r['test'][MOUNTED_PRECISION]:.2f}",
-                        f"{r['test'][JAMMED_RECALL]:.2f}",
+                        f"{r['test'][metric]:.2f}" + marked(metric, [r["test"]["confusion"]])
+                        for metric in (MOUNTED_PRECISION, JAMMED_RECALL)
                     ]
             rows.append(cells)
         lines += [f"*{INPUT_LABELS.get(inp, inp)}*", "", markdown_table(header, rows), ""]
+    if any(UNDEFINED_MARK in line for line in lines):
+        lines += [UNDEFINED_NOTE, ""]
     return "\n".join(lines)
 
 

@@ -47,11 +47,14 @@ from typing import Any, Literal
 
 import numpy as np
 import optuna
+from optuna.exceptions import DuplicatedStudyError
 from optuna.storages import BaseStorage
+from optuna.study import StudyDirection
 from optuna.trial import TrialState
 
 from classifiers.cv import RunSpec, cross_validate
 from classifiers.estimator import TimeSeriesClassifier
+from classifiers.metrics import undefined_metrics
 from classifiers.models import build_model, default_params, search_space
 from classifiers.slots import (
     SLOT,
@@ -125,20 +128,63 @@ class SearchSettings:
 SETTINGS_WAIT = 10.0
 
 
+def open_study(storage: BaseStorage, name: str, direction: str) -> tuple[optuna.Study, bool]:
+    """The study ``name`` (created if new) and whether this call created it.
+
+    The storage creates a name once (a unique key in a database, the order of a journal), so
+    of several workers that start a new study at the same moment exactly one is its creator,
+    the one that records its settings (:func:`_check_settings`).
+
+    :param storage: from :func:`classifiers.storage.open_storage`.
+    :param name: the study's name (:func:`study_name`).
+    :param direction: ``maximize`` or ``minimize``.
+    """
+    try:
+        storage.create_new_study([StudyDirection[direction.upper()]], name)
+        created = True
+    except DuplicatedStudyError:
+        created = False
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1)
+    return optuna.load_study(study_name=name, storage=storage, pruner=pruner), created
+
+
 def _check_settings(
-    study: optuna.Study, recorded: dict[str, Any], wait: float = SETTINGS_WAIT
+    study: optuna.Study,
+    recorded: dict[str, Any],
+    storage: BaseStorage,
+    created: bool,
+    wait: float | None = None,
 ) -> None:
-    attrs = study.user_attrs
-    if not attrs:
+    """Record the settings of a study this worker created; check those of one it joins.
+
+    Only the creator writes: two workers that both found no settings and both wrote theirs,
+    one key at a time, left a mix of the two and neither was refused.
+
+    :param wait: seconds to wait for the creator's record (None: :data:`SETTINGS_WAIT`).
+    :raises ValueError: naming each setting that differs, or saying that the study holds
+        none ``wait`` seconds on (its creator stopped before writing them).
+    """
+    wait = SETTINGS_WAIT if wait is None else wait
+    if created:
+        _check_heartbeat(study, storage)  # first: a worker that sees every setting sees it
         for key, value in recorded.items():
             study.set_user_attr(key, value)
         return
-    # the worker that created the study writes its settings one key at a time: wait for them
+    # the creator writes its settings one key at a time: wait for them
+    attrs = study.user_attrs
     deadline = time.monotonic() + wait
     while not recorded.keys() <= attrs.keys() and time.monotonic() < deadline:
         time.sleep(0.05)
         attrs = study.user_attrs
+    if not recorded.keys() & attrs.keys():
+        raise ValueError(
+            f"study {study.study_name!r} in this storage records no settings {wait:g} s after "
+            "it was created: the process that created it stopped before writing them; delete "
+            f"it (optuna delete-study --study-name {study.study_name} --storage URL) or use "
+            "another --storage/--out"
+        )
     refuse_other_settings(study, recorded)
+    _check_heartbeat(study, storage)
 
 
 #: User attribute of a study: the heartbeat interval its workers beat at (database servers).
@@ -148,7 +194,8 @@ HEARTBEAT = "heartbeat"
 def _check_heartbeat(study: optuna.Study, storage: BaseStorage) -> None:
     """Record the heartbeat a database server's workers beat at, and refuse another: a
     worker whose grace is shorter than another's interval fails that one's live trials as
-    stale, and the work is done twice (a storage without heartbeats records nothing)."""
+    stale, and the work is done twice (a storage without heartbeats records nothing; a
+    study created before heartbeats were recorded takes the first one asked)."""
     interval = getattr(storage, "get_heartbeat_interval", lambda: None)()
     if interval is None:
         return
@@ -214,16 +261,58 @@ def _process_start(pid: int) -> str | None:
     return stat.rsplit(")", 1)[1].split()[19]  # field 22; the name in (...) may hold spaces
 
 
+def _read_id(path: str) -> str | None:
+    """The first line of a system file naming this machine or boot; None where there is none."""
+    try:
+        return Path(path).read_text().strip() or None
+    except OSError:
+        return None
+
+
+def _pid_namespace(pid: int) -> str | None:
+    """The pid namespace of process ``pid`` (``pid:[inode]``): containers of one host each
+    number their processes in their own; None where ``/proc`` does not say."""
+    try:
+        return os.readlink(f"/proc/{pid}/ns/pid")
+    except OSError:
+        return None
+
+
 def process_owner(pid: int | None = None) -> dict[str, Any]:
-    """The host, pid and start of a process (default: this one), recorded on the trials it runs."""
+    """Who runs a process (default: this one), recorded on the trials it runs: the host name
+    and pid, when it started, and what tells this machine's processes from those of others
+    with the same host name (cloned machines, containers): the installation's
+    ``/etc/machine-id``, the kernel's boot id and the pid namespace (each None where the
+    system does not say)."""
     pid = pid or os.getpid()
-    return {"host": socket.gethostname(), "pid": pid, "start": _process_start(pid)}
+    return {
+        "host": socket.gethostname(), "pid": pid, "start": _process_start(pid),
+        "machine": _read_id("/etc/machine-id"), "boot": _read_id("/proc/sys/kernel/random/boot_id"),
+        "pidns": _pid_namespace(pid),
+    }  # fmt: skip
 
 
 def owner_gone(owner: Any) -> bool:
-    """Whether the process that ``owner`` (from :func:`process_owner`) names has ended: only
-    a process of this host can be told (False for another host's, or no owner)."""
+    """Whether the process that ``owner`` (from :func:`process_owner`) names has ended.
+
+    Only a process this one can see is told: of this host name and machine, and, in this
+    boot, of this pid namespace. A process of this machine before a reboot has ended. False
+    for another machine's (one with another machine id), another container's (another pid
+    namespace), another boot's where the machine id is unknown, and no owner: the
+    heartbeat of a database server finds those. Owners recorded before the machine, boot
+    and namespace were (older runs) are judged by host name, pid and start alone."""
     if not isinstance(owner, dict) or owner.get("host") != socket.gethostname():
+        return False
+    me = process_owner()
+
+    def differs(key: str) -> bool:
+        return None not in (owner.get(key), me[key]) and owner[key] != me[key]
+
+    if differs("machine"):
+        return False
+    if differs("boot"):  # this machine rebooted, if it is this machine
+        return me["machine"] is not None and owner.get("machine") == me["machine"]
+    if differs("pidns"):
         return False
     pid = int(owner["pid"])
     if owner.get("start") is not None and Path("/proc/self/stat").exists():
@@ -241,9 +330,16 @@ class NothingFits(ValueError):
     """Every configuration drawn for a study was over the parameter budget."""
 
 
-class _QuietInterrupt(logging.Filter):
-    """Drops Optuna's warnings about a trial failed by Ctrl-C (its whole traceback, then its
-    value): the command says in one line what an interrupt kept."""
+class FailedElsewhere(Exception):
+    """A running trial of this worker that another worker has failed: its heartbeat looked
+    stale (this process was paused, or out of reach of the database, for longer than the
+    grace period) and the other queued it again (:class:`~classifiers.storage.Heartbeat`)."""
+
+
+class _QuietStops(logging.Filter):
+    """Drops Optuna's warnings about a trial failed by Ctrl-C or by another worker
+    (:class:`FailedElsewhere`; its whole traceback, then its value): the command says in one
+    line what an interrupt kept, the search what became of the trial."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -251,7 +347,7 @@ class _QuietInterrupt(logging.Filter):
 
     def filter(self, record: logging.LogRecord) -> bool:
         text = record.getMessage()
-        if record.exc_info and isinstance(record.exc_info[1], KeyboardInterrupt):
+        if record.exc_info and isinstance(record.exc_info[1], (KeyboardInterrupt, FailedElsewhere)):
             self.dropped = text.split(" failed", 1)[0] + " failed with value"
             return False
         if self.dropped and text.startswith(self.dropped):
@@ -260,7 +356,7 @@ class _QuietInterrupt(logging.Filter):
         return True
 
 
-logging.getLogger("optuna.study._optimize").addFilter(_QuietInterrupt())
+logging.getLogger("optuna.study._optimize").addFilter(_QuietStops())
 
 
 @contextlib.contextmanager
@@ -322,7 +418,19 @@ def over_budget(
     return size if size > max_params else None
 
 
-def _progress_line(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> str:
+#: User attribute of a trial: the folds (0-based) where its objective's metric is undefined
+#: and counted as 0 (:func:`classifiers.metrics.undefined_metrics`); absent where none.
+UNDEFINED_FOLDS = "undefined_folds"
+
+
+def _progress_line(study: optuna.Study, trial: optuna.trial.FrozenTrial, metric: str) -> str:
+    undefined = trial.user_attrs.get(UNDEFINED_FOLDS)
+    note = (
+        f"  [{metric} undefined (0/0) in fold {', '.join(str(i + 1) for i in undefined)}, "
+        "counted as 0]"
+        if undefined
+        else ""
+    )
     folds = trial.user_attrs.get("fold_scores", [])
     value = f"{trial.value:.4f}" if trial.value is not None else "-"
     secs = trial.duration.total_seconds() if trial.duration else 0.0
@@ -331,7 +439,7 @@ def _progress_line(study: optuna.Study, trial: optuna.trial.FrozenTrial) -> str:
     )
     return (
         f"[{study.study_name}] trial {trial.number} {trial.state.name.lower()} "
-        f"mean={value} folds=[{', '.join(f'{s:.3f}' for s in folds)}] {secs:.1f}s  {params}"
+        f"mean={value} folds=[{', '.join(f'{s:.3f}' for s in folds)}] {secs:.1f}s  {params}" + note
     )
 
 
@@ -354,7 +462,11 @@ def search(
     running mean is reported, and :class:`optuna.pruners.MedianPruner` stops trials whose
     running mean is worse than the median of earlier trials at the same fold (after 5
     finished trials, from the second fold on). Each trial keeps its per-fold metrics
-    (``cv``), fold scores, model parameters and training times as user attributes.
+    (``cv``), fold scores, model parameters and training times as user attributes, and the
+    folds where the objective's metric was undefined and counted as 0 (:data:`UNDEFINED_FOLDS`).
+    Of workers that start a new study at once, the one that created it records its
+    settings (:func:`open_study`). A trial that another worker fails while this one runs it
+    (:class:`FailedElsewhere`) is said in one line and the search goes on.
 
     :param train: the training part (folds are drawn from it).
     :param model: model name.
@@ -372,20 +484,29 @@ def search(
     """
     metric, direction = OBJECTIVES[settings.objective]
     name = study_name(model, treatment, inputs, settings.objective)
-    study = optuna.create_study(
-        storage=storage,
-        study_name=name,
-        direction=direction,
-        pruner=optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=1),
-        load_if_exists=True,
+    study, created = open_study(storage, name, direction)
+    _check_settings(
+        study, recorded_settings(model, treatment, inputs, settings, train), storage, created
     )
-    _check_settings(study, recorded_settings(model, treatment, inputs, settings, train))
-    _check_heartbeat(study, storage)
     shape = model_input_shape(inputs, settings.preprocessing, train.channels)
+    owner = process_owner()
     oversized: list[int] = []  # parameters of this call's draws over the budget
+    lost: list[int] = []  # this call's trials that another worker failed under it
+    drawn = [0]  # trials this call started
 
     def objective(trial: optuna.Trial) -> float:
+        try:
+            return trial_value(trial)
+        except optuna.exceptions.UpdateFinishedTrialError:  # failed by another worker
+            lost.append(trial.number)
+            raise FailedElsewhere(trial.number) from None
+
+    def trial_value(trial: optuna.Trial) -> float:
         interrupted()
+        drawn[0] += 1
+        # who runs it, first: a later run on this host, or this command when its worker
+        # process dies, fails it if this process dies mid-trial
+        storage.set_trial_system_attr(trial._trial_id, OWNER, owner)
         trials = study.get_trials(deepcopy=False)
         try:
             slot = claim_slot(trials, trial.number, n_trials, trial.user_attrs.get(SLOT))
@@ -394,8 +515,6 @@ def search(
             raise optuna.TrialPruned(str(why)) from None
         trial.set_user_attr(SLOT, slot)
         trial.set_user_attr("worker", worker_id())
-        # who runs it: a later run on this host fails it if this process dies mid-trial
-        storage.set_trial_system_attr(trial._trial_id, OWNER, process_owner())
         # the draw depends on the slot only (:mod:`classifiers.slots`)
         study.sampler = slot_sampler(
             settings.seed,
@@ -423,10 +542,14 @@ def search(
             device,
         )
         scores: list[float] = []
+        undefined: list[int] = []
 
         def on_fold(i: int, metrics: dict[str, Any]) -> None:
             scores.append(float(metrics[metric]))
             trial.set_user_attr("fold_scores", scores)
+            if metric in undefined_metrics(metrics["confusion"]):
+                undefined.append(i)
+                trial.set_user_attr(UNDEFINED_FOLDS, undefined)
             trial.report(float(np.mean(scores)), i)
             if trial.should_prune():
                 raise optuna.TrialPruned()
@@ -448,7 +571,7 @@ def search(
             # trial that trained (Optuna's gc_after_trial would run it after every draw)
             gc.collect()
             if progress is not None:
-                progress(_progress_line(study, trial))
+                progress(_progress_line(study, trial, metric))
         if not slot_state(study.get_trials(deepcopy=False), n_trials).startable:
             study.stop()  # full, or the last slots are held by trials running elsewhere
 
@@ -458,7 +581,27 @@ def search(
         # over-budget draws cost no training; the bound only ends a budget nothing fits
         bound = None if settings.max_params is None else 50 * n_trials
         with _noticed_interrupts() as interrupted:
-            study.optimize(objective, n_trials=bound, callbacks=[report])
+            while bound is None or drawn[0] < bound:
+                try:
+                    study.optimize(
+                        objective,
+                        n_trials=None if bound is None else bound - drawn[0],
+                        callbacks=[report],
+                    )
+                    break
+                except ValueError:  # Optuna's "Cannot tell a FAIL trial." after FailedElsewhere
+                    if not lost:
+                        raise
+                if progress is not None:
+                    progress(
+                        f"[{name}] trial {lost[-1]} was failed by another worker, which took it "
+                        "for a dead worker's (no heartbeat from here for the grace period: this "
+                        "process paused, or out of reach of the database); it runs again on the "
+                        "worker that takes its retry; going on"
+                    )
+                lost.clear()
+                if not slot_state(study.get_trials(deepcopy=False), n_trials).startable:
+                    break
         if bound is not None and len(oversized) >= bound:
             raise NothingFits(
                 f"no configuration of {model} fits within --max-params {settings.max_params}: "

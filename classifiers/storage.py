@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import re
+import time
 import warnings
 import weakref
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from optuna.storages import (
     RetryHeartbeatStaleTrialCallback,
 )
 from optuna.storages.journal import JournalFileBackend
-from sqlalchemy.exc import NoSuchModuleError, SQLAlchemyError
+from sqlalchemy.exc import IntegrityError, NoSuchModuleError, SQLAlchemyError
 
 if TYPE_CHECKING:
     from sqlalchemy.engine import Engine
@@ -123,12 +124,29 @@ def open_storage(
                 max_retry=heartbeat.max_retry
             ),
         }  # fmt: skip
-        try:
-            rdb = RDBStorage(storage, **beats)
-        except (SQLAlchemyError, ImportError) as err:
-            raise _refused(storage, _reason(err)) from None
+        for tries_left in reversed(range(SCHEMA_TRIES)):
+            try:
+                rdb = RDBStorage(storage, **beats)
+                break
+            except (SQLAlchemyError, ImportError) as err:
+                if not (tries_left and _schema_race(err)):
+                    raise _refused(storage, _reason(err)) from None
+            time.sleep(0.2)
     _ENGINES.add(rdb.engine)
     return rdb
+
+
+#: Attempts at opening a database whose tables another worker is creating at the same moment.
+SCHEMA_TRIES = 5
+
+
+def _schema_race(err: BaseException) -> bool:
+    """Whether opening a database failed because another process was creating Optuna's
+    tables in it at the same moment (workers started at once on a fresh database: the
+    server refuses the second ``CREATE TABLE`` of a name, e.g. PostgreSQL's "duplicate key
+    value violates unique constraint pg_type_typname_nsp_index"); opening it again finds
+    the tables made."""
+    return isinstance(err, IntegrityError) or "already exists" in str(err)
 
 
 def _check_sqlite_path(storage: str) -> None:

@@ -48,7 +48,7 @@ import numpy as np
 
 from classifiers.artifacts import Artifact, class_priors, training_period
 from classifiers.cv import RunSpec, train_and_score
-from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
+from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION, undefined_metrics
 from classifiers.models import MODELS
 from classifiers.preprocess import ConfigError, Preprocessing, resolve_preprocessing
 from classifiers.report import write_report
@@ -356,10 +356,14 @@ def _retrain_best(
         priors,
         meta={"run": run_key(run)},
     ).save(out / "models" / run_key(run))
+    undefined = undefined_metrics(scored.metrics["confusion"])
+    test = ", ".join(
+        f"{m} {run['test'][m]:.3f}" + (" (undefined, 0/0: counted as 0)" if m in undefined else "")
+        for m in (MOUNTED_PRECISION, JAMMED_RECALL)
+    )
     say(
         f"[{run_key(run)}] best trial {best.number} (mean {best.value:.4f}) retrained on {len(train)} "
-        f"episodes in {scored.train_seconds:.1f}s: test {MOUNTED_PRECISION} "
-        f"{run['test'][MOUNTED_PRECISION]:.3f}, {JAMMED_RECALL} {run['test'][JAMMED_RECALL]:.3f}"
+        f"episodes in {scored.train_seconds:.1f}s: test {test}"
     )
     return run
 

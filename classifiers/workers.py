@@ -41,9 +41,9 @@ from classifiers.search import (
     OWNER,
     SearchSettings,
     owner_gone,
+    process_owner,
     search,
     study_name,
-    worker_id,
 )
 from classifiers.slots import counted, slot_state
 from classifiers.storage import Heartbeat, open_storage
@@ -198,9 +198,9 @@ def work(
             )
             waited_on = list(left)
         time.sleep(job.poll)
-    me = worker_id()
+    me = process_owner()
     stats.trials = sum(
-        counted(t) and t.user_attrs.get("worker") == me
+        counted(t) and t.system_attrs.get(OWNER) == me
         for _, study in grid_studies(job.grid, job.settings.objective, store)
         for t in study.get_trials(deepcopy=False)
     )
@@ -254,15 +254,20 @@ def progress_counts(job: WorkerJob, storage: BaseStorage) -> tuple[int, int]:
     return done, job.trials * len(job.grid)
 
 
-def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[str]) -> int:
-    """Fail the running trials of dead workers (``host:pid``) and queue them again.
+def fail_dead_trials(job: WorkerJob, storage: BaseStorage, dead: Sequence[dict[str, Any]]) -> int:
+    """Fail the running trials of dead workers and queue them again.
 
     The heartbeat does this on database servers after its grace period; for the workers of this
     machine the parent knows at once, and the journal storage has no heartbeat at all.
 
+    :param job: the run's settings (its grid and retries).
+    :param storage: the run's storage.
+    :param dead: each dead worker's :func:`~classifiers.search.process_owner`, taken while it
+        ran: the whole record, since ``host:pid`` alone names a process of another container
+        of this host name as well.
     :return: the number of trials failed.
     """
-    return len(_fail_running(job, storage, lambda t: t.user_attrs.get("worker") in dead))
+    return len(_fail_running(job, storage, lambda t: t.system_attrs.get(OWNER) in dead))
 
 
 def fail_orphaned_trials(job: WorkerJob, storage: BaseStorage) -> list[str]:
@@ -381,6 +386,8 @@ def run_workers(
             )
             for p in procs:
                 p.start()
+        # while they run: a dead one's pid no longer tells its start, its namespace
+        owners = [process_owner(p.pid) for p in procs]
     finally:
         for k, v in saved.items():
             if v is None:
@@ -410,7 +417,7 @@ def run_workers(
             p.terminate()
         for p in procs:
             p.join()
-        fail_dead_trials(job, store, [worker_id(p.pid) for p in procs])
+        fail_dead_trials(job, store, owners)
         raise
     for p in procs:
         p.join()
@@ -422,7 +429,7 @@ def run_workers(
         row = collected.get(i) or asdict(WorkerStats(i, devices[i], threads))
         row["exitcode"] = p.exitcode
         stats.append(WorkerStats(**row))
-    dead = [worker_id(p.pid) for p in procs if p.exitcode != 0]
+    dead = [owner for owner, p in zip(owners, procs, strict=True) if p.exitcode != 0]
     if dead:
         failed = fail_dead_trials(job, store, dead)
         codes = ", ".join(f"w{i}: {p.exitcode}" for i, p in enumerate(procs) if p.exitcode != 0)

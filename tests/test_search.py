@@ -217,15 +217,15 @@ def test_a_worker_waits_for_the_settings_another_one_is_writing(tmp_path):
 
     writer = threading.Thread(target=finish)
     writer.start()
-    _check_settings(optuna.load_study(study_name="s", storage=storage), recorded)
+    _check_settings(optuna.load_study(study_name="s", storage=storage), recorded, storage, False)
     writer.join()
     # a record that stays incomplete, or differs, is refused after the wait, naming the field
     half = optuna.create_study(study_name="half", storage=storage)
     half.set_user_attr("model", "mlp")
     with pytest.raises(ValueError, match="folds: stored None, asked 3"):
-        _check_settings(half, recorded, wait=0.2)
+        _check_settings(half, recorded, storage, False, wait=0.2)
     with pytest.raises(ValueError, match="seed: stored 0, asked 1"):
-        _check_settings(study, {**recorded, "seed": 1}, wait=0.2)
+        _check_settings(study, {**recorded, "seed": 1}, storage, False, wait=0.2)
 
 
 def test_the_data_fingerprint_sees_relabelled_and_cut_episodes():

@@ -332,11 +332,12 @@ def test_the_running_trials_of_a_crashed_local_worker_are_failed_and_queued_agai
     job = WorkerJob(None, (("mlp", "original", "ft"),), 2, SearchSettings(), f"journal:{tmp_path / 'j.log'}", str(tmp_path))  # fmt: skip
     storage = open_storage(job.storage, tmp_path)
     study = optuna.create_study(study_name=NAME, storage=storage)
-    for who in ("host:1", "host:2"):
+    owners = [{**process_owner(), "pid": pid} for pid in (1, 2)]
+    for who in owners:
         trial = study.ask({"x": optuna.distributions.FloatDistribution(0, 1)})
-        trial.set_user_attr("worker", who)
+        storage.set_trial_system_attr(trial._trial_id, OWNER, who)
         trial.set_user_attr("slot", len(study.trials) - 1)
-    assert fail_dead_trials(job, storage, ["host:1"]) == 1
+    assert fail_dead_trials(job, storage, owners[:1]) == 1
     states = [t.state for t in study.get_trials()]
     assert states == [TrialState.FAIL, TrialState.RUNNING, TrialState.WAITING]
     retry = study.trials[2]

@@ -13,12 +13,11 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
-import torch
 
 from agents.common.belief import apply_temperature
 from agents.stopping import WAIT, PinPlay, Rule
 from classifiers.placement import torch_threads
-from classifiers.stream_features import BLOCK
+from classifiers.stream_features import BlockStream
 from classifiers.streaming import StreamingBeliefModel
 from collar_gym.data import CLASSES
 from collar_gym.envs.actions import WAIT as WAIT_ACTION
@@ -120,11 +119,13 @@ class StreamingRuleActor(BatchActor):
     """A stopping rule on the streaming belief, computed online from the observations.
 
     Every environment's new raw samples are recovered from its normalised window (the
-    elapsed time tells how many are new); each environment keeps its block sums and its
-    filters' state, and the MLP scores every block completed at this step in **one**
-    forward pass for all environments. At an attempt's last sample the belief is the model's
-    end head's verdict on the complete recording, if it has one (as in
-    :func:`~agents.trace_arrays.trace_arrays`).
+    elapsed time tells how many are new); each environment keeps the samples of its block
+    still filling (:class:`~classifiers.stream_features.BlockStream`) and its filters'
+    state, and the MLP scores every block completed at this step in **one** forward pass
+    for all environments. At an attempt's last sample the belief is the model's end head's
+    verdict on the complete recording, if it has one. Where the windows give back the
+    recording's samples, the beliefs are :func:`~agents.trace_arrays.trace_arrays`' to the
+    bit, whatever the number of environments (tested).
 
     :param model: the streaming belief model.
     :param temperature: calibration temperature; ``bias``: its class logit offsets.
@@ -142,14 +143,17 @@ class StreamingRuleActor(BatchActor):
             np.asarray(std, np.float64),
             period,
         )
+        c = len(model.channels)
+        if self.mean.shape != (c,) or self.std.shape != (c,):
+            raise ValueError(
+                f"the environments' mean and std have shapes {self.mean.shape} and "
+                f"{self.std.shape}: the model reads {c} channels, {list(model.channels)}; "
+                "build the environments with channels=model.channels"
+            )
 
     def start(self, n_envs: int) -> None:
-        c = len(self.model.channels)
         self.bank = self.model.bank(n_envs)
-        self.sums = np.zeros((n_envs, c))
-        self.squares = np.zeros((n_envs, c))
-        self.filled = np.zeros(n_envs, np.int64)
-        self.first = np.zeros((n_envs, c))
+        self.blocks = BlockStream(n_envs, len(self.model.channels))
         self.seen = np.zeros(n_envs, np.int64)
         self.steps = np.zeros(n_envs, np.int64)
         self.proba = np.tile(self.model.prior, (n_envs, 1))
@@ -162,7 +166,8 @@ class StreamingRuleActor(BatchActor):
         if fresh.any():
             new = envs[fresh]
             self.bank.reset(new)
-            self.sums[new], self.squares[new], self.filled[new], self.seen[new] = 0.0, 0.0, 0, 0
+            self.blocks.reset(new)
+            self.seen[new] = 0
             self.steps[new] = 0
             self.proba[new] = self.model.prior
             self.cal[new] = apply_temperature(self.proba[new], self.temperature, self.bias)
@@ -173,32 +178,19 @@ class StreamingRuleActor(BatchActor):
         n_now = np.rint(elapsed / self.period).astype(np.int64) + 1
         n_new = n_now - self.seen[envs]
         window = int(n_new.max())  # the windows' last samples, which hold every new one
+        if window > len(observations[0]["signals"]):
+            raise ValueError(
+                f"{window} new samples but the window shows {len(observations[0]['signals'])}: "
+                "the environments' stride must not exceed their window"
+            )
         signals = np.array([o["signals"][len(o["signals"]) - window :] for o in observations])
-        # each position's index among the samples new at this step (< 0: seen before); at
-        # most one block completes per step (stride <= BLOCK): its rest starts the next
-        new_at = np.arange(window)[None, :] - (window - n_new)[:, None]
-        need = (BLOCK - self.filled[envs])[:, None]
-        head, tail = (new_at >= 0) & (new_at < need), new_at >= need
         self.seen[envs] = n_now
-        values = signals * self.std + self.mean
-        part = np.where(head[..., None], values, 0.0)
-        self.sums[envs] += part.sum(axis=1)
-        self.squares[envs] += (part * part).sum(axis=1)
-        self.filled[envs] += head.sum(axis=1)
-        done = self.filled[envs] == BLOCK
-        if done.any():
-            rows = envs[done]
-            m = self.sums[rows] / BLOCK
-            sd = np.sqrt(np.maximum(self.squares[rows] / BLOCK - m * m, 0.0))
-            starts = self.bank.k[rows] == 0
-            self.first[rows[starts]] = m[starts]
-            bank = self.bank.push(np.concatenate([m, sd, m - self.first[rows]], axis=1), rows)
-            part = np.where(tail[done][..., None], values[done], 0.0)
-            self.sums[rows], self.squares[rows] = part.sum(axis=1), (part * part).sum(axis=1)
-            self.filled[rows] = tail[done].sum(axis=1)
-            with torch.inference_mode():  # one forward for every environment with a new block
-                logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
-            self.proba[rows] = torch.softmax(logits.double(), dim=-1).numpy()
+        # the recording's float32 samples back, as agents.common.stream.StreamState does
+        values = (signals * self.std + self.mean).astype(np.float32)
+        for rows, features in self.blocks.add(values, n_new, envs):
+            bank = self.bank.push(features, rows)
+            # one forward for every environment with a new block
+            self.proba[rows] = self.model.forward(self.model.normalise(bank))
             self.cal[rows] = apply_temperature(self.proba[rows], self.temperature, self.bias)
             self.last[rows] = bank
         if self.model.end_head is not None and ends.any():

@@ -124,6 +124,15 @@ def trace_arrays(
         if model is None:
             raise ValueError("trace_arrays needs beliefs or a model to compute them")
         blocks, end = model.beliefs(episode_streams(episodes, model.channels))
+    if len(blocks) != len(episodes):
+        raise ValueError(f"{len(episodes)} episodes but {len(blocks)} belief arrays")
+    for e, p in zip(episodes, blocks, strict=True):
+        if np.shape(p) != (len(e) // BLOCK + 1, 3):
+            raise ValueError(
+                f"episode {e.id!r} of {len(e)} samples: expected beliefs of shape "
+                f"({len(e) // BLOCK + 1}, 3), one row per complete block and the prior, "
+                f"got {np.shape(p)}"
+            )
     grids = [step_samples(len(e)) for e in episodes]
     n, s = len(episodes), max(len(g) for g in grids)
     raw = np.tile(np.full(3, 1 / 3), (n, s, 1))
@@ -144,7 +153,9 @@ def trace_arrays(
         at = e.since_start("jam_onset")
         onset[i] = np.nan if at is None else at
     if end is not None:
-        end = np.asarray(end, dtype=np.float64).reshape(n, 3)
+        if np.shape(end) != (n, 3):
+            raise ValueError(f"expected end verdicts of shape ({n}, 3), got {np.shape(end)}")
+        end = np.asarray(end, dtype=np.float64)
         _with_end(raw, last, end)
     return TraceArrays(
         [e.id for e in episodes], np.array([e.label for e in episodes]), raw,

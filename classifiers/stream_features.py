@@ -61,16 +61,110 @@ def block_features(signals: np.ndarray, block: int = BLOCK) -> np.ndarray:
     """Causal features (n_blocks, 3 C) of the complete blocks of a (T, C) stream.
 
     Block ``k`` uses samples ``[k * block, (k + 1) * block)`` only (and block 0's mean).
+    :class:`BlockStream` gives the same features, to the bit, as the samples arrive.
+
+    :param signals: (T, C) samples, any float dtype and memory layout.
+    :param block: samples per block.
+    :raises ValueError: for a stream that is not (T, C).
     """
-    signals = np.asarray(signals, dtype=np.float64)
+    if np.ndim(signals) != 2:
+        raise ValueError(f"expected a (T, C) stream, got shape {np.shape(signals)}")
+    # column-major (what episode_streams gives): each block's samples of a channel lie
+    # side by side, as BlockStream keeps them, so both sum them in the same order
+    signals = np.asfortranarray(signals, dtype=np.float64)
     n = len(signals) // block
     c = signals.shape[1]
     if n == 0:
         return np.zeros((0, FEATURES_PER_CHANNEL * c))
-    blocks = signals[: n * block].reshape(n, block, c)
+    mean, std = _moments(signals[: n * block].reshape(n, block, c))
+    return np.concatenate([mean, std, mean - mean[:1]], axis=1)
+
+
+def _moments(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each block's per-channel mean and standard deviation (m, C) of (m, block, C) samples.
+
+    NumPy sums a contiguous run pairwise and a strided one in sequence, so the callers lay
+    the samples axis contiguous: the same bits for a block in the batch and online paths.
+    """
     mean = blocks.mean(axis=1)
     std = np.sqrt(np.maximum((blocks**2).mean(axis=1) - mean**2, 0.0))
-    return np.concatenate([mean, std, mean - mean[:1]], axis=1)
+    return mean, std
+
+
+class BlockStream:
+    """:func:`block_features` of ``n_streams`` streams as their samples arrive.
+
+    Each stream keeps the samples of its block still filling (O(:data:`BLOCK` C) state, so
+    O(1) work per sample) and its first block's means; a block's features are computed once
+    it completes, as :func:`block_features` computes them (equal bits, tested).
+
+    :param n_streams: streams side by side.
+    :param n_channels: C.
+    """
+
+    def __init__(self, n_streams: int, n_channels: int) -> None:
+        self.n_channels = n_channels
+        # (stream, channel, sample): a block's samples of a channel contiguous (see _moments)
+        self.samples = np.zeros((n_streams, n_channels, BLOCK))
+        self.filled = np.zeros(n_streams, np.int64)
+        self.blocks = np.zeros(n_streams, np.int64)
+        self.first = np.zeros((n_streams, n_channels))
+
+    def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
+        """Forget the samples of some streams (all by default): new streams start there."""
+        self.filled[rows] = 0
+        self.blocks[rows] = 0
+
+    def add(
+        self, values: np.ndarray, counts: np.ndarray, rows: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Take new samples of some streams; return the blocks they complete.
+
+        :param values: (m, W, C) for each of ``rows``, a window whose last ``counts[i]``
+            samples are new (oldest first).
+        :param counts: (m,) new samples per row, at most W.
+        :param rows: (m,) the streams' indices.
+        :return: per round, in order, the streams that completed a block in it and those
+            blocks' features (r, 3 C); a stream completes at most one block per round, so
+            pushing the rounds in order keeps each stream's blocks in order.
+        :raises ValueError: for values of another width, or counts beyond the window.
+        """
+        values = np.asarray(values, dtype=np.float64)
+        rows, counts = np.asarray(rows, np.int64), np.asarray(counts, np.int64)
+        if values.ndim != 3 or values.shape[2] != self.n_channels:
+            raise ValueError(
+                f"expected windows of shape (m, W, {self.n_channels}), got {values.shape}"
+            )
+        window = values.shape[1]
+        if counts.shape != rows.shape or len(rows) != len(values) or np.any(counts > window):
+            raise ValueError(
+                f"expected one count per row, each at most the window's {window} samples; "
+                f"got {len(rows)} rows, {len(values)} windows, counts {counts.tolist()}"
+            )
+        nxt = window - counts  # each row's next new sample in its window
+        lanes = np.arange(BLOCK)
+        out = []
+        while True:
+            filled = self.filled[rows]
+            take = np.minimum(BLOCK - filled, window - nxt)
+            if not take.any():
+                return out
+            r, j = np.nonzero(lanes < take[:, None])
+            self.samples[rows[r], :, filled[r] + j] = values[r, nxt[r] + j]
+            nxt += take
+            self.filled[rows] = filled + take
+            full = rows[filled + take == BLOCK]
+            if len(full):
+                out.append((full, self._complete(full)))
+
+    def _complete(self, rows: np.ndarray) -> np.ndarray:
+        """The features (r, 3 C) of the complete blocks of ``rows``; they start new ones."""
+        mean, std = _moments(self.samples[rows].transpose(0, 2, 1))
+        starts = rows[self.blocks[rows] == 0]
+        self.first[starts] = mean[self.blocks[rows] == 0]
+        self.blocks[rows] += 1
+        self.filled[rows] = 0
+        return np.concatenate([mean, std, mean - self.first[rows]], axis=1)
 
 
 def relative_means(features: np.ndarray) -> np.ndarray:

@@ -46,6 +46,7 @@ and the robot's kinematics (``z``, ``rotz``).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -62,6 +63,7 @@ from classifiers.placement import torch_threads
 from classifiers.random_convolutions import RandomConvolutions
 from classifiers.stream_features import (
     BLOCK,
+    BlockStream,
     FilterBank,
     block_features,
     filter_bank_outputs,
@@ -71,6 +73,11 @@ from collar_gym.data import CLASSES, FT_CHANNELS, Dataset, Episode
 
 #: Rows standardised at a time when the training inputs are built.
 STANDARDISE_ROWS = 65_536
+#: Fewest rows the network scores at once (:meth:`StreamingBeliefModel.forward`): MKL's
+#: kernels for column-major batches gave the many-row batch's bits from 4 rows on in its
+#: default mode, from 8 in its compatible mode (``MKL_CBWR=COMPATIBLE``) and with AVX2
+#: alone, for widths 8 to 128 and 20 to 500 inputs; 64 leaves a margin.
+FORWARD_ROWS = 64
 #: The selectable inputs: channel names of each.
 INPUTS: dict[str, tuple[str, ...]] = {"ft": FT_CHANNELS, "ft+kin": FT_CHANNELS + ("z", "rotz")}
 
@@ -189,9 +196,32 @@ class StreamingBeliefModel:
         """The filter-bank outputs the network reads (:meth:`FilterBank.columns`)."""
         return self.bank(0).columns(self.settings.features)
 
+    @cached_property
+    def width(self) -> int:
+        """The filter bank's outputs per block (:attr:`FilterBank.width`)."""
+        return self.bank(0).width
+
     def bank(self, n_streams: int) -> FilterBank:
         """A fresh filter bank of this model's inputs for ``n_streams`` streams."""
         return FilterBank(self.channels, n_streams, self.convolutions)
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        """The class probabilities (m, 3), float64, of the network's inputs ``x`` (m, D)
+        (:meth:`normalise`): a row's are the same bits whatever rows are beside it.
+
+        Torch's CPU matrix products pick their kernels by the batch's layout and size, and
+        the kernels' sums round differently: the batch path has always scored column-major
+        batches of many rows, so fewer than :data:`FORWARD_ROWS` rows (an online block) are
+        scored padded to that many, column-major, on one thread (a few rows cost less than
+        waking a second thread).
+        """
+        m = len(x)
+        small = m < FORWARD_ROWS
+        if small:
+            x = np.concatenate([x, np.zeros((FORWARD_ROWS - m, np.shape(x)[1]), np.float32)])
+        x = np.asfortranarray(x, dtype=np.float32)  # no copy of the batch path's inputs
+        with torch.no_grad(), torch_threads(1) if small else contextlib.nullcontext():
+            return torch.softmax(self.net(torch.from_numpy(x)).double(), dim=-1).numpy()[:m]
 
     def proba_blocks(self, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Batch forward: for each raw stream (T_i, C), (T_i // BLOCK + 1, 3) probabilities;
@@ -200,22 +230,31 @@ class StreamingBeliefModel:
 
     def beliefs(self, streams: Sequence[np.ndarray]) -> tuple[list[np.ndarray], np.ndarray | None]:
         """:meth:`proba_blocks` and, with an end head, each stream's verdict (n, 3) as a
-        complete recording (:meth:`proba_end`); else None."""
+        complete recording (:meth:`proba_end`); else None.
+
+        :param streams: raw (T_i, C) streams of :attr:`channels`, in that order.
+        :raises ValueError: naming the first stream of another shape.
+        """
+        c = len(self.channels)
+        for i, s in enumerate(streams):
+            if np.ndim(s) != 2 or np.shape(s)[1] != c:
+                raise ValueError(
+                    f"stream {i} has shape {np.shape(s)}: expected (T, {c}), the channels "
+                    f"{list(self.channels)} (episode_streams(episodes, model.channels))"
+                )
         features = [block_features(s) for s in streams]
         lengths = [len(f) for f in features]
         # column-major, the layout the network's inputs have always had (a layout of its own
         # would move the forward's last bits)
         x = np.empty((sum(lengths), len(self.columns)), np.float32, order="F")
-        last = np.zeros((len(streams), self.bank(0).width))
+        last = np.zeros((len(streams), self.width))
         start = 0
         for i, output in enumerate(filter_bank_outputs(features, self.channels, self.convolutions)):
             x[start : start + len(output)] = self.normalise(output)
             start += len(output)
             if len(output):
                 last[i] = output[-1]
-        with torch.no_grad():
-            logits = self.net(torch.from_numpy(x))
-        proba = torch.softmax(logits.double(), dim=-1).numpy()
+        proba = self.forward(x)
         bounds = np.cumsum([0] + lengths)
         blocks = [
             np.vstack([self.prior, proba[a:b]])
@@ -231,6 +270,10 @@ class StreamingBeliefModel:
         (m,) marks as holding no complete block (None: all hold one)."""
         if self.end_head is None:
             raise ValueError("this model has no end head (settings.end_iterations 0)")
+        if np.ndim(bank) != 2 or np.shape(bank)[1] != self.width:
+            raise ValueError(
+                f"expected the filter bank's outputs (m, {self.width}), got shape {np.shape(bank)}"
+            )
         proba = np.tile(np.asarray(self.prior, dtype=np.float64), (len(bank), 1))
         rows = np.ones(len(bank), bool) if seen is None else np.asarray(seen, bool)
         if rows.any():
@@ -441,23 +484,20 @@ class StreamingScorer:
 
     Follows :class:`agents.common.belief.Scorer`'s protocol: ``reset()``, then
     ``update(rows)`` with the new raw rows (n, C) of :attr:`StreamingBeliefModel.channels`
-    returns the probabilities (3,) after every complete block seen so far.
+    returns the probabilities (3,) after every complete block seen so far: the batch
+    forward's (:meth:`StreamingBeliefModel.beliefs`) to the bit, however the rows are cut.
 
     :param model: the trained model.
     """
 
     def __init__(self, model: StreamingBeliefModel) -> None:
         self.model = model
-        c = len(model.channels)
         self._bank = model.bank(1)
-        self._sum = np.zeros(c)
-        self._sq = np.zeros(c)
+        self._blocks = BlockStream(1, len(model.channels))
         self.reset()
 
     def reset(self) -> None:
-        self._sum[:], self._sq[:] = 0.0, 0.0
-        self._filled = 0
-        self._first: np.ndarray | None = None
+        self._blocks.reset()
         self._bank.reset()
         self._last = np.zeros(self._bank.width)  # the bank's outputs of the last complete block
         self.blocks = 0
@@ -469,18 +509,24 @@ class StreamingScorer:
         return self.blocks > 0
 
     def update(self, rows: np.ndarray) -> np.ndarray:
-        """Add raw rows (n, C) or one sample (C,); return the probabilities now."""
-        rows = np.asarray(rows, dtype=np.float64).reshape(-1, len(self.model.channels))
-        start = 0
-        while start < len(rows):
-            take = min(BLOCK - self._filled, len(rows) - start)
-            part = rows[start : start + take]
-            self._sum += part.sum(axis=0)
-            self._sq += (part**2).sum(axis=0)
-            self._filled += take
-            start += take
-            if self._filled == BLOCK:
-                self._step()
+        """Add raw rows (n, C) or one sample (C,); return the probabilities now.
+
+        :raises ValueError: for rows of another width than the model's channels.
+        """
+        c = len(self.model.channels)
+        rows = np.asarray(rows, dtype=np.float64)
+        if rows.size == 0:  # nothing new (an empty stream's (0, 0) rows too)
+            return self.proba
+        if rows.ndim not in (1, 2) or rows.shape[-1] != c:
+            raise ValueError(
+                f"expected rows of shape ({c},) or (n, {c}) for the channels "
+                f"{list(self.model.channels)}, got {np.shape(rows)}"
+            )
+        rows = rows.reshape(1, -1, c)
+        for _, features in self._blocks.add(rows, np.array([rows.shape[1]]), np.zeros(1, int)):
+            self._last = self._bank.push(features)[0]
+            self.proba = self.model.forward(self.model.normalise(self._last[None]))[0]
+            self.blocks += 1
         return self.proba
 
     def end(self) -> np.ndarray | None:
@@ -490,16 +536,3 @@ class StreamingScorer:
         if self.model.end_head is None:
             return None
         return self.model.proba_end(self._last[None], np.array([self.blocks > 0]))[0]
-
-    def _step(self) -> None:
-        mean = self._sum / BLOCK
-        std = np.sqrt(np.maximum(self._sq / BLOCK - mean**2, 0.0))
-        if self._first is None:
-            self._first = mean
-        bank = self._bank.push(np.concatenate([mean, std, mean - self._first])[None])[0]
-        self._last = bank
-        with torch.no_grad():
-            logits = self.model.net(torch.from_numpy(self.model.normalise(bank)))
-        self.proba = torch.softmax(logits.double(), dim=-1).numpy()
-        self._sum[:], self._sq[:], self._filled = 0.0, 0.0, 0
-        self.blocks += 1

@@ -309,6 +309,63 @@ def test_streaming_actor_in_the_environment_equals_the_trace_path(small_dataset,
         assert np.allclose(played.costs, trace_costs), name
 
 
+@pytest.mark.parametrize(("inputs", "stride", "window"), [("ft+kin", STRIDE, 32), ("ft", 40, 64)])
+def test_streaming_actor_beliefs_are_the_batch_paths_bit_for_bit(
+    small_dataset, inputs, stride, window
+):
+    """At every step the batched actor's belief is the batch forward's on the samples its
+    windows gave back, to the bit, whatever the number of environments beside it; with a
+    stride past one block too (two blocks may complete in one step)."""
+    from agents.batched import StreamingRuleActor
+    from agents.common.stream import StreamSpec, StreamState
+    from collar_gym.envs import CollarScrewLineEnv
+
+    model = train_model(small_dataset, inputs, replace(FAST, hidden=TrainSettings().hidden))
+    ids = small_dataset.ids[:9]
+
+    def env():
+        return CollarScrewLineEnv(dataset=small_dataset, split="all", stride=stride,
+                                  window=window, channels=model.channels)  # fmt: skip
+
+    # the samples a policy's windows give back: the observations are normalised float32,
+    # so these are not always the recording's (the trace path's)
+    probe, shown = env(), {}
+    spec = StreamSpec.from_env(probe)
+    for e in ids:
+        obs, _ = probe.reset(options={"episode": e, "retries": []})
+        state, ended = StreamState(), False
+        while not ended:
+            state.update(spec, obs["signals"], float(obs["elapsed"][0]))
+            obs, _, _, _, info = probe.step(0)
+            ended = info["attempt_ended"]
+        shown[e] = state.stream()
+    blocks, ends = model.beliefs([shown[e] for e in ids])
+    expected = dict(zip(ids, zip(blocks, ends, strict=True), strict=True))
+
+    class Logged(StreamingRuleActor):
+        def __call__(self, envs, observations, masks, fresh, at_end):
+            out = super().__call__(envs, observations, masks, fresh, at_end)
+            for e, end in zip(envs.tolist(), at_end.tolist(), strict=True):
+                episode = games[e].unwrapped.episode.id
+                self.log.append((episode, int(self.seen[e]), end, self.proba[e].copy()))
+            return out
+
+    for n_envs in (1, 4):
+        games = [env() for _ in range(n_envs)]
+        actor = Logged(model, 1.0, None, AlwaysMounted(), probe.mean, probe.std, probe.period)
+        actor.log = []
+        run_pins(games, [(e, []) for e in ids], actor)
+        assert {e for e, *_ in actor.log} == set(ids)
+        for e, seen, end, proba in actor.log:
+            block, verdict = expected[e]
+            want = verdict if end else block[seen // BLOCK]
+            assert np.array_equal(proba, want), (n_envs, e, seen, end)
+    with pytest.raises(ValueError, match="stride must not exceed their window"):
+        actor = StreamingRuleActor(model, 1.0, None, AlwaysMounted(), probe.mean, probe.std,
+                                   probe.period / 4)  # a wrong period: 4x the samples  # fmt: skip
+        run_pins([env()], [(ids[0], [])], actor)
+
+
 def test_jam_visibility_counts_a_jam_from_the_step_its_belief_reaches_the_level():
     """Onset at 1.0 s, steps 0.5 s apart: jam 0 shows at 1.5 s, jam 1 never, and the mounted
     attempt's spike before its first contact is no alarm but its later one is."""
@@ -425,3 +482,21 @@ def test_rules_wait_for_the_detected_contact_without_the_event():
     newest = step_samples(len(episode)) - 1
     assert traces.ready[0, : len(newest)].tolist() == (newest >= 40).tolist()
     assert not traces.ready[0, 0] and traces.ready[0, len(newest) - 1]
+
+
+def test_wrong_shapes_are_named_on_the_evaluation_path(small_dataset):
+    from agents.batched import StreamingRuleActor
+    from collar_gym.envs import CollarScrewLineEnv
+
+    model = train_model(small_dataset, "ft+kin", replace(FAST, end_iterations=0))
+    env = CollarScrewLineEnv(dataset=small_dataset, split="all", stride=STRIDE, window=32)
+    with pytest.raises(ValueError, match=r"mean and std have shapes \(6,\) and \(6,\): the "
+                                         r"model reads 8 channels.*channels=model.channels"):  # fmt: skip
+        StreamingRuleActor(model, 1.0, None, AlwaysMounted(), env.mean, env.std, env.period)
+    episodes = list(small_dataset)[:2]
+    n = len(episodes[1]) // BLOCK + 1
+    with pytest.raises(ValueError, match="2 episodes but 1 belief arrays"):
+        trace_arrays(episodes, [np.full((n, 3), 1 / 3)])
+    with pytest.raises(ValueError, match=rf"episode 'x0001' of {len(episodes[1])} samples: "
+                                         rf"expected beliefs of shape \({n}, 3\)"):  # fmt: skip
+        trace_arrays(episodes, [np.full((len(episodes[0]) // BLOCK + 1, 3), 1 / 3)] * 2)

@@ -9,6 +9,7 @@ from classifiers.stream_features import (
     BLOCK,
     KINEMATIC_NAMES,
     TORQUE_NAMES,
+    BlockStream,
     FilterBank,
     ProcessFeatures,
     block_features,
@@ -91,3 +92,58 @@ def test_bank_columns_and_batch_equal_one_stream_at_a_time():
     assert len(bank.columns("process")) == 6 * bank.process.n_features + 1
     with pytest.raises(ValueError, match="unknown features"):
         bank.columns("raw")
+
+
+def _noisy(length: int, seed: int = 0, dtype=np.float32) -> np.ndarray:
+    """A (length, 8) random walk: float32 samples, whose squares' sums round."""
+    rng = np.random.default_rng(seed)
+    return np.cumsum(rng.normal(size=(length, len(INPUTS["ft+kin"]))), axis=0).astype(dtype)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_block_features_do_not_depend_on_the_streams_memory_layout(dtype):
+    """A row-major stream gives the bits a column-major one (episode_streams') gives: NumPy
+    sums a block's squares in another order along a strided axis."""
+    stream = _noisy(20 * BLOCK + 7, dtype=dtype)
+    assert np.array_equal(block_features(np.ascontiguousarray(stream)),
+                          block_features(np.asfortranarray(stream)))  # fmt: skip
+    with pytest.raises(ValueError, match=r"expected a \(T, C\) stream, got shape \(5,\)"):
+        block_features(np.zeros(5))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_block_stream_gives_block_features_bit_for_bit_however_the_samples_come(dtype):
+    stream = _noisy(13 * BLOCK + 11, seed=1, dtype=dtype)
+    expected = block_features(stream)
+    rng = np.random.default_rng(2)
+    for cut in ("one", "block", "random"):
+        blocks, seen, got = BlockStream(1, stream.shape[1]), 0, []
+        while seen < len(stream):
+            n = {"one": 1, "block": BLOCK, "random": int(rng.integers(1, 3 * BLOCK))}[cut]
+            part = stream[seen : seen + n]
+            for rows, features in blocks.add(part[None], np.array([len(part)]), np.zeros(1, int)):
+                assert rows.tolist() == [0]
+                got.append(features[0])
+            seen += len(part)
+        assert np.array_equal(np.array(got), expected), cut
+    # streams side by side, each its own count of new samples in a shared window
+    many = BlockStream(3, stream.shape[1])
+    streams = [stream, _noisy(7 * BLOCK, seed=3, dtype=dtype), _noisy(BLOCK - 1, seed=4)]
+    got, seen = [[] for _ in streams], np.zeros(3, int)
+    while any(seen[i] < len(s) for i, s in enumerate(streams)):
+        counts = np.array([min(int(rng.integers(0, 40)), len(s) - seen[i])
+                           for i, s in enumerate(streams)])  # fmt: skip
+        window = np.zeros((3, max(counts.max(), 1), stream.shape[1]))
+        for i, s in enumerate(streams):
+            if counts[i]:
+                window[i, -counts[i] :] = s[seen[i] : seen[i] + counts[i]]
+        for rows, features in many.add(window, counts, np.arange(3)):
+            for i, f in zip(rows.tolist(), features, strict=True):
+                got[i].append(f)
+        seen += counts
+    for g, s in zip(got, streams, strict=True):
+        assert np.array_equal(np.array(g).reshape(-1, 3 * stream.shape[1]), block_features(s))
+    with pytest.raises(ValueError, match=r"expected windows of shape \(m, W, 8\)"):
+        many.add(np.zeros((1, 4, 6)), np.array([4]), np.array([0]))
+    with pytest.raises(ValueError, match="each at most the window's 4 samples"):
+        many.add(np.zeros((1, 4, 8)), np.array([5]), np.array([0]))

@@ -21,28 +21,46 @@ from classifiers.streaming import (
 FAST = TrainSettings(epochs=2, hidden=8, batch=64)
 
 
-@pytest.mark.parametrize(("inputs", "kernels"), [("ft", 0), ("ft+kin", 0), ("ft+kin", 24)])
-def test_streaming_equals_batch_at_every_block(small_dataset, inputs, kernels):
-    model = train_model(small_dataset, inputs, replace(FAST, kernels=kernels))
+@pytest.mark.parametrize(
+    ("inputs", "kernels", "features"),
+    [("ft", 0, "process"), ("ft+kin", 0, "process"), ("ft+kin", 24, "process"), ("ft", 0, "all")],
+)
+def test_streaming_equals_batch_at_every_block_bit_for_bit(
+    small_dataset, inputs, kernels, features
+):
+    """Online, in any cut of the stream, the beliefs and the end verdict are the batch
+    path's to the bit: of float32 or float64 samples, an odd length, and a stream shorter
+    than one block; at the default width (torch picks its kernels by the batch's size)."""
+    settings = replace(
+        FAST, hidden=TrainSettings().hidden, kernels=kernels, features=features, end_iterations=20
+    )
+    model = train_model(small_dataset, inputs, settings)
     assert model.channels == INPUTS[inputs]
     assert (model.convolutions is None) == (kernels == 0)
-    stream = episode_streams([small_dataset[3]], model.channels)[0]
-    batch = model.proba_blocks([stream])[0]
-    assert batch.shape == (len(stream) // BLOCK + 1, 3)
-    assert np.allclose(batch.sum(axis=1), 1.0)
-    scorer = model.scorer()
-    rng = np.random.default_rng(0)
-    online, seen = [scorer.proba.copy()], 0
-    while seen < len(stream):  # chunks of random sizes, as an environment's strides give
-        n = int(rng.integers(1, 40))
-        scorer.update(stream[seen : seen + n])
-        seen = min(seen + n, len(stream))
-        online.append((seen // BLOCK, scorer.proba.copy()))
-    assert np.allclose(online[0], model.prior)
-    for blocks, proba in online[1:]:
-        assert np.allclose(proba, batch[blocks], atol=1e-6)
-    scorer.reset()
-    assert scorer.blocks == 0 and not scorer.ready
+    streams = episode_streams(small_dataset, model.channels)[:3]
+    streams += [streams[0][: BLOCK - 3], streams[1][: 4 * BLOCK + 13]]
+    for dtype in (np.float64, np.float32):
+        streams = [s.astype(dtype) for s in streams]
+        blocks, ends = model.beliefs(streams)
+        scorer = model.scorer()
+        rng = np.random.default_rng(0)
+        for i, stream in enumerate(streams):
+            assert blocks[i].shape == (len(stream) // BLOCK + 1, 3)
+            assert np.allclose(blocks[i].sum(axis=1), 1.0)
+            for cut in ("one", "block", "random"):
+                scorer.reset()
+                assert np.array_equal(scorer.proba, model.prior) and not scorer.ready
+                seen = 0
+                while seen < len(stream):  # chunks as an environment's strides give them
+                    n = {"one": 1, "block": BLOCK, "random": int(rng.integers(1, 40))}[cut]
+                    proba = scorer.update(stream[seen : seen + n])
+                    seen = min(seen + n, len(stream))
+                    assert np.array_equal(proba, blocks[i][seen // BLOCK]), (dtype, i, cut, seen)
+                assert scorer.blocks == len(stream) // BLOCK
+                assert np.array_equal(scorer.end(), ends[i]), (dtype, i, cut)
+    c = len(model.channels)
+    with pytest.raises(ValueError, match=rf"expected rows of shape \({c},\) or \(n, {c}\)"):
+        model.scorer().update(np.zeros((3, c + 1)))
 
 
 def test_beliefs_are_causal(small_dataset):
@@ -162,3 +180,13 @@ def test_cross_fit_gives_out_of_fold_end_verdicts(small_dataset):
     oof = np.array([fitted.oof_end[e.id] for e in small_dataset])
     assert oof.shape == in_sample.shape and not np.allclose(oof, in_sample)
     assert cross_fit(small_dataset, "ft", 3, replace(FAST, end_iterations=0)).oof_end == {}
+
+
+def test_wrong_shapes_are_named(small_dataset):
+    model = train_model(small_dataset, "ft+kin", replace(FAST, end_iterations=5))
+    good = episode_streams([small_dataset[0]], model.channels)[0]
+    with pytest.raises(ValueError, match=r"stream 1 has shape \(140, 6\): expected \(T, 8\), "
+                                         r"the channels \['fx', .*'rotz'\]"):  # fmt: skip
+        model.beliefs([good, good[:140, :6]])
+    with pytest.raises(ValueError, match=r"expected the filter bank's outputs \(m, \d+\), got"):
+        model.proba_end(np.zeros((2, 10)))

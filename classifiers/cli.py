@@ -5,7 +5,6 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
@@ -13,7 +12,13 @@ from typing import Annotated
 import typer
 
 from collar_gym.cli.console import console, print_error
-from collar_gym.cli.options import DataOption, EpochsOption, out_option, seed_option
+from collar_gym.cli.options import (
+    DataOption,
+    check_folder_can_be_made,
+    epochs_option,
+    out_option,
+    seed_option,
+)
 
 
 def study_command(
@@ -22,22 +27,40 @@ def study_command(
     ] = "quick",
     models: Annotated[
         str | None,
-        typer.Option(help="Comma-separated: mlp,cnn,lstm,transformer,vit. Default: the profile's."),
+        typer.Option(help="Comma-separated: mlp,cnn,lstm,transformer,vit. Default: all five."),
     ] = None,
     treatments: Annotated[
-        str | None, typer.Option(help="Comma-separated: original,cw,balanced,synthetic.")
+        str | None,
+        typer.Option(
+            help="Comma-separated: original,cw,balanced,synthetic. Default: the profile's "
+            "(quick original,balanced; paper all four)."
+        ),
     ] = None,
     inputs: Annotated[
-        str | None, typer.Option(help="Comma-separated input sets: ft,ft+rot.")
+        str | None,
+        typer.Option(
+            help="Comma-separated input sets: ft, ft+rot or all. Default: the profile's "
+            "(quick ft; paper ft,ft+rot)."
+        ),
     ] = None,
     trials: Annotated[
         int | None,
-        typer.Option(min=1, help="Finished trials per study (a rerun only adds the missing ones)."),
+        typer.Option(
+            min=1,
+            help="Finished trials per study (a rerun only adds the missing ones). Default: the "
+            "profile's (quick 3, paper 100).",
+        ),
     ] = None,
     folds: Annotated[
-        int | None, typer.Option(min=2, help="Cross-validation folds per trial.")
+        int | None,
+        typer.Option(
+            min=2,
+            help="Cross-validation folds per trial. Default: the profile's (quick 3, paper 10).",
+        ),
     ] = None,
-    epochs: EpochsOption = None,
+    epochs: Annotated[
+        int | None, epochs_option("the profile's (quick 10, paper the estimator's 100)")
+    ] = None,
     sync: Annotated[
         bool | None,
         typer.Option(
@@ -83,16 +106,20 @@ def study_command(
     ] = Path("study"),
     objective: Annotated[
         str | None,
-        typer.Option(help="mounted_precision (the paper's, maximised) or task_cost (minimised)."),
+        typer.Option(
+            help="mounted_precision (the paper's, maximised) or task_cost (minimised). "
+            "Default: mounted_precision."
+        ),
     ] = None,
     seed: Annotated[
-        int | None, seed_option("Seed of the samplers, treatments and estimators.")
+        int | None, seed_option("Seed of the samplers, treatments and estimators. Default: 0.")
     ] = None,
     max_params: Annotated[
         int | None,
         typer.Option(
             min=0,
-            help="Parameter budget: larger sampled configurations are redrawn untrained; 0: none.",
+            help="Parameter budget: larger sampled configurations are redrawn untrained; 0: none. "
+            "Default: the profile's (quick 100000, paper none).",
         ),
     ] = None,
     workers: Annotated[
@@ -170,19 +197,37 @@ def study_command(
         raise typer.Exit(1) from None
 
 
-def _check_out(out: Path) -> None:
-    """Refuse an ``--out`` that cannot become a writable folder, touching nothing.
+#: What a study writes into its ``--out`` before its report (the default storage, the retrained
+#: models): a folder that holds one of them (or the ``--storage`` file) holds a study, which a
+#: rerun resumes. ``results.json`` and ``report.md`` tell nothing: other commands write them too.
+STUDY_OUTPUTS = ("optuna.db", "models")
 
-    :raises FileExistsError: naming ``--out`` and what stands in the way.
+
+def _check_out(out: Path, storage: str | None) -> None:
+    """Refuse an ``--out`` that cannot become a writable folder, or that holds files of
+    something other than a study (another command's run, files of your own), touching nothing.
+
+    :param out: the study's output folder.
+    :param storage: the ``--storage`` given (None: ``OUT/optuna.db``).
+    :raises FileExistsError: naming ``--out`` and what stands in the way or what it holds.
     """
     if out.exists() and not out.is_dir():
         raise FileExistsError(f"--out {out} is a file: expected a folder for the study")
-    above = next((p for p in out.absolute().parents if p.exists()), None)
-    if above is not None and (not above.is_dir() or not os.access(above, os.W_OK | os.X_OK)):
-        what = "a file" if not above.is_dir() else "not writable"
-        raise FileExistsError(f"--out {out}: {above} is {what}, so the folder cannot be made")
-    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
-        raise FileExistsError(f"--out {out} is not writable: expected a folder the study can write")
+    check_folder_can_be_made(out)
+    held = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    if not held:
+        return
+    ours = {out / name for name in STUDY_OUTPUTS}
+    for prefix in ("journal:", "sqlite:///"):  # a storage file kept inside the folder
+        if storage is not None and storage.startswith(prefix):
+            ours.add(Path(storage[len(prefix) :]).expanduser())
+    if not any(p.exists() and p.parent.resolve() == out.resolve() for p in ours):
+        shown = ", ".join(held[:5]) + (f" and {len(held) - 5} more" if len(held) > 5 else "")
+        raise FileExistsError(
+            f"--out {out} is not empty ({shown}) and holds no study: its report.md and "
+            "results.json would be written over; choose an empty or new folder, or the "
+            "folder of the study to resume"
+        )
 
 
 def _study(
@@ -231,7 +276,7 @@ def _study(
     if search_only and report_only:
         raise typer.BadParameter("--search-only and --report-only exclude each other")
     if not estimate:  # refuse a storage or a device that cannot work before the data load
-        _check_out(out)
+        _check_out(out, storage)
         check_parallel_storage(storage, workers)
         for i in range(workers):
             worker_device(device, i, torch.cuda.device_count())

@@ -102,7 +102,7 @@ def test_simulate_refuses_a_file_as_its_folder(tmp_path):
 
 def test_simulate_refuses_before_simulating(tmp_path):
     # a folder that holds no dataset was refused with --overwrite only after the simulation;
-    # bad simulator settings and seeds are named
+    # bad simulator settings are named (a negative --seed: tests/test_cli_commands.py)
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "keep.txt").write_text("mine")
@@ -112,7 +112,6 @@ def test_simulate_refuses_before_simulating(tmp_path):
         (["--out", str(mine)], "exists and is not empty: pass --overwrite"),
         (["--out", str(tmp_path / "new"), "--alignment", "inf"], "alignment_duration=inf"),
         (["--out", str(tmp_path / "new"), "--alignment", "1e12"], "expected at most 3600 s"),
-        (["--out", str(tmp_path / "new"), "--seed", "-1"], "seed=-1: expected an integer seed"),
     ):
         result = runner.invoke(app, ["simulate", "--episodes", "400", *args])
         assert result.exit_code != 0 and message in " ".join(str(result.exception).split()), args
@@ -153,3 +152,42 @@ def test_the_data_commands_take_the_folder_as_the_others_do(tmp_path, monkeypatc
     result = CliRunner().invoke(app, ["data", "describe", str(root), "--data", str(other)])
     words = " ".join(w for w in result.output.split() if w != "│")  # rich's box, wrapped
     assert result.exit_code == 2 and "give the folder once" in words, words
+
+
+def test_simulate_refuses_a_folder_below_a_file_before_simulating(tmp_path, monkeypatch):
+    # it simulated first, then ended in NotADirectoryError's traceback
+    import collar_gym.simulation
+
+    def no_simulation(*_args, **_kwargs):
+        raise AssertionError("simulated before --out was checked")
+
+    monkeypatch.setattr(collar_gym.simulation, "simulate_dataset", no_simulation)
+    (tmp_path / "afile").write_text("mine")
+    result = CliRunner().invoke(app, ["simulate", "--out", str(tmp_path / "afile" / "sub")])
+    assert isinstance(result.exception, FileExistsError), result.output
+    assert "afile is a file, so the folder cannot be made" in str(result.exception)
+    assert (tmp_path / "afile").read_text() == "mine"
+
+
+def test_simulate_and_plot_say_what_they_replace(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "sim"
+    args = ["simulate", "--episodes", "1", "--workers", "1", "--alignment", "0.5",
+            "--out", str(out)]  # fmt: skip
+    first = runner.invoke(app, args)
+    assert first.exit_code == 0 and "replacing" not in first.output, first.output
+    again = runner.invoke(app, [*args, "--overwrite"])
+    assert again.exit_code == 0, again.output
+    assert f"{out}: replacing the dataset there (--overwrite)" in " ".join(again.output.split())
+    png = tmp_path / "episodes.png"
+    for replaced in (False, True):
+        result = runner.invoke(app, ["data", "plot", str(out), "--out", str(png)])
+        assert result.exit_code == 0, result.output
+        assert ("(replacing the file there)" in result.output) == replaced, result.output
+    (tmp_path / "afile").write_text("mine")
+    below = runner.invoke(
+        app, ["data", "plot", str(out), "--out", str(tmp_path / "afile" / "x.png")]
+    )
+    assert isinstance(below.exception, FileExistsError) and "afile is a file" in str(
+        below.exception
+    )

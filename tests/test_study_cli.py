@@ -139,3 +139,23 @@ def test_an_out_that_cannot_be_a_folder_is_named_before_the_data_loads(data, tmp
         result = _study(data, out)
         assert result.exit_code != 0 and message in str(result.exception), result.output
     assert (tmp_path / "afile").read_text() == "mine"
+
+
+def test_an_out_of_other_files_is_refused_and_a_study_s_own_folder_resumed(data, tmp_path):
+    # the study wrote its report.md and results.json over those of a demo run, or of a user
+    demo = tmp_path / "demo"
+    demo.mkdir()
+    for name in ("collar-screw-run.json", "report.md", "results.json"):
+        (demo / name).write_text("the demo's")
+    result = _study(data, demo)
+    assert isinstance(result.exception, FileExistsError), result.output
+    message = " ".join(str(result.exception).split())
+    assert "(collar-screw-run.json, report.md, results.json) and holds no study" in message
+    assert all((demo / n).read_text() == "the demo's" for n in ("report.md", "results.json"))
+    # a study's own folder is resumed: its default storage, or the --storage file kept in it
+    journal = tmp_path / "journaled"
+    journal.mkdir()  # a journal's folder must exist
+    for out, args in ((tmp_path / "study", ()), (journal, ("--storage", f"journal:{journal / 'j.log'}"))):  # fmt: skip
+        assert _study(data, out, *args, "--search-only").exit_code == 0
+        assert _study(data, out, *args).exit_code == 0, out
+        assert (out / "report.md").is_file()

@@ -15,9 +15,9 @@ import typer
 from collar_gym.cli.console import console
 from collar_gym.cli.options import (
     DataOption,
-    EpochsOption,
     SimEpisodesOption,
     classifier_option,
+    epochs_option,
     out_option,
     seed_option,
 )
@@ -45,7 +45,10 @@ def _load_classifier(path: Path):
 def train_rl_command(
     classifier: Annotated[
         Path | None,
-        classifier_option("Classifier artifact folder (needed for --observation belief)."),
+        classifier_option(
+            "Classifier artifact folder: needed for --observation belief, refused with window. "
+            "Default: none."
+        ),
     ] = None,
     data: DataOption = None,
     out: Annotated[
@@ -113,16 +116,19 @@ def train_rl_command(
         rl.record_classifier(out, artifact, classifier, belief)
     if model.num_timesteps != timesteps:  # SB3 learns in whole rollouts (PPO) or env steps
         _say(f"trained {model.num_timesteps} steps: {timesteps} rounded up to whole rollouts")
-    _say(
-        f"saved {out / 'model.zip'}; TensorBoard logs in {out / 'tensorboard'}; checkpoints in {out / 'checkpoints'}"
-    )
+    written = [f"saved {out / 'model.zip'}"]  # and what else the run wrote (no checkpoints at 0)
+    for folder, what in (("tensorboard", "TensorBoard logs"), ("checkpoints", "checkpoints")):
+        if (out / folder).is_dir():
+            written.append(f"{what} in {out / folder}")
+    _say("; ".join(written))
 
 
 def evaluate_command(
     classifier: Annotated[Path, classifier_option("Classifier artifact folder.")],
     data: DataOption = None,
     rl_model: Annotated[
-        Path | None, typer.Option("--rl", help="Folder written by train-rl (optional).")
+        Path | None,
+        typer.Option("--rl", help="Folder written by train-rl. Default: none (no RL agent)."),
     ] = None,
     sim_episodes: SimEpisodesOption = 0,
     out: Annotated[Path, out_option("Output folder: results.json, report.md, PNGs.")] = Path(
@@ -131,12 +137,13 @@ def evaluate_command(
 ) -> None:
     """Fit the policies on validation and evaluate them all on the test split (and fresh simulations)."""
     from agents import rl
-    from agents.common.run_folder import refuse_inside_run, start_run
+    from agents.common.run_folder import check_out, refuse_inside_run, start_run
     from agents.demo import fresh_simulated_set
     from agents.experiment import evaluate, scorer_factory
     from collar_gym.sources import describe_source, resolve_dataset
 
     refuse_inside_run(out)
+    check_out(out, "agents evaluate")  # before the data loads (minutes on first use)
     artifact = _load_classifier(classifier)
     scorer_factory(artifact)  # the channels it needs, checked before anything is replaced
     if rl_model is not None:
@@ -169,7 +176,9 @@ def demo_command(
         ),
     ] = 40_000,
     sim_episodes: SimEpisodesOption = 200,  # agents.demo.SIM_EPISODES (a test keeps them equal)
-    epochs: EpochsOption = None,
+    epochs: Annotated[
+        int | None, epochs_option("each candidate classifier's own (60 and 80)")
+    ] = None,
     seed: Annotated[int, seed_option("Seed of the classifier and of both PPO agents.")] = 0,
     pin_level: Annotated[
         bool,
@@ -179,10 +188,11 @@ def demo_command(
     ] = True,
 ) -> None:
     """The whole task: data, a classifier, every policy, an RL agent, evaluation and report."""
-    from agents.common.run_folder import refuse_inside_run
+    from agents.common.run_folder import check_out, refuse_inside_run
     from agents.demo import PIN_LEVEL_PROFILE, run_demo
 
     refuse_inside_run(out)
+    check_out(out, "demo")  # before the data loads (minutes on first use)
     run_demo(
         out, data, rl_timesteps, sim_episodes, epochs, seed, progress=_say,
         pin_level=PIN_LEVEL_PROFILE if pin_level else None,
@@ -225,9 +235,10 @@ def benchmark_command(
 ) -> None:
     """The fixed early-decision protocol: every policy on the test split and a fresh simulated set."""
     from agents.benchmark import run_benchmark
-    from agents.common.run_folder import refuse_inside_run
+    from agents.common.run_folder import check_out, refuse_inside_run
 
     refuse_inside_run(out)
+    check_out(out, "benchmark")  # before the data loads (minutes on first use)
     overrides: dict = {"rl": False, "new_user": False} if no_rl else {}
     if fresh_episodes is not None:
         overrides["fresh_episodes"] = fresh_episodes

@@ -35,11 +35,23 @@ def print_error(message: str, prefix: str = "error: ") -> None:
     )
 
 
+#: The errors a bad input raises: each is said in one line, never as a traceback. A file
+#: given where a folder is expected (or the reverse) and a folder one may not write are bad
+#: paths, as a missing one is.
+BAD_INPUT = (
+    DataError, ValueError, FileNotFoundError, FileExistsError, NotADirectoryError,
+    IsADirectoryError, PermissionError,
+)  # fmt: skip
+
+
 def run(typer_app: typer.Typer | Callable[[], object]) -> None:
-    """Run a typer app, turning bad-input errors into one clear line and exit code 2."""
+    """Run a typer app, turning bad-input errors into one clear line and exit code 2.
+
+    :param typer_app: the app (or any callable) to run.
+    """
     try:
         typer_app()
-    except (DataError, ValueError, FileNotFoundError, FileExistsError) as error:
+    except BAD_INPUT as error:
         if os.environ.get(DEBUG_ENV) == "1":
             raise
         print_error(str(error))

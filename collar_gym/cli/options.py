@@ -7,6 +7,7 @@ the help text differs, calls the factory with its own text
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -35,6 +36,24 @@ def chosen_folder(path: Path | None, data: Path | None) -> Path | None:
     return path if path is not None else data
 
 
+def check_folder_can_be_made(out: Path, option: str = "--out") -> None:
+    """Refuse, touching nothing, an output that cannot be made or written: a file or a folder
+    one may not write stands above it, or it is such a folder itself.
+
+    A command calls it before its long work, which would otherwise end in an error.
+
+    :param out: the output folder, or file (neither need exist).
+    :param option: how the command names the folder, for the message.
+    :raises FileExistsError: naming ``option``, ``out`` and what stands in the way.
+    """
+    above = next((p for p in out.absolute().parents if p.exists()), None)
+    if above is not None and (not above.is_dir() or not os.access(above, os.W_OK | os.X_OK)):
+        what = "a file" if not above.is_dir() else "not writable"
+        raise FileExistsError(f"{option} {out}: {above} is {what}, so the folder cannot be made")
+    if out.is_dir() and not os.access(out, os.W_OK | os.X_OK):
+        raise FileExistsError(f"{option} {out} is not writable: expected a folder to write into")
+
+
 #: ``--data``: the dataset a command works on (None: :func:`collar_gym.sources.resolve_dataset`).
 DataOption = Annotated[
     Path | None,
@@ -45,15 +64,18 @@ DataOption = Annotated[
     ),
 ]
 
-#: ``--epochs``: the classifier's most training epochs (None: the command's default).
-EpochsOption = Annotated[
-    int | None,
-    typer.Option(
+
+def epochs_option(default: str) -> Any:
+    """``--epochs``: the classifier's most training epochs; ``default`` says what leaving it
+    out gives (the option's value is then None)."""
+    return typer.Option(
         "--epochs",
         min=1,
-        help="The classifier's most training epochs (early stopping may stop sooner).",
-    ),
-]
+        help="The classifier's most training epochs (early stopping may stop sooner). "
+        f"Default: {default}.",
+        show_default=False,
+    )
+
 
 #: ``--sim-episodes``: a fresh simulated set evaluated beside the test split.
 SimEpisodesOption = Annotated[
@@ -72,8 +94,10 @@ def out_option(help: str) -> Any:
 
 
 def seed_option(help: str) -> Any:
-    """``--seed``; ``help`` says what the seed draws."""
-    return typer.Option("--seed", help=help)
+    """``--seed``, a non-negative integer (what numpy's, torch's and SB3's generators take:
+    a negative one is refused as it is given, not deep in one of them); ``help`` says what
+    the seed draws."""
+    return typer.Option("--seed", min=0, help=help)
 
 
 def classifier_option(help: str) -> Any:

@@ -16,6 +16,7 @@ from collar_gym.cli.console import console
 from collar_gym.cli.options import (
     DataOption,
     DatasetArgument,
+    check_folder_can_be_made,
     chosen_folder,
     out_option,
     seed_option,
@@ -121,5 +122,9 @@ def plot(
 
     if out.is_dir():
         raise FileExistsError(f"--out {out} is a folder: expected the PNG file to write")
+    check_folder_can_be_made(out)  # its folder, before the data loads
+    replaced = out.exists()
     written = plot_examples(resolve_dataset(chosen_folder(path, data)), out, per_class, seed)
-    console.print(f"wrote {written}", highlight=False)
+    console.print(
+        f"wrote {written}" + (" (replacing the file there)" if replaced else ""), highlight=False
+    )

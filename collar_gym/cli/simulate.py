@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 
 from collar_gym.cli.console import console
-from collar_gym.cli.options import out_option, seed_option
+from collar_gym.cli.options import check_folder_can_be_made, out_option, seed_option
 
 
 def simulate(
@@ -37,7 +37,11 @@ def simulate(
 
     params = SimParams() if alignment is None else SimParams(alignment_duration=alignment)
     out = out.expanduser()
-    check_writable_folder(out, overwrite, "--overwrite")  # before minutes of simulation
+    # before minutes of simulation
+    replacing = check_writable_folder(out, overwrite, "--overwrite")
+    check_folder_can_be_made(out)
+    if replacing:
+        console.print(f"{out}: replacing the dataset there (--overwrite)", highlight=False)
     start = time.perf_counter()
     dataset = simulate_dataset(episodes, seed, workers=workers, progress=True, params=params)
     write_dataset(dataset, out, overwrite=overwrite)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from agents.common import Belief
+from agents.common.stream import StreamSpec, StreamState
 from agents.evaluation import run_policy, summarise
 from agents.policies.baselines import AlwaysMountedPolicy, FullLengthPolicy
 from agents.policies.cost_aware import CostAwarePolicy, WaitingCost
@@ -219,3 +220,22 @@ def test_a_state_not_passed_back_is_named(env):
         obs, *_ = env.step(0)
     with pytest.raises(ValueError, match="pass back the state predict returned"):
         policy.predict(obs)
+
+
+def test_a_stream_state_keeps_its_samples_without_copying_them_each_step():
+    spec = StreamSpec(np.full(2, 1.0), np.full(2, 2.0), 0.01, ("a", "b"))
+    raw = np.arange(2000, dtype=np.float32).reshape(1000, 2)
+    state, blocks = StreamState(), []
+    assert state.stream().shape == (0, 0)
+    for n in range(7, 1001, 7):  # 7 new samples a step, in a 10-sample window
+        window = (raw[max(0, n - 10) : n] - 1.0) / 2.0
+        blocks.append(state.update(spec, window, (n - 1) * spec.period))
+        stream = state.stream()
+        np.testing.assert_array_equal(stream, raw[:n])
+        assert not stream.flags.writeable
+    np.testing.assert_array_equal(np.concatenate(blocks), raw[:994])
+    before = state.stream()
+    state.update(spec, (raw[990:1000] - 1.0) / 2.0, 999 * spec.period)
+    # a view of one buffer, not a new copy of the whole stream, and the earlier view unchanged
+    assert np.shares_memory(before, state.stream())
+    np.testing.assert_array_equal(before, raw[:994])

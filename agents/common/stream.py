@@ -54,16 +54,17 @@ class StreamSpec:
 class StreamState:
     """One environment's stream so far, and whatever an agent keeps beside it.
 
-    :param rows: raw samples seen so far, one (n, C) block per step.
     :param n_seen: number of samples seen so far.
     :param digest: a running hash of the stream, the key of cached beliefs.
     :param memory: the owning agent's per-episode memory (scorer state, counters...).
     """
 
-    rows: list[np.ndarray] = field(default_factory=list)
     n_seen: int = 0
     digest: bytes = b""
     memory: dict = field(default_factory=dict)
+    # the raw samples, rows [0, n_seen) in use; grown by doubling, so a step's rows cost
+    # O(1) amortised and stream() is a view, where concatenating copied the whole stream
+    _buffer: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.float32), repr=False)
 
     def update(self, spec: StreamSpec, signals: np.ndarray, elapsed: float) -> np.ndarray:
         """Append the rows of a window that are new since the last call; return them.
@@ -95,15 +96,21 @@ class StreamState:
         block = np.asarray(signals[len(signals) - new :], dtype=np.float64) * spec.std + spec.mean
         block = block.astype(np.float32)
         if new:
-            self.rows.append(block)
+            if n_now > len(self._buffer):
+                grown = np.empty(
+                    (max(n_now, 2 * len(self._buffer), 256), block.shape[1]), np.float32
+                )
+                if self.n_seen:
+                    grown[: self.n_seen] = self._buffer[: self.n_seen]
+                self._buffer = grown
+            self._buffer[self.n_seen : n_now] = block
             self.n_seen = n_now
             self.digest = hashlib.blake2b(self.digest + block.tobytes(), digest_size=16).digest()
         return block
 
     def stream(self) -> np.ndarray:
-        """The raw stream so far, shape (n_seen, C)."""
-        if not self.rows:
-            return np.zeros((0, 0), dtype=np.float32)
-        if len(self.rows) > 1:
-            self.rows = [np.concatenate(self.rows)]
-        return self.rows[0]
+        """The raw stream so far, shape (n_seen, C) ((0, 0) before any sample): a read-only
+        view, which later updates leave as it is."""
+        view = self._buffer[: self.n_seen]
+        view.flags.writeable = False
+        return view

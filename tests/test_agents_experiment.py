@@ -452,6 +452,8 @@ def test_evaluate_says_when_the_agent_learned_on_test_episodes(trained, tmp_path
     assert trained_ids(rl_dir / "model.zip") == validation.ids  # rl.train records them
     leaky = tmp_path / "rl"
     shutil.copytree(rl_dir, leaky)
+    # its own classifier's record (another test of the module leaves another's in rl_dir)
+    rl.record_classifier(leaky, artifact, "classifier", Belief(scorer_factory(artifact)))
     test_ids = dataset.split("test").ids
     (leaky / EPISODES_FILE).write_text(json.dumps({"dataset": None, "ids": test_ids[:2]}))
     lines: list[str] = []

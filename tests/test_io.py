@@ -137,6 +137,12 @@ def test_missing_folder(tmp_path):
     assert error.path == tmp_path / "nope" and "no such folder" in str(error)
 
 
+def test_a_file_given_as_the_folder_is_named_a_file(tmp_path):
+    (tmp_path / "meta.csv").write_text("id,outcome\n")
+    error = load_error(tmp_path / "meta.csv")
+    assert error.path == tmp_path / "meta.csv" and "a file, not a folder" in str(error)
+
+
 def test_no_meta_csv(tmp_path):
     good_folder(tmp_path)
     (tmp_path / "meta.csv").unlink()

@@ -103,7 +103,8 @@ def read_meta(root: Path) -> list[MetaRow]:
     :raises DataError: when the folder or meta.csv is missing or unusable as a whole.
     """
     if not root.is_dir():
-        raise DataError("no such folder: expected a dataset folder with meta.csv and data/", root)
+        what = "a file, not a folder" if root.exists() else "no such folder"
+        raise DataError(f"{what}: expected a dataset folder with meta.csv and data/", root)
     path = root / META_FILE
     if not path.is_file():
         raise DataError(

@@ -7,7 +7,8 @@ the environment, so they hold exactly the probabilities the policies will see.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,16 +56,25 @@ class _Recorder(VerdictPolicy):
         return WAIT
 
 
-def record_traces(env, belief: Belief, episodes: Sequence[str] | None = None) -> list[BeliefTrace]:
+def record_traces(
+    env,
+    belief: Belief,
+    episodes: Sequence[str] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[BeliefTrace]:
     """Play episodes to their end and record the belief at each step.
 
     :param env: a ``CollarScrew-v0`` environment (replay source).
     :param belief: the classifier's belief (its cache fills as a side effect).
     :param episodes: episode ids to play (default: every episode of the environment's split).
+    :param progress: receives a line at each sixth of the episodes (None: silent); scoring
+        every step of a recording takes seconds an episode.
     """
     recorder = _Recorder(belief, env)
     traces = []
-    for episode_id in episode_ids(env) if episodes is None else episodes:
+    ids = episode_ids(env) if episodes is None else list(episodes)
+    every, started = max(1, -(-len(ids) // 6)), time.perf_counter()
+    for done_count, episode_id in enumerate(ids, start=1):
         obs, _ = env.reset(options={"episode": episode_id})
         state, done = None, False
         while not done:
@@ -84,4 +94,9 @@ def record_traces(env, belief: Belief, episodes: Sequence[str] | None = None) ->
                 ready=np.asarray(ready),
             )
         )
+        if progress is not None and (done_count % every == 0 or done_count == len(ids)):
+            progress(
+                f"  beliefs recorded on {done_count}/{len(ids)} episodes "
+                f"({time.perf_counter() - started:.0f} s)"
+            )
     return traces

@@ -127,7 +127,7 @@ def calibrated_belief(
     """
     belief = Belief(scorer_factory)
     progress(f"validation: recording the classifier's beliefs on {len(validation)} episodes")
-    traces = record_traces(env, belief, validation.ids)
+    traces = record_traces(env, belief, validation.ids, progress)
     calibration = calibrate(traces)
     belief.temperature, belief.bias = calibration["temperature"], np.asarray(calibration["bias"])
     progress(

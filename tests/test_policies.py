@@ -239,3 +239,12 @@ def test_a_stream_state_keeps_its_samples_without_copying_them_each_step():
     # a view of one buffer, not a new copy of the whole stream, and the earlier view unchanged
     assert np.shares_memory(before, state.stream())
     np.testing.assert_array_equal(before, raw[:994])
+
+
+def test_recording_traces_shows_its_progress(env):
+    lines: list[str] = []
+    traces = record_traces(env, Belief(LevelScorer), progress=lines.append)
+    n = len(traces)
+    counts = [int(line.split()[3].split("/")[0]) for line in lines]
+    assert 2 <= len(lines) <= 6 and counts == sorted(set(counts)) and counts[-1] == n, lines
+    assert lines[-1].startswith(f"  beliefs recorded on {n}/{n} episodes (")

@@ -161,30 +161,31 @@ def test_waiting_cost_counts_damage_after_onset():
     assert w.table[0, group, 0] == pytest.approx((0.005 + 0.105 + 0.105 + 0.0) / 4)
 
 
-def test_predict_handles_a_batch_like_single_observations(env):
-    policy = ThresholdPolicy(Belief(LevelScorer), threshold=0.9, k=2, env=env)
-    obs_a, _ = env.reset(options={"episode": 0})
-    env_b = level_env()
-    obs_b, _ = env_b.reset(options={"episode": 8})
+def test_predict_handles_a_batch_like_single_observations():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    venv = DummyVecEnv([level_env, level_env])
+    venv.set_options([{"episode": 0}, {"episode": 8}])
+    batch = venv.reset()
+    policy = ThresholdPolicy(Belief(LevelScorer), threshold=0.9, k=2, env=venv)
+    # each environment's own policy, bound to it, on its single observations
+    singles = [ThresholdPolicy(Belief(LevelScorer), threshold=0.9, k=2, env=e) for e in venv.envs]
     batch_state, single = None, [None, None]
     for step in range(12):
-        batch = {key: np.stack([obs_a[key], obs_b[key]]) for key in obs_a}
         actions, batch_state = policy.predict(
             batch, batch_state, episode_start=np.array([step == 0] * 2)
         )
-        for i, obs in enumerate((obs_a, obs_b)):
-            action, single[i] = policy.predict(obs, single[i])
+        for i in range(2):
+            obs = {key: value[i] for key, value in batch.items()}
+            action, single[i] = singles[i].predict(obs, single[i])
             assert action == actions[i]
         assert isinstance(actions, np.ndarray) and actions.shape == (2,)
         if actions.any():
             break
-        obs_a, *_ = env.step(0)
-        obs_b, *_ = env_b.step(0)
-    assert list(actions) == [
-        1,
-        3,
-    ]  # episode 0 mounted, episode 8 jammed, both at the 2nd confident step
-    env_b.close()
+        batch, *_ = venv.step(np.zeros(2, dtype=np.int64))
+    # episode 0 mounted, episode 8 jammed, both at the 2nd confident step
+    assert list(actions) == [1, 3]
+    venv.close()
 
 
 def test_a_policy_binds_a_subprocess_vector_env_as_an_in_process_one():
@@ -210,6 +211,15 @@ def test_a_policy_binds_a_subprocess_vector_env_as_an_in_process_one():
             venv.close()
     for name, (in_process, subprocess) in results.items():
         assert in_process == subprocess, name
+
+
+def test_a_batch_for_a_policy_bound_to_one_env_is_refused(env):
+    policy = OraclePolicy(env=env)
+    obs, _ = env.reset(options={"episode": 0})
+    batch = {k: np.stack([v, v]) for k, v in obs.items()}
+    with pytest.raises(ValueError, match=r"environment 1 of a batch, but .* is one environment"):
+        policy.predict(batch)
+    assert policy.predict(obs)[0] in range(4)  # its own environment's observation
 
 
 def test_a_state_not_passed_back_is_named(env):

@@ -23,6 +23,8 @@ def base_env(env, index: int = 0):
 
     :raises TypeError: for a VecEnv whose environments live in other processes
         (read them with :func:`env_attribute`).
+    :raises ValueError: for an ``index`` past 0 of a single environment (a policy bound to
+        one environment and given a batch would read every episode from it).
     """
     if hasattr(env, "envs"):
         env = env.envs[index]
@@ -30,6 +32,11 @@ def base_env(env, index: int = 0):
         raise TypeError(
             f"{type(env).__name__} keeps its environments in other processes; "
             "read their attributes with env_attribute"
+        )
+    elif index != 0:
+        raise ValueError(
+            f"environment {index} of a batch, but {env} is one environment: bind the policy "
+            "(policy.bind(env)) to the vector env the observations come from"
         )
     return env.unwrapped
 

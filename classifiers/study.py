@@ -244,6 +244,15 @@ def run_study(
     ]
     results = {"runs": runs}
     (out / "results.json").write_text(json.dumps(results, indent=1), encoding="utf-8")
+    current = {run_key(run) for run in runs}
+    earlier = sorted(
+        p.name for p in (out / "models").iterdir() if p.is_dir() and p.name not in current
+    )
+    if earlier:  # kept: they are a run's models, but this report no longer shows them
+        say(
+            f"note: {out / 'models'} also holds {', '.join(earlier)}, from an earlier run of "
+            "another grid: left as they are, not in this report"
+        )
     wall = time.perf_counter() - started
     header = {
         **(meta or {}),
@@ -252,6 +261,7 @@ def run_study(
         **{k: v for k, v in asdict(config).items()},
         "storage": shown_url(storage or f"sqlite:///{(out / 'optuna.db').resolve()}"),
         "wall time": f"{wall:.0f} s (this run; trials already in the storage are not re-run)",
+        **({"models of earlier runs, not in this report": ", ".join(earlier)} if earlier else {}),
     }
     written = write_report(runs, out, header)
     say(f"wrote {written}, {out / 'results.json'} and figures in {wall:.0f}s")

@@ -73,6 +73,18 @@ def test_two_runs_get_paired_tests(tmp_path):
     tests = report.split("Paired t-tests")[1]
     assert "mlp-original-ft" in tests and "cnn-original-ft" in tests and "p (corrected)" in tests
     assert not (tmp_path / "optuna.db").exists()
+    # again with one run of the two: the other's models stay, and that is said
+    lines: list[str] = []
+    run_study(
+        learnable_dataset((36, 14, 10)),
+        replace(config, models=("mlp",)),
+        tmp_path,
+        storage=f"journal:{tmp_path / 'j.log'}",
+        progress=lines.append,
+    )
+    assert (tmp_path / "models" / "cnn-original-ft" / "artifact.json").exists()
+    assert any("also holds cnn-original-ft, from an earlier run" in line for line in lines)
+    assert "models of earlier runs, not in this report" in (tmp_path / "report.md").read_text()
 
 
 def test_a_study_of_other_data_is_refused_before_its_trials_are_counted(tmp_path):

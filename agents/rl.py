@@ -303,6 +303,14 @@ class RLPolicy(VerdictPolicy):
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         if self.config.observation == "window":
+            trained = tuple(self.model.observation_space["signals"].shape)
+            shown = tuple(np.shape(observation["signals"])[-2:])
+            if shown != trained:
+                raise ValueError(
+                    f"the agent learned on windows of {trained[0]} samples of {trained[1]} "
+                    f"channels (its rl.json: window {self.config.window}); the environment "
+                    f"shows {shown[0]} of {shown[1]}: build it with the agent's window and channels"
+                )
             actions, _ = self.model.predict(observation, deterministic=deterministic)
             return (int(actions) if np.ndim(actions) == 0 else actions), state
         return super().predict(observation, state, episode_start, deterministic)

@@ -144,6 +144,9 @@ def test_dqn_on_the_raw_window(tmp_path):
         obs, _, terminated, _, _ = env.step(action)
         if terminated:
             obs, _ = env.reset()
+    shorter = {**obs, "signals": obs["signals"][1:]}
+    with pytest.raises(ValueError, match=rf"windows of {WINDOW} samples .*shows {WINDOW - 1} of"):
+        policy.predict(shorter)
 
 
 def test_bad_configuration_is_refused():

@@ -108,7 +108,11 @@ def evaluate(
         model, config = rl.load(rl_dir, env_id="CollarScrew-v0")
         belief = None
         if config.observation == "belief":
-            rl.check_classifier(rl_dir, artifact)
+            if not rl.check_classifier(rl_dir, artifact):
+                progress(
+                    f"note: {rl_dir} records no classifier ({rl.CLASSIFIER_FILE}): the agent's "
+                    "belief is this classifier's, unchecked"
+                )
             belief = _agent_belief(rl_dir, fitted.belief, progress)
         seen = set(trained_ids(rl_dir) or ()) & set(dataset.split("test").ids)
         if seen:

@@ -253,17 +253,18 @@ def recorded_belief(folder: str | Path, factory: Callable[[], Scorer]) -> Belief
         raise ValueError(f"{path}: not a record of a calibration ({error!r})") from None
 
 
-def check_classifier(folder: str | Path, artifact: Artifact) -> None:
+def check_classifier(folder: str | Path, artifact: Artifact) -> bool:
     """Refuse to play a belief agent on another classifier's belief than it learned on.
 
     :param folder: the agent's run folder (or a model file in it).
     :param artifact: the classifier the agent would be played with.
-    :raises ValueError: when ``folder`` records another classifier (runs saved before the
-        record pass unchecked).
+    :return: whether the folder records its classifier (False: a run saved before the
+        record, which passes unchecked).
+    :raises ValueError: when ``folder`` records another classifier.
     """
     path = run_folder(folder) / CLASSIFIER_FILE
     if not path.is_file():
-        return
+        return False
     try:
         record = json.loads(path.read_text())
         fingerprint = record["fingerprint"]
@@ -275,6 +276,7 @@ def check_classifier(folder: str | Path, artifact: Artifact) -> None:
             f"({record.get('path') or 'not saved'}); play it with that one, or train an agent "
             "on this classifier (agents train-rl)"
         )
+    return True
 
 
 class RLPolicy(VerdictPolicy):

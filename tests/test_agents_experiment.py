@@ -214,7 +214,7 @@ def test_a_belief_refuses_an_environment_of_another_channel_order(trained):
 def test_a_belief_agent_is_played_only_on_the_classifier_it_learned_on(trained, tmp_path):
     dataset, artifact, rl_dir, *_ = trained
     rl.record_classifier(rl_dir, artifact, "classifier", Belief(scorer_factory(artifact)))
-    rl.check_classifier(rl_dir / "model.zip", artifact)  # its own: accepted
+    assert rl.check_classifier(rl_dir / "model.zip", artifact)  # its own: accepted
     other, _ = _another_artifact(dataset)
     assert other.fingerprint() != artifact.fingerprint()
     with pytest.raises(ValueError, match="learned on the belief of another classifier"):
@@ -458,11 +458,19 @@ def test_evaluate_says_when_the_agent_learned_on_test_episodes(trained, tmp_path
     (leaky / EPISODES_FILE).write_text(json.dumps({"dataset": None, "ids": test_ids[:2]}))
     lines: list[str] = []
     evaluate(artifact, dataset, tmp_path / "eval", leaky, progress=lines.append)
-    said = [line for line in lines if "learned on" in line]
+    said = [line for line in lines if "learned on" in line or "records no classifier" in line]
     assert said == [
         f"note: the RL agent learned on 2 of the test split's episodes "
         f"({', '.join(sorted(test_ids[:2]))}): its test figures are not held out"
     ]
+    # a run saved before the classifier's record: played, and said to be unchecked
+    (leaky / rl.CLASSIFIER_FILE).unlink()
+    lines.clear()
+    evaluate(artifact, dataset, tmp_path / "eval2", leaky, progress=lines.append)
+    assert (
+        f"note: {leaky} records no classifier (classifier.json): the agent's belief is this classifier's, unchecked"
+        in lines
+    )
     (leaky / EPISODES_FILE).write_text('{"ids": "x"}')
     with pytest.raises(ValueError, match=r"episodes\.json: not a record of episodes"):
         trained_ids(leaky)

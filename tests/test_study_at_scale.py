@@ -39,12 +39,10 @@ from classifiers.search import (
 from classifiers.storage import open_storage
 from classifiers.workers import WorkerJob, fail_dead_trials, fail_orphaned_trials
 from tests.support.learnable import learnable_dataset
+from tests.test_workers import NAME, PRE
 
 torch.set_num_threads(1)
 optuna.logging.set_verbosity(optuna.logging.WARNING)
-
-PRE = {"segments": 8, "clean": False}
-NAME = "mlp-original-ft-mounted_precision"
 
 
 @pytest.fixture(scope="module")

@@ -70,6 +70,30 @@ def hold_after(x: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
     return torch.where(steps >= lengths[:, None, None], last, x)
 
 
+def keep_every_class(
+    fit_idx: np.ndarray, val_idx: np.ndarray, y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """A split with every class of ``y[val_idx]`` also in the fitted part.
+
+    A stratified split can leave a small class wholly in validation when the fitted part is
+    small (a large ``val_fraction``); for each such class, its first validation series swaps
+    places with the last fitted series of the class most frequent in the fitted part. Both
+    parts keep their sizes; a split that already has every class is returned unchanged.
+
+    :param fit_idx: indices of the fitted part (at least one per class of the rest).
+    :param val_idx: indices of the validation part.
+    :param y: class indices of all series.
+    :return: ``(fit_idx, val_idx)``, new arrays where a swap was needed.
+    """
+    fit_idx, val_idx = fit_idx.copy(), val_idx.copy()
+    for c in np.setdiff1d(y[val_idx], y[fit_idx]):
+        classes, counts = np.unique(y[fit_idx], return_counts=True)
+        donor = np.flatnonzero(y[fit_idx] == classes[counts.argmax()])[-1]
+        taken = np.flatnonzero(y[val_idx] == c)[0]
+        fit_idx[donor], val_idx[taken] = val_idx[taken], fit_idx[donor]
+    return fit_idx, val_idx
+
+
 # eq and repr stay scikit-learn's (identity, and the parameters that differ from the defaults)
 @dataclass(eq=False, repr=False)
 class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
@@ -170,21 +194,24 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         # a class with a single sample stays in the fitted part: held out, it would never be learnt
         alone = np.bincount(y, minlength=len(self.classes_)) < 2
         kept, rest = idx[alone[y]], idx[~alone[y]]
-        if n_val >= len(rest):
+        # stratified, and every class of the rest keeps a series in the fitted part (a class
+        # seen only in validation would never be learnt, its count weight would be missing)
+        n_left = len(np.unique(y[rest]))
+        if n_val > len(rest) - n_left:
             raise ValueError(
-                f"{len(y)} series are too few to hold out a validation part of {n_val}"
+                f"{len(y)} series are too few to hold out a validation part of {n_val} and keep "
+                f"a series of each of the {len(self.classes_)} classes to fit on"
                 + (
                     f" ({len(kept)} of a class seen once stay in the fitted part)"
                     if len(kept)
                     else ""
                 )
+                + "; lower val_fraction (0 holds nothing out)"
             )
-        # stratified where every class left can give a sample to each side, else a plain random split
-        n_left = len(np.unique(y[rest]))
-        stratify = y[rest] if len(rest) - n_val >= n_left else None
         fit_idx, val_idx = train_test_split(
-            rest, test_size=n_val, stratify=stratify, random_state=self.seed, shuffle=True
+            rest, test_size=n_val, stratify=y[rest], random_state=self.seed, shuffle=True
         )
+        fit_idx, val_idx = keep_every_class(fit_idx, val_idx, y)
         return np.concatenate([fit_idx, kept]), val_idx
 
     # -- training -----------------------------------------------------------------------
@@ -341,9 +368,22 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         x = torch.as_tensor(X, device=device)
         lt = None
         if lengths is not None:
-            lengths = np.asarray(lengths, dtype=np.int64)
-            if lengths.shape != (len(X),) or lengths.min() < 1 or lengths.max() > self.length_:
-                raise ValueError(f"lengths must be (N,) integers in [1, {self.length_}]")
+            given = np.asarray(lengths)
+            # a fractional length is refused, not truncated to a shorter prefix
+            whole = given.dtype.kind in "iu" or (
+                given.dtype.kind == "f" and np.array_equal(given, np.floor(given))
+            )
+            lengths = given.astype(np.int64) if whole else given
+            if (
+                not whole
+                or lengths.shape != (len(X),)
+                or lengths.min() < 1
+                or lengths.max() > self.length_
+            ):
+                raise ValueError(
+                    f"lengths must be ({len(X)},) whole numbers in [1, {self.length_}], got "
+                    f"shape {given.shape} of {given.dtype}"
+                )
             lt = torch.as_tensor(lengths, device=device)
             x = hold_after(x, lt)
         self.model_.eval()

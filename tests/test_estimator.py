@@ -194,6 +194,12 @@ def test_prefixes_are_held_and_scored() -> None:
     assert np.allclose(p[2], est.predict_proba(X[2:3])[0], atol=1e-6)
     with pytest.raises(ValueError, match="lengths"):
         est.predict_proba(X[:2], lengths=np.array([0, 40]))
+    with pytest.raises(ValueError, match=r"lengths must be \(2,\) whole numbers"):
+        est.predict_proba(X[:2], lengths=np.array([1.5, 16.7]))  # not cut to 1 and 16
+    assert np.array_equal(
+        est.predict_proba(X[:2], lengths=np.array([16.0, 32.0])),
+        est.predict_proba(X[:2], lengths=np.array([16, 32])),
+    )
 
 
 def test_cross_validation_and_devices() -> None:
@@ -246,6 +252,25 @@ def test_a_class_seen_once_is_trained_on_and_weighted() -> None:
         assert est.fit(X, y).predict_proba(X).shape == (30, 3)
     with pytest.raises(ValueError, match=r"too few to hold out .*a class seen once"):
         TimeSeriesClassifier(val_fraction=0.5).fit(X[[0, 4, 5, -1]], np.array([0, 1, 1, 2]))
+
+
+def test_every_class_keeps_a_series_to_fit_on() -> None:
+    # a large validation share: stratification alone leaves the two jams wholly in validation
+    y = np.array([0] * 10 + [1] * 10 + [2] * 2)
+    for seed in range(20):
+        est = TimeSeriesClassifier(val_fraction=0.85, seed=seed)
+        est.classes_ = np.unique(y)
+        fit_idx, val_idx = est._split(y)
+        assert set(y[fit_idx]) == {0, 1, 2} and len(val_idx) == 19
+        assert sorted([*fit_idx, *val_idx]) == list(range(len(y)))
+    # too few to hold out the validation part and keep every class: refused, whatever the
+    # treatment (a class seen only in validation was never learnt, its count weight missing)
+    X, y = separable(n=6)
+    y = np.array([0, 0, 1, 1, 2, 2])
+    for treatment in ("original", "cw", "balanced"):
+        est = TimeSeriesClassifier("mlp", epochs=1, val_fraction=0.6, treatment=treatment)
+        with pytest.raises(ValueError, match=r"too few to hold out .* each of the 3 classes"):
+            est.fit(X, y)
 
 
 def test_smote_error_names_the_label_not_its_index() -> None:

@@ -179,6 +179,8 @@ def pin_level_section(results: dict) -> str:
             verdict = (
                 "entirely below 0: deciding early pays here"
                 if d[2] < 0
+                else "entirely above 0: deciding early costs more here"
+                if d[1] > 0
                 else f"which includes 0: on {block['n_episodes']} pins this does not show a difference "
                 f"(the benchmark's fresh set has {FRESH_EPISODES})"
             )

@@ -6,6 +6,8 @@ import math
 from pathlib import Path
 
 from agents.benchmark import EARLY, REPLICATED
+from classifiers.metrics import undefined_metrics
+from classifiers.report_tables import UNDEFINED_MARK
 from collar_gym.costs import DEFAULT_LINE_COSTS
 
 #: The best early policy's targets: its cost at most this share of its full_length's, ...
@@ -14,6 +16,8 @@ COST_RATIO = 0.7
 JAMMED_RECALL = 0.95
 #: ... and its median jam decision at most these seconds after the onset.
 JAM_DELAY_S = 2.0
+#: The RL agents' abort rate at most this far from the set's failure rate (no collapse).
+ABORT_RATE_GAP = 0.1
 
 
 def _base(name: str) -> str:
@@ -51,12 +55,16 @@ def best_early(block: dict) -> dict | None:
     s, ref = early[best], sim[early[best]["paired_to"]]
     delay = s["jam_onset_delay"]["median"]
     checks = {
-        "cost_at_most_0.7x_full_length": not _below(COST_RATIO * ref["mean_cost"], s["mean_cost"]),
+        f"cost_at_most_{COST_RATIO:g}x_full_length": not _below(
+            COST_RATIO * ref["mean_cost"], s["mean_cost"]
+        ),
         "paired_ci_below_0": s["paired_cost_difference"][2] < 0,
-        "mounted_precision_at_least_full_length": s["mounted_precision"]
-        >= ref["mounted_precision"],
-        "jammed_recall_at_least_0.95": s["jammed_recall"] >= JAMMED_RECALL,
-        "median_jam_decision_within_2s_of_onset": delay is not None and delay <= JAM_DELAY_S,
+        # a policy that never says "mounted" has no precision to claim (its 0 is 0/0)
+        "mounted_precision_at_least_full_length": "mounted_precision" not in undefined(s)
+        and s["mounted_precision"] >= ref["mounted_precision"],
+        f"jammed_recall_at_least_{JAMMED_RECALL:g}": s["jammed_recall"] >= JAMMED_RECALL,
+        f"median_jam_decision_within_{JAM_DELAY_S:g}s_of_onset": delay is not None
+        and delay <= JAM_DELAY_S,
     }
     out = {
         "policy": best, "mean_cost": s["mean_cost"], "full_length": ref["mean_cost"],
@@ -131,7 +139,10 @@ def targets(results: dict) -> dict:
                     s["mean_cost"], sim["abort_at_contact"]["mean_cost"]
                 ),
                 "below_always_mounted": _below(s["mean_cost"], sim["always_mounted"]["mean_cost"]),
-                "abort_rate_within_0.1_of_failure_rate": abs(s["abort_rate"] - failure) <= 0.1,
+                f"abort_rate_within_{ABORT_RATE_GAP:g}_of_failure_rate": abs(
+                    s["abort_rate"] - failure
+                )
+                <= ABORT_RATE_GAP,
             }
             rows[n] = {"mean_cost": s["mean_cost"], "abort_rate": s["abort_rate"],
                        "failure_rate": failure, "checks": checks, "met": all(checks.values())}  # fmt: skip
@@ -170,6 +181,29 @@ def _f(x, digits: int = 3) -> str:
     return "–" if x is None else f"{x:.{digits}f}"
 
 
+def undefined(s: dict) -> list[str]:
+    """The metrics of a row that are a zero division settled as 0 (the mounted precision of a
+    policy that never says "mounted", the recall of a class the set lacks): the row's
+    ``undefined`` (:func:`agents.scoring.score`), or from its confusion matrix where a results
+    file predates it; empty for a row with neither."""
+    if "undefined" in s:
+        return list(s["undefined"])
+    return undefined_metrics(s["confusion"]) if "confusion" in s else []
+
+
+def _m(s: dict, key: str, digits: int = 3) -> str:
+    """A row's metric, marked :data:`~classifiers.report_tables.UNDEFINED_MARK` where it is
+    a zero division settled as 0."""
+    return f"{s[key]:.{digits}f}" + (f" {UNDEFINED_MARK}" if key in undefined(s) else "")
+
+
+#: Said under a table that holds a figure marked by :func:`_m`.
+UNDEFINED_NOTE = (
+    f'{UNDEFINED_MARK} undefined, a zero division counted as 0: no "mounted" verdict for the '
+    "mounted precision, no episode of the class for a recall."
+)
+
+
 def table(policies: dict) -> list[str]:
     head = ("| policy | mean cost [95 % CI] | paired diff to full_length [95 % CI] | mounted precision "
             "| jammed recall | recall mounted / not mounted / jammed | earliness | harmonic mean "
@@ -180,11 +214,13 @@ def table(policies: dict) -> list[str]:
         j = s["jam_onset_delay"]
         lines.append(
             f"| {name} | {s['mean_cost']:.3f} [{s['cost_ci95'][0]:.3f}, {s['cost_ci95'][1]:.3f}] "
-            f"| {d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}] | {s['mounted_precision']:.3f} | {s['jammed_recall']:.3f} "
-            f"| {s['recall_mounted']:.2f} / {s['recall_not_mounted']:.2f} / {s['recall_jammed']:.2f} "
+            f"| {d[0]:+.3f} [{d[1]:+.3f}, {d[2]:+.3f}] | {_m(s, 'mounted_precision')} | {_m(s, 'jammed_recall')} "
+            f"| {_m(s, 'recall_mounted', 2)} / {_m(s, 'recall_not_mounted', 2)} / {_m(s, 'recall_jammed', 2)} "
             f"| {s['earliness']:.3f} | {s['harmonic_mean']:.3f} | {s['abort_rate']:.3f} "
             f"| {_f(j['median'], 1)} / {_f(j['p90'], 1)} |"
         )
+    if any(undefined(s) for s in policies.values()):
+        lines += ["", UNDEFINED_NOTE]
     return lines
 
 
@@ -223,7 +259,8 @@ def tried(results: dict) -> list[str]:
         return []
     rows = {
         n: {"ratio": s["mean_cost"] / sim[s["paired_to"]]["mean_cost"],
-            "precision_gap": s["mounted_precision"] - sim[s["paired_to"]]["mounted_precision"],
+            "precision_gap": None if "mounted_precision" in undefined(s)
+            else s["mounted_precision"] - sim[s["paired_to"]]["mounted_precision"],
             "jammed_recall": s["jammed_recall"], "delay": s["jam_onset_delay"]["median"]}
         for n, s in early.items()
     }  # fmt: skip
@@ -235,19 +272,22 @@ def tried(results: dict) -> list[str]:
         "|---|---|---|---|---|",
     ]  # fmt: skip
     for n, r in sorted(rows.items(), key=lambda kv: kv[1]["ratio"]):
-        lines.append(f"| {n} | {r['ratio']:.2f} | {r['precision_gap']:+.3f} | "
+        gap = "undefined" if r["precision_gap"] is None else f"{r['precision_gap']:+.3f}"
+        lines.append(f"| {n} | {r['ratio']:.2f} | {gap} | "
                      f"{r['jammed_recall']:.2f} | {_f(r['delay'], 1)} |")  # fmt: skip
     delays = {n: r["delay"] for n, r in rows.items() if r["delay"] is not None}
+    gaps = {n: r["precision_gap"] for n, r in rows.items() if r["precision_gap"] is not None}
     closest = {
         "cost ratio": min(rows, key=lambda n: rows[n]["ratio"]),
-        "mounted precision": max(rows, key=lambda n: rows[n]["precision_gap"]),
         "jammed recall": max(rows, key=lambda n: rows[n]["jammed_recall"]),
     }
+    if gaps:
+        closest["mounted precision"] = max(gaps, key=gaps.get)
     if delays:
         closest["jam delay"] = min(delays, key=delays.get)
     met = {
         "cost ratio": rows[closest["cost ratio"]]["ratio"] <= COST_RATIO,
-        "mounted precision": rows[closest["mounted precision"]]["precision_gap"] >= 0,
+        "mounted precision": bool(gaps) and max(gaps.values()) >= 0,
         "jammed recall": rows[closest["jammed recall"]]["jammed_recall"] >= JAMMED_RECALL,
         "jam delay": bool(delays) and min(delays.values()) <= JAM_DELAY_S,
     }

@@ -3,7 +3,10 @@
 :func:`score` charges each episode's decision under both formulations of
 :class:`~agents.stopping.Formulation` and summarises them with
 :func:`agents.evaluation.summarise` (mounted precision, jammed recall, every class's
-recall, earliness, harmonic mean, abort rate, jam delay after onset, detection times),
+recall, earliness, harmonic mean, abort rate, jam delay after onset, detection times;
+``undefined``: the metrics among them that are a zero division settled as 0, such as the
+mounted precision of a policy that never says "mounted",
+:func:`classifiers.metrics.undefined_metrics`),
 with ``mean_cost``, ``cost_ci95``, ``mean_attempts`` and ``manual_rework_rate`` per pin
 at the pin level (pin ``i`` starts with episode ``i``; its retries, uniform draws from the
 set, integrated out exactly by :meth:`~agents.stopping.Formulation.expected_pins`, so
@@ -21,6 +24,7 @@ import numpy as np
 from agents.evaluation import EpisodeResult, mean_ci, summarise
 from agents.stopping import Formulation, PinExpectation, decision_times
 from agents.trace_arrays import TraceArrays
+from classifiers.metrics import undefined_metrics
 from collar_gym.costs import JAMMED, MOUNTED, TaskCosts
 
 
@@ -83,6 +87,8 @@ def score(
     summary = summarise(
         results, TaskCosts(line.single_attempt_matrix(), line.time_cost, line.damage_cost)
     )
+    # a zero division settled as 0 (no "mounted" verdict: mounted precision) is no measured 0
+    summary["undefined"] = undefined_metrics(summary["confusion"])
     if formulation.name == "pin":
         every_steps, every_verdicts = steps[None], verdicts[None]
         if retries is not None:

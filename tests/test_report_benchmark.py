@@ -76,6 +76,12 @@ def test_the_table_marks_a_precision_that_is_undefined():
     )
 
 
+def _results(policies: dict) -> dict:
+    """A results file with ``policies`` on both sets, half of the fresh set failing."""
+    return {"sets": {name: {"policies": policies, "n_episodes": 4} for name in ("simulated", "test")},
+            "failure_rate": {"simulated": 0.5}, "peers_status": "included"}  # fmt: skip
+
+
 def test_a_policy_that_never_says_mounted_does_not_meet_the_precision_target():
     """Both never say "mounted": 0 >= 0 held, though neither has a precision at all."""
     policies = {
@@ -84,8 +90,7 @@ def test_a_policy_that_never_says_mounted_does_not_meet_the_precision_target():
         "always_mounted": row(3.5, [0, 0, 0, 0], LABELS),
         "abort_at_contact": row(11.0, [2, 2, 2, 2], LABELS),
     }
-    results = {"sets": {name: {"policies": policies, "n_episodes": 4} for name in ("simulated", "test")},
-               "failure_rate": {"simulated": 0.5}, "peers_status": "included"}  # fmt: skip
+    results = _results(policies)
     best = report_benchmark.targets(results)["best_early"]
     assert best["policy"] == "cost_aware[ft]"
     assert best["checks"]["mounted_precision_at_least_full_length"] is False
@@ -102,8 +107,7 @@ def test_the_targets_names_follow_their_thresholds(monkeypatch):
         "always_mounted": row(3.5, [0, 0, 0, 0], LABELS),
         "abort_at_contact": row(11.0, [2, 2, 2, 2], LABELS),
     }
-    results = {"sets": {name: {"policies": policies, "n_episodes": 4} for name in ("simulated", "test")},
-               "failure_rate": {"simulated": 0.5}, "peers_status": "included"}  # fmt: skip
+    results = _results(policies)
     default = report_benchmark.targets(results)
     assert set(default["best_early"]["checks"]) == {
         "cost_at_most_0.7x_full_length", "paired_ci_below_0",

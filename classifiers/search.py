@@ -365,7 +365,8 @@ def _noticed_interrupts() -> Iterator[Callable[[], None]]:
     one runs after every trial) is printed as "Exception ignored" and lost, and the search
     would go on. Here the SIGINT handler also records it, and the check this yields raises
     it again (call it at each trial); the lost one is not printed. Only in the main thread
-    with Python's own handler in place (an ignored SIGINT stays ignored).
+    with Python's own handler in place (an ignored SIGINT stays ignored). An error raised
+    after a Ctrl-C arrived, which it caused, comes out as the :class:`KeyboardInterrupt`.
 
     :return: the check, which raises :class:`KeyboardInterrupt` once one has arrived.
     """
@@ -393,6 +394,12 @@ def _noticed_interrupts() -> Iterator[Callable[[], None]]:
     sys.unraisablehook = unraisable
     try:
         yield check
+    except Exception as error:
+        # what a Ctrl-C cut short fails after it (Optuna failing the trial on a connection
+        # whose commit it interrupted: "database is locked"): the interrupt, said as one
+        if seen.is_set():
+            raise KeyboardInterrupt from error
+        raise
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)
         sys.unraisablehook = previous

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 import time
 
@@ -15,6 +17,7 @@ from classifiers.search import (
     NothingFits,
     SearchSettings,
     _check_settings,
+    _noticed_interrupts,
     best_trial,
     data_fingerprint,
     n_finished,
@@ -239,3 +242,17 @@ def test_the_data_fingerprint_sees_relabelled_and_cut_episodes():
     assert same == data_fingerprint(data)
     for changed in (relabelled, cut):
         assert data_fingerprint(Dataset([changed, *list(data)[1:]])) != same
+
+
+def test_an_error_that_a_ctrl_c_caused_comes_out_as_the_interrupt():
+    """Ctrl-C cut a storage commit short, and failing the trial then met "database is
+    locked": that error had replaced the interrupt, and the command printed its traceback."""
+    with pytest.raises(KeyboardInterrupt) as caught, _noticed_interrupts():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)  # the handler runs here
+        except KeyboardInterrupt:
+            raise RuntimeError("database is locked") from None
+    assert isinstance(caught.value.__cause__, RuntimeError)
+    with pytest.raises(RuntimeError, match="no Ctrl-C"), _noticed_interrupts():
+        raise RuntimeError("no Ctrl-C: an error of its own")

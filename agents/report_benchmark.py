@@ -427,7 +427,7 @@ def write(results: dict, path: str | Path) -> Path:
         *_domain(p),
         f"- aeon peers: {results['peers_status']}",
         f"- numerics: {_numerics(p['numerics'])}",
-        f"- timings (s): {results['timings_s']}", "",
+        "- timings (s): " + ", ".join(f"{k} {v:.1f}" for k, v in results["timings_s"].items()), "",
         "Pin-level costs (`CollarScrewLine-v0`: an abort is followed by a fresh attempt; manual rework after "
         f"{DEFAULT_LINE_COSTS.max_aborts} aborts) are the headline; single-attempt costs (`CollarScrew-v0`) follow. Rows `[ft]` use the F/T "
         "channels, `[ft+kin]` also z and rotz; each is compared with `full_length` of the same inputs.", "",

@@ -68,6 +68,8 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
     assert numerics["mkl_compatible"] == (numerics["mkl_mode"] == "COMPATIBLE")
     assert {"torch", "torch_cpu_capability", "cpu"} <= set(numerics)
     assert "- numerics: MKL in " in (tmp_path / "report.md").read_text()
+    timings = ", ".join(f"{k} {v:.1f}" for k, v in on_disk["timings_s"].items())
+    assert f"- timings (s): {timings}\n" in (tmp_path / "report.md").read_text()  # not a dict
     # a fresh set given by the caller is not the protocol's seeded one, and the report says so
     assert on_disk["protocol"]["fresh_seed"] is None
     assert on_disk["protocol"]["differs_from_profile"] == {}

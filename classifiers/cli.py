@@ -197,12 +197,6 @@ def study_command(
         raise typer.Exit(1) from None
 
 
-#: What a study writes into its ``--out`` before its report (the default storage, the retrained
-#: models): a folder that holds one of them (or the ``--storage`` file) holds a study, which a
-#: rerun resumes. ``results.json`` and ``report.md`` tell nothing: other commands write them too.
-STUDY_OUTPUTS = ("optuna.db", "models")
-
-
 def _check_out(out: Path, storage: str | None) -> None:
     """Refuse an ``--out`` that cannot become a writable folder, or that holds files of
     something other than a study (another command's run, files of your own), touching nothing.
@@ -217,10 +211,15 @@ def _check_out(out: Path, storage: str | None) -> None:
     held = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
     if not held:
         return
-    ours = {out / name for name in STUDY_OUTPUTS}
-    for prefix in ("journal:", "sqlite:///"):  # a storage file kept inside the folder
-        if storage is not None and storage.startswith(prefix):
-            ours.add(Path(storage[len(prefix) :]).expanduser())
+    from classifiers.storage import DEFAULT_DB, storage_file
+
+    # what a study writes into its folder before its report (the default storage, the
+    # retrained models, or the --storage file kept there): a rerun resumes it; results.json
+    # and report.md tell nothing, other commands write them too
+    ours = {out / DEFAULT_DB, out / "models"}
+    kept = None if storage is None else storage_file(storage)
+    if kept:
+        ours.add(Path(kept).expanduser())
     if not any(p.exists() and p.parent.resolve() == out.resolve() for p in ours):
         shown = ", ".join(held[:5]) + (f" and {len(held) - 5} more" if len(held) > 5 else "")
         raise FileExistsError(

@@ -101,7 +101,7 @@ def open_storage(
         Path(out).mkdir(parents=True, exist_ok=True)
         storage = f"sqlite:///{Path(out).resolve() / DEFAULT_DB}"
     if storage.startswith(JOURNAL_PREFIX):
-        path = Path(storage[len(JOURNAL_PREFIX) :]).expanduser()
+        path = Path(storage_file(storage)).expanduser()
         if not path.name:
             raise _refused(storage, "no file path after journal:")
         try:
@@ -149,6 +149,19 @@ def _schema_race(err: BaseException) -> bool:
     return isinstance(err, IntegrityError) or "already exists" in str(err)
 
 
+def storage_file(storage: str) -> str | None:
+    """The file a ``journal:PATH`` or ``sqlite:///PATH`` storage keeps its studies in, as
+    written (empty when none is written); None for any other storage (a database server).
+
+    :param storage: a storage URL or ``journal:PATH``.
+    """
+    if storage.startswith(JOURNAL_PREFIX):
+        return storage[len(JOURNAL_PREFIX) :]
+    if storage.startswith("sqlite:///"):
+        return storage[len("sqlite:///") :].split("?")[0]  # a URL's query names no file
+    return None
+
+
 def _check_sqlite_path(storage: str) -> None:
     """Refuse a SQLite URL without a file (an in-memory database, lost at exit) or whose
     folder does not exist, before SQLAlchemy's "unable to open database file"."""
@@ -156,7 +169,7 @@ def _check_sqlite_path(storage: str) -> None:
         return
     if not storage.startswith("sqlite:///"):
         raise _refused(storage, "a SQLite file needs three slashes: sqlite:///FILE")
-    path = storage[len("sqlite:///") :].split("?")[0]
+    path = storage_file(storage)
     if not path or path == ":memory:":
         raise _refused(storage, "no file: the studies would live in memory and be lost at exit")
     folder = Path(path).expanduser().resolve().parent

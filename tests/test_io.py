@@ -148,6 +148,15 @@ def test_no_meta_csv(tmp_path):
     (tmp_path / "meta.csv").unlink()
     error = load_error(tmp_path)
     assert error.path == tmp_path and "no meta.csv" in str(error)
+    assert "lies below" not in str(error)
+
+
+def test_no_meta_csv_names_the_dataset_folder_below(tmp_path):
+    # the public zip unpacked into a folder of its own: the error names where the data is
+    good_folder(tmp_path / "unzipped" / "collars")
+    error = load_error(tmp_path / "unzipped")
+    assert error.path == tmp_path / "unzipped"
+    assert f"a dataset folder lies below it: {tmp_path / 'unzipped' / 'collars'}" in str(error)
 
 
 def test_no_data_folder(tmp_path):

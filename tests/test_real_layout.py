@@ -1,6 +1,7 @@
 """What the real dataset's files do that the simulator's do not: wrapped angles, other id
-columns, ids that differ in case or Unicode form, spaced trailing commas, time in another
-unit; and an in-place edit that a stat-keyed cache entry cannot see."""
+and label columns, ids that differ in case or Unicode form, spaced trailing commas, time in
+another unit, hand-written phase starts and events off the recording; and an in-place edit
+that a stat-keyed cache entry cannot see."""
 
 from __future__ import annotations
 
@@ -80,6 +81,15 @@ def test_the_id_column_is_the_one_that_names_the_files(tmp_path):
     make_folder(tmp_path / "ds", meta, files)
     dataset = load_dataset(tmp_path / "ds")
     assert dataset.ids == ["x7", "x8"] and [e.meta["id"] for e in dataset] == ["0", "1"]
+
+
+def test_the_id_column_counts_files_as_the_matching_finds_them(tmp_path):
+    # a Windows export's X7.CSV is the file of id x7: the choice of the id column once saw
+    # only *.csv names and took the running number, whose files do not exist
+    meta = "id,file,label\n0,x7,Mounted\n1,x8,Jammed\n"
+    files = {f"{n}.CSV": HEADER + "\n" + rows_text() for n in ("X7", "X8")}
+    make_folder(tmp_path / "ds", meta, files)
+    assert load_dataset(tmp_path / "ds").ids == ["x7", "x8"]
 
 
 def test_spaced_trailing_commas_and_blank_lines_are_read_and_counts_named(tmp_path):
@@ -166,3 +176,56 @@ def test_ignored_columns_are_named_once_for_the_dataset(tmp_path):
     assert kept.report.warnings == [] and kept[0].meta["extra"]["temperature"][0] == 21.5
     (problem,) = validate_dataset(tmp_path / "ds")
     assert problem.severity == "warning" and "temperature" in problem.reason
+
+
+def test_phase_starts_that_leave_samples_without_a_phase_are_refused(tmp_path):
+    # rows at 0.0 ... 0.048 s; "a" annotates only the screwing start, "b" a backspin start in
+    # milliseconds: the loader once labelled the samples before them "alignment", a phase
+    # meta.csv leaves empty, and loaded "b" as all alignment
+    meta = (
+        "id,outcome,alignment_start,backspin_start,screwing_start\n"
+        "a,mounted,,,0.024\nb,jammed,0.0,24,\nc,mounted,0.0,0.024,0.036\n"
+    )
+    files = {f"{i}.csv": HEADER + "\n" + rows_text() for i in "abc"}
+    root = make_folder(tmp_path / "ds", meta, files)
+    with pytest.raises(DataError, match=r"screwing starts at 0.024 s, after the first sample") as e:
+        load_dataset(root)
+    assert (e.value.path.name, e.value.row, e.value.column) == ("meta.csv", 2, "screwing_start")
+    with pytest.warns(UserWarning, match="skipped 2 bad episode"):
+        ds = load_dataset(root, on_error="skip")
+    assert ds.ids == ["c"] and ds[0].phases.tolist() == [0, 0, 1, 2, 2]
+    assert [i for i, _ in ds.report.skipped] == ["a", "b"]
+    assert "after the last sample of data/b.csv (0.048 s)" in ds.report.skipped[1][1]
+    found = {(p.file, p.row, p.column) for p in validate_dataset(root) if p.severity == "error"}
+    assert found == {("meta.csv", 2, "screwing_start"), ("meta.csv", 3, "backspin_start")}
+
+
+def test_event_times_outside_the_recording_are_warned_about_with_line_and_column(tmp_path):
+    # rows at 0.0 ... 0.048 s: a first contact written in milliseconds, an own event before
+    # the first sample; loaded as written, but said (they were loaded without a word)
+    meta = "id,outcome,first_contact,event_pause\na,mounted,24,\nb,jammed,0.024,-1.0\n"
+    files = {f"{i}.csv": HEADER + "\n" + rows_text() for i in "ab"}
+    root = make_folder(tmp_path / "ds", meta, files)
+    ds = load_dataset(root)
+    assert ds.by_id("a").events == {"first_contact": 24.0}
+    assert ds.by_id("b").events == {"first_contact": 0.024, "pause": -1.0}
+    first, second = ds.report.warnings
+    assert "meta.csv, line 2, column 'first_contact': event first_contact at 24.0 s" in first
+    assert "outside the recording of data/a.csv (0.0 to 0.048 s)" in first
+    assert "meta.csv, line 3, column 'event_pause'" in second
+    found = [(p.file, p.row, p.column, p.severity) for p in validate_dataset(root)]
+    assert found == [
+        ("meta.csv", 2, "first_contact", "warning"),
+        ("meta.csv", 3, "event_pause", "warning"),
+    ]
+
+
+def test_the_label_column_is_the_one_that_spells_outcomes(tmp_path):
+    # a numeric code under "label" beside the names under "class": the codes are not guessed
+    # (the loader once took "label" by its name and refused every row), the names are read
+    meta = "id,label,class\nx7,0,Mounted\nx8,2,Jammed\n"
+    files = {f"{n}.csv": HEADER + "\n" + rows_text() for n in ("x7", "x8")}
+    make_folder(tmp_path / "ds", meta, files)
+    dataset = load_dataset(tmp_path / "ds")
+    assert [e.outcome.value for e in dataset] == ["mounted", "jammed"]
+    assert [e.meta["label"] for e in dataset] == ["0", "2"]  # kept, as any other column

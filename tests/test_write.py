@@ -146,3 +146,16 @@ def test_writer_overwrite(tmp_path):
     (tmp_path / "other/notes.txt").write_text("mine")
     with pytest.raises(FileExistsError, match="not a dataset folder"):
         write_dataset([make_episode("c", "mounted", 12)], tmp_path / "other", overwrite=True)
+
+
+@pytest.mark.parametrize(
+    "ids", [("x1", "X1"), ("caf\u00e9", "cafe\u0301"), ("stra\u00dfe", "STRASSE")]
+)
+def test_writer_refuses_ids_that_name_one_file_to_the_loader(tmp_path, ids):
+    # the loader matches a file ignoring case and Unicode form (a macOS zip stores names
+    # decomposed): such ids would be one file there, and one episode lost
+    episodes = [make_episode(i, "mounted", 12) for i in ids]
+    with pytest.raises(ValueError, match="repeat \\(ignoring case and Unicode form\\)") as e:
+        write_dataset(episodes, tmp_path / "ds")
+    assert all(repr(i) in str(e.value) for i in ids)
+    assert not (tmp_path / "ds").exists()

@@ -51,7 +51,7 @@ from collar_gym.data.layout import DATA_DIR, EXTRA_META_KEY, META_FILE
 from collar_gym.paths import cache_dir
 
 #: Bump when the entry format or the loader's output changes: older entries are then ignored.
-CACHE_VERSION = 4
+CACHE_VERSION = 5
 #: Environment variable choosing the default cache key: ``stat`` or ``content``.
 CACHE_KEY_ENV = "COLLAR_GYM_CACHE_KEY"
 CacheKey = Literal["stat", "content"]

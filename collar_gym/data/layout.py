@@ -13,7 +13,8 @@ numeric); the id column of ``meta.csv`` under common names (:data:`~collar_gym.d
 with or without ``.csv``; of two such columns the one whose cells name the files) matched to the
 file stems (exactly, else ignoring case and Unicode normalisation, :func:`file_key`; a file is
 matched to one row only); the
-label column under common names (:data:`~collar_gym.data.meta_csv.LABEL_COLUMNS`) and spellings (``Mounted``,
+label column under common names (:data:`~collar_gym.data.meta_csv.LABEL_COLUMNS`; of two such columns the one
+whose cells spell outcomes) and spellings (``Mounted``,
 ``MOUNTED``, ``not mounted``, ``NotMounted``, ``Jammed``...). A file in ``data/`` that
 ``meta.csv`` does not list is reported by name (:attr:`~collar_gym.data.LoadReport.unlisted`) and not used.
 Columns of ``meta.csv`` that are neither the id, the label nor the project's schema below
@@ -32,10 +33,12 @@ file, the line and the column, and what was expected.
 ``period``                the nominal sample period in seconds; default: median time step
 ``alignment_start``,      seconds at which each phase starts (empty when the phase is
 ``backspin_start``,       absent); the per-step phase labels are rebuilt from them, and
-``screwing_start``        an episode has phase labels when any of the three is filled
-``first_contact``,        event times in seconds, empty when absent
-``thread_engagement``,
-``jam_onset``
+``screwing_start``        an episode has phase labels when any of the three is filled;
+                          the first filled one at or before the first sample, each at
+                          or before the last (the labels cover every sample)
+``first_contact``,        event times in seconds, empty when absent (a time outside the
+``thread_engagement``,    data file's recording is warned about:
+``jam_onset``             :attr:`~collar_gym.data.LoadReport.warnings`)
 ``event_<name>``          any other event of :attr:`~collar_gym.data.Episode.events`
 ``meta``                  ``episode.meta`` as a JSON object (simulation conditions...)
 ========================= ===========================================================

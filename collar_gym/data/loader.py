@@ -13,9 +13,9 @@ from collar_gym.data.channels import CHANNELS
 from collar_gym.data.dataset import Dataset, LoadReport, read_only
 from collar_gym.data.episode import Episode
 from collar_gym.data.episode_file import EpisodeTable, read_episode_file
-from collar_gym.data.layout import EXTRA_META_KEY, ExtraColumns, OnError
+from collar_gym.data.layout import EXTRA_META_KEY, META_FILE, ExtraColumns, OnError
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
-from collar_gym.data.meta_csv import MetaRow, read_meta
+from collar_gym.data.meta_csv import MetaRow, event_warnings, phase_problems, read_meta
 from collar_gym.data.value_checks import DatasetRemarks
 
 #: load_dataset's defaults, shared with :func:`dataset_cache_entry` so both name one entry.
@@ -100,7 +100,7 @@ def parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) ->
         check = None
         if not errors:
             check = read_episode_file(row.file, extra_columns)
-            errors = check.errors
+            errors = check.errors or phase_problems(row, check.table.time, root / META_FILE)
         if errors:
             if on_error == "raise":
                 raise errors[0]
@@ -108,6 +108,9 @@ def parse_dataset(root: Path, on_error: OnError, extra_columns: ExtraColumns) ->
             report.skipped.append((row.id or f"meta.csv line {row.line}", f"{errors[0]}{more}"))
             continue
         report.warnings.extend(str(w) for w in check.warnings)
+        report.warnings.extend(
+            str(w) for w in event_warnings(row, check.table.time, root / META_FILE)
+        )
         episodes.append(_episode(row, check.table))
         kept = () if extra_columns == "keep" else check.extra_names
         remarks.add(episodes[-1].period, check.derived_velocities, kept)

@@ -8,13 +8,14 @@ import json
 import math
 import re
 from collections import defaultdict
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from collar_gym.data.csvtext import delimiter_problem, parse_number, read_text
-from collar_gym.data.episode import EVENTS, Outcome
+from collar_gym.data.episode import EVENTS, PHASES, Outcome
 from collar_gym.data.errors import DataError
 from collar_gym.data.layout import (
     DATA_DIR,
@@ -68,11 +69,23 @@ def _key(name: str) -> str:
     return re.sub(r"[^0-9a-z]", "", name.lower())
 
 
-def _match_column(header_keys: list[str], aliases: Iterable[str]) -> int | None:
-    for alias in aliases:
-        if _key(alias) in header_keys:
-            return header_keys.index(_key(alias))
-    return None
+def _outcome(cell: str) -> Outcome | None:
+    """A label cell's outcome (:data:`LABEL_SPELLINGS`), None when it spells none."""
+    return LABEL_SPELLINGS.get(re.sub(r"[^a-z]", "", cell.strip().lower()))
+
+
+def _label_column(keys: list[str], rows: list[list[str]]) -> int | None:
+    """The label column: of the columns named like one (:data:`LABEL_COLUMNS`), the one
+    with the most cells that spell an outcome (a numeric ``label`` beside a ``class`` of
+    names loses), the first by the names' order on a tie."""
+    candidates = [keys.index(_key(a)) for a in LABEL_COLUMNS if _key(a) in keys]
+    if len(candidates) < 2:
+        return candidates[0] if candidates else None
+
+    def spelled(col: int) -> int:
+        return sum(len(fields) > col and _outcome(fields[col]) is not None for fields in rows)
+
+    return max(candidates, key=lambda col: (spelled(col), -candidates.index(col)))
 
 
 def _id_column(keys: list[str], rows: list[list[str]], root: Path) -> int | None:
@@ -83,10 +96,13 @@ def _id_column(keys: list[str], rows: list[list[str]], root: Path) -> int | None
     if len(candidates) < 2:
         return candidates[0] if candidates else None
     folder = root / DATA_DIR
-    stems = {file_key(p.stem) for p in folder.glob("*.csv")} if folder.is_dir() else set()
+    # compared as the matching compares them (file_key): a data file named X1.CSV counts
+    names = {file_key(p.name) for p in folder.iterdir()} if folder.is_dir() else set()
 
     def matches(col: int) -> int:
-        return sum(len(fields) > col and file_key(_id_of(fields[col])) in stems for fields in rows)
+        return sum(
+            len(fields) > col and file_key(f"{_id_of(fields[col])}.csv") in names for fields in rows
+        )
 
     return max(candidates, key=lambda col: (matches(col), -candidates.index(col)))
 
@@ -108,7 +124,9 @@ def read_meta(root: Path) -> list[MetaRow]:
     path = root / META_FILE
     if not path.is_file():
         raise DataError(
-            f"no {META_FILE}: expected {META_FILE} listing each episode's id and outcome", root
+            f"no {META_FILE}: expected {META_FILE} listing each episode's id and outcome"
+            + _nested_hint(root),
+            root,
         )
     text = read_text(path)
     if not text.strip():
@@ -126,7 +144,7 @@ def read_meta(root: Path) -> list[MetaRow]:
     keys = [_key(h) for h in header]
     lines = [(reader.line_num, fields) for fields in reader if any(f.strip() for f in fields)]
     id_col = _id_column(keys, [fields for _, fields in lines], root)
-    label_col = _match_column(keys, LABEL_COLUMNS)
+    label_col = _label_column(keys, [fields for _, fields in lines])
     for col, what, aliases in ((id_col, "id", ID_COLUMNS), (label_col, "label", LABEL_COLUMNS)):
         if col is None:
             raise DataError(
@@ -139,6 +157,19 @@ def read_meta(root: Path) -> list[MetaRow]:
         raise DataError("meta.csv has a header but lists no episodes", path, row=1)
     _mark_duplicates(rows, header[id_col], path)
     return rows
+
+
+def _nested_hint(root: Path) -> str:
+    """Where a dataset sits below ``root`` (a zip unpacked into a folder of its own), as a
+    hint for the error; empty when there is none two levels down."""
+    found = sorted(
+        meta.parent for pattern in (f"*/{META_FILE}", f"*/*/{META_FILE}")
+        for meta in root.glob(pattern) if (meta.parent / DATA_DIR).is_dir()
+    )  # fmt: skip
+    if not found:
+        return ""
+    listed = ", ".join(str(f) for f in found[:3]) + (", ..." if len(found) > 3 else "")
+    return f"; a dataset folder lies below it: {listed} (pass that folder)"
 
 
 def _check_names(header: list[str], path: Path) -> None:
@@ -174,7 +205,7 @@ def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:
             DataError("empty id: expected the stem of a file in data/", path, line, header[id_col])
         )
     label = fields[label_col].strip()
-    row.outcome = LABEL_SPELLINGS.get(re.sub(r"[^a-z]", "", label.lower()))
+    row.outcome = _outcome(label)
     if row.outcome is None:
         what = "empty label" if not label else f"unknown label {label!r}"
         row.errors.append(DataError(
@@ -194,6 +225,73 @@ def _meta_row(line, fields, header, id_col, label_col, path) -> MetaRow:
             )
         )
     return row
+
+
+def _data_file(row: MetaRow) -> str:
+    """The row's data file as the messages name it, ``data/<name>``."""
+    return f"{DATA_DIR}/{row.file.name if row.file is not None else row.id + '.csv'}"
+
+
+def phase_problems(row: MetaRow, time: np.ndarray, path: Path) -> list[DataError]:
+    """The row's phase starts against its data file's time stamps: per-step phase labels
+    (:func:`~collar_gym.data.load_dataset`) cover every sample, so the first filled start
+    must be at or before the first sample (else the samples before it would be labelled
+    with a phase meta.csv leaves empty), and every filled start at or before the last
+    (else a phase meta.csv fills has no sample: a start in milliseconds?).
+
+    :param row: the parsed meta.csv row, its data file matched.
+    :param time: the data file's time stamps (seconds, increasing).
+    :param path: meta.csv, for the errors.
+    :return: one error per bad start, naming the line and the phase column.
+    """
+    if not row.phase_starts:
+        return []
+    errors = []
+    where = _data_file(row)
+    first = min(row.phase_starts)
+    if row.phase_starts[first] > time[0]:
+        empty = ", ".join(PHASE_COLUMNS[:first])
+        hint = f" ({empty} empty)" if empty else ""
+        errors.append(DataError(
+            f"{PHASES[first]} starts at {row.phase_starts[first]!r} s, after the first sample of "
+            f"{where} ({float(time[0])!r} s): the samples before it would have no phase{hint}; "
+            "expected the first phase to start at or before the first sample",
+            path, row.line, PHASE_COLUMNS[first],
+        ))  # fmt: skip
+    for code, start in sorted(row.phase_starts.items()):
+        if start > time[-1]:
+            errors.append(DataError(
+                f"{PHASES[code]} starts at {start!r} s, after the last sample of {where} "
+                f"({float(time[-1])!r} s): no sample would be in it; expected seconds within "
+                "the recording",
+                path, row.line, PHASE_COLUMNS[code],
+            ))  # fmt: skip
+    return errors
+
+
+def event_warnings(row: MetaRow, time: np.ndarray, path: Path) -> list[DataError]:
+    """The row's event times outside its data file's recording (a time in milliseconds, or
+    on another clock?): loaded as they are, but an environment waits for a first contact
+    after the last sample in vain.
+
+    :param row: the parsed meta.csv row, its data file matched.
+    :param time: the data file's time stamps (seconds, increasing).
+    :param path: meta.csv, for the warnings.
+    :return: one warning per event outside ``[time[0], time[-1]]``, naming the line and column.
+    """
+    where = _data_file(row)
+    return [
+        DataError(
+            f"event {name} at {at!r} s is outside the recording of {where} "
+            f"({float(time[0])!r} to {float(time[-1])!r} s): expected seconds on the data "
+            "file's clock",
+            path,
+            row.line,
+            name if name in EVENTS else EVENT_PREFIX + name,
+        )
+        for name, at in row.events.items()
+        if not time[0] <= at <= time[-1]
+    ]
 
 
 _RESERVED = f"reserved for the data files' extra columns (episode.meta[{EXTRA_META_KEY!r}])"

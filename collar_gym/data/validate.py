@@ -12,9 +12,9 @@ from typing import Literal
 
 from collar_gym.data.episode_file import FileCheck, read_episode_file
 from collar_gym.data.errors import DataError
-from collar_gym.data.layout import DATA_DIR
+from collar_gym.data.layout import DATA_DIR, META_FILE
 from collar_gym.data.matching import list_data_files, match_files, unlisted_message
-from collar_gym.data.meta_csv import read_meta
+from collar_gym.data.meta_csv import event_warnings, phase_problems, read_meta
 from collar_gym.data.value_checks import DatasetRemarks
 
 Severity = Literal["error", "warning"]
@@ -80,7 +80,13 @@ def validate_dataset(path: str | Path) -> list[Problem]:
         if row.file is not None:
             check = read_episode_file(row.file)
             problems += _check_problems(check, root)
-            if check.table is not None and not row.errors:  # an episode the loader would load
+            if check.table is None:
+                continue
+            phases = phase_problems(row, check.table.time, root / META_FILE)
+            problems += [_problem(e, root) for e in phases]
+            events = event_warnings(row, check.table.time, root / META_FILE)
+            problems += [_problem(w, root, "warning") for w in events]
+            if not (row.errors or phases):  # an episode the loader would load
                 period = row.period if row.period is not None else check.table.period
                 remarks.add(period, check.derived_velocities, check.extra_names)
     problems += [Problem(DATA_DIR, line, severity="warning") for line in remarks.messages()]

@@ -28,6 +28,7 @@ from collar_gym.data.layout import (
     META_FILE,
     META_JSON_COLUMN,
     PHASE_COLUMNS,
+    file_key,
 )
 
 
@@ -49,11 +50,14 @@ def write_dataset(
     """
     episodes = list(dataset)
     meta_cells = [_check_writable(e) for e in episodes]
-    lower = Counter(e.id.lower() for e in episodes)
-    clash = sorted(i for i, n in lower.items() if n > 1)
+    # as the loader matches files (file_key): on a case-insensitive or normalising file
+    # system (macOS, Windows) such ids would write one file, the last over the others
+    keys = Counter(file_key(e.id) for e in episodes)
+    clash = sorted(e.id for e in episodes if keys[file_key(e.id)] > 1)
     if clash:
         raise ValueError(
-            f"episode ids {clash} repeat (ignoring case): ids must be unique file names"
+            f"episode ids {clash} repeat (ignoring case and Unicode form): ids must be "
+            "unique file names"
         )
     root = Path(path).expanduser()
     _prepare_folder(root, overwrite)

@@ -192,3 +192,38 @@ def test_prefixes_for_online_scoring():
     )
     with pytest.raises(ValueError, match="lacks channels"):
         pipe.transform_prefix(sub[:, :3], channels=cols[:3])
+
+
+def test_fit_refuses_non_finite_training_values_and_names_them():
+    train = list(contact_dataset(8))
+    bad = train[3]
+    bad.signals[200, CHANNELS.index("my")] = np.nan
+    before = bad.signals.copy()
+    with pytest.raises(
+        DataError,
+        match=r"(?s)1 of 8 training episodes have NaN or infinite values.*"
+        rf"episode {bad.id}: 1 NaN or infinite values, the first at sample 200 of channel my",
+    ):
+        small_pipeline(clean=False).fit(Dataset(train))
+    assert np.array_equal(bad.signals, before, equal_nan=True)  # the input is left as given
+    # a channel the pipeline does not read may hold anything
+    pipe = small_pipeline(clean=False, channels=["fx", "fy", "fz", "mz"]).fit(Dataset(train))
+    assert np.isfinite(pipe.normaliser_.mean_).all()
+
+
+def test_load_refuses_a_damaged_normaliser_state(tmp_path):
+    pipe = small_pipeline(clean=False).fit(contact_dataset(8))
+    for std in ([1.0], [0.0] * 6):  # a short list broadcasts; std 0 divides by zero
+        state = pipe.to_dict()
+        state["state"]["normaliser"]["std"] = std
+        path = tmp_path / "damaged.json"
+        path.write_text(json.dumps(state))
+        with pytest.raises(DataError, match="damaged.json: not a saved collar-gym pipeline"):
+            Pipeline.load(path)
+    state = pipe.to_dict()
+    state["state"]["channels"] = ["fx"]
+    with pytest.raises(ValueError, match=r"the normaliser has 6 channels, the pipeline 1"):
+        Pipeline.from_dict(state)
+    state["state"]["normaliser"] = {"mean": None, "std": None}
+    with pytest.raises(ValueError, match=r"the normaliser has 0 channels, the pipeline 1"):
+        Pipeline.from_dict(state)

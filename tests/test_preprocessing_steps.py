@@ -123,3 +123,32 @@ def test_normaliser_errors():
     norm = Normaliser().fit([np.ones((3, 2))])
     with pytest.raises(ValueError, match="expected 2 channels"):
         norm.transform(np.ones((3, 3)))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_paa_a_non_finite_sample_leaves_the_segments_before_it_alone(bad):
+    # the segment [0, 2) ends where the bad sample begins: it holds none of it (no 0 * NaN)
+    x = np.arange(12.0).reshape(6, 2)
+    x[3, 1] = bad
+    with np.errstate(invalid="ignore"):  # inf - inf in the running sums past it
+        out1 = paa(np.array([1.0, 2.0, bad, 4.0]), 2)
+        out = paa(x, 3)  # segments of two samples: the second one holds it
+    assert out1[0] == 1.5 and not np.isfinite(out1[1])
+    np.testing.assert_array_equal(out[:, 0], [0.5 * (0 + 2), 0.5 * (4 + 6), 0.5 * (8 + 10)])
+    np.testing.assert_array_equal(out[:1, 1], [2.0])
+    assert not np.isfinite(out[1, 1])
+
+
+def test_normaliser_refuses_a_state_that_broadcasting_would_hide():
+    with pytest.raises(ValueError, match=r"one value per channel, got shapes \(2,\) and \(1,\)"):
+        Normaliser([1.0, 2.0], [1.0])
+    with pytest.raises(ValueError, match="std must be positive"):
+        Normaliser([1.0, 2.0], [1.0, 0.0])
+    with pytest.raises(ValueError, match="must be finite"):
+        Normaliser([1.0, np.nan], [1.0, 1.0])
+    norm = Normaliser([1.0, 2.0], [2.0, 4.0])
+    np.testing.assert_array_equal(norm.transform(np.array([[3.0, 6.0]])), [[1.0, 1.0]])
+    with pytest.raises(ValueError, match="expected 2 channels"):
+        norm.transform(np.float64(3.0))  # a scalar has no channel axis
+    with pytest.raises(ValueError, match=r"series 0 has shape \(3,\): expected \(T, C\) series"):
+        Normaliser().fit(np.ones((4, 3)))  # one (T, C) array, not a sequence of them

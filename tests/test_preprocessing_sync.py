@@ -12,6 +12,7 @@ from collar_gym.preprocessing import (
     first_contact_index,
     synchronise,
 )
+from collar_gym.preprocessing.sync import first_run
 from tests.support.contact import FORCE, contact_episode
 
 
@@ -90,3 +91,16 @@ def test_needs_the_force_channels():
         first_contact_index(ep)
     with pytest.raises(ValueError, match=r"shape \(T, 3\)"):
         first_contact_index(np.zeros((10, 2)))
+
+
+def test_first_run_is_none_without_room_for_a_run():
+    assert first_run(np.ones(2, dtype=bool), 3) is None
+    assert first_run(np.zeros(0, dtype=bool), 1) is None
+    assert first_run(np.ones(3, dtype=bool), 3) == 0
+
+
+def test_synchronise_says_when_an_episode_is_too_short_for_the_detector():
+    ep = contact_episode("short", contact=5, length=20)  # it does touch, at sample 5
+    with pytest.raises(ValueError, match=r"short: .*20 samples, fewer than the 25 the detector"):
+        synchronise(ep)
+    assert len(synchronise(ep, baseline_samples=4)) == 15

@@ -22,6 +22,16 @@ def real_number(value: object) -> bool:
     return bool(np.isfinite(value))
 
 
+def non_finite(values: np.ndarray) -> tuple[int, int, int] | None:
+    """How many entries of the (T, C) ``values`` are NaN or infinite, and the sample and
+    column of the first: ``(count, row, column)``; None when every entry is finite."""
+    bad = ~np.isfinite(values)
+    if not bad.any():
+        return None
+    row, column = np.argwhere(bad)[0]
+    return int(bad.sum()), int(row), int(column)
+
+
 #: A step further than this factor from the median step counts as irregular sampling.
 IRREGULAR_STEP = 0.5
 #: Seconds: a median time step above it is taken for time written in another unit.

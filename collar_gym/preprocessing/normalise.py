@@ -22,6 +22,8 @@ class Normaliser:
 
     :param mean: per-channel means, for a fitted normaliser restored from its state.
     :param std: per-channel standard deviations, likewise.
+    :raises ValueError: unless both or neither are given, as finite lists of one value per
+        channel, every std positive.
     """
 
     def __init__(self, mean: np.ndarray | None = None, std: np.ndarray | None = None) -> None:
@@ -29,6 +31,17 @@ class Normaliser:
             raise ValueError("give both mean and std, or neither")
         self.mean_ = None if mean is None else np.asarray(mean, dtype=np.float64)
         self.std_ = None if std is None else np.asarray(std, dtype=np.float64)
+        if self.mean_ is not None:
+            # a restored state is checked here: broadcasting would hide a short list
+            if self.mean_.ndim != 1 or self.std_.shape != self.mean_.shape:
+                raise ValueError(
+                    f"mean and std must be lists of one value per channel, got shapes "
+                    f"{self.mean_.shape} and {self.std_.shape}"
+                )
+            if not (np.isfinite(self.mean_).all() and np.isfinite(self.std_).all()):
+                raise ValueError("mean and std must be finite")
+            if not (self.std_ > 0).all():
+                raise ValueError(f"std must be positive, got {self.std_.tolist()}")
 
     @property
     def fitted(self) -> bool:
@@ -46,8 +59,14 @@ class Normaliser:
         arrays = [np.asarray(s) for s in series]
         if not arrays:
             raise ValueError("cannot fit a normaliser on no series")
-        widths = {a.shape[-1] if a.ndim == 2 else None for a in arrays}
-        if len(widths) != 1 or None in widths:
+        for i, a in enumerate(arrays):
+            if a.ndim != 2:
+                raise ValueError(
+                    f"series {i} has shape {a.shape}: expected (T, C) series, in a sequence "
+                    "or as one (N, T, C) array"
+                )
+        widths = {a.shape[1] for a in arrays}
+        if len(widths) != 1:
             raise ValueError(f"expected (T, C) series with one channel count, got widths {widths}")
         # cast while copying: no float64 copy of each series beside the joined one
         samples = np.concatenate(arrays, axis=0, dtype=np.float64, casting="unsafe")
@@ -65,7 +84,7 @@ class Normaliser:
         if not self.fitted:
             raise NotFittedError("the normaliser is not fitted: call fit() on training data first")
         x = np.asarray(x)
-        if x.shape[-1] != len(self.mean_):
+        if x.ndim == 0 or x.shape[-1] != len(self.mean_):
             raise ValueError(
                 f"expected {len(self.mean_)} channels on the last axis, got shape {x.shape}"
             )

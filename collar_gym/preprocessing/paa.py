@@ -19,6 +19,9 @@ def paa(x: np.ndarray, n_segments: int) -> np.ndarray:
     straddles). The output still has ``N`` segments and the same mean: an upsampling
     step function, not an error.
 
+    The segments are differences of running sums: a NaN or infinite sample makes its own
+    segments and every later one non-finite, never an earlier one.
+
     :param x: array of shape (T,) or (T, C), time along axis 0, ``T >= 1``.
     :param n_segments: the number of segments ``N``, at least 1.
     :return: float64 array of shape (N,) or (N, C).
@@ -59,9 +62,10 @@ def paa_segments(
     # edge = whole + frac, integral = cum[whole] + frac * x[whole].
     edges = np.arange(first, stop + 1, dtype=np.int64) * t
     whole, rest = np.divmod(edges, n_segments)
-    frac = rest / n_segments
-    step = x[np.minimum(whole, len(x) - 1)]  # where frac is 0 any sample will do
-    if x.ndim == 2:
-        frac = frac[:, None]
-    integral = cum[whole] + frac * step
+    integral = cum[whole]
+    # Only an edge inside a sample adds a share of it: at a whole edge the next sample is
+    # outside the segment, and 0 * NaN would spread a later NaN back into it.
+    cut = rest > 0
+    frac = rest[cut] / n_segments
+    integral[cut] += (frac[:, None] if x.ndim == 2 else frac) * x[whole[cut]]
     return np.diff(integral, axis=0) * (n_segments / t)

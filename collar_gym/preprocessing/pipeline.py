@@ -18,15 +18,17 @@ The scikit-learn transformer contract holds: ``get_params``/``set_params``, ``cl
 row per episode given). The training input with the labels of the episodes cleaning kept
 comes from :meth:`Pipeline.fit_select`, the one method that returns labels.
 
-Default length: the paper's ``length = 5000`` samples (60 s at 12 ms) from the first
-contact. After it the simulator's protocol (:class:`~collar_gym.simulation.SimParams`) runs
-the rest of the approach, the ``alignment_duration`` ("adjust") phase, a backspin until the
-thread start drops (up to ``backspin_max_angle`` at ``backspin_speed``), the ``pause``,
-``screw_angle`` of screwing at ``screw_speed`` and the ``settle``: on the default data that
-is longer than 60 s for most episodes, so the fixed length cuts the last seconds of
-screwing off them (the README's "Pre-processing" gives the measured spread). Episodes that
-end earlier (a robot stopping on a jam) are padded with their last sample. PAA to 200
-segments of 25 samples (300 ms each) smooths sensor noise and gives the models a short input.
+Default length: ``length = 5000`` samples (60 s at 12 ms) from the first contact (the
+paper truncates to "a fixed number of time steps" and applies PAA without giving either
+number; 5000 and 200 are the defaults here). After it the simulator's protocol
+(:class:`~collar_gym.simulation.SimParams`) runs the rest of the approach, the
+``alignment_duration`` ("adjust") phase, a backspin until the thread start drops (up to
+``backspin_max_angle`` at ``backspin_speed``), the ``pause``, ``screw_angle`` of screwing at
+``screw_speed`` and the ``settle``: on the default data that is longer than 60 s for most
+episodes, so the fixed length cuts the last seconds of screwing off them (the README's
+"Pre-processing" gives the measured spread). Episodes that end earlier (a robot stopping on
+a jam) are padded with their last sample. PAA to 200 segments of 25 samples (300 ms each)
+smooths sensor noise and gives the models a short input.
 
 Online use: :meth:`Pipeline.transform_prefix` maps the stream seen so far to the model
 input (see there); :class:`~collar_gym.preprocessing.streaming.StreamingTransform` keeps
@@ -45,7 +47,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.exceptions import NotFittedError
 
 from collar_gym.data import DataError, Dataset, Episode, resolve_channels
-from collar_gym.data.value_checks import real_number
+from collar_gym.data.value_checks import non_finite, real_number
 from collar_gym.preprocessing.length import Pad, fix_length
 from collar_gym.preprocessing.normalise import Normaliser
 from collar_gym.preprocessing.outliers import OUTLIER_THRESHOLD, OutlierReport, clean_outliers
@@ -196,9 +198,11 @@ class Pipeline(TransformerMixin, BaseEstimator):
     def fit(self, dataset: Dataset, y: None = None) -> Pipeline:
         """Fit on training episodes: clean outliers (if ``clean``), then the normaliser.
 
-        Every training episode must come into contact when ``sync`` is on; those that do
-        not are named in the error. :attr:`report_` holds the outlier report,
-        :attr:`kept_ids_` the ids the normaliser was fitted on.
+        Every training episode must hold finite values in the channels read, and come into
+        contact when ``sync`` is on; those that do not are named in the error (a
+        :class:`~collar_gym.data.DataError` for values, a ValueError for contact).
+        :attr:`report_` holds the outlier report, :attr:`kept_ids_` the ids the normaliser
+        was fitted on.
 
         :param dataset: the training part only.
         :param y: unused (scikit-learn's signature): the labels come with the episodes.
@@ -245,6 +249,7 @@ class Pipeline(TransformerMixin, BaseEstimator):
             raise ValueError(f"episodes have different channels: {sorted(channel_sets)}")
         input_channels = dataset.channels
         channels = resolve_channels(self.channels, input_channels)
+        self._check_finite(dataset, channels)
         if self.sync:
             synced, failures = [], []
             for e in dataset:
@@ -270,6 +275,27 @@ class Pipeline(TransformerMixin, BaseEstimator):
         self.input_channels_, self.channels_ = tuple(input_channels), tuple(channels)
         self.report_, self.kept_ids_ = report, dataset.ids
         return dataset, shaped
+
+    @staticmethod
+    def _check_finite(dataset: Dataset, channels: Sequence[str]) -> None:
+        """Refuse training episodes with NaN or infinite values in the channels read: one such
+        value would make the channel's statistics NaN, and with them every output."""
+        idx = [dataset.channels.index(c) for c in channels]
+        bad = []
+        for e in dataset:
+            found = non_finite(e.signals[:, idx])
+            if found is not None:
+                count, row, col = found
+                bad.append(
+                    f"episode {e.id}: {count} NaN or infinite values, the first at sample "
+                    f"{row} of channel {channels[col]}"
+                )
+        if bad:
+            raise DataError(
+                f"{len(bad)} of {len(dataset)} training episodes have NaN or infinite values:\n"
+                + "\n".join(bad),
+                path=dataset.root,
+            )
 
     def transform_episode(self, episode: Episode) -> np.ndarray:
         """One episode as the models see it: float32 (L, C)."""
@@ -315,10 +341,11 @@ class Pipeline(TransformerMixin, BaseEstimator):
         so it finds the same contact once it has been passed by ``min_contact_samples``).
 
         - ``pad=True`` (for fixed-input models: MLP, CNN, Transformer, ViT): the prefix is
-          treated as a short episode, padded with its last sample to ``length``, so the
-          output has the shape of :meth:`transform_episode`; the partial segment at its end
-          is averaged over what it holds. Before contact the output is the training mean of
-          every channel (zeros when normalised). Not what the online scorer and prefix
+          treated as a short episode, padded to ``length`` as the pipeline's ``pad`` says
+          (its last sample by default), so the output has the shape of
+          :meth:`transform_episode`; the partial segment at its end averages the samples it
+          holds with that padding. Before contact the output is the training mean of every
+          channel (zeros when normalised). Not what the online scorer and prefix
           augmentation feed a model: they hold the last complete row
           (:func:`classifiers.estimator.hold_after`), the rows of ``pad=False``.
         - ``pad=False`` (for causal models: LSTM, causal convolutions): only the segments
@@ -381,7 +408,11 @@ class Pipeline(TransformerMixin, BaseEstimator):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Pipeline:
-        """A pipeline restored from :meth:`to_dict`."""
+        """A pipeline restored from :meth:`to_dict`.
+
+        :raises ValueError: for another format version, bad parameters, or a fitted state
+            whose normaliser does not hold one finite mean and positive std per channel.
+        """
         version = data.get("format_version")
         if version != FORMAT_VERSION:
             raise ValueError(
@@ -393,6 +424,12 @@ class Pipeline(TransformerMixin, BaseEstimator):
             pipe.input_channels_ = tuple(state["input_channels"])
             pipe.channels_ = tuple(state["channels"])
             pipe.normaliser_ = Normaliser.from_dict(state["normaliser"])
+            width = len(pipe.normaliser_.mean_) if pipe.normaliser_.fitted else 0
+            if width != len(pipe.channels_):
+                raise ValueError(
+                    f"the normaliser has {width} channels, the pipeline "
+                    f"{len(pipe.channels_)} ({list(pipe.channels_)})"
+                )
             pipe.report_ = (
                 None if state["report"] is None else OutlierReport.from_dict(state["report"])
             )

@@ -75,9 +75,12 @@ class StreamingTransform:
         self.k = 0
         self._seen = 0  # samples past contact copied into _x (at most `length`)
         self._start: int | None = None if self.pipeline.sync else 0
-        self._pending = np.empty((256, len(self.channels)))  # samples kept until contact is found
-        self._above = np.empty(256, dtype=bool)
-        self._checked = 0  # samples whose deviation was compared with the threshold
+        # Until contact: the samples a contact could still start at, from stream index _first on
+        # (all of them until the baseline is complete, then the last min_contact_samples - 1
+        # compared and the new ones), and whether each compared one is above the threshold.
+        self._pending = np.empty((0, len(self.channels)))
+        self._above = np.empty(0, dtype=bool)
+        self._first = 0
         self._centre: np.ndarray | None = None
         self._thr = 0.0
 
@@ -107,33 +110,32 @@ class StreamingTransform:
             self._detect(x)
             if self._start is None:
                 return self._rows[:0]
-            x = self._pending[self._start : self.t]  # the samples from contact on
+            x = self._pending[self._start - self._first :]  # the samples from contact on
         return self._advance(x[:, self._select])
 
     def _detect(self, x: np.ndarray) -> None:
-        """Keep ``x``, and look for the contact among the samples not yet compared."""
+        """Keep ``x``, and look for the contact among the samples not yet compared.
+
+        Its cost is that of the new samples: the older ones are compared once, and only the
+        last ``min_contact_samples - 1`` of them are kept (a run may have begun there).
+        """
         p = self.pipeline
-        t0 = self.t - len(x)
-        if self.t > len(self._pending):
-            size = max(2 * len(self._pending), self.t)
-            self._pending = np.concatenate([self._pending[:t0], np.empty((size - t0, x.shape[1]))])
-            self._above = np.concatenate([self._above[:t0], np.empty(size - t0, dtype=bool)])
-        self._pending[t0 : self.t] = x
+        self._pending = np.concatenate([self._pending, x])
         if self.t < max(p.baseline_samples, p.min_contact_samples):
             return  # the baseline is not complete: a contact found now could still move
-        forces = self._pending[: self.t, self._force]
-        if self._centre is None:
+        if self._centre is None:  # nothing was dropped yet: the baseline is the first samples
             self._centre, self._thr = contact_baseline(
-                forces[: p.baseline_samples], p.contact_threshold, p.contact_k
+                self._pending[: p.baseline_samples, self._force], p.contact_threshold, p.contact_k
             )
-        new = forces[self._checked :]
-        self._above[self._checked : self.t] = deviation(new, self._centre) > self._thr
-        # a run may have begun in the last min_contact_samples - 1 samples already compared
-        lo = max(0, self._checked - p.min_contact_samples + 1)
-        self._checked = self.t
-        hit = first_run(self._above[lo : self.t], p.min_contact_samples)
+        new = self._pending[len(self._above) :, self._force]
+        self._above = np.concatenate([self._above, deviation(new, self._centre) > self._thr])
+        hit = first_run(self._above, p.min_contact_samples)
         if hit is not None:
-            self._start = lo + hit
+            self._start = self._first + hit
+            return
+        drop = max(0, len(self._above) - p.min_contact_samples + 1)
+        self._pending, self._above = self._pending[drop:], self._above[drop:]
+        self._first += drop
 
     def _advance(self, x: np.ndarray) -> np.ndarray:
         """Append samples past contact (selected channels) and compute the rows they complete."""

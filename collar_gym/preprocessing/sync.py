@@ -104,6 +104,8 @@ def contact_baseline(base: np.ndarray, threshold: float, k: float) -> tuple[np.n
 
 def first_run(above: np.ndarray, min_samples: int) -> int | None:
     """The index of the first of ``min_samples`` consecutive True values of ``above``, or None."""
+    if len(above) < min_samples:
+        return None  # no room for a run (np.convolve would swap its arguments, or refuse empty)
     runs = np.convolve(above.astype(np.int64), np.ones(min_samples, dtype=np.int64), mode="valid")
     hits = np.flatnonzero(runs == min_samples)
     return int(hits[0]) if len(hits) else None
@@ -175,10 +177,17 @@ def synchronise(
     :param baseline_samples: see :func:`first_contact_index`.
     :param min_samples: see :func:`first_contact_index`.
     :return: a new episode; the input is not modified.
-    :raises ValueError: when the episode never comes into contact, with the largest
-        deviation and the threshold it did not pass.
+    :raises ValueError: when the episode is too short for the detector, or never comes
+        into contact (then with the largest deviation and the threshold it did not pass).
     """
     i = first_contact_index(episode, threshold, k, baseline_samples, min_samples)
+    needed = max(baseline_samples, min_samples)
+    if i is None and len(episode) < needed:
+        raise ValueError(
+            f"episode {episode.id}: no first contact found: it has {len(episode)} samples, "
+            f"fewer than the {needed} the detector needs (baseline_samples={baseline_samples}, "
+            f"min_samples={min_samples})"
+        )
     if i is None:
         d, thr = contact_deviation(episode, threshold, k, baseline_samples)
         peak = float(d.max()) if len(d) else 0.0

@@ -256,6 +256,16 @@ def test_cached_dataset_generates_once_then_loads(tmp_path, monkeypatch):
     np.testing.assert_array_equal(second[1].signals, first[1].signals)
 
 
+def test_a_bad_count_or_seed_leaves_nothing_in_the_cache(tmp_path, monkeypatch):
+    # each left a lock file named after a set that cannot exist (n0, n2.5, s-1)
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path))
+    for n, seed, message in ((0, 0, "n=0: expected"), (2.5, 0, "n=2.5: expected"),
+                             (2, -1, "seed=-1: expected")):  # fmt: skip
+        with pytest.raises(ValueError, match=re.escape(message)):
+            cached_dataset(n, seed=seed, params=FAST, workers=1, progress=False)
+    assert not (tmp_path / "simulated").exists() or not list((tmp_path / "simulated").iterdir())
+
+
 def test_a_larger_cached_set_simulates_only_what_a_smaller_one_lacks(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path / "a"))
     cached_dataset(1, seed=8, params=FAST, workers=1, progress=False)  # another seed: not used
@@ -306,6 +316,21 @@ def test_render_gives_rgb_frames_or_skips(simulator):
         pytest.skip(f"no OpenGL backend: {error}")
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 0  # not a blank image
+
+
+@pytest.mark.parametrize(("size", "message"), [
+    ((800, 120), "width=800: expected a whole number of pixels, 1 to 640"),
+    ((160, 0), "height=0: expected a whole number of pixels, 1 to 480"),
+    ((160.5, 120), "width=160.5: expected a whole number"),
+])  # fmt: skip
+def test_render_refuses_a_frame_size_by_name(simulator, size, message):
+    # a frame wider than the offscreen buffer was reported as RenderUnavailable ("set
+    # MUJOCO_GL"), which callers take for a machine without OpenGL; a height of 0 gave an
+    # empty frame
+    live = simulator.start(Conditions(), "render-size")
+    live.step()
+    with pytest.raises(ValueError, match=re.escape(message)):
+        live.render(*size)
 
 
 def test_simulate_command_writes_a_valid_dataset(tmp_path):
@@ -378,6 +403,10 @@ def test_backspin_finds_the_thread_start_from_the_force_signal(simulator):
         ({"damage_width_min": 0}, "damage_width_min=0: expected a number above 0"),
         # the approach runs clearance_max plus about 7.2 mm: 3952 s at 2.5 um/s, not 1000 s
         ({"approach_speed": 2.5e-6}, "the protocol may run 3952.47 s"),
+        # these raised int()'s or len()'s own error, naming no field; the unit is mm
+        ({"substeps": float("nan")}, "substeps=nan: expected an integer >= 1"),
+        ({"substeps": None}, "substeps=None: expected an integer >= 1"),
+        ({"work_origin": 5}, "work_origin=5: expected three numbers (mm)"),
     ],
 )
 def test_sim_params_refuse_what_the_physics_cannot_run(changes, message):
@@ -397,6 +426,17 @@ def test_sim_params_refuse_what_the_physics_cannot_run(changes, message):
         ({"seed": 1.5}, "Conditions.seed=1.5: expected an integer, 0 or more"),
         ({"seed": -1}, "Conditions.seed=-1: expected an integer, 0 or more"),
         ({"seed": True}, "Conditions.seed=True: expected an integer, 0 or more"),
+        # these raised Python's own TypeError or float() error, naming no field
+        ({"offset": 0.003}, "Conditions.offset=0.003: expected 2 finite numbers (x, y)"),
+        ({"tilt": ("1", "0")}, "Conditions.tilt=('1', '0'): expected 2 finite numbers (x, y)"),
+        ({"ft_bias": (0.0,) * 5}, "Conditions.ft_bias=(0.0, 0.0, 0.0, 0.0, 0.0): expected 6"),
+        # these ran as something else: a negative bind or clamp helped the drive, a negative
+        # ramp was a sharp start, a negative seat put the structure above the collar's face
+        ({"damage_severity": -1.0}, "Conditions.damage_severity=-1.0: expected 0 or more"),
+        ({"clamp_rate": -0.03}, "Conditions.clamp_rate=-0.03: expected 0 or more"),
+        ({"start_ramp": -5.0}, "Conditions.start_ramp=-5.0: expected 0 or more"),
+        ({"seat_angle": -100.0}, "Conditions.seat_angle=-100.0: expected 0 or more"),
+        ({"cross_delay": -50.0}, "Conditions.cross_delay=-50.0: expected 0 or more"),
     ],
 )
 def test_conditions_refuse_what_the_simulator_cannot_run(changes, message):
@@ -407,12 +447,40 @@ def test_conditions_refuse_what_the_simulator_cannot_run(changes, message):
     assert Conditions(seed=np.int64(3)).seed == 3
 
 
+def test_conditions_of_numpy_numbers_give_json_meta(simulator):
+    # numpy scalars were kept as they came: the episode's meta did not serialise to JSON
+    conditions = Conditions(seed=np.int64(3), friction=np.float32(0.25), clearance=np.int32(0))
+    assert type(conditions.seed) is int and type(conditions.clearance) is float
+    episode = simulator.run(conditions)
+    assert json.loads(json.dumps(episode.meta))["conditions"]["friction"] == pytest.approx(0.25)
+
+
+def test_a_hand_set_approach_the_protocol_cannot_run_is_refused(simulator):
+    # a clearance of 10 km ran into a 5e6 s protocol's allocation; a taught point above the
+    # start made the approach run upwards and cut the alignment to 1.4 s of its 20
+    with pytest.raises(ValueError, match=r"Conditions.clearance=10000.0, fixture_z=0.0: the "
+                       r"protocol would run 5\.0\d+e\+06 s .*expected at most 3600 s"):  # fmt: skip
+        simulator.start(Conditions(clearance=1e4))
+    with pytest.raises(ValueError, match=r"fixture_z=0.02: the taught point lies above the "
+                       r"approach's start: expected fixture_z at most 0.0087"):  # fmt: skip
+        simulator.start(Conditions(fixture_z=0.02))
+    assert simulator.start(Conditions(fixture_z=0.008)).n_samples == 0  # below it: runs
+
+
 def test_simulate_dataset_refuses_a_fractional_count_or_start():
     # n=2.0 passed the check, then range() raised a TypeError
     with pytest.raises(ValueError, match=re.escape("n=2.0: expected an integer number")):
         simulate_dataset(2.0, workers=1, progress=False)
     with pytest.raises(ValueError, match=re.escape("start=0.5: expected an integer")):
         simulate_dataset(2, workers=1, progress=False, start=0.5)
+    # parameters the simulator refuses were "a simulation worker process died (killed, or out
+    # of memory) ... run it again" with a traceback per worker, when run on several
+    with pytest.raises(ValueError, match="must be the 12 ms RSI cycle"):
+        simulate_dataset(2, workers=2, progress=False, params=SimParams(timestep=0.002, substeps=5))
+    # workers=0 ran on all the cores, a negative count in this process
+    for workers in (0, -1, "2"):
+        with pytest.raises(ValueError, match=re.escape(f"workers={workers!r}: expected an int")):
+            simulate_dataset(2, workers=workers, progress=False)
 
 
 def test_time_jitter_keeps_the_samples_in_order():
@@ -423,3 +491,54 @@ def test_time_jitter_keeps_the_samples_in_order():
     assert (steps > 0).all() and steps.std() > 0  # jittered, never out of order
     # the recording starts at 0 (the first stamp was jittered too, negative for some seeds)
     assert episode.time[0] == 0.0
+
+
+#: The signature of four hand-set episodes per ``SIM_VERSION`` (part of the simulated data's
+#: cache key), and the MuJoCo they were recorded with: outcome, samples, events (s), mean z (mm),
+#: rotz (deg), fz (N) and mz (N·m), final advance (mm) and bind (N·m).
+SIGNATURES = {
+    ("2", "4.2.0"): [
+        ("mounted", 1547, {"first_contact": 0.912, "thread_engagement": 7.692},
+         (297.12686, 22.01875, 5.82233, 0.05356), 0.65153, 0.0),
+        ("mounted", 1645, {"first_contact": 3.204, "thread_engagement": 8.856},
+         (296.97656, -28.33778, 5.50174, 0.1609), 0.65166, 0.0),
+        ("jammed", 1645, {"first_contact": 2.952, "thread_engagement": 8.856, "jam_onset": 9.048},
+         (297.15814, -107.05608, 6.16723, 0.79769), 0.02809, 1.46866),
+        ("not_mounted", 1512, {"first_contact": 0.78, "thread_engagement": 16.092},
+         (299.43494, 40.6567, 14.06803, 0.00507), 0.07138, 0.0),
+    ],
+}  # fmt: skip
+
+
+def test_a_simulator_that_changes_its_episodes_bumps_sim_version(simulator):
+    # the cache key trusts SIM_VERSION: a change to the model, the thread or the protocol that
+    # alters episodes without bumping it would serve the sets cached by the old code
+    import mujoco
+
+    from collar_gym.simulation import SIM_VERSION
+
+    recorded = dict(SIGNATURES)
+    assert SIM_VERSION in {version for version, _ in recorded}, (
+        f"SIM_VERSION {SIM_VERSION} has no signature here: record this test's episodes"
+    )
+    if (SIM_VERSION, mujoco.__version__) not in recorded:  # another engine: its own cache key
+        pytest.skip(f"signatures of SIM_VERSION {SIM_VERSION} recorded with another MuJoCo")
+    cases = [
+        Conditions(offset=(0.003, 0.0), thread_phase=250.0, seed=1),
+        Conditions(damage_kind="debris", damage_severity=0.5, damage_angle=60.0,
+                   damage_width=40.0, seed=2),
+        Conditions(tilt=(3.0, 0.0), cross_delay=0.0, seed=3),
+        Conditions(offset=(0.0052, 0.0), seed=4),
+    ]  # fmt: skip
+    message = "the episodes changed: bump SIM_VERSION (simulator.py) and record its signature"
+    for conditions, expected in zip(cases, recorded[SIM_VERSION, mujoco.__version__], strict=True):
+        episode = simulator.run(conditions)
+        outcome, length, events, means, advance, bind = expected
+        assert (episode.outcome.value, len(episode.time)) == (outcome, length), message
+        assert episode.events == pytest.approx(events, abs=1e-6), message
+        got = [
+            float(episode.signals[:, CHANNELS.index(c)].mean()) for c in ("z", "rotz", "fz", "mz")
+        ]
+        final = episode.meta["final"]
+        got += [final["advance_mm"], final["bind_nm"]]
+        assert got == pytest.approx([*means, advance, bind], rel=1e-4, abs=1e-4), message

@@ -148,6 +148,14 @@ def _simulate_one(job: tuple[Conditions, str]) -> Episode:
     return _worker_sim.run(*job)
 
 
+def _check_set(n: int, seed: int) -> None:
+    """Refuse a count or a seed that names no simulated set (before any cache file is made)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n={n!r}: expected an integer number of episodes, 1 or more")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed={seed!r}: expected an integer seed, 0 or more")
+
+
 def simulate_dataset(
     n: int,
     seed: int = 0,
@@ -168,17 +176,20 @@ def simulate_dataset(
     :param start: simulate only the episodes from this index on (the rest of a set whose
         first ``start`` episodes are at hand: episode ``i`` is the same whatever ``n``).
     :return: the episodes in index order.
+    :raises ValueError: for parameters the simulator cannot run (:class:`Simulator`).
     :raises ChildProcessError: when a worker process died (killed, out of memory).
     """
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n={n!r}: expected an integer number of episodes, 1 or more")
+    _check_set(n, seed)
     if isinstance(start, bool) or not isinstance(start, (int, np.integer)):
         raise ValueError(f"start={start!r}: expected an integer episode index")
     if not 0 <= start < n:
         raise ValueError(f"n={n}, start={start}: expected 0 <= start < n")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed={seed!r}: expected an integer seed, 0 or more")
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
+    ):
+        raise ValueError(f"workers={workers!r}: expected an integer, 1 or more (None: the cores)")
     params = params or SimParams()
+    Simulator(params)  # what it refuses is said here, not as workers dying in their start-up
     conditions = episode_conditions(n, seed, params)
     jobs = [(conditions[i], episode_id(seed, i)) for i in range(start, n)]
     workers = min(len(jobs), workers or len(os.sched_getaffinity(0)))
@@ -241,6 +252,7 @@ def cached_dataset(
     episodes is its beginning (episode ``i`` is the same whatever ``n``): the largest that
     loads is loaded and only the rest simulated (said when ``progress``).
     """
+    _check_set(n, seed)
     params = params or SimParams()
     root = cache_dir() / "simulated"
     root.mkdir(parents=True, exist_ok=True)

@@ -18,7 +18,8 @@ import numpy as np
 
 from collar_gym.data.value_checks import real_number
 
-#: The longest protocol a :class:`SimParams` may describe (s): an hour of 12 ms samples.
+#: The longest protocol a :class:`SimParams` may describe, or an episode's hand-set
+#: :class:`Conditions` run (s): an hour of 12 ms samples.
 MAX_PROTOCOL_SECONDS = 3600.0
 #: Parameters that may be negative (a position below the pin top, the work origin).
 _SIGNED = ("thread_start", "work_origin")
@@ -40,6 +41,32 @@ CREST_RADIUS = 0.0002
 
 #: The damage kinds a thread can carry (Conditions.damage_kind).
 DAMAGE_KINDS: tuple[str, ...] = ("none", "debris", "damaged")
+#: Conditions fields that hold several values: how many, and what they are.
+_VECTORS = {
+    "offset": (2, "x, y"),
+    "tilt": (2, "x, y"),
+    "ft_bias": (6, "fx, fy, fz, mx, my, mz"),
+    "ft_drift": (6, "fx, fy, fz, mx, my, mz"),
+}
+#: Conditions fields that must be 0 or more: a negative one has no physical meaning (a
+#: negative rotation, torque, clamp rate or ramp) and would run as something else.
+_NON_NEGATIVE = ("clearance", "friction", "running_torque", "start_ramp", "damage_severity",
+                 "cross_delay", "seat_angle", "clamp_rate", "grip_torque", "noise_scale")  # fmt: skip
+
+
+def _finite_numbers(value: object, size: int) -> tuple[float, ...] | None:
+    """``value`` as a tuple of ``size`` floats, or None when it is not ``size`` finite numbers.
+
+    :param value: a sequence (tuple, list, array) or anything else.
+    :param size: the number of values expected.
+    """
+    try:
+        items = tuple(value)  # type: ignore[call-overload]
+    except TypeError:  # not a sequence: a number, None
+        return None
+    if len(items) != size or not all(real_number(v) for v in items):
+        return None
+    return tuple(float(v) for v in items)
 
 
 @dataclass(frozen=True)
@@ -180,11 +207,14 @@ class SimParams:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "work_origin":
-                if len(value) != 3 or not all(real_number(v) for v in value):
-                    raise ValueError(f"SimParams.work_origin={value!r}: expected three numbers (m)")
-                object.__setattr__(self, f.name, tuple(float(v) for v in value))
+                numbers = _finite_numbers(value, 3)
+                if numbers is None:
+                    raise ValueError(
+                        f"SimParams.work_origin={value!r}: expected three numbers (mm)"
+                    )
+                object.__setattr__(self, f.name, numbers)
             elif f.name == "substeps":
-                if isinstance(value, bool) or int(value) != value or value < 1:
+                if not real_number(value) or int(value) != value or value < 1:
                     raise ValueError(f"SimParams.substeps={value!r}: expected an integer >= 1")
                 object.__setattr__(self, f.name, int(value))
             else:
@@ -219,12 +249,7 @@ class SimParams:
                 f"({self.period / 2:g} s), or the samples would change order"
             )
         # the approach runs from clearance_max down to the taught point (nominal fixture)
-        z_start, z_final = self.approach_heights(self.clearance_max)
-        longest = (
-            (z_start - z_final) / self.approach_speed + self.alignment_duration
-            + self.backspin_max_angle / self.backspin_speed + self.pause
-            + self.screw_angle / self.screw_speed + self.settle
-        )  # fmt: skip
+        longest = self.longest_protocol(self.clearance_max)
         if longest > MAX_PROTOCOL_SECONDS:
             raise ValueError(
                 f"SimParams: the protocol may run {longest:g} s (approach, alignment, backspin, "
@@ -240,6 +265,17 @@ class SimParams:
         z_start = clearance - COLLAR_Z0
         z_final = z_rest - self.preload / self.adm_stiffness_axial + fixture_z
         return z_start, z_final
+
+    def longest_protocol(self, clearance: float, fixture_z: float = 0.0) -> float:
+        """The longest an episode's recording runs (s): the approach from ``clearance`` to the
+        taught point (see :meth:`approach_heights`), the alignment, a backspin to its limit,
+        the pause, the screwing and the settling."""
+        z_start, z_final = self.approach_heights(clearance, fixture_z)
+        return (
+            (z_start - z_final) / self.approach_speed + self.alignment_duration
+            + self.backspin_max_angle / self.backspin_speed + self.pause
+            + self.screw_angle / self.screw_speed + self.settle
+        )  # fmt: skip
 
     @property
     def period(self) -> float:
@@ -324,30 +360,32 @@ class Conditions:
             raise ValueError(
                 f"unknown damage_kind {self.damage_kind!r}: expected one of {DAMAGE_KINDS}"
             )
-        self.offset = tuple(float(v) for v in self.offset)  # type: ignore[assignment]
-        self.tilt = tuple(float(v) for v in self.tilt)  # type: ignore[assignment]
-        self.ft_bias = tuple(float(v) for v in self.ft_bias)
-        self.ft_drift = tuple(float(v) for v in self.ft_drift)
-        if len(self.offset) != 2 or len(self.tilt) != 2:
-            raise ValueError("offset and tilt take two values (x, y)")
-        if len(self.ft_bias) != 6 or len(self.ft_drift) != 6:
-            raise ValueError("ft_bias and ft_drift take six values (fx, fy, fz, mx, my, mz)")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
             raise ValueError(f"Conditions.seed={self.seed!r}: expected an integer, 0 or more")
         if self.seed < 0:
             raise ValueError(f"Conditions.seed={self.seed!r}: expected an integer, 0 or more")
+        self.seed = int(self.seed)  # plain Python numbers: to_dict() is JSON (Episode.meta)
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "damage_kind":
-                continue
-            if not all(real_number(v) for v in (value if isinstance(value, tuple) else (value,))):
-                raise ValueError(f"Conditions.{f.name}={value!r}: expected finite numbers")
-        for name in ("clearance", "friction", "running_torque", "grip_torque", "noise_scale"):
+            if f.name in _VECTORS:
+                size, names = _VECTORS[f.name]
+                numbers = _finite_numbers(value, size)
+                if numbers is None:
+                    raise ValueError(
+                        f"Conditions.{f.name}={value!r}: expected {size} finite numbers ({names})"
+                    )
+                setattr(self, f.name, numbers)
+            elif f.name not in ("damage_kind", "seed") and not real_number(value):
+                raise ValueError(f"Conditions.{f.name}={value!r}: expected a finite number")
+        for name in _NON_NEGATIVE:
             if getattr(self, name) < 0:
                 raise ValueError(f"Conditions.{name}={getattr(self, name)!r}: expected 0 or more")
         for name in ("torque_limit", "gain", "damage_width"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"Conditions.{name}={getattr(self, name)!r}: expected above 0")
+        for f in fields(self):  # checked: now plain floats (the errors show the value given)
+            if f.name not in _VECTORS and f.name not in ("damage_kind", "seed"):
+                setattr(self, f.name, float(getattr(self, f.name)))
 
     @property
     def tilt_angle(self) -> float:

@@ -44,8 +44,21 @@ def render_frame(
     :param width: frame width in pixels (at most the model's offscreen width, 640).
     :param height: frame height in pixels (at most 480).
     :param camera: a named camera, its id, or -1 for the default side view.
+    :raises ValueError: when ``width`` or ``height`` is not a whole number of pixels from 1 to
+        the model's offscreen size (MuJoCo's own refusal read as a missing OpenGL backend).
     :raises RenderUnavailable: when no OpenGL backend works here.
     """
+    buffer = model.vis.global_
+    for name, value, most in (
+        ("width", width, buffer.offwidth),
+        ("height", height, buffer.offheight),
+    ):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, np.integer))
+            or not 1 <= value <= most
+        ):
+            raise ValueError(f"{name}={value!r}: expected a whole number of pixels, 1 to {most}")
     key = (id(model), width, height)
     renderer = _renderers.get(key)
     if renderer is None:

@@ -24,7 +24,14 @@ import mujoco
 import numpy as np
 
 from collar_gym.data import CHANNELS, PHASES, Episode, Outcome
-from collar_gym.simulation.params import COLLAR_Z0, CREST_RADIUS, CREST_Z, Conditions, SimParams
+from collar_gym.simulation.params import (
+    COLLAR_Z0,
+    CREST_RADIUS,
+    CREST_Z,
+    MAX_PROTOCOL_SECONDS,
+    Conditions,
+    SimParams,
+)
 from collar_gym.simulation.thread import Thread
 
 #: Bumped whenever a change alters simulated episodes (part of the default data's cache key).
@@ -45,6 +52,32 @@ def load_model(params: SimParams | None = None) -> mujoco.MjModel:
     model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
     model.opt.timestep = params.timestep
     return model
+
+
+def _check_protocol(c: Conditions, z_start: float, z_final: float, longest: float) -> None:
+    """Refuse conditions the protocol cannot run: a hand-set clearance or fixture error far
+    beyond the drawn ones (:class:`SimParams` caps its protocol at the nominal fixture).
+
+    :param c: the episode's conditions.
+    :param z_start: the flange height where the approach starts (m).
+    :param z_final: the taught point's (m).
+    :param longest: the longest the recording runs (s), :meth:`SimParams.longest_protocol`.
+    :raises ValueError: when the taught point lies above the approach's start (the approach
+        would run upwards and cut the alignment short), or the recording would run longer
+        than :data:`~collar_gym.simulation.params.MAX_PROTOCOL_SECONDS`.
+    """
+    where = f"Conditions.clearance={c.clearance!r}, fixture_z={c.fixture_z!r}"
+    if z_final > z_start:
+        highest = c.fixture_z - (z_final - z_start)
+        raise ValueError(
+            f"{where}: the taught point lies above the approach's start: expected fixture_z "
+            f"at most {highest:g} m with this clearance"
+        )
+    if longest > MAX_PROTOCOL_SECONDS:
+        raise ValueError(
+            f"{where}: the protocol would run {longest:g} s (approach, alignment, backspin, "
+            f"screwing, settling): expected at most {MAX_PROTOCOL_SECONDS:g} s"
+        )
 
 
 class Simulator:
@@ -105,10 +138,8 @@ class LiveEpisode:
         # protocol timing: approach from `clearance` above the pin to the taught point
         self._z_start, self._z_final = p.approach_heights(c.clearance, c.fixture_z)
         self._t_align = (self._z_start - self._z_final) / p.approach_speed + p.alignment_duration
-        longest = (
-            self._t_align + p.backspin_max_angle / p.backspin_speed + p.pause
-            + p.screw_angle / p.screw_speed + p.settle
-        )  # fmt: skip
+        longest = p.longest_protocol(c.clearance, c.fixture_z)
+        _check_protocol(c, self._z_start, self._z_final, longest)
         self._n_max = int(math.ceil(longest / p.period)) + 2
 
         self._dt = p.period
@@ -186,7 +217,7 @@ class LiveEpisode:
         self._collar_xfrc = d.xfrc_applied[self._collar, 2:]
 
     def __setstate__(self, state: dict) -> None:
-        # a copy or an unpickled episode gets its own MjData: views of the original's would
+        # a deep copy or an unpickled episode gets its own MjData: views of the original's would
         # go on reading and writing that one
         self.__dict__.update(state)
         self._bind_views()
@@ -212,6 +243,15 @@ class LiveEpisode:
     @property
     def n_samples(self) -> int:
         return self._k_step
+
+    @property
+    def last_time(self) -> float:
+        """The newest recorded sample's time stamp (s), as the finished episode's ``time``
+        holds it: its time-jitter included."""
+        if self._k_step == 0:
+            raise RuntimeError(f"episode {self.id} has no sample yet: call step() first")
+        k = self._k_step - 1
+        return k * self._dt + (float(self._jitter[k]) if self._jitter is not None else 0.0)
 
     # --- one control cycle --------------------------------------------------------------
     def step(self) -> np.ndarray:

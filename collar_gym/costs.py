@@ -170,7 +170,7 @@ class LineCosts:
 DEFAULT_LINE_COSTS = LineCosts()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TaskCosts:
     """Cost matrix and time costs of one screwing attempt (the single-attempt formulation).
 
@@ -183,7 +183,8 @@ class TaskCosts:
         A false alarm costs 2, not less: at 1 a line that aborts every attempt at first
         contact would cost less than one that trusts a good classifier (the pin-level
         formulation, ``CollarScrewLine-v0``, makes that policy poor by construction: it
-        never mounts a pin).
+        never mounts a pin). Stored as a read-only float64 copy: the costs are frozen, and
+        changing the array given (or :data:`DEFAULT_COSTS`'s) cannot change them.
     :param time_cost: cost per second of waiting: the line's cycle time. 0.005 per second
         makes a whole 60 s recording cost 0.3, under a sixth of a false alarm, so waiting is
         cheap against a wrong verdict but never free.
@@ -198,7 +199,7 @@ class TaskCosts:
 
     def __post_init__(self) -> None:
         try:
-            m = np.asarray(self.matrix, dtype=np.float64)
+            m = np.array(self.matrix, dtype=np.float64)  # a copy, made read-only below
         except (TypeError, ValueError) as error:
             raise ValueError(
                 f"TaskCosts.matrix must be a {len(CLASSES)}x{len(CLASSES)} array of numbers, "
@@ -216,13 +217,41 @@ class TaskCosts:
                     f"got {value!r}"
                 )
             object.__setattr__(self, name, float(value))
+        m.flags.writeable = False
         object.__setattr__(self, "matrix", m)
 
+    def __eq__(self, other: object) -> bool:
+        """Equal costs: the same matrix entries and time weights (the dataclass's own
+        comparison would compare the arrays element-wise and fail)."""
+        if not isinstance(other, TaskCosts):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __reduce__(self) -> tuple[type[TaskCosts], tuple[np.ndarray, float, float]]:
+        # rebuilt through __post_init__, so a pickled or deep-copied matrix is read-only too
+        return TaskCosts, (self.matrix, self.time_cost, self.damage_cost)
+
+    def _key(self) -> tuple[tuple[float, ...], float, float]:
+        return tuple(self.matrix.ravel().tolist()), self.time_cost, self.damage_cost
+
     def expected_cost(self, y_true: np.ndarray, y_pred: np.ndarray) -> float:
-        """Mean verdict cost over labelled predictions (no time terms)."""
+        """Mean verdict cost over labelled predictions (no time terms).
+
+        :param y_true: the true class indices, one per prediction.
+        :param y_pred: the verdicts' class indices, of the same shape.
+        :raises ValueError: when the two shapes differ (a (N, 1) column against (N,) would
+            broadcast to N x N pairs).
+        """
         y_true = np.asarray(y_true, dtype=np.int64)
         y_pred = np.asarray(y_pred, dtype=np.int64)
-        return float(self.matrix[y_true, y_pred].mean()) if len(y_true) else 0.0
+        if y_true.shape != y_pred.shape:
+            raise ValueError(
+                f"y_true and y_pred must have one shape, got {y_true.shape} and {y_pred.shape}"
+            )
+        return float(self.matrix[y_true, y_pred].mean()) if y_true.size else 0.0
 
 
 DEFAULT_COSTS = TaskCosts()

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
+import pickle
 import re
 
 import numpy as np
 import pytest
 
-from collar_gym.costs import DEFAULT_LINE_COSTS, LineCosts, TaskCosts
+from collar_gym.costs import DEFAULT_COSTS, DEFAULT_LINE_COSTS, LineCosts, TaskCosts
 
 
 @pytest.mark.parametrize(
@@ -53,3 +55,30 @@ def test_numbers_are_stored_as_floats_and_max_aborts_as_an_int():
     assert type(costs.time_cost) is float
     assert TaskCosts(time_cost=np.int64(1)).time_cost == 1.0
     assert LineCosts() == DEFAULT_LINE_COSTS
+
+
+def test_task_costs_are_frozen_matrix_included():
+    given = DEFAULT_LINE_COSTS.single_attempt_matrix()
+    costs = TaskCosts(matrix=given)
+    given[2, 0] = 0.0  # the caller's array is copied, not kept
+    assert costs.matrix[2, 0] == 10.0
+    for frozen in (costs, DEFAULT_COSTS, copy.deepcopy(costs), pickle.loads(pickle.dumps(costs))):
+        with pytest.raises(ValueError, match="read-only"):
+            frozen.matrix[0, 1] = 0.0
+    assert DEFAULT_COSTS.matrix[0, 1] == 2.0
+
+
+def test_task_costs_compare_and_hash_by_value():
+    assert TaskCosts() == DEFAULT_COSTS and hash(TaskCosts()) == hash(DEFAULT_COSTS)
+    assert TaskCosts(time_cost=0.01) != DEFAULT_COSTS
+    assert TaskCosts(matrix=np.ones((3, 3))) != DEFAULT_COSTS
+    assert TaskCosts() != DEFAULT_LINE_COSTS
+    assert len({TaskCosts(), DEFAULT_COSTS, TaskCosts(damage_cost=0)}) == 2
+
+
+def test_expected_cost_refuses_labels_and_verdicts_of_two_shapes():
+    costs = TaskCosts()
+    y = np.array([0, 2, 1])
+    assert costs.expected_cost(y, y) == pytest.approx(np.mean(np.diag(costs.matrix)[y]))
+    with pytest.raises(ValueError, match=r"one shape, got \(3, 1\) and \(3,\)"):
+        costs.expected_cost(y[:, None], y)  # it broadcast to 9 pairs

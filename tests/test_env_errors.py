@@ -65,6 +65,11 @@ def test_empty_dataset_and_unsplittable_split():
         ValueError, match=r"cannot take the 'train' split of the dataset \(2 episodes"
     ):
         CollarScrewEnv(dataset=tiny)
+    # replaying all of it still needs the training split, for the statistics: said so
+    with pytest.raises(
+        ValueError, match=r"statistics come from the 'train' split .*\(split='all' here\)"
+    ):
+        CollarScrewEnv(dataset=tiny, split="all")
 
 
 def test_unknown_split_source_and_sizes(small_dataset):
@@ -93,6 +98,7 @@ def test_unknown_split_source_and_sizes(small_dataset):
         ({"window": True}, "window must be a positive integer, got True"),
         ({"stride": None}, "stride must be a positive integer, got None"),
         ({"channels": 5}, "channels=5: expected a channel group name or a list"),
+        ({"channels": b"ft"}, "channels=b'ft': expected a channel group name or a list"),
         ({"dataset": 42}, "dataset=42: expected a folder path, a Dataset or None"),
         ({"costs": "x"}, "costs='x': expected a TaskCosts or None"),
         ({"time_cost": float("inf")}, "TaskCosts.time_cost must be finite"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import pickle
 import warnings
 
@@ -80,6 +81,20 @@ def test_end_of_the_simulation_is_an_accepted_mounted(small_dataset):
     assert info["cost_verdict"] == DEFAULT_COSTS.matrix[CLASSES.index(info["outcome"]), 0]
     assert 10 < steps < 20  # about 830 samples in strides of 64, plus the final wait
     assert info["decision_time"] > 9.0
+
+
+def test_elapsed_is_the_played_episode_s_clock_under_time_jitter(small_dataset):
+    jittered = dataclasses.replace(SHORT, time_jitter=0.003)
+    env = CollarScrewEnv(source="sim", dataset=small_dataset, sim_params=jittered, stride=37)
+    env.reset(seed=3)
+    elapsed, terminated = [], False
+    while not terminated:
+        _, _, terminated, _, info = env.step(0)
+        elapsed.append(info["elapsed"])
+    time = env.played_episode().time
+    newest = np.minimum(np.arange(1, len(elapsed)) * 37, len(time) - 1)  # after each wait
+    np.testing.assert_array_equal(elapsed[:-1], time[newest])  # it was the nominal clock
+    assert info["decision_time"] == time[-1] and info["cost_time"] == 0.0
 
 
 def test_seeded_resets_reproduce_episodes(small_dataset):

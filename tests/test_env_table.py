@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,14 @@ def test_envs_given_one_dataset_object_share_its_table(small_dataset):
         and other._source.table is not first._source.table
     )
     assert not first._source.table.data.flags.writeable
+
+
+def test_statistics_of_another_channel_count_are_rebuilt_with_a_warning(folder):
+    first = CollarScrewEnv(dataset=folder, window=16)
+    (stats,) = (folder.parent / "cache" / "datasets").glob("*/env/*/stats.json")
+    state = json.loads(stats.read_text())
+    stats.write_text(json.dumps({k: v[:-1] for k, v in state.items()}))  # one channel short
+    with pytest.warns(UserWarning, match=r"stats\.json holds statistics of 5 channels, expected 6"):
+        env = CollarScrewEnv(dataset=folder, window=16)
+    np.testing.assert_array_equal(env.mean, first.mean)
+    assert env.mean.shape == env.std.shape == (len(env.channels),)

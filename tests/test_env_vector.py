@@ -193,3 +193,22 @@ def test_call_get_attr_and_set_attr_as_sync_vector_env(dataset):
         native.set_attr("note", [1, 2])
     native.close()
     sync.close()
+
+
+def test_metadata_and_spaces_are_sync_vector_env_s(dataset):
+    """``render_fps`` follows the stride (a video of the copies plays at their pace)."""
+    kwargs = dict(dataset=dataset, split="all", window=8, stride=50, render_mode="rgb_array")
+    native, sync = native_and_sync(2, **kwargs)
+    assert native.metadata == sync.metadata
+    assert native.metadata["render_fps"] == 2  # one wait: 50 samples of 12 ms, 0.6 s
+    assert native.single_observation_space == sync.single_observation_space
+    assert native.observation_space == sync.observation_space
+    assert native.action_space == sync.action_space
+    native.close()
+    sync.close()
+
+
+@pytest.mark.parametrize("num_envs", [0, -1, 2.0, True])
+def test_a_bad_number_of_environments_is_refused_by_name(dataset, num_envs):
+    with pytest.raises(ValueError, match=f"num_envs must be a positive integer, got {num_envs}"):
+        CollarScrewVectorEnv(num_envs, dataset=dataset, split="all", window=8)

@@ -257,11 +257,20 @@ class CollarScrewEnv(gym.Env[Observation, int]):
       on a running simulated attempt plays a copy out and leaves the attempt running (it
       ended it, the next wait then ending the episode as an accepted "mounted");
       ``split`` is checked for ``source="sim"`` too; ``reset`` refuses option keys other
-      than ``"episode"`` (they were ignored); ``time_cost`` and ``damage_cost`` refuse
-      bools and non-numbers by name; ``at_end``, ``in_contact`` and ``played_episode()``
-      before the first ``reset`` raise a ``RuntimeError`` saying so; the native vector env
-      honours ``options["reset_mask"]`` (it reset every environment) and refuses a wrong
-      number of actions (extra ones were dropped).
+      than ``"episode"`` (they were ignored); ``channels`` given as bytes is refused as
+      not a channel group or list (the message named channels ``[102, 116]``);
+      ``time_cost`` and ``damage_cost`` refuse bools and non-numbers by name; ``at_end``,
+      ``in_contact`` and ``played_episode()`` before the first ``reset`` raise a
+      ``RuntimeError`` saying so; the native vector env honours ``options["reset_mask"]``
+      (it reset every environment), refuses a wrong number of actions (extra ones were
+      dropped), takes its ``metadata`` from its copies as ``SyncVectorEnv`` does
+      (``render_fps`` follows the stride; it kept 30) and refuses a ``num_envs`` below 1
+      by name (it failed with an ``IndexError``); a stored replay table whose statistics
+      have another number of channels is rebuilt with a warning (they were served as
+      :attr:`mean` and :attr:`std`); with ``source="sim"`` and a ``time_jitter``,
+      ``elapsed`` is the newest sample's stamp as the played episode holds it (it was the
+      nominal clock, up to half a period off, and accepting at the end charged a negative
+      time).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
@@ -288,7 +297,8 @@ class CollarScrewEnv(gym.Env[Observation, int]):
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}: expected None or 'rgb_array'")
-        if not isinstance(channels, (str, Sequence)):
+        # bytes are a Sequence too, of integers: refused here, not as "channels [102, 116]"
+        if not isinstance(channels, (str, Sequence)) or isinstance(channels, bytes):
             raise ValueError(
                 f"channels={channels!r}: expected a channel group name or a list of channel names"
             )
@@ -319,7 +329,16 @@ class CollarScrewEnv(gym.Env[Observation, int]):
 
         data, cache_entry = load_source_dataset(dataset)
         self.channels: tuple[str, ...] = resolve_channels(channels)
-        train = data.subset(split_positions(data, "train"))
+        try:
+            train = data.subset(split_positions(data, "train"))
+        except ValueError as error:
+            if split == "train" or len(data) == 0:
+                raise
+            # the replayed split may exist: say why the training split is needed all the same
+            raise ValueError(
+                f"{error}; the observation statistics come from the 'train' split whatever "
+                f"split is replayed (split={split!r} here)"
+            ) from error
         self._source: AttemptSource = (
             ReplaySource(data, cache_entry, train, split, self.channels, self.window, self.stride)
             if source == "replay"

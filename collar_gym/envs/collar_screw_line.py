@@ -36,6 +36,11 @@ def retry_plan(
 
     Passed as ``reset(options={"episode": ids[i], "retries": plan[i]})`` every policy
     meets the same attempts on the same pin.
+
+    :param ids: the episode ids of the split, one pin each.
+    :param seed: seeds the draws.
+    :param max_aborts: the line's ``max_aborts`` (:class:`~collar_gym.costs.LineCosts`).
+    :return: one list of ``max_aborts - 1`` ids per pin.
     """
     rng = np.random.default_rng(seed)
     draws = rng.integers(0, len(ids), size=(len(ids), max_aborts - 1))
@@ -159,7 +164,9 @@ class CollarScrewLineEnv(gym.Env[Observation, int]):
       ``"episode"`` and ``"retries"`` (they were ignored); ``split`` is checked for
       ``source="sim"`` too; ``LineCosts`` refuses bools and non-numbers by name;
       :meth:`action_masks` and :attr:`at_end` before the first ``reset`` raise a
-      ``RuntimeError`` saying so.
+      ``RuntimeError`` saying so; as in ``CollarScrew-v0``, ``channels`` given as bytes is
+      refused by name and a stored replay table whose statistics have another number of
+      channels is rebuilt with a warning.
     """
 
     metadata = CollarScrewEnv.metadata

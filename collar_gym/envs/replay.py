@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from collar_gym.data import DataError, Dataset, Episode
+from collar_gym.data.value_checks import non_finite
 from collar_gym.preprocessing.normalise import Normaliser
 
 #: Bump when the table's layout or its statistics change: older entries are then ignored.
@@ -54,9 +55,9 @@ def finite_signals(
     :raises DataError: naming the first sample and channel that is NaN or infinite.
     """
     signals = episode.signals[:, columns]
-    bad = ~np.isfinite(signals)
-    if bad.any():
-        row, col = np.argwhere(bad)[0]
+    bad = non_finite(signals)
+    if bad is not None:
+        _, row, col = bad
         raise DataError(
             f"episode {episode.id}: sample {row} of channel {channels[col]!r} is not finite "
             f"({signals[row, col]}); the environment needs finite signals",
@@ -172,8 +173,14 @@ def shared_table(
                     f"{table_file} holds {data.dtype} {data.shape}, expected float32 {expected} "
                     "for these episodes and window"
                 )
+            normaliser = Normaliser.from_dict(stats)
+            if normaliser.mean_.shape != (len(channels),):
+                raise ValueError(
+                    f"{stats_file} holds statistics of {len(normaliser.mean_)} channels, "
+                    f"expected {len(channels)}"
+                )
             data.flags.writeable = False
-            return ReplayTable(data, lengths, window), Normaliser.from_dict(stats)
+            return ReplayTable(data, lengths, window), normaliser
         except (OSError, ValueError, KeyError) as error:
             warnings.warn(f"ignoring a broken table cache {folder}: {error}", stacklevel=3)
     normaliser = fit_normaliser(train, channels)

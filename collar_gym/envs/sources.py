@@ -320,8 +320,8 @@ class SimSource(AttemptSource):
             buffer.push(live.step())
             if live.done:
                 break
-        # the live clock gives the time of the *next* sample
-        self.elapsed = (live.n_samples - 1) * self.period
+        # the newest sample's stamp, jitter included: the played episode's clock
+        self.elapsed = live.last_time
 
     def signals(self) -> np.ndarray:
         return self.buffer.latest()

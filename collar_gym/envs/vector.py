@@ -37,7 +37,7 @@ STEP_KEYS: tuple[str, ...] = (
 class CollarScrewVectorEnv(VectorEnv):
     """``num_envs`` copies of ``CollarScrew-v0`` stepped in this process.
 
-    :param num_envs: how many environments.
+    :param num_envs: how many environments (a positive integer).
     :param copy: return a copy of the batched observation (as ``SyncVectorEnv`` does).
     :param max_episode_steps: truncate each copy's episodes after that many steps (Gymnasium's
         ``TimeLimit`` around it, as ``gym.make`` would add); None: never (the env itself never
@@ -55,12 +55,20 @@ class CollarScrewVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         **kwargs: Any,
     ) -> None:
+        if (
+            isinstance(num_envs, bool)
+            or not isinstance(num_envs, (int, np.integer))
+            or num_envs < 1
+        ):
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.envs: list[gym.Env] = [CollarScrewEnv(**kwargs) for _ in range(num_envs)]
         if max_episode_steps is not None:
             self.envs = [TimeLimit(env, max_episode_steps) for env in self.envs]
-        self.num_envs = num_envs
+        self.num_envs = int(num_envs)
         self.copy = copy
         first = self.envs[0]
+        # the copies' metadata, whose render_fps follows the stride (as SyncVectorEnv's)
+        self.metadata = {**first.metadata, "autoreset_mode": AutoresetMode.NEXT_STEP}
         self.render_mode = first.render_mode
         self.single_observation_space = first.observation_space
         self.single_action_space = first.action_space

@@ -129,7 +129,8 @@ class CVResult:
     :param folds: each fold's metrics, in fold order.
     :param train_seconds: each fold's pure training time.
     :param wall_seconds: wall time of the whole cross-validation.
-    :param n_train: training samples of each fold, before the treatment.
+    :param n_train: training episodes of each fold, before outlier cleaning and the
+        treatment (:attr:`Scored.n_train` counts those cleaning kept).
     :param n_val: validation samples of each fold.
     """
 

@@ -190,8 +190,9 @@ def estimate_run(
 
     :param dataset: all episodes (the study's 80/20 split is taken).
     :param config: the run.
-    :param max_workers: the most workers per machine to show (default: the cores); the
-        folds are timed with the threads each of that many workers gets.
+    :param max_workers: the most workers per machine to show; None or 1 (the study
+        command's default ``--workers``) shows up to the cores. The folds are timed with the
+        threads each of that many workers gets.
     :param machines: the most machines to show.
     :param device: where the folds train.
     :param say: called with each line (None: silent).

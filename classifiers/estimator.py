@@ -219,8 +219,22 @@ class TimeSeriesClassifier(ClassifierMixin, BaseEstimator):
         """Train on series ``X`` (N, T, C) with labels ``y`` (N,).
 
         :return: self, with ``classes_``, ``model_``, ``history_`` (one dict per epoch),
-            ``best_epoch_`` and ``n_params_`` set.
+            ``best_epoch_`` and ``n_params_`` set. A fit that raises leaves the estimator
+            unfitted, never the previous model under this call's classes and shape.
         """
+        self._forget()
+        try:
+            return self._fit(X, y)
+        except BaseException:
+            self._forget()  # nor half of this one: classes_ and shape without a model
+            raise
+
+    def _forget(self) -> None:
+        """Drop what a fit learnt (scikit-learn's fitted attributes: names ending in "_")."""
+        for name in [a for a in vars(self) if a.endswith("_") and not a.startswith("__")]:
+            delattr(self, name)
+
+    def _fit(self, X: np.ndarray, y: np.ndarray) -> TimeSeriesClassifier:
         self._check_settings()
         X = check_series(X)
         y = np.asarray(y)

@@ -75,6 +75,8 @@ def task_metrics(
         ``expected_cost`` (mean verdict cost) and ``confusion`` (list of lists, rows true
         class, columns verdict).
     """
+    # flat class indices for the cost too: a (N, 1) column would broadcast against (N,)
+    y_true, y_pred = _indices(y_true, "true labels"), _indices(y_pred, "predictions")
     cm = confusion(y_true, y_pred)
     support = cm.sum(axis=1)
     predicted = cm.sum(axis=0)
@@ -87,7 +89,7 @@ def task_metrics(
     out["accuracy"] = _ratio(np.trace(cm), cm.sum())
     present = [out[f"recall_{c}"] for i, c in enumerate(CLASSES) if support[i] > 0]
     out["balanced_accuracy"] = float(np.mean(present)) if present else 0.0
-    out["expected_cost"] = costs.expected_cost(np.asarray(y_true), np.asarray(y_pred))
+    out["expected_cost"] = costs.expected_cost(y_true, y_pred)
     out["confusion"] = cm.tolist()
     return out
 

@@ -37,7 +37,8 @@ from collar_gym.preprocessing import (
     synchronise,
 )
 
-#: The paper's values of the steps the study resolves (the Pipeline's defaults).
+#: The steps the study resolves, as the paper runs them (sync, cleaning), with the Pipeline's
+#: default numbers where the paper gives none (length, segments).
 PAPER_PREPROCESSING: dict[str, Any] = {
     "sync": True,
     "length": DEFAULT_LENGTH,

@@ -21,8 +21,10 @@ class PairedTest:
     """Result of a two-sided paired test on per-fold score differences (a - b).
 
     :param mean_difference: mean of the per-fold differences.
-    :param t: the t statistic (``nan`` when every difference is equal and variance is 0).
-    :param p: the two-sided p-value (1 when all differences are 0).
+    :param t: the t statistic; with no variance (every difference the same), 0 when they are
+        all 0 and ``nan`` when they are one non-zero shift.
+    :param p: the two-sided p-value; with no variance, 1 when all differences are 0 and
+        ``nan`` for a non-zero shift.
     :param dof: degrees of freedom, k - 1.
     """
 

@@ -82,8 +82,9 @@ class StudyConfig:
     :param epochs: the most training epochs; None keeps the estimator's default (100).
     :param preprocessing: :class:`~collar_gym.preprocessing.Pipeline` keyword arguments asked
         for (kept as they are; ``length`` may be ``"auto"``, the shortest training episode).
-    :param preprocessing_defaults: the profile's defaults over the paper's values, adapted
-        to the data where it cannot take them (:func:`~classifiers.preprocess.resolve_preprocessing`).
+    :param preprocessing_defaults: the profile's defaults over
+        :data:`~classifiers.preprocess.PAPER_PREPROCESSING`, adapted to the data where it
+        cannot take them (:func:`~classifiers.preprocess.resolve_preprocessing`).
     :param objective: ``mounted_precision`` (the paper's) or ``task_cost``.
     :param seed: seed of the samplers, treatments and estimators.
     :param max_params: parameter budget of a configuration (None: none, the paper's);

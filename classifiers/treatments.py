@@ -51,20 +51,24 @@ def _class_name(label: Any) -> str:
 def smote(
     X: np.ndarray,
     y: np.ndarray,
-    targets: dict[int, int],
+    targets: dict[Any, int],
     seed: int,
     labels: Sequence[Any] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """SMOTE series ``X`` (N, T, C) until each class ``c`` has ``targets[c]`` samples.
 
-    :param targets: the wanted count of every class; each at least the class's count.
+    :param targets: the wanted count of every class of ``y`` (keyed by its value in ``y``,
+        an index or a label); each at least the class's count.
     :param labels: the label each class index of ``y`` stands for, for error messages
         (default: ``y`` holds the labels, a class index of :data:`CLASSES` named by its name).
     :return: the input series first, then the synthetic ones, as float32 (N', T, C).
     :raises ValueError: for a class to grow that has a single sample.
     """
+    X = np.asarray(X, dtype=np.float32)
     classes, counts = np.unique(y, return_counts=True)
-    grown = {int(c): int(n) for c, n in zip(classes, counts, strict=True) if targets[int(c)] > n}
+    # Python scalars as keys: the labels of y as they are (indices, names...), never cast
+    classes = classes.tolist()
+    grown = {c: n for c, n in zip(classes, counts.tolist(), strict=True) if targets[c] > n}
     if not grown:
         return X, y
     tiny = {c: n for c, n in grown.items() if n < 2}
@@ -76,7 +80,7 @@ def smote(
         )
     k = min(K_NEIGHBORS, min(grown.values()) - 1)
     sampler = SMOTE(
-        sampling_strategy={int(c): int(targets[int(c)]) for c in classes},
+        sampling_strategy={c: int(targets[c]) for c in classes},
         k_neighbors=k,
         random_state=seed,
     )
@@ -97,15 +101,17 @@ def apply_treatment(
         (:func:`smote`).
     :return: ``(X, y, class_weight)``; ``class_weight`` (one weight per sorted class of
         ``y``) only for ``cw``, else None.
-    :raises ValueError: for an unknown treatment, mismatched shapes, or a class SMOTE cannot grow.
+    :raises ValueError: for an unknown treatment, no series, mismatched shapes, or a class SMOTE
+        cannot grow.
     """
     if name not in TREATMENTS:
         raise ValueError(f"unknown treatment {name!r}: expected one of {list(TREATMENTS)}")
     X = np.asarray(X, dtype=np.float32)
     y = np.asarray(y)
-    if X.ndim != 3 or y.shape != (len(X),):
+    if X.ndim != 3 or not len(X) or y.shape != (len(X),):
         raise ValueError(
-            f"expected X of shape (N, T, C) and y of shape (N,), got {X.shape} and {y.shape}"
+            "expected X of shape (N, T, C) and y of shape (N,) with N >= 1, "
+            f"got {X.shape} and {y.shape}"
         )
     if name == "original":
         return X, y, None
@@ -113,7 +119,7 @@ def apply_treatment(
         return X, y, count_class_weights(y)
     classes, counts = np.unique(y, return_counts=True)
     majority = int(counts.max())
-    X, y = smote(X, y, {int(c): majority for c in classes}, seed, labels)
+    X, y = smote(X, y, {c: majority for c in classes.tolist()}, seed, labels)
     if name == "synthetic":
-        X, y = smote(X, y, {int(c): SYNTHETIC_FACTOR * majority for c in classes}, seed, labels)
+        X, y = smote(X, y, {c: SYNTHETIC_FACTOR * majority for c in classes.tolist()}, seed, labels)
     return X, y, None

@@ -293,3 +293,18 @@ def test_probabilities_sum_to_one_in_float64_and_targets_are_classes() -> None:
         est.fit(X, np.linspace(0, 1, len(X)))
     tags = est.__sklearn_tags__()
     assert tags.input_tags.three_d_array and not tags.input_tags.two_d_array
+
+
+def test_a_failed_refit_leaves_it_unfitted_not_stale() -> None:
+    from sklearn.exceptions import NotFittedError
+
+    X, y = separable(n=30)
+    est = TimeSeriesClassifier("mlp", params={"n_layers": 1}, epochs=1).fit(X, y)
+    names = np.array(["p", "q", "r"])[y]
+    names[np.flatnonzero(y == 2)[1:]] = "p"  # a single 'r': SMOTE cannot grow it
+    with pytest.raises(ValueError, match="grow class 'r'"):
+        est.set_params(treatment="balanced").fit(X, names)
+    # the first fit's model must not answer under the second call's labels
+    with pytest.raises(NotFittedError):
+        est.predict(X)
+    assert not hasattr(est, "classes_") and not hasattr(est, "history_")

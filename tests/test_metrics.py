@@ -72,3 +72,10 @@ def test_integral_floats_are_indices():
         confusion(np.array(Y_TRUE, dtype=float), Y_PRED).tolist()
         == confusion(Y_TRUE, Y_PRED).tolist()
     )
+
+
+def test_a_column_of_labels_scores_as_a_flat_one():
+    """Every metric, the cost included, from the same verdict pairs whatever the shape."""
+    column = task_metrics(np.array(Y_TRUE)[:, None], Y_PRED)
+    assert column == task_metrics(Y_TRUE, Y_PRED)
+    assert column["expected_cost"] == pytest.approx(1.9)

@@ -10,6 +10,7 @@ from classifiers.treatments import (
     TREATMENTS,
     apply_treatment,
     count_class_weights,
+    smote,
 )
 
 
@@ -104,6 +105,8 @@ def test_bad_calls() -> None:
         apply_treatment("smote", X, y)
     with pytest.raises(ValueError, match=r"shape \(N, T, C\)"):
         apply_treatment("balanced", X[:, :, 0], y)
+    with pytest.raises(ValueError, match=r"N >= 1, got \(0, 8, 2\)"):
+        apply_treatment("balanced", X[:0], y[:0])
 
 
 def test_same_seed_same_synthetic_set() -> None:
@@ -112,3 +115,24 @@ def test_same_seed_same_synthetic_set() -> None:
     b = apply_treatment("synthetic", X, y, seed=5)[0]
     c = apply_treatment("synthetic", X, y, seed=6)[0]
     assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def test_labels_of_any_kind_are_resampled_as_given() -> None:
+    """apply_treatment takes class labels, not only indices: names come back as names."""
+    X, y = imbalanced()
+    names = np.array(["mounted", "not_mounted", "jammed"])[y]
+    for name, per_class in (("balanced", 12), ("synthetic", SYNTHETIC_FACTOR * 12)):
+        Xt, yt, _ = apply_treatment(name, X, names, seed=0)
+        indexed = apply_treatment(name, X, y, seed=0)
+        labels, counts = np.unique(yt, return_counts=True)
+        assert labels.tolist() == sorted(set(names)) and counts.tolist() == [per_class] * 3
+        assert np.array_equal(yt[: len(y)], names) and len(Xt) == len(indexed[0])
+    X, y = imbalanced(counts=(10, 4, 1))
+    with pytest.raises(ValueError, match=r"class 'j': a single training sample"):
+        apply_treatment("balanced", X, np.array(["m", "n", "j"])[y])
+
+
+def test_smote_gives_float32_even_when_nothing_grows() -> None:
+    X, y = imbalanced(counts=(4, 4, 4))
+    Xt, yt = smote(X.astype(np.float64), y, {0: 4, 1: 4, 2: 4}, seed=0)
+    assert Xt.dtype == np.float32 and np.array_equal(yt, y)

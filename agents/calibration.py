@@ -89,9 +89,15 @@ def expected_calibration_error(
     :param labels: (N,) true class indices.
     :param n_bins: equal-width bins over [0, 1] of the top-class probability.
     :param weights: optional (N,) sample weights.
+    :raises ValueError: without a probability of positive weight (the mean is 0 / 0).
     """
     proba, labels = np.asarray(proba, dtype=np.float64), np.asarray(labels, dtype=np.int64)
     w = np.ones(len(labels)) if weights is None else np.asarray(weights, dtype=np.float64)
+    if not w.sum() > 0:
+        raise ValueError(
+            f"the calibration error needs probabilities of positive total weight, got "
+            f"{len(labels)} of total weight {w.sum():g}"
+        )
     confidence = proba.max(axis=1)
     correct = (proba.argmax(axis=1) == labels).astype(np.float64)
     bins = np.minimum((confidence * n_bins).astype(int), n_bins - 1)

@@ -77,6 +77,13 @@ def test_ece_counts_a_confidence_of_one_in_the_top_bin():
     assert expected_calibration_error(proba, labels) == pytest.approx((2 * 0.5 + 0.45) / 3)
 
 
+def test_ece_of_nothing_is_refused_not_nan():
+    with pytest.raises(ValueError, match="got 0 of total weight 0"):
+        expected_calibration_error(np.zeros((0, 3)), np.zeros(0, np.int64))
+    with pytest.raises(ValueError, match="got 1 of total weight 0"):
+        expected_calibration_error(np.full((1, 3), 1 / 3), np.zeros(1, np.int64), weights=[0.0])
+
+
 def test_trace_points_weigh_each_episode_one_over_its_ready_steps():
     long = BeliefTrace("a", 0, np.arange(4.0), np.full((4, 3), 1 / 3), 4.0,
                        ready=np.array([False, True, True, True]))  # fmt: skip

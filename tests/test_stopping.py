@@ -500,3 +500,87 @@ def test_wrong_shapes_are_named_on_the_evaluation_path(small_dataset):
     with pytest.raises(ValueError, match=rf"episode 'x0001' of {len(episodes[1])} samples: "
                                          rf"expected beliefs of shape \({n}, 3\)"):  # fmt: skip
         trace_arrays(episodes, [np.full((len(episodes[0]) // BLOCK + 1, 3), 1 / 3)] * 2)
+
+
+def _synthetic_traces(
+    labels: np.ndarray,
+    steps: int,
+    last: np.ndarray,
+    ready_from: int,
+    informed_from: int = 0,
+    dt: float = 0.3,
+):
+    """Traces ready from step ``ready_from`` whose calibrated belief leans to the true class
+    from step ``informed_from`` on (before it: noise)."""
+    from agents.trace_arrays import TraceArrays
+
+    n = len(labels)
+    proba = np.random.default_rng(0).dirichlet(np.ones(3), (n, steps))
+    lean = np.eye(3)[labels][:, None, :] * (np.arange(steps) >= informed_from)[None, :, None]
+    proba = 0.2 * proba + 0.8 * np.where(lean.any(-1, keepdims=True), lean, 1 / 3)
+    times = np.minimum(np.arange(steps)[None, :], last[:, None]) * dt
+    ready = np.tile(np.arange(steps) >= ready_from, (n, 1))
+    onset = np.where(labels == 2, 1.0, np.nan)
+    return TraceArrays(
+        [f"e{i}" for i in range(n)], labels, proba, proba.copy(), times, ready, last,
+        last * dt, onset,
+    )  # fmt: skip
+
+
+def test_cost_aware_time_bins_before_any_fitting_contact_borrow_the_first_filled_one():
+    """Fitting episodes touch at 6 s (time bin 3): an episode that touches sooner is judged
+    by bin 3's costs over all groups, as an empty bin later on is, not by zeros that make
+    "now" (0) at most "later" (0) and commit it at once."""
+    from agents.stopping import fit_cost_aware
+
+    labels = np.arange(120) % 3
+    fitted = fit_cost_aware(
+        _synthetic_traces(labels, 60, np.full(120, 59), 20, informed_from=40), Formulation()
+    )
+    for table in (fitted.now, fitted.later):
+        assert (table[:3] == table[0, 0]).all() and table[0, 0] > 0
+    assert fitted.now[0, 0] > fitted.later[0, 0]  # there, waiting for evidence pays
+    steps, _ = decide(fitted, _synthetic_traces(labels, 60, np.full(120, 59), 1, 40))
+    assert (steps[:, None] > np.arange(20)).all()  # the zeros committed them all at step 1
+
+
+def test_cost_aware_measures_the_step_on_every_episode_and_needs_a_contact():
+    """A one-step first episode has no spacing to measure: the step comes from all of them."""
+    from agents.stopping import fit_cost_aware
+
+    labels = np.arange(60) % 3
+    last = np.full(60, 39)
+    whole = fit_cost_aware(_synthetic_traces(labels, 40, last, 3), Formulation())
+    last[0] = 0
+    short = _synthetic_traces(labels, 40, last, 3)
+    with np.errstate(all="raise"):
+        fitted = fit_cost_aware(short, Formulation())
+    assert np.isfinite(fitted.later).all()
+    # the horizons are those of the regular spacing: as far as the end on every episode
+    assert fitted.later.shape == whole.later.shape
+    never = replace(short, ready=np.zeros_like(short.ready))
+    with pytest.raises(ValueError, match="none of the 60 fitting episodes has a step after"):
+        fit_cost_aware(never, Formulation())
+
+
+def test_lsmc_waits_where_too_few_fitting_episodes_ran_on_to_fit_a_step():
+    """Of 200 fitting episodes 5 run past step 29: the steps after it have too few to fit,
+    the fit takes them to wait, and so does the rule (their zero coefficients made "stop"
+    (0) at most "wait" (0) and committed every episode still running there at once)."""
+    from agents.stopping import fit_lsmc
+    from agents.stopping.rule import WAIT
+
+    labels = np.arange(200) % 3
+    last = np.where(np.arange(200) < 195, 29, 59)
+    traces = _synthetic_traces(labels, 60, last, 1, informed_from=45)
+    rule = fit_lsmc(traces, Formulation())
+    assert 20 < rule.last_fitted < 29 and not rule.stop_coef[rule.last_fitted + 1 :].any()
+    long = slice(195, 200)
+    cal, ready = traces.cal[long], np.ones(5, bool)
+    for k in (rule.last_fitted + 1, 40, 58):
+        at = np.full(5, k)
+        out = rule.step(at, cal[:, k], cal[:, k], traces.times[long, k], ready, np.zeros(5, bool))
+        assert (out == WAIT).all(), k
+    end = rule.step(np.full(5, 59), cal[:, 59], cal[:, 59], traces.times[long, 59], ready,
+                    np.ones(5, bool))  # fmt: skip
+    assert (end != WAIT).all()  # the recording's end still decides

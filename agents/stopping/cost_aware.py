@@ -52,10 +52,19 @@ class CostAware(Rule):
 def fit_cost_aware(
     traces: TraceArrays, formulation: Formulation, shrinkage: float = 5.0
 ) -> CostAware:
-    """Measure the cost-aware rule's two tables on ``traces`` (see the module docstring)."""
+    """Measure the cost-aware rule's two tables on ``traces`` (see the module docstring).
+
+    :param traces: the fitting traces.
+    :param formulation: how a decision is charged.
+    :param shrinkage: pseudo-count of the time bin's mean over all groups mixed into each cell.
+    :raises ValueError: when no episode has a step after its first contact.
+    """
     realised = realised_grid(traces, formulation)
     n, s = realised.shape
-    step_s = float(np.median(np.diff(traces.times[0, : traces.last[0] + 1]))) if s > 1 else 1.0
+    # every episode's steps, as the one-at-a-time policy's table measures them: the first
+    # episode alone may have a single step (no spacing to measure)
+    spacing = np.diff(traces.times, axis=1)[np.arange(1, s)[None, :] <= traces.last[:, None]]
+    step_s = float(np.median(spacing)) if spacing.size else 1.0
     horizons = np.unique(np.maximum(1, np.round(np.array(HORIZONS_S) / step_s)).astype(int))
     n_bins = int(traces.times.max() // TIME_BIN) + 1
     n_groups = 3 * (len(CONFIDENCE_EDGES) + 1)
@@ -77,7 +86,16 @@ def fit_cost_aware(
     pooled_now = sums_now.sum(axis=1, keepdims=True) / np.maximum(total, 1.0)
     pooled_later = sums_later.sum(axis=1, keepdims=True) / np.maximum(total, 1.0)[..., None]
     filled = total[:, 0] > 0
-    fill = np.maximum.accumulate(np.where(filled, np.arange(n_bins), 0))
+    if not filled.any():
+        raise ValueError(
+            f"fit_cost_aware: none of the {n} fitting episodes has a step after its first "
+            "contact, so there is no cost of committing to measure"
+        )
+    # a time bin no fitting episode reached borrows the nearest filled one before it, and
+    # the bins before the first filled one borrow that one: an empty bin's zeros would
+    # make "now" (0) at most "later" (0) and commit at once
+    fill = np.maximum.accumulate(np.where(filled, np.arange(n_bins), -1))
+    fill = np.where(fill < 0, np.argmax(filled), fill)
     pooled_now, pooled_later = pooled_now[fill], pooled_later[fill]
     now = (sums_now + shrinkage * pooled_now) / (counts + shrinkage)
     later = (sums_later + shrinkage * pooled_later) / (counts + shrinkage)[..., None]

@@ -34,11 +34,15 @@ class LeastSquaresStopping(Rule):
 
     :param stop_coef: (S, :data:`N_FEATURES`) per step, coefficients of the cost of stopping now.
     :param wait_coef: (S, :data:`N_FEATURES`) per step, coefficients of the cost-to-go.
+    :param last_fitted: the last step whose regressions were fitted (None: every step): past
+        it too few fitting episodes ran on, the fit took them to wait, and so does the rule
+        (their coefficients are zeros, on which "stop <= wait" would commit at once).
     """
 
     formulation: Formulation = field(default_factory=Formulation)
     stop_coef: np.ndarray = field(default_factory=lambda: np.zeros((1, N_FEATURES)))
     wait_coef: np.ndarray = field(default_factory=lambda: np.zeros((1, N_FEATURES)))
+    last_fitted: int | None = None
     name: str = "lsmc"
 
     def regressed(
@@ -54,7 +58,8 @@ class LeastSquaresStopping(Rule):
 
     def step(self, k, raw, cal, t, ready, at_end):
         stop, wait = self.regressed(k, cal, t)
-        commit = (ready & (stop <= wait)) | at_end
+        fitted = True if self.last_fitted is None else k <= self.last_fitted
+        commit = (ready & fitted & (stop <= wait)) | at_end
         return np.where(commit, self.formulation.bayes(cal), WAIT)
 
 
@@ -70,11 +75,13 @@ def fit_lsmc(
     stop_coef, wait_coef = np.zeros((s, d)), np.zeros((s, d))
     penalty = ridge * np.eye(d)
     penalty[0, 0] = 0.0
+    last_fitted = -1  # no step fitted yet: the rule waits everywhere but at the end
     for k in range(s - 2, -1, -1):
         alive = (k < traces.last) & traces.ready[:, k]
         if alive.sum() < 2 * d:
             stop_coef[k], wait_coef[k] = stop_coef[k + 1], wait_coef[k + 1]
             continue
+        last_fitted = max(last_fitted, k)
         phi = lsmc_features(traces.cal[alive, k], traces.times[alive, k])
         gram = phi.T @ phi + penalty
         stop_coef[k] = np.linalg.solve(gram, phi.T @ realised[alive, k])
@@ -83,4 +90,4 @@ def fit_lsmc(
         idx = np.flatnonzero(alive)[stop]
         to_go[idx] = realised[idx, k]
     stop_coef[s - 1], wait_coef[s - 1] = stop_coef[max(s - 2, 0)], wait_coef[max(s - 2, 0)]
-    return LeastSquaresStopping(formulation, stop_coef, wait_coef)
+    return LeastSquaresStopping(formulation, stop_coef, wait_coef, last_fitted)

@@ -190,7 +190,14 @@ class BeliefTrajectory(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _follow(self, info: dict, new_attempt: bool) -> None:
         if new_attempt:
-            self._row, self._k = self.where[info["episode_id"]], 0
+            row = self.where.get(info["episode_id"])
+            if row is None:
+                raise ValueError(
+                    f"episode {info['episode_id']!r} has no belief trace: the traces given hold "
+                    f"{len(self.where)} episodes; give the beliefs of every episode the "
+                    "environment replays"
+                )
+            self._row, self._k = row, 0
             if self.advice is not None:
                 self._advised = self._advise(self._row)
         else:

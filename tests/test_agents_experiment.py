@@ -474,3 +474,56 @@ def test_evaluate_says_when_the_agent_learned_on_test_episodes(trained, tmp_path
     (leaky / EPISODES_FILE).write_text('{"ids": "x"}')
     with pytest.raises(ValueError, match=r"episodes\.json: not a record of episodes"):
         trained_ids(leaky)
+
+
+def test_train_rl_records_its_classifier_before_training(trained, tmp_path, monkeypatch):
+    # it wrote classifier.json after training: the checkpoints of a run stopped before the
+    # end (here by a full disk as the model is saved) were played on any classifier unchecked
+    from typer.testing import CliRunner
+
+    import agents.common.rl_config
+    from agents.cli import app
+    from collar_gym.data import write_dataset
+
+    dataset, artifact, *_ = trained
+    data = write_dataset(dataset, tmp_path / "data")
+    classifier = artifact.save(tmp_path / "classifier")
+
+    def full_disk(model, path):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(agents.common.rl_config, "save_model", full_disk)
+    out = tmp_path / "rl"
+    args = ["agents", "train-rl", "--classifier", str(classifier), "--data", str(data),
+            "--timesteps", "64", "--n-envs", "1", "--checkpoint-freq", "32", "--out", str(out)]  # fmt: skip
+    result = CliRunner().invoke(app, args)
+    assert isinstance(result.exception, OSError) and not (out / "model.zip").exists()
+    checkpoint = sorted((out / "checkpoints").glob("ppo_*_steps.zip"))[0]
+    assert rl.check_classifier(checkpoint, artifact)
+    other, _ = _another_artifact(dataset)
+    with pytest.raises(ValueError, match="learned on the belief of another classifier"):
+        rl.check_classifier(checkpoint, other)
+
+
+def test_evaluate_refuses_a_window_agent_of_another_window_before_anything(trained, tmp_path):
+    # it fitted every policy, replacing the folder's earlier run, and failed at the agent's
+    # first step
+    from typer.testing import CliRunner
+
+    from agents.cli import app
+    from collar_gym.data import write_dataset
+
+    dataset, artifact, *_ = trained
+    data = write_dataset(dataset, tmp_path / "data")
+    classifier = artifact.save(tmp_path / "classifier")
+    agent = tmp_path / "rl"
+    config = rl.RLConfig(algo="dqn", observation="window", window=32, stride=STRIDE,
+                         total_timesteps=8, n_envs=1, checkpoint_freq=0)  # fmt: skip
+    rl.train(dataset, config, agent, progress_bar=False)
+    out = tmp_path / "eval"
+    args = ["agents", "evaluate", "--classifier", str(classifier), "--data", str(data),
+            "--rl", str(agent), "--out", str(out)]  # fmt: skip
+    result = CliRunner().invoke(app, args)
+    assert isinstance(result.exception, ValueError) and not out.exists()
+    assert f"{agent}: the agent learned on windows of 32 samples" in str(result.exception)
+    assert f"agents evaluate shows windows of {WINDOW}" in str(result.exception)

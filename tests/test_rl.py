@@ -13,6 +13,7 @@ from stable_baselines3 import DQN
 from agents import rl
 from agents.common import Belief
 from agents.evaluation import run_policy
+from collar_gym.data import Dataset
 from tests.support.agents import STRIDE, WINDOW, LevelScorer, level_dataset, level_env
 
 
@@ -265,3 +266,44 @@ def test_the_wrappers_keep_the_environments_spec():
     assert names[-3:] == ["ReplaySubset", "BeliefObservation", "HaltingActions"]
     again = gym.make(wrapped.spec)
     assert again.reset(seed=4)[1]["episode_id"] == wrapped.reset(seed=4)[1]["episode_id"]
+
+
+def test_a_config_of_numpy_values_saves_as_the_plain_json_it_loads_back(tmp_path):
+    # seeds drawn from numpy (np.arange, a Generator) and a tuple of layers are accepted:
+    # they save, and the run's saved config equals the config it was given
+    cfg = rl.RLConfig(seed=np.int64(3), n_envs=np.int32(2), net_arch=(8, 8),
+                      learning_rate=np.float32(0.5), jams_first=np.False_)  # fmt: skip
+    cfg.save(tmp_path)
+    assert rl.RLConfig.load(tmp_path) == cfg.resolved()
+    assert type(cfg.seed) is int and type(cfg.learning_rate) is float and cfg.net_arch == [8, 8]
+
+
+def test_a_seed_numpy_cannot_take_is_refused_before_the_run_s_folder_is_made(tmp_path):
+    with pytest.raises(
+        ValueError, match=r"RLConfig\.seed must be at most 4294967295, got 4294967296"
+    ):
+        config(algo="dqn", observation="window", seed=2**32)
+    run = rl.RLConfig(algo="dqn", observation="window", seed=2**32 - 1, total_timesteps=8,
+                      n_envs=1, stride=STRIDE, window=WINDOW, checkpoint_freq=0)  # fmt: skip
+    rl.train(level_dataset(), run, tmp_path / "run", progress_bar=False)
+    assert rl.load(tmp_path / "run")[1].seed == 2**32 - 1
+
+
+def test_the_belief_trajectory_names_an_episode_it_has_no_trace_of():
+    from agents.rl_line import make_line_env
+    from agents.trace_arrays import TraceArrays
+    from tests.conftest import make_episode
+
+    data = Dataset([make_episode(f"e{i}", o, length=300, seed=i)
+                    for i, o in enumerate(["mounted", "jammed"] * 5)])  # fmt: skip
+    steps = 40
+    traces = TraceArrays(
+        ["e0"], np.zeros(1, np.int64), np.full((1, steps, 3), 1 / 3), np.full((1, steps, 3), 1 / 3),
+        np.zeros((1, steps)), np.zeros((1, steps), bool), np.array([steps - 1]), np.array([3.0]),
+        np.array([np.nan]),
+    )  # fmt: skip
+    env = make_line_env(data, traces, 1.0, mask=False)
+    env.reset(options={"episode": "e0"})
+    with pytest.raises(ValueError, match=r"episode 'e1' has no belief trace: the traces given "
+                                         r"hold 1 episodes"):  # fmt: skip
+        env.reset(options={"episode": "e1"})

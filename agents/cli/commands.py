@@ -54,7 +54,8 @@ def train_rl_command(
     out: Annotated[
         Path,
         out_option(
-            "Output folder: model.zip, rl.json, classifier.json (belief), checkpoints/, tensorboard/."
+            "Output folder: model.zip, rl.json, episodes.json, classifier.json (belief), "
+            "checkpoints/, tensorboard/."
         ),
     ] = Path("rl"),
     algo: Annotated[str, typer.Option(help="ppo or dqn.")] = "ppo",
@@ -108,12 +109,12 @@ def train_rl_command(
         classifier=classifier, data=describe_source(data), config=asdict(config.resolved())
     )
     out = start_run(out, "agents train-rl", settings, _say)
+    if artifact is not None:  # first: a checkpoint of a run stopped early is checked as well
+        rl.record_classifier(out, artifact, classifier, belief)
     _say(
         f"training {algo.upper()} ({observation} observation) for {timesteps} steps on {len(validation)} validation episodes"
     )
     model = rl.train(dataset, config, out, belief=belief, episodes=validation.ids)
-    if artifact is not None:
-        rl.record_classifier(out, artifact, classifier, belief)
     if model.num_timesteps != timesteps:  # SB3 learns in whole rollouts (PPO) or env steps
         _say(f"trained {model.num_timesteps} steps: {timesteps} rounded up to whole rollouts")
     written = [f"saved {out / 'model.zip'}"]  # and what else the run wrote (no checkpoints at 0)
@@ -140,6 +141,7 @@ def evaluate_command(
     from agents.common.run_folder import check_out, refuse_inside_run, start_run
     from agents.demo import fresh_simulated_set
     from agents.experiment import evaluate, scorer_factory
+    from agents.validation import WINDOW
     from collar_gym.sources import describe_source, resolve_dataset
 
     refuse_inside_run(out)
@@ -147,8 +149,14 @@ def evaluate_command(
     artifact = _load_classifier(classifier)
     scorer_factory(artifact)  # the channels it needs, checked before anything is replaced
     if rl_model is not None:
-        if rl.load(rl_model, env_id="CollarScrew-v0")[1].observation == "belief":
+        run = rl.load(rl_model, env_id="CollarScrew-v0")[1]
+        if run.observation == "belief":
             rl.check_classifier(rl_model, artifact)
+        elif run.window != WINDOW:  # else refused by its first step, after the policies' fit
+            raise ValueError(
+                f"{rl_model}: the agent learned on windows of {run.window} samples (its rl.json); "
+                f"agents evaluate shows windows of {WINDOW}: train it with window {WINDOW}"
+            )
     dataset = resolve_dataset(data)
     source = describe_source(data)
     settings = dict(classifier=classifier, data=source, rl=rl_model, sim_episodes=sim_episodes)

@@ -27,7 +27,9 @@ def side_by_side(jobs: Mapping[str, Callable[[], None]], processes: int | None =
 
     :param jobs: name -> a function that writes its result where the parent will read it.
     :param processes: children at once (None: the cores this process may use).
-    :raises RuntimeError: naming the jobs whose child failed (its traceback is on stderr).
+    :raises RuntimeError: naming the jobs whose child failed (its traceback is on stderr),
+        once every job has ended; run in this process (one job or process, no ``fork``), the
+        first failing job's own exception, the jobs after it not run.
     """
     processes = min(len(jobs), processes or available_cores())
     if processes <= 1 or "fork" not in multiprocessing.get_all_start_methods():

@@ -62,6 +62,8 @@ _INTEGERS: dict[str, tuple[int, bool]] = {
     "learning_starts": (0, True), "train_freq": (1, False), "gradient_steps": (1, False),
     "target_update_interval": (1, False),
 }  # fmt: skip
+#: The largest ``seed``: SB3 seeds NumPy's global generator with it, which takes 32 bits.
+SEED_MAX = 2**32 - 1
 #: Real fields: low, high, whether each bound is excluded, and whether None (derived) is allowed.
 _REALS: dict[str, tuple[float, float, bool, bool, bool]] = {
     "reward_scale": (0.0, math.inf, True, True, False),
@@ -94,7 +96,7 @@ class RLConfig:
     :param total_timesteps: the agent's steps in all (environment steps; on the pin level
         decisions, each covering up to ``action_repeat`` belief steps).
     :param n_envs: vectorised environments.
-    :param seed: seeds SB3 and the weights.
+    :param seed: seeds SB3 and the weights (0 to :data:`SEED_MAX`, what NumPy takes).
     :param env_seed: the first environment's seed (environment ``i`` gets ``env_seed + i``),
         which orders its episodes; None: ``seed``.
     :param stride: samples per environment step (25 = 0.3 s: about 200 steps per minute of recording).
@@ -214,7 +216,11 @@ class RLConfig:
             )
 
     def _check_values(self) -> None:
-        """Each field's type and range, named (a hand-edited ``rl.json`` goes through here)."""
+        """Each field's type and range, named (a hand-edited ``rl.json`` goes through here).
+
+        A numpy scalar or a tuple ``net_arch`` becomes the plain value ``rl.json`` holds, so
+        the config saves, and a run's saved config equals the one it was given.
+        """
         for name, (low, optional) in _INTEGERS.items():
             value = getattr(self, name)
             if optional and value is None:
@@ -223,6 +229,9 @@ class RLConfig:
                 raise ValueError(f"RLConfig.{name} must be an integer, got {value!r}")
             if value < low:
                 raise ValueError(f"RLConfig.{name} must be at least {low}, got {value!r}")
+            setattr(self, name, int(value))
+        if self.seed > SEED_MAX:  # else refused by NumPy inside SB3, once the run's folder is made
+            raise ValueError(f"RLConfig.seed must be at most {SEED_MAX}, got {self.seed!r}")
         for name, (low, high, low_open, high_open, optional) in _REALS.items():
             value = getattr(self, name)
             if optional and value is None:
@@ -234,13 +243,16 @@ class RLConfig:
             if not inside:
                 bounds = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
                 raise ValueError(f"RLConfig.{name} must be a number in {bounds}, got {value!r}")
+            setattr(self, name, float(value))
         if not isinstance(self.jams_first, (bool, np.bool_)):
             raise ValueError(f"RLConfig.jams_first must be true or false, got {self.jams_first!r}")
+        self.jams_first = bool(self.jams_first)
         arch = self.net_arch
         if not isinstance(arch, (list, tuple)) or not all(
             isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1 for n in arch
         ):
             raise ValueError(f"RLConfig.net_arch must be a list of positive integers, got {arch!r}")
+        self.net_arch = [int(n) for n in arch]
 
     @property
     def is_ppo(self) -> bool:

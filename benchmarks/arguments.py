@@ -1,8 +1,10 @@
-"""Argument handling shared by the benchmark scripts (imported from beside them)."""
+"""Argument handling and goal verdicts shared by the benchmark scripts (imported from beside
+them)."""
 
 from __future__ import annotations
 
 import argparse
+import operator
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -71,3 +73,37 @@ def load_data(parser: argparse.ArgumentParser, name: str, path: str | None) -> D
         return resolve_dataset(path)
     except (DataError, OSError) as error:
         parser.error(f"{name}: {error}")
+
+
+#: How a goal bounds its figure: the comparisons :func:`goal` accepts.
+RELATIONS: dict[str, Callable[[float, float], bool]] = {
+    "<": operator.lt,
+    "<=": operator.le,
+    ">=": operator.ge,
+}
+
+
+def verdict(value: float, relation: str, bound: float) -> str:
+    """``"met"`` when ``value relation bound`` holds, else ``"MISSED"`` (also for NaN).
+
+    :param value: the measured figure.
+    :param relation: one of :data:`RELATIONS`.
+    :param bound: the goal's bound.
+    """
+    return "met" if RELATIONS[relation](value, bound) else "MISSED"
+
+
+def goal(figure: str, value: float, relation: str, bound: float, unit: str = "") -> str:
+    """The line a script prints for a goal: the figure measured, the goal and its verdict.
+
+    :param figure: what was measured, in words.
+    :param value: the measured figure.
+    :param relation: one of :data:`RELATIONS`.
+    :param bound: the goal's bound.
+    :param unit: printed after the value and the bound (``"x"``, ``" s"``).
+    """
+    shown = f"{value:.0f}" if abs(value) >= 100 else f"{value:.3g}"  # no exponents
+    return (
+        f"goal: {figure} {relation} {bound:g}{unit}; measured {shown}{unit}: "
+        f"{verdict(value, relation, bound)}"
+    )

@@ -19,6 +19,7 @@ from classifiers.cv import RunSpec, cross_validate
 from classifiers.models import MODELS
 from classifiers.study import INPUT_SETS
 from classifiers.treatments import TREATMENTS
+from collar_gym.sources import describe_source
 
 
 def main() -> None:
@@ -43,7 +44,8 @@ def main() -> None:
     dataset = load_data(parser, "--data", args.data)
     train, _ = dataset.train_test_split()
     print(
-        f"data: {len(dataset)} episodes ({time.perf_counter() - start:.1f}s to load); training part {len(train)}"
+        f"data: {describe_source(args.data)}: {len(dataset)} episodes "
+        f"({time.perf_counter() - start:.1f}s to load); training part {len(train)}"
     )
     spec = RunSpec(
         args.model, args.treatment, args.inputs, {}, args.epochs, {"segments": args.segments}

@@ -12,8 +12,14 @@ Measures, all environments made through ``gymnasium.make`` / ``gymnasium.make_ve
 3. memory: the PSS and RSS (``/proc/<pid>/smaps_rollup``) of 8 async (spawned subprocess)
    environments, which share the dataset's memory-mapped cache, against one such
    environment plus 7 bare interpreters (spawned processes that import the same modules,
-   gymnasium and collar_gym, and make no environment). Goals: step rate at least 1.5x
-   CartPole-v1's, memory under 2x.
+   gymnasium and collar_gym, and make no environment).
+
+Goals, each printed as met or missed: a step rate at least 1.5x CartPole-v1's
+(:data:`RATE_GOAL`), judged on one environment and on ``make_vec``'s default against
+CartPole-v1's ``SyncVectorEnv`` (the ratios to CartPole-v1's numpy vector env, and those of
+Gymnasium's sync and async vector envs around ours, are printed without a verdict); the 8
+environments' PSS under 2x (:data:`MEMORY_GOAL`; RSS, which counts a shared page once per
+process that touched it, is printed beside it).
 
 Run: ``python benchmarks/bench_env.py [--dataset PATH]`` (default: the
 embedded default dataset, generated and cached on first use).
@@ -27,10 +33,17 @@ from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
-from arguments import at_least, load_data, parser_for  # beside this script
+from arguments import at_least, goal, load_data, parser_for, verdict  # beside this script
+
+from collar_gym.sources import describe_source
 
 ENV_ID = "collar_gym:CollarScrew-v0"
 WORKERS = 8
+#: The goals: our step rate at least this multiple of CartPole-v1's (one env, and make_vec's
+#: default against CartPole-v1's SyncVectorEnv); the 8 envs' PSS under this multiple of one
+#: env's and 7 bare interpreters'.
+RATE_GOAL = 1.5
+MEMORY_GOAL = 2.0
 
 
 def policies(n: int, seed: int = 0) -> dict[str, Callable[[int], np.ndarray]]:
@@ -130,25 +143,38 @@ def memory_of_workers(dataset: str | None, n_envs: int, n_bare: int) -> dict[str
 
 
 def compare(
-    label: str, rounds: int, ours: Callable[[], float], theirs: Callable[[], float]
+    label: str,
+    rounds: int,
+    ours: Callable[[], float],
+    theirs: Callable[[], float],
+    judged: bool = False,
 ) -> None:
-    """Print the best rate of each over interleaved rounds (load from others hits both)."""
+    """Print the best rate of each over interleaved rounds (load from others hits both).
+
+    :param judged: whether the ratio is one the goal (:data:`RATE_GOAL`) is judged on; the
+        others (against CartPole-v1's numpy vector env, Gymnasium's own vector envs around
+        ours, a diagnostic) are printed without a verdict.
+    """
     best = [0.0, 0.0]
     for _ in range(rounds):
         best = [max(best[0], ours()), max(best[1], theirs())]
+    ratio = best[0] / best[1]
+    judgement = f" (goal >= {RATE_GOAL:g}x: {verdict(ratio, '>=', RATE_GOAL)})" if judged else ""
     print(f"{label:48s}: CollarScrew {best[0]:9.0f} steps/s, CartPole {best[1]:9.0f} steps/s, "
-          f"ratio {best[0] / best[1]:.2f}")  # fmt: skip
+          f"ratio {ratio:.2f}{judgement}")  # fmt: skip
 
 
 def single_rates(dataset: str | None, steps: int, rounds: int) -> None:
     env = gym.make(ENV_ID, dataset=dataset)
     base = env.unwrapped
+    print(f"data: {describe_source(dataset)}")
     print(f"CollarScrew-v0: {len(base.dataset)} training episodes, {len(base._source.table.data)} table "
           f"rows, window {base.window}; best of {rounds} interleaved rounds")  # fmt: skip
     cartpole = gym.make("CartPole-v1")
     for name, draw in policies(steps).items():
         compare(f"single env, {name}", rounds,
-                lambda d=draw: step_rate(env, d(4)), lambda d=draw: step_rate(cartpole, d(2)))  # fmt: skip
+                lambda d=draw: step_rate(env, d(4)), lambda d=draw: step_rate(cartpole, d(2)),
+                judged=True)  # fmt: skip
     env.close()
 
 
@@ -160,7 +186,8 @@ def native_rates(dataset: str | None, steps: int, rounds: int) -> None:
         for name, draw in policies(steps).items():
             compare(f"make_vec({WORKERS}) native vs CartPole {label}, {name}", rounds,
                     lambda d=draw: vec_step_rate(ours, d(4)),
-                    lambda d=draw, t=theirs: vec_step_rate(t, d(2)))  # fmt: skip
+                    lambda d=draw, t=theirs: vec_step_rate(t, d(2)),
+                    judged=mode == "sync")  # fmt: skip
         theirs.close()
     ours.close()
 
@@ -211,6 +238,9 @@ def main() -> None:
         for key in ("Pss", "Rss"):
             print(f"memory {key}: {WORKERS} envs {eight[key] / 1024:7.1f} MiB, 1 env + {WORKERS - 1} "
                   f"bare interpreters {one[key] / 1024:7.1f} MiB, ratio {eight[key] / one[key]:.2f}")  # fmt: skip
+        # RSS counts a shared page in every process that touched it; PSS shares it out
+        print(goal(f"PSS of {WORKERS} envs over 1 env + {WORKERS - 1} bare interpreters",
+                   eight["Pss"] / one["Pss"], "<", MEMORY_GOAL, "x"))  # fmt: skip
 
 
 if __name__ == "__main__":

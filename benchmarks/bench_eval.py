@@ -20,9 +20,9 @@ uses at most that many environments. The benchmark's own workload is timed besid
 the batched paths on all ``--episodes`` episodes, each a pin with its retries
 (``max_aborts`` of :data:`~collar_gym.DEFAULT_LINE_COSTS`), in pins and attempts per second
 (an attempt of a pin is the counted ``PinPlay.attempts``), and the seconds every policy of
-the benchmark would take on 1000 episodes along each path (an absolute goal: 300 s; the
-one-at-a-time path's extrapolated from its attempts per second to the online play's
-attempts).
+the benchmark would take on 1000 episodes along each path (an absolute goal: 300 s, judged
+on the batched online path's median and printed as met or missed; the one-at-a-time path's
+extrapolated from its attempts per second to the online play's attempts).
 
 Each path plays one episode untimed first (its first call pays lazy imports and set-up).
 The paths take turns, ``--repeats`` times (the shared machine's speed drifts by tens of
@@ -43,9 +43,10 @@ from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
-from arguments import at_least, load_data, parser_for  # beside this script
+from arguments import at_least, goal, load_data, parser_for  # beside this script
 
 from agents.batched import StreamingRuleActor, run_pins
+from agents.benchmark import EARLY, BenchmarkConfig
 from agents.common.belief import Belief
 from agents.evaluation import run_policy
 from agents.policies import ThresholdPolicy
@@ -55,6 +56,7 @@ from classifiers.streaming import INPUTS, StreamingBeliefModel, train_model
 from collar_gym import DEFAULT_LINE_COSTS, LineCosts
 from collar_gym.data import Dataset, Episode
 from collar_gym.envs import CollarScrewLineEnv, retry_plan
+from collar_gym.sources import describe_source
 
 
 def play(
@@ -117,7 +119,11 @@ def main() -> None:
     episodes = list(fresh)[: args.episodes]
     ids = [e.id for e in episodes]
     n1 = min(args.one_at_a_time, len(episodes))
-    print(f"{len(episodes)} episodes; {args.inputs} model trained on {len(train)}")
+    evaluated = args.episodes_from or (
+        f"the benchmark's fresh simulated set (seed {FRESH_SEED}, cached: {fresh.root})"
+    )
+    print(f"{len(episodes)} episodes of {evaluated}; {args.inputs} model trained on {len(train)} "
+          f"of {describe_source(args.data)}")  # fmt: skip
     model = train_model(train, args.inputs)
     formulation = Formulation("pin")
     threshold, k = 0.9, 2
@@ -148,7 +154,7 @@ def main() -> None:
     actor = StreamingRuleActor(model, 1.0, None, Threshold(formulation, threshold, k),
                                envs[0].mean, envs[0].std, envs[0].period)  # fmt: skip
     plan = retry_plan(ids, 1)
-    n_policies = 10
+    n_policies = belief_policies(BenchmarkConfig())
     per_1000 = 1000 / len(episodes)
     # untimed: a path's first call pays its lazy imports and set-up (seconds for the traces)
     run_policy(env, ThresholdPolicy(Belief(model.scorer), threshold, k), ids[:1])
@@ -197,6 +203,20 @@ def main() -> None:
           f"{spread((belief + n_policies * rule_s) * per_1000, 's', 0)}; one at a time, "
           f"the online play's attempts at its attempts/s "
           f"{spread(n_policies * attempts * per_1000 / one, 's', 0)}")  # fmt: skip
+    print(goal(f"every policy on 1000 episodes, batched online (median of {args.repeats})",
+               float(np.median(n_policies * online * per_1000)), "<=", 300, " s"))  # fmt: skip
+
+
+def belief_policies(config: BenchmarkConfig) -> int:
+    """How many of the benchmark's policies read a belief as the stream comes: on each input
+    set its rules of :data:`~agents.benchmark.EARLY` and the two full-length verdicts
+    (``full_length``, ``full_length_bayes``), and the RL agents on theirs.
+
+    :param config: the benchmark's settings (the protocol's by default).
+    """
+    rules = [name for name in EARLY if not name.startswith("rl_")]
+    agents = (len(config.rl_seeds) + config.dqn) if config.rl else 0
+    return (len(rules) + 2) * len(config.inputs) + agents
 
 
 if __name__ == "__main__":

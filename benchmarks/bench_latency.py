@@ -22,7 +22,8 @@ in the same run: ``update``'s p99 against the pipeline's own ``transform_prefix`
 60 s stream (whatever ``--seconds``), ``forward``'s p99 against a fixed one-thread torch
 workload (``Linear(128, 128)`` on a (1, 200, 128) input, :data:`REFERENCE_WIDTH`), and
 ``seg p99`` against ``forward``'s p50. Both paths are warmed up untimed first
-(:data:`WARM_UP` forward passes, and a stream until :data:`WARM_UP` segments completed).
+(:data:`WARM_UP` forward passes, and the first stream until :data:`WARM_UP` segments
+completed or it ends: a ``--seconds`` under 4.2 completes fewer).
 
 Run: ``python benchmarks/bench_latency.py [--params chosen.json] [--repeats 300]
 [--no-trace] [--only vit,cnn] [--episodes 3]``

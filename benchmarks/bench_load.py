@@ -16,11 +16,12 @@ import time
 from pathlib import Path
 
 import numpy as np
-from arguments import at_least, parser_for  # beside this script
+from arguments import at_least, goal, parser_for  # beside this script
 from rich.progress import track
 
 from collar_gym.data import CHANNELS, CLASSES, Episode, load_dataset, write_dataset
 from collar_gym.data.cache import forget_checks
+from collar_gym.paths import CACHE_ENV
 
 
 def synthetic(n: int, rows: int, seed: int = 0) -> list[Episode]:
@@ -49,7 +50,7 @@ def main() -> None:
     parser.add_argument("--rows", type=at_least(2), default=5000, help="mean rows an episode")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench_load_") as tmp:
-        os.environ["COLLAR_GYM_CACHE"] = str(Path(tmp) / "cache")
+        os.environ[CACHE_ENV] = str(Path(tmp) / "cache")  # never the user's cache
         episodes = synthetic(args.episodes, args.rows)
         root = Path(tmp) / "ds"
         timed("write (CSV)", lambda: write_dataset(episodes, root))
@@ -75,7 +76,7 @@ def main() -> None:
             f"checksum cost: first cached load / later cached load = {cached / unchecked:.1f}x "
             f"(+{cached - unchecked:.3f} s for {rows * 81 / 1e6:.0f} MB of rows)"
         )
-        print(f"cached load {'meets' if cached < 1.0 else 'MISSES'} the goal of < 1 s")
+        print(goal("cached load, checksums checked", cached, "<", 1.0, " s"))
 
 
 if __name__ == "__main__":

@@ -90,14 +90,19 @@ def worker(role: str, extra: int, inputs: str, seed: int, cached: int) -> dict:
     return out | {"peak_bytes": peak_bytes()}
 
 
-def measure(role: str, extra: int, inputs: str) -> dict:
-    """:func:`worker` in a fresh interpreter (a peak is per process); the benchmark's seed
-    and cached size are read here, so the measured processes import only what they use."""
+def extra_set() -> tuple[int, int]:
+    """The benchmark's extra fitting seed and how many episodes of it its default run caches
+    (read in the parent, so the measured processes import only what they use)."""
     from agents.benchmark import TRAIN_SIM_SEED, BenchmarkConfig
 
-    cached = BenchmarkConfig().policy_episodes  # the default run caches this many of the seed
+    return TRAIN_SIM_SEED, BenchmarkConfig().policy_episodes
+
+
+def measure(role: str, extra: int, inputs: str) -> dict:
+    """:func:`worker` in a fresh interpreter (a peak is per process)."""
+    seed, cached = extra_set()
     flags = ["--worker", role, "--extra", str(extra), "--inputs", inputs,
-             "--seed", str(TRAIN_SIM_SEED), "--cached", str(cached)]  # fmt: skip
+             "--seed", str(seed), "--cached", str(cached)]  # fmt: skip
     # stdout carries the figures; stderr passes through, so a child's error is seen
     done = subprocess.run([sys.executable, __file__, *flags], stdout=subprocess.PIPE, text=True)
     if done.returncode:
@@ -122,6 +127,14 @@ def main() -> None:
     if args.worker:
         print(json.dumps(worker(args.worker, args.extra, args.inputs, args.seed, args.cached)))
         return
+    from collar_gym.paths import cache_dir
+    from collar_gym.sources import describe_source
+
+    print(f"data: the training split of {describe_source()}")
+    if args.extra:
+        seed, cached = extra_set()
+        print(f"  and the first {args.extra} of {max(args.extra, cached)} episodes of seed {seed}, "
+              f"simulated into {cache_dir()} on first use")  # fmt: skip
     print(f"loading {args.extra} extra episodes and their features (data) ...", flush=True)
     data = measure("data", args.extra, args.inputs)
     print(f"training the {args.inputs} streaming model (train) ...", flush=True)

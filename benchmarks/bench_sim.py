@@ -14,7 +14,7 @@ import time
 
 import mujoco
 import numpy as np
-from arguments import at_least, parser_for  # beside this script
+from arguments import at_least, goal, parser_for  # beside this script
 
 from collar_gym.simulation import Simulator, episode_conditions
 
@@ -47,9 +47,8 @@ def main() -> None:
     print(
         f"  real-time factor: {sim_s / cpu_s:.0f}x per CPU second ({sim_s / wall_s:.0f}x per wall second)"
     )
-    print(
-        f"  one 60 s episode: {60 * cpu_s / sim_s:.3f} CPU s ({60 * wall_s / sim_s:.3f} wall s); goal 0.300"
-    )
+    print(f"  one 60 s episode: {60 * cpu_s / sim_s:.3f} CPU s ({60 * wall_s / sim_s:.3f} wall s)")
+    print(goal("CPU s of one 60 s episode", 60 * cpu_s / sim_s, "<=", 0.3, " s"))
 
     # bare mj_step on the same model from a mid-episode state (collar on the pin, in contact)
     live = sim.start(conditions[0], "bare")

@@ -6,7 +6,8 @@ files, as ``collar-screw study`` runs them: by 1 worker in this process with all
 torch threads (``--workers 1``), by 2 worker processes with half each (forked: one thread
 each, :func:`classifiers.workers.start_method`), and by 1 forked one-thread worker process
 (the per-process reference: what 2 one-thread workers should double). Each loads the data
-itself; the figures are ratios of the wall times. An untimed 1-trial search runs first, so
+itself; the figures are ratios of the wall times (goal: 2 workers at least 1.7x as fast as
+1 in the process, printed as met or missed). An untimed 1-trial search runs first, so
 the in-process reference does not pay the lazy imports that the forked runs inherit. The
 load average before and after says what else ran.
 
@@ -32,11 +33,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from arguments import at_least, parser_for  # beside this script
+from arguments import at_least, goal, parser_for  # beside this script
 
 from classifiers.placement import available_cores
 from classifiers.search import SearchSettings
 from classifiers.workers import WorkerJob, WorkerStats, run_workers
+from collar_gym.sources import describe_source
 
 
 def _load() -> str:
@@ -89,6 +91,7 @@ def main() -> None:
                         help="interleaved alone/together timings of the ceiling")  # fmt: skip
     args = parser.parse_args()
     print(f"{available_cores()} cores; load average (1, 5, 15 min) before: {_load()}")
+    print(f"data: {describe_source()}")
     # the first search in a process imports what the forked runs then inherit for free
     warm, _ = search(1, 1, None, False)
     print(f"warm-up: 1 trial in this process, {warm:.1f} s (untimed)")
@@ -111,7 +114,8 @@ def main() -> None:
     pairs = ceiling(args.workers, args.pairs)
     print(f"load average after: {_load()}")
     n = str(args.workers)
-    print(f"speed-up {n} workers / 1 worker: {walls['1'] / walls[n]:.2f}x (goal >= 1.7x)")
+    print(f"speed-up {n} workers / 1 worker: {walls['1'] / walls[n]:.2f}x")
+    print(goal(f"speed-up of {n} workers over 1", walls["1"] / walls[n], ">=", 1.7, "x"))
     print(f"speed-up {n} workers / 1 one-thread worker: {walls['1x1'] / walls[n]:.2f}x")
     print(
         f"the workers' own wall time (loading the data and searching, without starting the "

@@ -7,7 +7,8 @@ Without a folder it reads the default data (``$COLLAR_GYM_DATA``, else the simul
 For each channel and statistic (peak |x|, mean, standard deviation, mean of the last second)
 it prints the AUC, folded to max(AUC, 1 - AUC) because a statistic that is *lower* for jams
 separates them just as well. A benchmark on which one of these is near 1 cannot tell a good
-early-failure detector from a poor one (issue 9 asks for all of them at most 0.85).
+early-failure detector from a poor one (issue 9 asks for all of them at most 0.85: the
+largest is printed as met or missed).
 
 Where episodes carry ``events["jam_onset"]`` and phase labels, it also prints the quartiles
 of the jam onsets as a fraction of the screwing phase (0 = its start, 1 = its end).
@@ -19,10 +20,11 @@ import sys
 from collections.abc import Callable
 
 import numpy as np
-from arguments import load_data, parser_for  # beside this script
+from arguments import goal, load_data, parser_for  # beside this script
 from sklearn.metrics import roc_auc_score
 
 from collar_gym.data import CHANNELS, PHASES, Dataset, Outcome
+from collar_gym.sources import describe_source
 
 #: Per-episode summary statistics of one channel (x: the channel, n_last: samples in 1 s).
 STATISTICS: dict[str, Callable[[np.ndarray, int], float]] = {
@@ -81,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"--channels {args.channels}: unknown {unknown}; expected of {list(CHANNELS)}")
     dataset = load_data(parser, "folder", args.folder)
+    print(f"data: {describe_source(args.folder)}")
     table = separability(dataset, channels)
     names = list(STATISTICS)
     print(f"{dataset}: folded ROC AUC, jammed vs rest (1.0 = one number separates them)")
@@ -89,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{channel:8}" + "".join(f"{row[n]:15.3f}" for n in names))
     worst = max((auc, ch, n) for ch, row in table.items() for n, auc in row.items())
     print(f"largest: {worst[0]:.3f} ({worst[2]} of {worst[1]})")
+    print(goal("the largest folded AUC (issue 9)", worst[0], "<=", 0.85))
     fractions = onset_fractions(dataset)
     if len(fractions):
         q1, q2, q3 = np.quantile(fractions, [0.25, 0.5, 0.75])

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
 from dataclasses import replace
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -108,6 +110,13 @@ def test_tiny_benchmark_writes_the_schema(tmp_path, bench_data):
         "at_end": sim["oracle_at_end"]["mean_cost"],
     }
     assert "(`oracle_at_end`, a perfect full_length)" in report
+    # bench_eval's "every policy" counts the rows that read a belief (the aeon peers read their own)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_eval import belief_policies
+
+    reading = [p for p in sim if "[" in p and not p.startswith("aeon_")]
+    assert belief_policies(PROFILES["tiny"]) == len(reading) > 0
+    assert belief_policies(BenchmarkConfig()) == 17  # 7 a belief on 2 inputs, 3 RL agents
     assert "Jam visibility" in report and "| ft+kin | 0.5 |" in report
     for png in ("cost_vs_earliness_test.png", "detection_cdf_simulated.png"):
         assert (tmp_path / png).stat().st_size > 1000

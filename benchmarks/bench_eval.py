@@ -154,7 +154,8 @@ def main() -> None:
     actor = StreamingRuleActor(model, 1.0, None, Threshold(formulation, threshold, k),
                                envs[0].mean, envs[0].std, envs[0].period)  # fmt: skip
     plan = retry_plan(ids, 1)
-    n_policies = belief_policies(BenchmarkConfig())
+    protocol = BenchmarkConfig()
+    n_policies, n_beliefs = belief_policies(protocol), len(protocol.inputs)
     per_1000 = 1000 / len(episodes)
     # untimed: a path's first call pays its lazy imports and set-up (seconds for the traces)
     run_policy(env, ThresholdPolicy(Belief(model.scorer), threshold, k), ids[:1])
@@ -200,7 +201,8 @@ def main() -> None:
           f"s): {spread(len(ids) / (belief + rule_s), 'episodes/s')}")  # fmt: skip
     print(f"every policy ({n_policies}) on 1000 episodes (goal: 300 s): batched online "
           f"{spread(n_policies * online * per_1000, 's', 0)}; batched traces "
-          f"{spread((belief + n_policies * rule_s) * per_1000, 's', 0)}; one at a time, "
+          f"{spread((n_beliefs * belief + n_policies * rule_s) * per_1000, 's', 0)} (a belief "
+          f"per input set); one at a time, "
           f"the online play's attempts at its attempts/s "
           f"{spread(n_policies * attempts * per_1000 / one, 's', 0)}")  # fmt: skip
     print(goal(f"every policy on 1000 episodes, batched online (median of {args.repeats})",

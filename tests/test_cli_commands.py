@@ -155,3 +155,11 @@ def test_a_negative_seed_is_refused_as_given(tmp_path):
         assert result.exit_code == 2, command
         assert "Invalid value for '--seed': Input should be greater than or equal to 0" in said
         assert not out.exists(), command
+        # nor one NumPy's 32-bit seeding refuses (SB3 seeds it with the run's seed)
+        result = CliRunner().invoke(app, [*command, "--seed", str(2**32), "--out", str(out)])
+        said = " ".join(w for w in result.output.split() if w != "│")
+        assert result.exit_code == 2, command
+        assert (
+            "Invalid value for '--seed': Input should be less than or equal to 4294967295" in said
+        )
+        assert not out.exists(), command

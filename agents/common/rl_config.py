@@ -34,7 +34,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import TqdmExperimentalWarning
 
-from collar_gym.data.value_checks import real_number
+from collar_gym.data.value_checks import SEED_MAX, real_number
 
 #: The algorithms each environment's agents train with.
 ALGORITHMS: dict[str, tuple[str, ...]] = {
@@ -62,8 +62,6 @@ _INTEGERS: dict[str, tuple[int, bool]] = {
     "learning_starts": (0, True), "train_freq": (1, False), "gradient_steps": (1, False),
     "target_update_interval": (1, False),
 }  # fmt: skip
-#: The largest ``seed``: SB3 seeds NumPy's global generator with it, which takes 32 bits.
-SEED_MAX = 2**32 - 1
 #: Real fields: low, high, whether each bound is excluded, and whether None (derived) is allowed.
 _REALS: dict[str, tuple[float, float, bool, bool, bool]] = {
     "reward_scale": (0.0, math.inf, True, True, False),

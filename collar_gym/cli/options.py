@@ -13,6 +13,7 @@ from typing import Annotated, Any
 
 import typer
 
+from collar_gym.data.value_checks import SEED_MAX
 from collar_gym.paths import DATA_ENV
 
 #: The dataset folder a ``data`` command reads (None: its ``--data``, else as :data:`DataOption`).
@@ -94,10 +95,10 @@ def out_option(help: str) -> Any:
 
 
 def seed_option(help: str) -> Any:
-    """``--seed``, a non-negative integer (what numpy's, torch's and SB3's generators take:
-    a negative one is refused as it is given, not deep in one of them); ``help`` says what
-    the seed draws."""
-    return typer.Option("--seed", min=0, help=help)
+    """``--seed``, an integer from 0 to :data:`~collar_gym.data.value_checks.SEED_MAX` (what
+    numpy's, torch's and SB3's generators all take: one outside is refused as it is given,
+    not deep in one of them); ``help`` says what the seed draws."""
+    return typer.Option("--seed", min=0, max=SEED_MAX, help=help)
 
 
 def classifier_option(help: str) -> Any:

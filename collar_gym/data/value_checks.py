@@ -14,6 +14,9 @@ from collar_gym.data.channels import CHANNELS, COLUMNS, VELOCITY_CHANNELS
 from collar_gym.data.episode import SAMPLE_PERIOD
 from collar_gym.data.errors import DataError
 
+#: The largest seed a run takes: SB3 seeds NumPy's global generator with it, which takes 32 bits.
+SEED_MAX = 2**32 - 1
+
 
 def real_number(value: object) -> bool:
     """A finite int or float, plain or numpy (a bool is not a number here)."""

@@ -247,12 +247,18 @@ def test_the_data_fingerprint_sees_relabelled_and_cut_episodes():
 def test_an_error_that_a_ctrl_c_caused_comes_out_as_the_interrupt():
     """Ctrl-C cut a storage commit short, and failing the trial then met "database is
     locked": that error had replaced the interrupt, and the command printed its traceback."""
-    with pytest.raises(KeyboardInterrupt) as caught, _noticed_interrupts():
-        try:
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(1)  # the handler runs here
-        except KeyboardInterrupt:
-            raise RuntimeError("database is locked") from None
+    # Python's own handler, as a command run from a terminal has it: a suite started in the
+    # background of a shell without job control inherits SIGINT ignored
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt) as caught, _noticed_interrupts():
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1)  # the handler runs here
+            except KeyboardInterrupt:
+                raise RuntimeError("database is locked") from None
+    finally:
+        signal.signal(signal.SIGINT, before)
     assert isinstance(caught.value.__cause__, RuntimeError)
     with pytest.raises(RuntimeError, match="no Ctrl-C"), _noticed_interrupts():
         raise RuntimeError("no Ctrl-C: an error of its own")

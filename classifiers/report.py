@@ -1,7 +1,9 @@
 """The study's report: the paper's tables, paired tests and figures from the runs.
 
 Everything here reads the runs in the form of ``results.json`` (see
-:mod:`classifiers.study`), so a report can be rebuilt from that file alone.
+:mod:`classifiers.study`), so a report can be rebuilt from that file and the study's
+settings (``meta`` of :func:`write_report`, listed at the top of ``report.md``: its
+``objective`` picks the runs the t-tests compare and adds its metric to them).
 :func:`write_report` puts together the tables (:mod:`classifiers.report_tables`), the
 findings (:mod:`classifiers.report_findings`) and the figures
 (:mod:`classifiers.report_figures`); runs are named and labelled by
@@ -23,6 +25,7 @@ from classifiers.report_tables import (
     table2,
     table3,
     top_candidates,
+    ttest_metrics,
     ttest_table,
 )
 
@@ -36,7 +39,8 @@ def write_report(runs: list[Run], out: Path, meta: dict[str, Any]) -> Path:
     :param runs: the runs, as in ``results.json``.
     :param out: the output folder.
     :param meta: the study's settings (profile, objective, folds, trials, data...), listed
-        at the top; ``objective`` chooses the top candidates of the t-tests.
+        at the top; ``objective`` chooses the top candidates of the t-tests, which compare
+        its metric too (:func:`~classifiers.report_tables.ttest_metrics`).
     :return: the path of ``report.md``.
     """
     if not runs:
@@ -94,7 +98,9 @@ def write_report(runs: list[Run], out: Path, meta: dict[str, Any]) -> Path:
         f"resampled t-test (variance × (1/k + n_test/n_train), here n_train ≈ {n_train}, "
         f"n_test ≈ {n_test}), which accounts for the folds sharing training data.",
         "",
-        ttest_table(candidates) if len(candidates) > 1 else "Only one run: nothing to compare.",
+        ttest_table(candidates, ttest_metrics(objective))
+        if len(candidates) > 1
+        else "Only one run: nothing to compare.",
         "",
         "## Confusion matrices (test part)",
         "",

@@ -8,6 +8,8 @@ import numpy as np
 
 from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION
 from classifiers.report_runs import MODEL_LABELS, Run, index_runs, run_key
+from classifiers.report_tables import fold_sizes, format_p
+from classifiers.stats import corrected_ttest
 from collar_gym.data.episode import CLASSES
 
 #: The baseline that, this good, makes the simulated task too easy a stand-in for the real one.
@@ -32,7 +34,13 @@ def too_easy(runs: list[Run]) -> bool | None:
     scores = baseline_scores(runs)
     if scores is None:
         return None
-    return scores[0] >= TOO_EASY[MOUNTED_PRECISION] and scores[1] >= TOO_EASY[JAMMED_RECALL]
+    return not _below_thresholds(scores)
+
+
+def _below_thresholds(scores: tuple[float, float]) -> list[str]:
+    """The metrics of :data:`TOO_EASY` that ``scores`` (as :func:`baseline_scores`) stay under."""
+    metrics = (MOUNTED_PRECISION, JAMMED_RECALL)
+    return [m for m, x in zip(metrics, scores, strict=True) if x < TOO_EASY[m]]
 
 
 def difficulty(runs: list[Run]) -> str:
@@ -40,10 +48,12 @@ def difficulty(runs: list[Run]) -> str:
     scores = baseline_scores(runs)
     if scores is None:
         return "Not judged: the baseline CNN / original / ft is not in this study."
+    below = [m.replace("_", " ") for m in _below_thresholds(scores)]
     verdict = (
         "**simulated task too easy**: the baseline reaches both thresholds, so the data is not a fair stand-in"
-        if too_easy(runs)
-        else "not too easy: the baseline stays below the thresholds"
+        if not below
+        else f"not too easy: the baseline stays below the {' and the '.join(below)} threshold"
+        + ("s" if len(below) == 2 else "")
     )
     return (
         f"Baseline CNN / original / ft over the folds: mounted precision {scores[0]:.2f} "
@@ -66,28 +76,58 @@ def collapsed(runs: list[Run]) -> str:
         single = [f[0] for f in folds if len(f) == 1]
         test = predicted_classes(r["test"]["confusion"])
         if single or len(test) == 1:
-            where = f"{len(single)} of {len(folds)} folds" + (
-                " and on the test part" if len(test) == 1 else ""
-            )
+            where = []
+            if single:
+                where.append(f"in {len(single)} of {len(folds)} folds")
+            if len(test) == 1:
+                where.append(
+                    "on the test part" + ("" if single else f" (in none of the {len(folds)} folds)")
+                )
             names = ", ".join(sorted(set(single + (test if len(test) == 1 else []))))
-            lines.append(f"- {run_key(r)}: predicts a single class ({names}) in {where}")
-    return "\n".join(lines) if lines else "No run predicts a single class in any fold."
+            lines.append(f"- {run_key(r)}: predicts a single class ({names}) {' and '.join(where)}")
+    return (
+        "\n".join(lines)
+        if lines
+        else "No run predicts a single class in any fold or on the test part."
+    )
+
+
+#: The corrected paired t-test's p under which :func:`balancing_effect` calls a change more
+#: than the folds' noise.
+SIGNIFICANCE = 0.05
 
 
 def balancing_effect(runs: list[Run]) -> str:
-    """How often SMOTE balancing raises cross-validated jammed recall over the original data."""
+    """How often SMOTE balancing raises cross-validated jammed recall over the original data,
+    each raise given with its fold-mean difference and Nadeau–Bengio corrected paired
+    t-test p (both runs are scored on the same folds), and how many of them are beyond the
+    folds' noise (p < :data:`SIGNIFICANCE`, or the same raise in every fold)."""
     index = index_runs(runs)
     pairs = [(m, i) for (m, i, t) in index if t == "original" and (m, i, "balanced") in index]
     if not pairs:
         return "Not judged: the study has no original/balanced pair."
-    raised = [
-        (m, i) for m, i in pairs
-        if np.mean(index[(m, i, "balanced")]["cv"][JAMMED_RECALL])
-        > np.mean(index[(m, i, "original")]["cv"][JAMMED_RECALL])
-    ]  # fmt: skip
+    raised = []
+    for m, i in pairs:
+        balanced, original = index[(m, i, "balanced")], index[(m, i, "original")]
+        fb, fo = balanced["cv"][JAMMED_RECALL], original["cv"][JAMMED_RECALL]
+        if np.mean(fb) > np.mean(fo):
+            p = corrected_ttest(fb, fo, *fold_sizes(original)).p
+            raised.append((f"{MODEL_LABELS.get(m, m)} / {i}", float(np.mean(fb) - np.mean(fo)), p))
+    # a shift the same in every fold has no variance (p nan): no fold's noise to be within
+    significant = sum(np.isnan(p) or p < SIGNIFICANCE for _, _, p in raised)
+    details = "; ".join(
+        f"{name} {diff:+.2f}, "
+        + ("the same in every fold" if np.isnan(p) else f"corrected p {format_p(p)}")
+        for name, diff, p in raised
+    )
     return (
         f"SMOTE balancing raises the cross-validated jammed recall over the original data for "
         f"{len(raised)} of {len(pairs)} model/input pairs"
-        + (f" ({', '.join(MODEL_LABELS.get(m, m) for m, _ in raised)})" if raised else "")
+        + (
+            f" ({details}): {significant} of them beyond the folds' noise "
+            f"(corrected paired t-test p < {SIGNIFICANCE}, or the same in every fold)"
+            if raised
+            else ""
+        )
         + "."
     )

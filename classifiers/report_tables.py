@@ -69,7 +69,10 @@ def table2(runs: list[Run], part: str = "cv") -> str:
     figures settled as 0 where undefined marked (:func:`marked`, :data:`UNDEFINED_NOTE`).
 
     :param part: ``cv`` (mean ± std over folds, the paper's Table 2) or ``test``.
+    :raises ValueError: for another ``part``.
     """
+    if part not in ("cv", "test"):
+        raise ValueError(f"table2: part {part!r}: expected 'cv' or 'test'")
     inputs, models, treatments = run_axes(runs)
     index = index_runs(runs)
     header = ["Model"] + [
@@ -157,26 +160,40 @@ def fold_sizes(run: Run) -> tuple[int, int]:
     return round(np.mean([total - v for v in n_val])), round(np.mean(n_val))
 
 
-def ttest_table(candidates: list[Run]) -> str:
-    """Plain and Nadeau–Bengio corrected paired t-tests between every pair of candidates."""
+def ttest_metrics(objective: str) -> tuple[str, ...]:
+    """The metrics the t-tests compare: the paper's two, then the objective's if it is another."""
+    paper = (MOUNTED_PRECISION, JAMMED_RECALL)
+    metric = OBJECTIVES[objective][0]
+    return paper if metric in paper else (*paper, metric)
+
+
+def ttest_table(
+    candidates: list[Run], metrics: Sequence[str] = (MOUNTED_PRECISION, JAMMED_RECALL)
+) -> str:
+    """Plain and Nadeau–Bengio corrected paired t-tests between every pair of candidates.
+
+    :param candidates: the runs compared (:func:`top_candidates`).
+    :param metrics: the per-fold metrics compared (:func:`ttest_metrics`).
+    """
     header = ["A", "B", "metric", "mean A − B", "p (paired t)", "p (corrected)"]
     rows = []
     for a, b in itertools.combinations(candidates, 2):
         n_train, n_test = fold_sizes(a)
-        for metric in (MOUNTED_PRECISION, JAMMED_RECALL):
+        for metric in metrics:
             fa, fb = a["cv"][metric], b["cv"][metric]
             if len(fa) != len(fb) or len(fa) < 2:
                 continue
             plain = paired_ttest(fa, fb)
             corr = corrected_ttest(fa, fb, n_train, n_test)
             rows.append(
-                [run_key(a), run_key(b), metric, f"{plain.mean_difference:+.3f}", _p(plain.p),
-                 _p(corr.p)]
+                [run_key(a), run_key(b), metric, f"{plain.mean_difference:+.3f}", format_p(plain.p),
+                 format_p(corr.p)]
             )  # fmt: skip
     return markdown_table(header, rows)
 
 
-def _p(p: float) -> str:
+def format_p(p: float) -> str:
+    """A p-value as the report writes it: 4 decimals, ``<0.001``, or why there is none."""
     if np.isnan(p):
         return "n/a (constant difference)"
     return "<0.001" if p < 0.001 else f"{p:.4f}"

@@ -93,17 +93,25 @@ def train_classifier(
     epochs: int | None = None,
     progress: Callable[[str], None] = print,
     settings: dict | None = None,
+    name: str = "",
 ) -> Artifact:
     """A classifier fitted on ``fit`` (the classifier part of the training split).
 
+    :param fit: the episodes it is trained on.
+    :param seed: its seed.
+    :param epochs: its most epochs (None: the settings').
+    :param progress: receives the line that says what is trained.
     :param settings: :class:`TimeSeriesClassifier` keyword arguments (default :data:`DEMO_CLASSIFIER`).
+    :param name: the candidate's name (:data:`DEMO_CANDIDATES`), said in the progress line.
     """
     settings = dict(DEMO_CLASSIFIER if settings is None else settings)
     if epochs is not None:
         settings["epochs"] = epochs
+    # the imbalance treatment too: the candidates differ by it (class weights or SMOTE)
     progress(
-        f"classifier: {settings['model']} (class weights {settings.get('class_weight') or 'none'}) {settings['params']} "
-        f"for at most {settings['epochs']} epochs on {len(fit)} episodes"
+        f"classifier{' ' + name if name else ''}: {settings['model']} (class weights "
+        f"{settings.get('class_weight') or 'none'}, treatment {settings.get('treatment', TimeSeriesClassifier.treatment)}) "
+        f"{settings['params']} for at most {settings['epochs']} epochs on {len(fit)} episodes"
     )
     clf = TimeSeriesClassifier(**settings, seed=seed, device="cpu")
     return train_artifact(
@@ -274,7 +282,7 @@ def run_demo(
     candidates = {}
     for name, settings in DEMO_CANDIDATES.items():
         t0 = time.perf_counter()
-        artifact = train_classifier(fit, seed, epochs, progress, settings)
+        artifact = train_classifier(fit, seed, epochs, progress, settings, name)
         stage(f"classifier {name}", t0)
         t0 = time.perf_counter()
         fitted = fit_policies(scorer_factory(artifact), dataset, validation, progress=progress)

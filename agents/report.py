@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from agents.evaluation import mean_ci
+from agents.report_benchmark import UNDEFINED_NOTE, undefined
+from classifiers.report_tables import UNDEFINED_MARK
 from collar_gym.costs import DEFAULT_COSTS, TaskCosts
 from collar_gym.data import CLASSES, SAMPLE_PERIOD
 
@@ -21,10 +23,10 @@ COLUMNS = (
         "mean cost [95 % CI]",
         lambda s: f"{s['mean_cost']:.3f} [{s['cost_ci95'][0]:.3f}, {s['cost_ci95'][1]:.3f}]",
     ),
-    ("mounted precision", lambda s: f"{s['mounted_precision']:.3f}"),
-    ("jammed recall", lambda s: f"{s['jammed_recall']:.3f}"),
-    ("not-mounted recall", lambda s: f"{s['recall_not_mounted']:.3f}"),
-    ("mounted recall", lambda s: f"{s['recall_mounted']:.3f}"),
+    ("mounted precision", lambda s: _metric(s, "mounted_precision")),
+    ("jammed recall", lambda s: _metric(s, "jammed_recall")),
+    ("not-mounted recall", lambda s: _metric(s, "recall_not_mounted")),
+    ("mounted recall", lambda s: _metric(s, "recall_mounted")),
     ("earliness", lambda s: f"{s['earliness']:.3f}"),
     ("jam earliness", lambda s: _num(s["earliness_jammed"])),
     ("HM(acc, 1-earl.)", lambda s: f"{s['harmonic_mean']:.3f}"),
@@ -32,6 +34,12 @@ COLUMNS = (
     ("jam detection median / p90 (s)", lambda s: _spread(s["detection_time"]["jammed"])),
     ("delay after onset median (s)", lambda s: _num(s["jam_onset_delay"]["median"])),
 )
+
+
+def _metric(s: dict, key: str) -> str:
+    """A summary's metric, marked where it is a zero division settled as 0 (the mounted
+    precision of a policy that never says "mounted"), so it does not read as a measured 0."""
+    return f"{s[key]:.3f}" + (f" {UNDEFINED_MARK}" if key in undefined(s) else "")
 
 
 def _num(v) -> str:
@@ -43,13 +51,16 @@ def _spread(d: dict) -> str:
 
 
 def policy_table(summaries: dict[str, dict]) -> str:
-    """A Markdown table, one row per policy."""
+    """A Markdown table, one row per policy, and :data:`~agents.report_benchmark.UNDEFINED_NOTE`
+    under it where a figure of it is marked undefined."""
     lines = [
         "| policy | " + " | ".join(c for c, _ in COLUMNS) + " |",
         "|---" * (len(COLUMNS) + 1) + "|",
     ]
     for name, s in summaries.items():
         lines.append(f"| {name} | " + " | ".join(f(s) for _, f in COLUMNS) + " |")
+    if any(undefined(s) for s in summaries.values()):
+        lines += ["", UNDEFINED_NOTE]
     return "\n".join(lines)
 
 
@@ -121,10 +132,16 @@ def _conclusion_text(name: str, c: dict, summaries: dict[str, dict]) -> list[str
         )
         if "paired_cost_difference" in row:
             m, lo, hi = row["paired_cost_difference"]
-            text += f"; paired cost difference {m:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+            text += (
+                f"; paired cost difference to full_length {m:+.3f} [95 % CI {lo:+.3f}, {hi:+.3f}]"
+            )
         if row.get("one_verdict"):
             text += f"; **one verdict for every episode** ({row['one_verdict']}): collapsed"
         lines.append(text)
+    # an early policy the run did not play (``agents evaluate`` without ``--rl``) is said, not dropped
+    lines += [
+        f"- {policy}: not evaluated in this run" for policy in EARLY if policy not in c["policies"]
+    ]
     return lines
 
 
@@ -194,6 +211,9 @@ def write_report(
         f"Costs are the environment's: the cost matrix's entry for the verdict, plus "
         f"{costs.time_cost:g} per second waited and {costs.damage_cost:g} per second screwed "
         "after a jam's onset (known for simulated jams only). "
+        "Each 95 % CI is Student's t interval of a mean over the set's episodes: of the "
+        "policy's costs, or for the paired difference of its cost minus `full_length`'s on "
+        "each episode. "
         "Earliness is the fraction of the recording seen when deciding; detection times are over "
         "right calls only. These are single-attempt costs: an abort ends the matter, so aborting "
         "every attempt can look cheap; `collar-screw benchmark` also prices each pin, where an "

@@ -272,6 +272,7 @@ def test_evaluate_writes_results_figures_and_report(trained):
         assert (tmp_path / name).stat().st_size > 0
     assert "Conclusion" in (tmp_path / "report.md").read_text()
     assert "`collar-screw benchmark` also prices each pin" in (tmp_path / "report.md").read_text()
+    assert "Each 95 % CI is Student's t interval" in (tmp_path / "report.md").read_text()
     assert isinstance(results["conclusion"]["test"]["achieved"], bool)
     assert saved == json.loads(json.dumps(results, default=float))
 
@@ -293,6 +294,12 @@ def test_the_conclusion_names_a_policy_that_gives_every_episode_one_verdict():
     text = "\n".join(_conclusion_text("test", c, summaries))
     assert "rl: mean cost 2.900" in text and "one verdict for every episode** (mounted)" in text
     assert text.count("one verdict for every episode") == 1
+    # the paired difference names what it is paired to and what its interval is:
+    # rl costs 1.0 on every episode, full_length 1, 2 and 3, so the differences are 0, -1, -2
+    m, lo, hi = c["policies"]["rl"]["paired_cost_difference"]
+    assert m == pytest.approx(-1.0) and hi - m == pytest.approx(4.302653 / np.sqrt(3), rel=1e-5)
+    assert f"paired cost difference to full_length -1.000 [95 % CI {lo:+.3f}, {hi:+.3f}]" in text
+    assert text.splitlines()[-1] == "- threshold: not evaluated in this run"  # not in summaries
     # a collapsed policy that passes every criterion does not make the headline
     good = {
         "mean_cost": 1.0,
@@ -527,3 +534,16 @@ def test_evaluate_refuses_a_window_agent_of_another_window_before_anything(train
     assert isinstance(result.exception, ValueError) and not out.exists()
     assert f"{agent}: the agent learned on windows of 32 samples" in str(result.exception)
     assert f"agents evaluate shows windows of {WINDOW}" in str(result.exception)
+
+
+def test_the_demo_says_which_candidate_it_trains_and_its_imbalance_treatment():
+    train, _ = level_dataset(per_class=6).train_test_split()
+    fit, _ = split_validation(train)
+    settings = {"model": "mlp", "params": {"n_layers": 1, "n_units": 8}, "epochs": 1,
+                "treatment": "balanced", "prefix_augmentation": 0.5}  # fmt: skip
+    lines: list[str] = []
+    demo.train_classifier(fit, progress=lines.append, settings=settings, name="mlp-balanced")
+    assert lines[0].startswith(
+        "classifier mlp-balanced: mlp (class weights none, treatment balanced)"
+    )
+    assert lines[0].endswith(f"for at most 1 epochs on {len(fit)} episodes")

@@ -126,3 +126,58 @@ def test_bias_corrected_scaling_undoes_a_prior_shift():
     temperature, bias = fit_bias_corrected(shifted, labels)
     assert temperature == pytest.approx(1.0, abs=0.1)
     assert bias == pytest.approx([0.0, -1.0, -2.0], abs=0.15)
+
+
+def test_the_report_table_marks_a_zero_division_instead_of_a_measured_zero(results):
+    from agents.report import policy_table
+    from agents.report_benchmark import UNDEFINED_NOTE
+    from classifiers.report_tables import UNDEFINED_MARK
+
+    # aborts every attempt: no "mounted" verdict, so its mounted precision is 0/0
+    aborts = summarise([result(i, r.label, 2, 1.0) for i, r in enumerate(results)])
+    table = policy_table({"measured": summarise(results), "aborts": aborts}).splitlines()
+    header = [c.strip() for c in table[0].strip("|").split("|")]
+    measured, aborting = ([c.strip() for c in row.strip("|").split("|")] for row in table[2:4])
+    precision, recall = header.index("mounted precision"), header.index("mounted recall")
+    assert measured[precision] == "0.500" and UNDEFINED_MARK not in table[2]
+    assert aborting[precision] == f"0.000 {UNDEFINED_MARK}"
+    assert aborting[recall] == "0.000"  # a measured 0: mounted episodes were all aborted
+    assert table[-1] == UNDEFINED_NOTE
+    assert UNDEFINED_NOTE not in policy_table({"measured": summarise(results)})
+
+
+def test_a_policy_without_a_right_call_of_a_class_stays_in_that_panel_s_legend(results):
+    import matplotlib.pyplot as plt
+
+    from agents.figures import detection_figure
+
+    # threshold calls every episode "mounted": right on e0 only, no right call of the others
+    episodes = {"threshold": [result(i, r.label, 0, 1.0) for i, r in enumerate(results)],
+                "full_length": results}  # fmt: skip
+    fig = detection_figure(episodes, "test set")
+    legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
+    assert all(ax.get_xlim() == (0.0, 10.0) for ax in fig.axes)  # the recordings' 10 s
+    plt.close(fig)
+    assert legends[0] == ["threshold (n=2)", "full_length (n=1)"]  # e0, e1; e0
+    assert legends[2] == ["threshold (n=0)", "full_length (n=1)"]  # jams: e3 only
+    assert all("rl" not in " ".join(labels) for labels in legends)  # not played: not drawn
+
+
+def test_the_cost_figure_tells_coinciding_policies_and_thresholds_apart(results):
+    import matplotlib.pyplot as plt
+
+    from agents.figures import cost_earliness_figure
+
+    accepts = summarise([result(i, r.label, 0, 10.0) for i, r in enumerate(results)])
+    points = {"rl": accepts, "always_mounted": accepts, "full_length": summarise(results)}
+    curve = [{"threshold": t, "earliness": 0.1, "mean_cost": 2.0} for t in (0.5, 0.6)]
+    curve += [{"threshold": t, "earliness": 1.0, "mean_cost": 3.0} for t in (0.9, 0.95, 0.99)]
+    fig = cost_earliness_figure(curve, points, "test set")
+    ax = fig.axes[0]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    notes = sorted(t.get_text() for t in ax.texts)
+    plt.close(fig)
+    cost = f"{accepts['mean_cost']:.3f}"
+    # the agent drawn under always_mounted is still read off its legend entry
+    assert f"rl: {cost} at 1.00" in legend and f"always_mounted: {cost} at 1.00" in legend
+    assert notes == ["0.5, 0.6", "0.9–0.99"]  # one label for the thresholds that share a point

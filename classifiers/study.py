@@ -51,7 +51,7 @@ from classifiers.cv import RunSpec, train_and_score
 from classifiers.metrics import JAMMED_RECALL, MOUNTED_PRECISION, undefined_metrics
 from classifiers.models import MODELS
 from classifiers.preprocess import ConfigError, Preprocessing, resolve_preprocessing
-from classifiers.report import write_report
+from classifiers.report import CONFUSION_DIR, write_report
 from classifiers.report_findings import too_easy
 from classifiers.report_runs import run_key
 from classifiers.search import (
@@ -249,10 +249,18 @@ def run_study(
     earlier = sorted(
         p.name for p in (out / "models").iterdir() if p.is_dir() and p.name not in current
     )
+    # their confusion matrices, written beside this report's, stay too
+    figures = [f"{name}.png" for name in earlier if (out / CONFUSION_DIR / f"{name}.png").exists()]
     if earlier:  # kept: they are a run's models, but this report no longer shows them
         say(
             f"note: {out / 'models'} also holds {', '.join(earlier)}, from an earlier run of "
-            "another grid: left as they are, not in this report"
+            "another grid"
+            + (
+                f" (their confusion matrices in {out / CONFUSION_DIR}: {', '.join(figures)})"
+                if figures
+                else ""
+            )
+            + ": left as they are, not in this report"
         )
     wall = time.perf_counter() - started
     header = {
@@ -263,6 +271,7 @@ def run_study(
         "storage": shown_url(storage or f"sqlite:///{(out / 'optuna.db').resolve()}"),
         "wall time": f"{wall:.0f} s (this run; trials already in the storage are not re-run)",
         **({"models of earlier runs, not in this report": ", ".join(earlier)} if earlier else {}),
+        **({f"{CONFUSION_DIR}/ of earlier runs": ", ".join(figures)} if figures else {}),
     }
     written = write_report(runs, out, header)
     say(f"wrote {written}, {out / 'results.json'} and figures in {wall:.0f}s")

@@ -87,6 +87,12 @@ def test_two_runs_get_paired_tests(tmp_path):
     assert (tmp_path / "models" / "cnn-original-ft" / "artifact.json").exists()
     assert any("also holds cnn-original-ft, from an earlier run" in line for line in lines)
     assert "models of earlier runs, not in this report" in (tmp_path / "report.md").read_text()
+    # its confusion matrix stays beside this report's figures: said too
+    assert (tmp_path / "confusion" / "cnn-original-ft.png").exists()
+    assert any("confusion: cnn-original-ft.png)" in line for line in lines)
+    assert (
+        "- confusion/ of earlier runs: cnn-original-ft.png" in (tmp_path / "report.md").read_text()
+    )
 
 
 def test_a_study_of_other_data_is_refused_before_its_trials_are_counted(tmp_path):

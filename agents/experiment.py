@@ -168,6 +168,7 @@ def evaluate(
                 "cost_aware",
                 "threshold",
                 "always_mounted",
+                "oracle",  # the bound: the true outcome at the first sample
             )
             if k in summaries
         }

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
 import re
 from collections import defaultdict
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -74,37 +76,42 @@ def _outcome(cell: str) -> Outcome | None:
     return LABEL_SPELLINGS.get(re.sub(r"[^a-z]", "", cell.strip().lower()))
 
 
-def _label_column(keys: list[str], rows: list[list[str]]) -> int | None:
-    """The label column: of the columns named like one (:data:`LABEL_COLUMNS`), the one
-    with the most cells that spell an outcome (a numeric ``label`` beside a ``class`` of
-    names loses), the first by the names' order on a tie."""
-    candidates = [keys.index(_key(a)) for a in LABEL_COLUMNS if _key(a) in keys]
+def _best_column(
+    keys: list[str], rows: list[list[str]], aliases: Sequence[str], fits: Callable[[str], bool]
+) -> int | None:
+    """Of the columns named like one of ``aliases``, the one with the most cells that
+    ``fits`` (asked only when two or more are named so), the first by the names' order on a
+    tie; None when none is named so."""
+    candidates = [keys.index(_key(a)) for a in aliases if _key(a) in keys]
     if len(candidates) < 2:
         return candidates[0] if candidates else None
 
-    def spelled(col: int) -> int:
-        return sum(len(fields) > col and _outcome(fields[col]) is not None for fields in rows)
+    def fitting(col: int) -> int:
+        return sum(len(fields) > col and fits(fields[col]) for fields in rows)
 
-    return max(candidates, key=lambda col: (spelled(col), -candidates.index(col)))
+    return max(candidates, key=lambda col: (fitting(col), -candidates.index(col)))
+
+
+def _label_column(keys: list[str], rows: list[list[str]]) -> int | None:
+    """The label column (:data:`LABEL_COLUMNS`): the one whose cells spell outcomes (a
+    numeric ``label`` beside a ``class`` of names loses)."""
+    return _best_column(keys, rows, LABEL_COLUMNS, lambda cell: _outcome(cell) is not None)
 
 
 def _id_column(keys: list[str], rows: list[list[str]], root: Path) -> int | None:
-    """The id column: of the columns named like one (:data:`ID_COLUMNS`), the one whose
-    cells name the most files of ``data/`` (a running number beside the file names loses),
-    the first by the names' order on a tie."""
-    candidates = [keys.index(_key(a)) for a in ID_COLUMNS if _key(a) in keys]
-    if len(candidates) < 2:
-        return candidates[0] if candidates else None
+    """The id column (:data:`ID_COLUMNS`): the one whose cells name files of ``data/`` (a
+    running number beside the file names loses)."""
     folder = root / DATA_DIR
-    # compared as the matching compares them (file_key): a data file named X1.CSV counts
-    names = {file_key(p.name) for p in folder.iterdir()} if folder.is_dir() else set()
 
-    def matches(col: int) -> int:
-        return sum(
-            len(fields) > col and file_key(f"{_id_of(fields[col])}.csv") in names for fields in rows
-        )
+    @functools.cache
+    def names() -> frozenset[str]:
+        # compared as the matching compares them (file_key): a data file named X1.CSV counts
+        listed = folder.iterdir() if folder.is_dir() else ()
+        return frozenset(file_key(p.name) for p in listed)
 
-    return max(candidates, key=lambda col: (matches(col), -candidates.index(col)))
+    return _best_column(
+        keys, rows, ID_COLUMNS, lambda cell: file_key(f"{_id_of(cell)}.csv") in names()
+    )
 
 
 def _id_of(cell: str) -> str:

@@ -189,16 +189,16 @@ def simulate_dataset(
     ):
         raise ValueError(f"workers={workers!r}: expected an integer, 1 or more (None: the cores)")
     params = params or SimParams()
-    Simulator(params)  # what it refuses is said here, not as workers dying in their start-up
+    # what it refuses is said here, not as workers dying in their start-up; in-process it runs
+    simulator = Simulator(params)
     conditions = episode_conditions(n, seed, params)
     jobs = [(conditions[i], episode_id(seed, i)) for i in range(start, n)]
     workers = min(len(jobs), workers or len(os.sched_getaffinity(0)))
     episodes: list[Episode] = []
     with _EpisodeProgress(len(jobs), progress) as bar:
         if workers <= 1:
-            _init_worker(params)
             for job in jobs:
-                episodes.append(_simulate_one(job))
+                episodes.append(simulator.run(*job))
                 bar.advance()
         else:
             # fork: workers need no re-import of the caller's script (no __main__ guard needed)

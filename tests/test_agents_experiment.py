@@ -496,8 +496,12 @@ def test_train_rl_records_its_classifier_before_training(trained, tmp_path, monk
     data = write_dataset(dataset, tmp_path / "data")
     classifier = artifact.save(tmp_path / "classifier")
 
-    def full_disk(model, path):
-        raise OSError(28, "No space left on device")
+    save_model = agents.common.rl_config.save_model
+
+    def full_disk(model, path):  # the checkpoints are written, the final model is not
+        if Path(path).name == "model.zip":
+            raise OSError(28, "No space left on device")
+        return save_model(model, path)
 
     monkeypatch.setattr(agents.common.rl_config, "save_model", full_disk)
     out = tmp_path / "rl"
@@ -510,6 +514,38 @@ def test_train_rl_records_its_classifier_before_training(trained, tmp_path, monk
     other, _ = _another_artifact(dataset)
     with pytest.raises(ValueError, match="learned on the belief of another classifier"):
         rl.check_classifier(checkpoint, other)
+
+
+def test_a_run_that_fails_while_saving_a_checkpoint_leaves_no_half_checkpoint(
+    trained, tmp_path, monkeypatch
+):
+    # SB3's CheckpointCallback wrote the zip in place: a run killed or out of disk while it
+    # saved left half a model under the checkpoint's name, which loads as a broken zip
+    from stable_baselines3 import PPO
+    from typer.testing import CliRunner
+
+    from agents.cli import app
+    from collar_gym.data import write_dataset
+
+    dataset, artifact, *_ = trained
+    data = write_dataset(dataset, tmp_path / "data")
+    classifier = artifact.save(tmp_path / "classifier")
+
+    def half_written(self, path, *args, **kwargs):
+        with (
+            open(path, "wb") if isinstance(path, (str, Path)) else contextlib.nullcontext(path) as f
+        ):
+            f.write(b"PK\x03\x04 half a zip")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(PPO, "save", half_written)
+    out = tmp_path / "rl"
+    args = ["agents", "train-rl", "--classifier", str(classifier), "--data", str(data),
+            "--timesteps", "64", "--n-envs", "1", "--checkpoint-freq", "32", "--out", str(out)]  # fmt: skip
+    result = CliRunner().invoke(app, args)
+    assert isinstance(result.exception, OSError), result.output
+    assert (out / "checkpoints").is_dir()
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == []  # no half file, no tmp
 
 
 def test_evaluate_refuses_a_window_agent_of_another_window_before_anything(trained, tmp_path):

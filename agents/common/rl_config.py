@@ -30,7 +30,7 @@ import numpy as np
 import torch
 from stable_baselines3 import DQN, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import TqdmExperimentalWarning
 
@@ -403,6 +403,29 @@ def save_model(model: BaseAlgorithm, path: str | Path) -> Path:
     return path
 
 
+class Checkpoints(BaseCallback):
+    """Every ``save_freq`` calls, the model saved as ``{prefix}_{steps}_steps.zip`` (SB3's
+    ``CheckpointCallback``'s names) in ``folder`` through :func:`save_model`: SB3's callback
+    writes the zip in place, so a run killed while saving left half a model under its name.
+
+    :param save_freq: calls between checkpoints (environment steps over the envs).
+    :param folder: the checkpoints' folder (created at the start of training).
+    :param prefix: the files' name prefix (the algorithm).
+    """
+
+    def __init__(self, save_freq: int, folder: Path, prefix: str) -> None:
+        super().__init__()
+        self.save_freq, self.folder, self.prefix = save_freq, Path(folder), prefix
+
+    def _init_callback(self) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            save_model(self.model, self.folder / f"{self.prefix}_{self.num_timesteps}_steps.zip")
+        return True
+
+
 def trained_ids(folder: str | Path) -> list[str] | None:
     """The ids of the episodes a run learned on (its :data:`EPISODES_FILE`), or None for a
     run saved before the file was written.
@@ -459,10 +482,8 @@ def learn(
     chain = list(callbacks)
     if config.checkpoint_freq:
         chain.append(
-            CheckpointCallback(
-                save_freq=max(1, config.checkpoint_freq // config.n_envs),
-                save_path=str(out / "checkpoints"),
-                name_prefix=config.algo,
+            Checkpoints(
+                max(1, config.checkpoint_freq // config.n_envs), out / "checkpoints", config.algo
             )
         )
     with warnings.catch_warnings():

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -167,6 +168,28 @@ def test_debris_that_passes_leaves_a_jam_like_transient_on_a_good_mount(simulato
     assert mz[-50:].mean() == pytest.approx(conditions.running_torque, abs=0.05)  # ... and passed
 
 
+def test_a_debris_jam_starts_where_the_bind_it_sticks_in_rises(simulator):
+    # the first hump (0.75 of the peak) passes in the grip, the second sticks: the jam's onset
+    # is the second rise, and the protocol keeps the first, which released
+    conditions = Conditions(
+        damage_kind="debris", damage_severity=0.9, damage_angle=60.0, damage_width=40.0,
+        grip_torque=1.3,
+    )  # fmt: skip
+    episode = simulator.run(conditions, "debris-jam")
+    assert episode.outcome.value == "jammed", episode.meta["final"]
+    first, onset = episode.meta["protocol"]["first_bind_rise"], episode.events["jam_onset"]
+    assert episode.events["thread_engagement"] < first < onset
+    assert "jam_onset" not in episode.meta["protocol"]
+    mz, t = episode.channel("mz"), episode.time
+    hump = mz[(t >= first) & (t < onset)]
+    assert hump.min() < 0.5 * hump.max()  # the torque fell between the two rises
+    # a jam with one rise has no first_bind_rise (its onset is that rise)
+    single = simulator.run(
+        Conditions(damage_kind="damaged", damage_severity=2.0, damage_angle=60.0)
+    )
+    assert single.outcome.value == "jammed" and "first_bind_rise" not in single.meta["protocol"]
+
+
 def test_a_crossed_thread_advances_less_per_degree(simulator):
     crossed = simulator.run(Conditions(tilt=(2.5, 0.0), cross_delay=400.0), "crossed")
     straight = simulator.run(Conditions(), "straight")
@@ -254,6 +277,29 @@ def test_cached_dataset_generates_once_then_loads(tmp_path, monkeypatch):
     assert (folders[0] / "meta.csv").stat().st_mtime_ns == stamp  # not regenerated
     assert second.ids == first.ids
     np.testing.assert_array_equal(second[1].signals, first[1].signals)
+
+
+def test_a_cache_that_cannot_be_written_serves_its_sets_and_says_why_it_cannot_simulate(
+    tmp_path, monkeypatch
+):
+    # a cache that cannot be written failed with a bare error naming only its lock file
+    monkeypatch.setenv("COLLAR_GYM_CACHE", str(tmp_path))
+    first = cached_dataset(2, seed=9, params=FAST, workers=1, progress=False)
+    root = tmp_path / "simulated"
+    for name in (default_key(FAST, 2, 9), default_key(FAST, 3, 9)):  # as unwritable as root's
+        lock = root / (name + ".lock")
+        lock.unlink(missing_ok=True)
+        lock.mkdir()
+    assert cached_dataset(2, seed=9, params=FAST, workers=1, progress=False).ids == first.ids
+    with pytest.raises(IsADirectoryError) as caught:
+        cached_dataset(3, seed=9, params=FAST, workers=1, progress=False)
+    message = str(caught.value)
+    assert f"{root}: cannot write the simulated sets' cache there to simulate" in message
+    assert default_key(FAST, 3, 9) in message and "set $COLLAR_GYM_CACHE to another" in message
+    shutil.rmtree(root)
+    root.write_text("")  # not a folder
+    with pytest.raises(FileExistsError, match=re.escape(f"{root}: cannot write")):
+        cached_dataset(2, seed=9, params=FAST, workers=1, progress=False)
 
 
 def test_a_bad_count_or_seed_leaves_nothing_in_the_cache(tmp_path, monkeypatch):
@@ -497,7 +543,7 @@ def test_time_jitter_keeps_the_samples_in_order():
 #: cache key), and the MuJoCo they were recorded with: outcome, samples, events (s), mean z (mm),
 #: rotz (deg), fz (N) and mz (N·m), final advance (mm) and bind (N·m).
 SIGNATURES = {
-    ("2", "4.2.0"): [
+    ("3", "4.2.0"): [
         ("mounted", 1547, {"first_contact": 0.912, "thread_engagement": 7.692},
          (297.12686, 22.01875, 5.82233, 0.05356), 0.65153, 0.0),
         ("mounted", 1645, {"first_contact": 3.204, "thread_engagement": 8.856},
@@ -506,6 +552,8 @@ SIGNATURES = {
          (297.15814, -107.05608, 6.16723, 0.79769), 0.02809, 1.46866),
         ("not_mounted", 1512, {"first_contact": 0.78, "thread_engagement": 16.092},
          (299.43494, 40.6567, 14.06803, 0.00507), 0.07138, 0.0),
+        ("jammed", 1645, {"first_contact": 3.204, "thread_engagement": 8.856, "jam_onset": 12.264},
+         (297.04855, -29.48585, 5.76821, 0.56288), 0.2793, 1.1733),
     ],
 }  # fmt: skip
 
@@ -529,6 +577,8 @@ def test_a_simulator_that_changes_its_episodes_bumps_sim_version(simulator):
                    damage_width=40.0, seed=2),
         Conditions(tilt=(3.0, 0.0), cross_delay=0.0, seed=3),
         Conditions(offset=(0.0052, 0.0), seed=4),
+        Conditions(damage_kind="debris", damage_severity=0.9, damage_angle=60.0,
+                   damage_width=40.0, grip_torque=1.3, seed=5),
     ]  # fmt: skip
     message = "the episodes changed: bump SIM_VERSION (simulator.py) and record its signature"
     for conditions, expected in zip(cases, recorded[SIM_VERSION, mujoco.__version__], strict=True):

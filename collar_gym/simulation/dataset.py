@@ -26,7 +26,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 from collar_gym.data import DataError, Dataset, Episode, load_dataset, write_dataset
-from collar_gym.paths import cache_dir
+from collar_gym.paths import CACHE_ENV, cache_dir
 from collar_gym.simulation.params import Conditions, SimParams
 from collar_gym.simulation.simulator import SIM_VERSION, Simulator
 
@@ -255,13 +255,22 @@ def cached_dataset(
     _check_set(n, seed)
     params = params or SimParams()
     root = cache_dir() / "simulated"
-    root.mkdir(parents=True, exist_ok=True)
     folder = root / default_key(params, n, seed)
     found = _load_cached(folder)
-    if isinstance(found, Dataset):
+    if isinstance(found, Dataset):  # a read-only cache serves the sets it holds
         return found
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        lock = open(folder.parent / (folder.name + ".lock"), "w")  # the key has dots
+    except OSError as error:  # said before minutes of simulation, not after
+        raise type(error)(
+            error.errno,
+            f"{root}: cannot write the simulated sets' cache there to simulate {folder.name} "
+            f"({error.strerror or error}); expected a writable folder (set ${CACHE_ENV} to "
+            "another)",
+        ) from None
     # one process generates, the others wait for it (the lock is released at exit too)
-    with open(folder.parent / (folder.name + ".lock"), "w") as lock:  # the key has dots
+    with lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         found = _load_cached(folder)
         if isinstance(found, Dataset):  # another process generated it meanwhile

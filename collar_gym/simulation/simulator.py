@@ -35,7 +35,7 @@ from collar_gym.simulation.params import (
 from collar_gym.simulation.thread import Thread
 
 #: Bumped whenever a change alters simulated episodes (part of the default data's cache key).
-SIM_VERSION = "2"
+SIM_VERSION = "3"
 #: The MJCF model shipped with the package.
 MODEL_PATH = Path(__file__).with_name("assets") / "collar_pin.xml"
 
@@ -187,6 +187,8 @@ class LiveEpisode:
         self._signals = np.zeros((self._n_max, len(CHANNELS)), dtype=np.float32)
         self._phases = np.zeros(self._n_max, dtype=np.int8)
         self.events: dict[str, float] = {}
+        self._bound = False  # the bind above stuck_bind at the latest cycle
+        self._bind_rise = math.nan  # the start of the bind's latest stretch above it
         self._crest_e = math.nan
         self._screw_end = math.inf
         self.done = False
@@ -366,9 +368,12 @@ class LiveEpisode:
             face = cz - _CREST_Z
             seat = self.conditions.seat_angle / 360.0 * self.params.pitch * th.advance
             self._structure_pos[2] = face - seat
-        if th.engaged and "jam_onset" not in self.events:
-            if th.binding(theta - th.theta_e) > self.params.stuck_bind * self.capacity:
-                self.events["jam_onset"] = t
+        if th.engaged:
+            bound = th.binding(theta - th.theta_e) > self.params.stuck_bind * self.capacity
+            if bound and not self._bound:
+                self._bind_rise = t
+                self.events.setdefault("jam_onset", t)  # the first rise (a non-jam's protocol)
+            self._bound = bound
         self._flank_pos[2] = out.flank_height
         # about +z: against screwing (screwing turns about -z)
         xfrc, (bx, by) = self._collar_xfrc, self._bend_axis
@@ -436,15 +441,21 @@ class LiveEpisode:
             for k, v in self.events.items()
             if k in ("first_contact", "thread_engagement")
         }
+        protocol = {k: float(v) for k, v in self.events.items() if k not in events}
         if outcome is Outcome.JAMMED and "jam_onset" in self.events:
-            events["jam_onset"] = self.events["jam_onset"]
+            # a jam starts where the bind it stuck in rose: an earlier stretch that released
+            # (debris's first hump) was passed, as on the debris that a mount passes
+            events["jam_onset"] = float(self._bind_rise)
+            first = protocol.pop("jam_onset")
+            if first != events["jam_onset"]:
+                protocol["first_bind_rise"] = first
         time = np.arange(n) * p.period
         if self._jitter is not None:
             time = time + self._jitter[:n]
         meta = {
             "conditions": self.conditions.to_dict(),
             "final": final,
-            "protocol": {k: float(v) for k, v in self.events.items() if k not in events},
+            "protocol": protocol,
             "cross_threaded": self.thread.crossed,
             "simulator_version": SIM_VERSION,
         }
